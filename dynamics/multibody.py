@@ -1,0 +1,195 @@
+"""Named CasADi Functions of one robot, built once and cached on the object.
+
+>>> from dynamics import Multibody, load_robot
+>>> mb = Multibody(load_robot("problems/table1_planar.yaml"))
+>>> M = mb.M(q)              # casadi.Function("M", [q], [M], ["q"], ["M"])
+
+Symbols and their meaning (README.md, "Conventions"):
+
+q      generalized coordinates [x_b, y_b, theta_b, q_1..q_n] (m, m, rad, rad...)
+v      dq/dt: inertial base CM velocity, base rate, joint rates
+tau    actuator efforts, in the order of ``robot.actuated`` (N, N m)
+w_ext  external wrenches (3 x (n+1)): [F_x, F_y, M_z] on each body at its frame origin
+M, h   mass matrix and Coriolis/centrifugal vector
+J_c    Jacobian of a contact point
+P      impact impulse (N s), dtau actuator torque impulses (N m s)
+Omega  reaction impulse through a joint; omega = |Omega| / |P| (eq. 9)
+"""
+
+from __future__ import annotations
+
+from functools import cached_property
+
+import casadi as ca
+
+from . import impulse as _imp
+from . import inertia as _in
+from . import kinematics as _kin
+from . import motion as _mo
+from .errors import ModelError
+from .reactions import backward_pass
+from .robot import Robot
+
+
+class Multibody:
+    """The symbolic free-floating dynamics of ``robot`` as named ``casadi.Function`` objects."""
+
+    def __init__(self, robot: Robot):
+        self.robot = robot
+        n, nv = robot.n, robot.nv
+        self.q = ca.SX.sym("q", nv)
+        self.v = ca.SX.sym("v", nv)
+        self.vdot = ca.SX.sym("vdot", nv)
+        self.tau = ca.SX.sym("tau", len(robot.actuated))
+        self.w_ext = ca.SX.sym("w_ext", 3, n + 1)
+        self.S = _mo.selection_matrix(robot)
+        self._cache: dict = {}
+
+    # ----------------------------------------------------------- kinematics
+    @cached_property
+    def fk(self) -> ca.Function:
+        """q -> joints (2 x n), cms (2 x n+1), angles (n+1), tool (2)."""
+        r, q = self.robot, self.q
+        return ca.Function("fk", [q], [ca.horzcat(*_kin.body_origins(r, q)[1:]), ca.horzcat(*_kin.cm_positions(r, q)),
+                                       ca.vertcat(*_kin.body_angles(r, q)), _kin.tool_point(r, q)],
+                           ["q"], ["joints", "cms", "angles", "tool"])
+
+    def point(self, k: int) -> ca.Function:
+        """Function point_k: (q, p) -> (r, J, Jw) for a point p given in body k's frame."""
+        self._check_body(k)
+        key = ("point", k)
+        if key not in self._cache:
+            p = ca.SX.sym("p", 2)
+            r = _kin.body_point(self.robot, self.q, k, p)
+            self._cache[key] = ca.Function(f"point_{k}", [self.q, p],
+                                           [r, ca.jacobian(r, self.q), _kin.angular_jacobian(self.robot, k)],
+                                           ["q", "p"], ["r", "J", "Jw"])
+        return self._cache[key]
+
+    # ----------------------------------------------------------- inertia
+    @cached_property
+    def M(self) -> ca.Function:
+        return ca.Function("M", [self.q], [_in.mass_matrix(self.robot, self.q)], ["q"], ["M"])
+
+    @cached_property
+    def h(self) -> ca.Function:
+        return ca.Function("h", [self.q, self.v], [_in.nonlinear_effects(self.robot, self.q, self.v)],
+                           ["q", "v"], ["h"])
+
+    @cached_property
+    def momentum(self) -> ca.Function:
+        p, L = _in.momentum(self.robot, self.q, self.v)
+        return ca.Function("momentum", [self.q, self.v], [p, L], ["q", "v"], ["p", "L"])
+
+    @cached_property
+    def energy(self) -> ca.Function:
+        return ca.Function("energy", [self.q, self.v], [_in.kinetic_energy(self.robot, self.q, self.v)],
+                           ["q", "v"], ["T"])
+
+    @cached_property
+    def system_cm(self) -> ca.Function:
+        return ca.Function("system_cm", [self.q], [_in.system_cm(self.robot, self.q)], ["q"], ["c"])
+
+    # ----------------------------------------------------------- motion
+    def _qext(self):
+        return _mo.generalized_wrench_force(self.robot, self.q, self.w_ext)
+
+    @cached_property
+    def fd(self) -> ca.Function:
+        """Forward dynamics vdot = M^-1 (S^T tau + Q_ext - h), solved by an unrolled LDL^T."""
+        r, q, v = self.robot, self.q, self.v
+        M = _in.mass_matrix(r, q)
+        rhs = self.S.T @ self.tau + self._qext() - _in.nonlinear_effects(r, q, v)
+        return ca.Function("fd", [q, v, self.tau, self.w_ext], [_mo.ldl_solve(M, rhs)],
+                           ["q", "v", "tau", "w_ext"], ["vdot"])
+
+    @cached_property
+    def id_residual(self) -> ca.Function:
+        """Implicit form M vdot + h - S^T tau - Q_ext (zero on a trajectory); no inverse of M."""
+        r, q, v = self.robot, self.q, self.v
+        res = _in.mass_matrix(r, q) @ self.vdot + _in.nonlinear_effects(r, q, v) - self.S.T @ self.tau - self._qext()
+        return ca.Function("id_residual", [q, v, self.vdot, self.tau, self.w_ext], [res],
+                           ["q", "v", "vdot", "tau", "w_ext"], ["residual"])
+
+    @cached_property
+    def inverse_dynamics(self) -> ca.Function:
+        """Generalized force on every DOF that produces vdot: M vdot + h - Q_ext."""
+        r, q, v = self.robot, self.q, self.v
+        Q = _in.mass_matrix(r, q) @ self.vdot + _in.nonlinear_effects(r, q, v) - self._qext()
+        return ca.Function("inverse_dynamics", [q, v, self.vdot, self.w_ext], [Q],
+                           ["q", "v", "vdot", "w_ext"], ["Q"])
+
+    @cached_property
+    def reactions(self) -> ca.Function:
+        """Newton-Euler joint reactions: (q, v, vdot, w_ext) -> N, N_local (2 x n), T (1 x n)."""
+        r, q, v, a = self.robot, self.q, self.v, self.vdot
+        a_cm = []
+        for c in _kin.cm_positions(r, q):
+            Jv = ca.jacobian(c, q)
+            a_cm.append(Jv @ a + ca.jtimes(Jv @ v, q, v))
+        alpha = [_kin.angular_jacobian(r, k) @ a for k in range(r.n + 1)]
+        N, Nl, T = backward_pass(r, q, a_cm, alpha, self.w_ext)
+        return ca.Function("reactions", [q, v, a, self.w_ext], [N, Nl, T],
+                           ["q", "v", "vdot", "w_ext"], ["N", "N_local", "T"])
+
+    def generalized_jacobian(self, k: int) -> ca.Function:
+        """Generalized Jacobian J* (2 x n) of a point of body k at zero system momentum.
+
+        With no external force and zero momentum, [p; L] = A_b v_b + A_m v_m = 0 fixes the
+        base velocity, so the point moves with v_point = J* v_m (Umetani-Yoshida).
+        """
+        self._check_body(k)
+        key = ("gjac", k)
+        if key not in self._cache:
+            p = ca.SX.sym("p", 2)
+            r, q, v = self.robot, self.q, self.v
+            P, L = _in.momentum(r, q, v)
+            A = ca.jacobian(ca.vertcat(P, L), v)
+            Ab, Am = A[:, 0:3], A[:, 3:]
+            J = ca.jacobian(_kin.body_point(r, q, k, p), q)
+            Jstar = J[:, 3:] - J[:, 0:3] @ ca.solve(Ab, Am)
+            self._cache[key] = ca.Function(f"gjac_{k}", [q, p], [Jstar], ["q", "p"], ["J_star"])
+        return self._cache[key]
+
+    # ----------------------------------------------------------- impulse
+    def impact(self, k: int, modes: tuple[str, ...] | str = "free") -> ca.Function:
+        """Function impact_k_<modes>: exact impulsive impact at point p of body k.
+
+        Inputs q, v (pre-impact), p (body-k frame, m), P (inertial impulse, N s),
+        dtau (actuator torque impulses, n_act, N m s; used where the mode is actuated).
+        Outputs dv, N, N_local, T, omega, omega_eq7, lam, T_before, T_after, dp.
+        """
+        self._check_body(k)
+        modes = self._modes(modes)
+        key = ("impact", k, modes)
+        if key not in self._cache:
+            p = ca.SX.sym("p", 2)
+            P = ca.SX.sym("P", 2)
+            dtau = ca.SX.sym("dtau", len(self.robot.actuated))
+            out = _imp.impact_response(self.robot, self.q, self.v, k, p, P, dtau, modes)
+            names = ["dv", "N", "N_local", "T", "omega", "omega_eq7", "lam", "T_before", "T_after", "dp"]
+            tag = "_".join(m[0] for m in modes)
+            self._cache[key] = ca.Function(f"impact_{k}_{tag}", [self.q, self.v, p, P, dtau],
+                                           [out[nm] for nm in names], ["q", "v", "p", "P", "dtau"], names)
+        return self._cache[key]
+
+    @cached_property
+    def ic2(self) -> ca.Function:
+        """IC2 torque impulses (n_act) for an impulse P at point p of the last link."""
+        p = ca.SX.sym("p", 2)
+        P = ca.SX.sym("P", 2)
+        return ca.Function("ic2", [self.q, p, P], [_imp.ic2_torque_impulse(self.robot, self.q, p, P)],
+                           ["q", "p", "P"], ["dtau"])
+
+    # ----------------------------------------------------------- helpers
+    def _check_body(self, k: int) -> None:
+        if not (isinstance(k, int) and 0 <= k <= self.robot.n):
+            raise ModelError(f"body index must be an integer in 0..{self.robot.n}, got {k!r}")
+
+    def _modes(self, modes) -> tuple[str, ...]:
+        if isinstance(modes, str):
+            modes = (modes,) * self.robot.n
+        modes = tuple(modes)
+        if len(modes) != self.robot.n or any(m not in _imp.JOINT_MODES for m in modes):
+            raise ModelError(f"joint modes must be {self.robot.n} of {', '.join(_imp.JOINT_MODES)}, got {modes!r}")
+        return modes

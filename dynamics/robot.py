@@ -1,0 +1,242 @@
+"""Robot descriptions: frozen dataclasses, validated once when loaded.
+
+A robot is a base (body 0) carrying a serial chain of revolute links
+(bodies 1..n). Only planar robots are built today; the ``kind`` field and the
+per-link ``axis`` slot are where spatial robots (6-DOF base, arbitrary joint
+axes, 3x3 inertias) will come in.
+
+Conventions (also in README.md): every link's axis is its local x; the link's
+own (inboard) joint is its frame origin; ``cm`` and ``cm_offset`` place the CM
+along and across that axis; ``joint_distance`` places the next joint on the
+axis; ``length`` is the physical extent used for contact, measured from the
+joint along the axis.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .errors import ConfigError
+from .schema import Node, load_yaml
+
+BASE_ACTUATION = ("free", "reaction_wheel", "thrusters")
+
+
+@dataclass(frozen=True)
+class Base:
+    """The satellite base (body 0)."""
+
+    mass: float
+    """Mass, kg."""
+    inertia: float
+    """Inertia about the base CM (about z for a planar robot), kg m^2."""
+    mount: tuple[float, float]
+    """Joint-1 position in the base frame, measured from the base CM, m."""
+    actuation: str = "free"
+    """``free`` (no base actuation), ``reaction_wheel`` (attitude torque only) or
+    ``thrusters`` (force and torque on every base DOF)."""
+    wheel_torque_limit: float = math.inf
+    """Reaction-wheel torque limit, N m (``inf`` when not limited)."""
+    thrust_limit: float = math.inf
+    """Thruster force limit per axis, N."""
+
+
+@dataclass(frozen=True)
+class Link:
+    """One revolute link of the serial chain."""
+
+    name: str
+    """Label used in reports."""
+    mass: float
+    """Mass, kg."""
+    inertia: float
+    """Inertia about the link CM (about z for a planar robot), kg m^2."""
+    cm: float
+    """Distance of the CM from the link's own joint along the link axis, m."""
+    joint_distance: float
+    """Distance from the link's joint to the next joint (or to the tool point of the last link) along the axis, m."""
+    length: float
+    """Physical length of the link from its joint along the axis, used for contact, m."""
+    cm_offset: float = 0.0
+    """Lateral offset of the CM from the link axis (along local y), m."""
+    q_min: float = -math.pi
+    """Lower joint limit, rad."""
+    q_max: float = math.pi
+    """Upper joint limit, rad."""
+    torque_limit: float = math.inf
+    """Joint motor torque limit, N m."""
+    rate_limit: float = math.inf
+    """Joint rate limit, rad/s."""
+
+    @property
+    def rho(self) -> float:
+        """Distance from the joint to the CM, m (the CoP lies on this line)."""
+        return math.hypot(self.cm, self.cm_offset)
+
+    @property
+    def cm_angle(self) -> float:
+        """Angle of the joint-to-CM line from the link axis, rad."""
+        return math.atan2(self.cm_offset, self.cm)
+
+    @property
+    def l_cop(self) -> float:
+        """Distance of the CoP from the joint along the joint-to-CM line, m (eq. 12)."""
+        return self.rho + self.inertia / (self.mass * self.rho)
+
+    @property
+    def c_md(self) -> float:
+        """Coefficient of Mass Distribution I_c / I_o (eq. 41)."""
+        return self.inertia / (self.inertia + self.mass * self.rho**2)
+
+
+@dataclass(frozen=True)
+class Robot:
+    """A free-floating robot: a base and a serial chain of links."""
+
+    name: str
+    """Label used in reports."""
+    base: Base
+    """The base (body 0)."""
+    links: tuple[Link, ...]
+    """Links 1..n, from the base outwards."""
+    kind: str = "planar"
+    """``planar``; ``spatial`` is reserved."""
+    source: str = "<dict>"
+    """File the description was read from."""
+
+    @property
+    def n(self) -> int:
+        """Number of revolute joints."""
+        return len(self.links)
+
+    @property
+    def nq(self) -> int:
+        """Number of generalized coordinates (3 + n for a planar robot)."""
+        return 3 + self.n
+
+    @property
+    def nv(self) -> int:
+        return self.nq
+
+    @property
+    def total_mass(self) -> float:
+        return self.base.mass + sum(l.mass for l in self.links)
+
+    @property
+    def actuated(self) -> tuple[int, ...]:
+        """Indices of the actuated generalized coordinates, in q order."""
+        joints = tuple(range(3, 3 + self.n))
+        return {"free": (), "reaction_wheel": (2,), "thrusters": (0, 1, 2)}[self.base.actuation] + joints
+
+    def summary(self) -> str:
+        """Human-readable table: masses, CoP and C_MD of each link."""
+        lines = [f"robot {self.name!r} ({self.kind}, {self.n} links, base actuation: {self.base.actuation})",
+                 f"  base: mass {self.base.mass:g} kg, inertia {self.base.inertia:g} kg m^2, "
+                 f"joint 1 at ({self.base.mount[0]:g}, {self.base.mount[1]:g}) m",
+                 f"  {'link':<10}{'mass kg':>9}{'I_c kg m2':>11}{'CM m':>8}{'next joint m':>14}"
+                 f"{'length m':>10}{'l_cop m':>10}{'C_MD':>8}"]
+        for l in self.links:
+            lines.append(f"  {l.name:<10}{l.mass:>9.4g}{l.inertia:>11.4g}{l.rho:>8.4g}{l.joint_distance:>14.4g}"
+                         f"{l.length:>10.4g}{l.l_cop:>10.4f}{l.c_md:>8.4f}")
+        lines.append(f"  total mass {self.total_mass:g} kg")
+        return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------- loading
+def _angle_pair_deg(node: Node) -> tuple[float, float]:
+    lo, hi = node.vector(2, unit="deg")
+    if not lo < hi:
+        raise node.error("[min, max] in deg with min < max")
+    return math.radians(lo), math.radians(hi)
+
+
+def _base_from(node: Node) -> Base:
+    node.mapping()
+    mass = node.child("mass").number(unit="kg", positive=True)
+    inertia = node.child("inertia").number(unit="kg m^2", positive=True)
+    mount = node.child("mount").vector(2, unit="m")
+    act = node.child("actuation", "free").string(BASE_ACTUATION)
+    wheel = node.optional("wheel_torque_limit")
+    thrust = node.optional("thrust_limit")
+    node.done()
+    return Base(mass=mass, inertia=inertia, mount=mount, actuation=act,
+                wheel_torque_limit=wheel.number(unit="N m", positive=True) if wheel else math.inf,
+                thrust_limit=thrust.number(unit="N", positive=True) if thrust else math.inf)
+
+
+def _link_from(node: Node, index: int) -> Link:
+    node.mapping()
+    name = node.child("name", f"link{index + 1}").string()
+    mass = node.child("mass").number(unit="kg", positive=True)
+    inertia = node.child("inertia").number(unit="kg m^2", positive=True)
+    cm_node = node.child("cm")
+    cm = cm_node.number(unit="m")
+    off_node = node.optional("cm_offset")
+    offset = off_node.number(unit="m") if off_node else 0.0
+    outside_node = node.optional("cm_outside")
+    outside = outside_node.boolean() if outside_node else False
+    jd = node.child("joint_distance").number(unit="m", positive=True)
+    length = node.child("length").number(unit="m", positive=True)
+    lim_node = node.optional("joint_limits_deg")
+    q_min, q_max = _angle_pair_deg(lim_node) if lim_node else (-math.pi, math.pi)
+    tl = node.optional("torque_limit")
+    rl = node.optional("rate_limit_deg")
+    node.done()
+    if not (0.0 < cm <= length) and not outside:
+        raise cm_node.error(f"a CM distance in (0, length={length:g}] m (set cm_outside: true for a CM beyond the link)")
+    if math.hypot(cm, offset) == 0.0:
+        raise cm_node.error("a CM away from the joint (a link balanced about its joint has no CoP)")
+    return Link(name=name, mass=mass, inertia=inertia, cm=cm, cm_offset=offset, joint_distance=jd,
+                length=length, q_min=q_min, q_max=q_max,
+                torque_limit=tl.number(unit="N m", positive=True) if tl else math.inf,
+                rate_limit=math.radians(rl.number(unit="deg/s", positive=True)) if rl else math.inf)
+
+
+def robot_from_node(node: Node) -> Robot:
+    """Build and validate a :class:`Robot` from the mapping under ``node``."""
+    node.mapping()
+    kind = node.child("kind", "planar").string(("planar", "spatial"))
+    if kind == "spatial":
+        raise node.child("kind").error("planar (spatial robots are not supported yet)")
+    name = node.child("name", Path(node.source).stem).string()
+    base = _base_from(node.child("base"))
+    links_node = node.child("links")
+    links = tuple(_link_from(ln, i) for i, ln in enumerate(links_node.items()))
+    if not links:
+        raise links_node.error("a list of at least one link")
+    node.done()
+    return Robot(name=name, base=base, links=links, kind=kind, source=node.source)
+
+
+def load_robot(path: str | Path) -> Robot:
+    """Load a robot from a YAML file holding a ``robot:`` section.
+
+    Raises
+    ------
+    ConfigError
+        On any invalid or unknown key, with the file and key named.
+    """
+    root = load_yaml(path).mapping()
+    robot_node = root.child("robot")
+    if isinstance(robot_node.value, str):
+        ref = (root.base_dir / robot_node.value)
+        return load_robot(ref)
+    return robot_from_node(robot_node)
+
+
+def robot_from_dict(data: dict, source: str = "<dict>") -> Robot:
+    """Build a robot from an in-memory mapping (same rules as the YAML file's ``robot`` section)."""
+    return robot_from_node(Node(data, source, "robot"))
+
+
+def planar_chain(masses, inertias, cms, joint_distances, *, base_mass=300.0, base_inertia=50.0,
+                 mount=(0.5, 0.5), cm_offsets=None, actuation="free", name="chain") -> Robot:
+    """Convenience constructor for tests and benchmarks (no YAML)."""
+    offs = cm_offsets if cm_offsets is not None else [0.0] * len(masses)
+    links = tuple(Link(name=f"link{i + 1}", mass=float(m), inertia=float(I), cm=float(c), cm_offset=float(o),
+                       joint_distance=float(d), length=float(max(d, c)))
+                  for i, (m, I, c, d, o) in enumerate(zip(masses, inertias, cms, joint_distances, offs)))
+    return Robot(name=name, base=Base(mass=float(base_mass), inertia=float(base_inertia),
+                                      mount=(float(mount[0]), float(mount[1])), actuation=actuation), links=links)

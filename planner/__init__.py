@@ -1,0 +1,1 @@
+"""Pre-impact planning, impact analysis and impact simulation for planar space robots."""

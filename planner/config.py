@@ -1,0 +1,53 @@
+"""Problem files: one YAML file with a robot and one section per command.
+
+A problem file holds ``robot:`` (inline, or a path to a robot file relative
+to the problem file) and any of the sections below. Each command validates
+the sections it reads; the top-level check here rejects sections nobody reads.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from dynamics.robot import Robot, load_robot, robot_from_node
+from dynamics.schema import Node, load_yaml
+
+#: Top-level sections of a problem file, and the command that reads each.
+SECTIONS = {
+    "robot": "every command",
+    "impact": "preimpact analyze",
+    "analysis": "preimpact analyze",
+    "initial": "preimpact plan",
+    "target": "preimpact plan",
+    "contact": "preimpact plan",
+    "guidelines": "preimpact plan",
+    "impact_mode": "preimpact plan",
+    "limits": "preimpact plan",
+    "horizon": "preimpact plan",
+    "objective": "preimpact plan",
+    "solver": "preimpact plan",
+    "simulation": "preimpact simulate",
+    "controllers": "preimpact simulate",
+}
+
+
+class ProblemFile:
+    """A loaded problem file: the validated robot and the raw sections as :class:`Node` objects."""
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        self.root = load_yaml(path).mapping()
+        for key in self.root.value:
+            if key not in SECTIONS:
+                self.root._used.add(key)  # noqa: SLF001 - reported below with the known list
+                known = ", ".join(SECTIONS)
+                raise self.root.error(f"a known section ({known})", key, key=str(key))
+        rnode = self.root.child("robot")
+        if isinstance(rnode.value, str):
+            self.robot: Robot = load_robot(self.root.base_dir / rnode.value)
+        else:
+            self.robot = robot_from_node(rnode)
+
+    def section(self, name: str) -> Node | None:
+        """The section ``name`` as a Node, or None when the file has none."""
+        return self.root.optional(name)
