@@ -15,7 +15,7 @@ from dynamics.schema import Node, load_yaml
 #: Top-level sections of a problem file, and the command that reads each.
 SECTIONS = {
     "robot": "every command",
-    "impact": "preimpact analyze",
+    "impact": "preimpact analyze, preimpact plan",
     "analysis": "preimpact analyze",
     "initial": "preimpact plan",
     "target": "preimpact plan",
@@ -26,6 +26,7 @@ SECTIONS = {
     "horizon": "preimpact plan",
     "objective": "preimpact plan",
     "solver": "preimpact plan",
+    "base": "preimpact plan",
     "simulation": "preimpact simulate",
     "controllers": "preimpact simulate",
 }

@@ -1,0 +1,540 @@
+"""The planning problem: a validated, immutable description read from a problem file.
+
+A problem file (YAML) holds ``robot:`` and the sections below; every key is
+checked once here, and a bad value stops the tool with one line naming the
+file, the key, what was expected and what arrived (:class:`ConfigError`).
+
+Sections (units in the key name where they are not SI)::
+
+    initial:      base_position [m, m], base_angle_deg, q_deg [n],
+                  base_velocity [m/s, m/s], base_rate_deg (deg/s), rates_deg [n] (deg/s)
+    target:       point [m, m], normal [-] (outward surface normal, normalised here),
+                  velocity [m/s, m/s] (constant, optional), approach_speed (m/s, > 0)
+    contact:      segment: [s_min, s_max] m from the last joint along the last link, or "tip"
+    impact:       impulse (N s) and optional duration (s), or force (N) and duration (s)
+    guidelines:   normal_links / normal_impact {tolerance_deg, hard, weight}
+                  cop / joint_at_cop {tolerance (m), hard, weight}
+                  omega_bound {bound (scalar or n values), tolerance, hard, weight}
+                  base_jump {bound (m/s), tolerance (m/s), hard, weight}
+                  base_rate_jump {bound (rad/s), tolerance (rad/s), hard, weight}
+    impact_mode:  mode: free | locked | ic2 (or a list of free/locked per joint),
+                  torque_limit (N m, IC2: |torque impulse| <= torque_limit * duration)
+    limits:       joint_limits_deg [[lo, hi] x n], rate_limits_deg [n], torque_limits [n] (N m),
+                  wheel_torque_limit (N m); each defaults to the robot file's value
+    base:         actuation: free | reaction_wheel (default: the robot's),
+                  position: fixed | free | {box: [[x_lo, x_hi], [y_lo, y_hi]]} (impact pose)
+    horizon:      time (s, fixed) or t_min, t_max (s, free final time); intervals
+    objective:    omega_weights [n], base_jump_weight, effort, time, smooth, pose
+    solver:       max_iter, tol, base_starts_deg, compile, stage2_max_iter
+
+Defaults are written out in :func:`problem_from_file`; every one is documented in
+/work/notes/readme-planner.md.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from dynamics.errors import ConfigError
+from dynamics.robot import Robot
+from dynamics.schema import Node
+
+from .config import ProblemFile
+
+#: Guidelines whose residual is an equality (driven to zero within a tolerance).
+EQUALITY_GUIDELINES = ("normal_links", "normal_impact", "cop")
+#: Guidelines that bound a non-negative quantity from above.
+BOUND_GUIDELINES = ("omega_bound", "base_jump", "base_rate_jump")
+#: Design guidelines: fixed by the robot, reported, never optimised.
+DESIGN_GUIDELINES = ("joint_at_cop",)
+GUIDELINES = EQUALITY_GUIDELINES + DESIGN_GUIDELINES + BOUND_GUIDELINES
+
+IMPACT_MODES = ("free", "locked", "ic2")
+
+
+@dataclass(frozen=True)
+class InitialState:
+    """Robot state at t = 0. ``q`` and ``v`` follow README.md's ordering (SI: m, rad, m/s, rad/s)."""
+
+    q: tuple[float, ...]
+    v: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class Target:
+    """Contact point on the target, in the inertial frame.
+
+    ``normal`` is the target's outward unit surface normal: the impulse on the robot is
+    ``impulse * normal``. At contact the robot's contact point moves with
+    ``velocity - approach_speed * normal`` (into the target at ``approach_speed``).
+    """
+
+    point: tuple[float, float]
+    normal: tuple[float, float]
+    velocity: tuple[float, float] = (0.0, 0.0)
+    approach_speed: float = 0.0
+
+    def point_at(self, t: float) -> tuple[float, float]:
+        """Target point at time t (s): it moves at the constant ``velocity``."""
+        return (self.point[0] + self.velocity[0] * t, self.point[1] + self.velocity[1] * t)
+
+
+@dataclass(frozen=True)
+class Contact:
+    """Admissible contact segment on the last link: distances from its joint along its axis, m."""
+
+    s_min: float
+    s_max: float
+
+    @property
+    def tip_only(self) -> bool:
+        return self.s_min == self.s_max
+
+
+@dataclass(frozen=True)
+class Impact:
+    """The expected impact: impulse magnitude (N s) and duration (s, NaN when not given)."""
+
+    impulse: float
+    duration: float = math.nan
+
+
+@dataclass(frozen=True)
+class Guideline:
+    """One guideline: its tolerance (residual units), hard (constraint) or soft (penalised slack).
+
+    ``bound`` is used by the bound-type guidelines (per joint for ``omega_bound``).
+    """
+
+    name: str
+    tolerance: float
+    hard: bool
+    weight: float = 1.0e3
+    bound: tuple[float, ...] = ()
+
+
+@dataclass(frozen=True)
+class ImpactMode:
+    """Joint mode at impact: a tuple of free/locked per joint, or ic2 for all.
+
+    ``torque_limit`` (N m) caps the IC2 torque impulses at ``torque_limit * duration``.
+    """
+
+    mode: str | tuple[str, ...] = "free"
+    torque_limit: float = math.inf
+
+    @property
+    def is_ic2(self) -> bool:
+        return self.mode == "ic2"
+
+    def joint_modes(self, n: int) -> tuple[str, ...]:
+        """The modes handed to :meth:`Multibody.impact` (IC2 joints are ``actuated``)."""
+        if self.mode == "ic2":
+            return ("actuated",) * n
+        if isinstance(self.mode, str):
+            return (self.mode,) * n
+        return tuple(self.mode)
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Joint angle limits (rad), joint rate limits (rad/s), joint torques (N m), wheel torque (N m)."""
+
+    q_min: tuple[float, ...]
+    q_max: tuple[float, ...]
+    rate: tuple[float, ...]
+    torque: tuple[float, ...]
+    wheel_torque: float
+
+
+@dataclass(frozen=True)
+class BasePlacement:
+    """Where the impact pose may put the base CM: ``fixed`` (at the initial position), ``free`` or ``box``."""
+
+    position: str = "fixed"
+    box: tuple[tuple[float, float], tuple[float, float]] | None = None
+
+
+@dataclass(frozen=True)
+class Horizon:
+    """Approach horizon: fixed ``time`` (s) when t_min == t_max, else a free final time in [t_min, t_max]."""
+
+    t_min: float
+    t_max: float
+    intervals: int = 40
+
+    @property
+    def fixed(self) -> bool:
+        return self.t_min == self.t_max
+
+
+@dataclass(frozen=True)
+class Objective:
+    """Objective weights.
+
+    Stage 1: ``omega_weights`` on Omega~_i^2 per joint and ``base_jump_weight`` on
+    (m_base |dv_base| / |P|)^2 (the base jump made non-dimensional like Omega~).
+    Stage 2: ``effort`` on the integral of squared torques (1/(N m)^2 s), ``time`` on the
+    final time (1/s), ``smooth`` on squared joint accelerations, ``pose`` on the terminal
+    pose's squared distance from the stage-1 pose (1/rad^2).
+    """
+
+    omega_weights: tuple[float, ...]
+    base_jump_weight: float = 1.0
+    effort: float = 1.0e-3
+    time: float = 0.0
+    smooth: float = 0.0
+    pose: float = 1.0
+
+
+@dataclass(frozen=True)
+class SolverOptions:
+    """Ipopt and build options."""
+
+    max_iter: int = 200
+    tol: float = 1.0e-10
+    base_starts_deg: tuple[float, ...] = (0.0, -45.0, 45.0)
+    compile: bool = True
+    stage2_max_iter: int = 500
+
+
+@dataclass(frozen=True)
+class PlanProblem:
+    """Everything ``preimpact plan`` needs, validated. ``robot`` carries the problem's base actuation."""
+
+    robot: Robot
+    source: str
+    initial: InitialState
+    target: Target
+    contact: Contact
+    impact: Impact
+    guidelines: dict[str, Guideline]
+    impact_mode: ImpactMode
+    limits: Limits
+    base: BasePlacement
+    horizon: Horizon
+    objective: Objective
+    solver: SolverOptions = field(default_factory=SolverOptions)
+
+    @property
+    def impulse_vector(self) -> tuple[float, float]:
+        """Impulse on the robot, inertial (N s)."""
+        n = self.target.normal
+        return (self.impact.impulse * n[0], self.impact.impulse * n[1])
+
+    @property
+    def ic2_impulse_limit(self) -> float:
+        """Largest admissible IC2 torque impulse, N m s (inf when unlimited)."""
+        if not math.isfinite(self.impact_mode.torque_limit):
+            return math.inf
+        return self.impact_mode.torque_limit * self.impact.duration
+
+
+# ---------------------------------------------------------------------- reading
+def _opt_number(node: Node, name: str, default: float, **kw) -> float:
+    sub = node.optional(name)
+    return sub.number(**kw) if sub is not None else default
+
+
+def _opt_bool(node: Node, name: str, default: bool) -> bool:
+    sub = node.optional(name)
+    return sub.boolean() if sub is not None else default
+
+
+def _initial(node: Node | None, robot: Robot) -> InitialState:
+    n = robot.n
+    if node is None:
+        return InitialState(q=(0.0,) * robot.nv, v=(0.0,) * robot.nv)
+    node.mapping()
+    pos = node.child("base_position", [0.0, 0.0]).vector(2, unit="m")
+    th = math.radians(_opt_number(node, "base_angle_deg", 0.0, unit="deg"))
+    qj_node = node.child("q_deg")
+    qj = [math.radians(x) for x in qj_node.number_list(unit="deg", length=n)]
+    vb = node.child("base_velocity", [0.0, 0.0]).vector(2, unit="m/s")
+    wb = math.radians(_opt_number(node, "base_rate_deg", 0.0, unit="deg/s"))
+    rates = node.child("rates_deg", [0.0] * n).number_list(unit="deg/s", length=n)
+    node.done()
+    for i, (x, link) in enumerate(zip(qj, robot.links)):
+        if not link.q_min <= x <= link.q_max:
+            raise ConfigError(node.source, f"{qj_node.key}[{i}]",
+                              f"an angle within joint {i + 1}'s limits [{math.degrees(link.q_min):g}, "
+                              f"{math.degrees(link.q_max):g}] deg", math.degrees(x))
+    return InitialState(q=(*pos, th, *qj), v=(*vb, wb, *(math.radians(r) for r in rates)))
+
+
+def _target(node: Node | None) -> Target:
+    if node is None:
+        raise ConfigError("<problem>", "target", "a target section (point, normal, approach_speed)",
+                          raw="missing required section")
+    node.mapping()
+    point = node.child("point").vector(2, unit="m")
+    nrm_node = node.child("normal")
+    nrm = nrm_node.vector(2, unit="- (a direction)")
+    norm = math.hypot(*nrm)
+    if norm < 1e-12:
+        raise nrm_node.error("a non-zero direction vector")
+    vel = node.child("velocity", [0.0, 0.0]).vector(2, unit="m/s")
+    speed = node.child("approach_speed").number(unit="m/s", positive=True)
+    node.done()
+    return Target(point=point, normal=(nrm[0] / norm, nrm[1] / norm), velocity=vel, approach_speed=speed)
+
+
+def _contact(node: Node | None, robot: Robot) -> Contact:
+    last = robot.links[-1]
+    if node is None:
+        return Contact(0.0, last.length)
+    node.mapping()
+    seg = node.child("segment")
+    node.done()
+    if seg.value == "tip":
+        return Contact(last.length, last.length)
+    if isinstance(seg.value, str):
+        raise seg.error('"tip" or [s_min, s_max] in m')
+    lo, hi = seg.vector(2, unit="m")
+    if not (0.0 <= lo <= hi <= last.length):
+        raise seg.error(f"[s_min, s_max] in m with 0 <= s_min <= s_max <= the last link's length {last.length:g}")
+    return Contact(lo, hi)
+
+
+def _impact(node: Node | None) -> Impact:
+    if node is None:
+        raise ConfigError("<problem>", "impact", "an impact section (impulse, or force and duration)",
+                          raw="missing required section")
+    node.mapping()
+    imp = node.optional("impulse")
+    force = node.optional("force")
+    dur = node.optional("duration")
+    node.done()
+    duration = dur.number(unit="s", positive=True) if dur is not None else math.nan
+    if imp is not None and force is not None:
+        raise force.error("either impulse or force (with duration), not both")
+    if imp is not None:
+        return Impact(imp.number(unit="N s", positive=True), duration)
+    if force is None:
+        raise node.error("impulse (N s) or force (N) with duration (s)", key=f"{node.key}.impulse")
+    f = force.number(unit="N", positive=True)
+    if dur is None:
+        raise node.error("duration (s) together with force", key=f"{node.key}.duration")
+    return Impact(f * duration, duration)
+
+
+_GUIDELINE_DEFAULTS = {
+    # name: (tolerance key, unit, default tolerance, default hard)
+    "normal_links": ("tolerance_deg", "deg", 0.01, True),
+    "normal_impact": ("tolerance_deg", "deg", 0.01, True),
+    "cop": ("tolerance", "m", 1e-4, False),
+    "joint_at_cop": ("tolerance", "m", 1e-3, False),
+    "omega_bound": ("tolerance", "-", 0.0, True),
+    "base_jump": ("tolerance", "m/s", 0.0, True),
+    "base_rate_jump": ("tolerance", "rad/s", 0.0, True),
+}
+
+
+def _guidelines(node: Node | None, robot: Robot) -> dict[str, Guideline]:
+    out: dict[str, Guideline] = {}
+    if node is None:
+        return out
+    node.mapping()
+    for name, (tkey, unit, tdef, hdef) in _GUIDELINE_DEFAULTS.items():
+        g = node.optional(name)
+        if g is None:
+            continue
+        if g.value is True:  # "normal_links: true" takes every default
+            g = Node({}, g.source, g.key, g.base_dir)
+        g.mapping()
+        tol = _opt_number(g, tkey, tdef, unit=unit, nonneg=True)
+        if tkey == "tolerance_deg":
+            if tol >= 90.0:
+                raise g.child(tkey).error("a tolerance below 90 deg")
+            # Angle residuals are cosines of angles that should be 90 deg: |cos(90 +- d)| = sin d.
+            tol = math.sin(math.radians(tol))
+        hard = _opt_bool(g, "hard", hdef)
+        weight = _opt_number(g, "weight", 1.0e3, unit="-", positive=True)
+        bound: tuple[float, ...] = ()
+        if name in BOUND_GUIDELINES:
+            b = g.child("bound")
+            units = {"omega_bound": "- (Omega~)", "base_jump": "m/s", "base_rate_jump": "rad/s"}[name]
+            if name == "omega_bound" and isinstance(b.value, list):
+                bound = b.number_list(unit=units, length=robot.n)
+                if min(bound) < 0:
+                    raise b.error(f"{robot.n} non-negative numbers")
+            else:
+                bound = (b.number(unit=units, nonneg=True),) * (robot.n if name == "omega_bound" else 1)
+        g.done()
+        out[name] = Guideline(name=name, tolerance=tol, hard=hard, weight=weight, bound=bound)
+    node.done()
+    return out
+
+
+def _impact_mode(node: Node | None, robot: Robot, impact: Impact) -> ImpactMode:
+    if node is None:
+        return ImpactMode()
+    node.mapping()
+    m = node.child("mode", "free")
+    tl = node.optional("torque_limit")
+    node.done()
+    if isinstance(m.value, list):
+        modes = tuple(x.string(("free", "locked")) for x in m.items())
+        if len(modes) != robot.n:
+            raise m.error(f"a list of {robot.n} joint modes (free or locked)")
+        mode: str | tuple[str, ...] = modes
+    else:
+        mode = m.string(IMPACT_MODES)
+    limit = tl.number(unit="N m", positive=True) if tl is not None else math.inf
+    if tl is not None and mode != "ic2":
+        raise tl.error("no torque_limit unless mode is ic2 (it limits the IC2 torque impulses)")
+    if math.isfinite(limit) and not math.isfinite(impact.duration):
+        raise ConfigError(node.source, "impact.duration",
+                          "the impact duration (s): the IC2 torque limit needs it", raw="missing required key")
+    return ImpactMode(mode=mode, torque_limit=limit)
+
+
+def _limits(node: Node | None, robot: Robot) -> Limits:
+    links = robot.links
+    q_min = [l.q_min for l in links]
+    q_max = [l.q_max for l in links]
+    rate = [l.rate_limit for l in links]
+    torque = [l.torque_limit for l in links]
+    wheel = robot.base.wheel_torque_limit
+    if node is not None:
+        node.mapping()
+        jl = node.optional("joint_limits_deg")
+        if jl is not None:
+            rows = list(jl.items())
+            if len(rows) != robot.n:
+                raise jl.error(f"a list of {robot.n} [min, max] pairs in deg")
+            for i, row in enumerate(rows):
+                lo, hi = row.vector(2, unit="deg")
+                if not lo < hi:
+                    raise row.error("[min, max] in deg with min < max")
+                q_min[i], q_max[i] = math.radians(lo), math.radians(hi)
+        rl = node.optional("rate_limits_deg")
+        if rl is not None:
+            vals = rl.number_list(unit="deg/s", length=robot.n)
+            if min(vals) <= 0:
+                raise rl.error(f"{robot.n} positive numbers in deg/s")
+            rate = [math.radians(x) for x in vals]
+        tq = node.optional("torque_limits")
+        if tq is not None:
+            vals = tq.number_list(unit="N m", length=robot.n)
+            if min(vals) <= 0:
+                raise tq.error(f"{robot.n} positive numbers in N m")
+            torque = list(vals)
+        wheel = _opt_number(node, "wheel_torque_limit", wheel, unit="N m", positive=True)
+        node.done()
+    return Limits(tuple(q_min), tuple(q_max), tuple(rate), tuple(torque), wheel)
+
+
+def _base(node: Node | None, robot: Robot) -> tuple[Robot, BasePlacement]:
+    if node is None:
+        return robot, BasePlacement()
+    node.mapping()
+    act = node.child("actuation", robot.base.actuation).string(("free", "reaction_wheel", "thrusters"))
+    pos = node.child("position", "fixed")
+    node.done()
+    if isinstance(pos.value, dict):
+        box_node = pos.child("box")
+        pos.done()
+        rows = list(box_node.items()) if isinstance(box_node.value, list) else []
+        if len(rows) != 2:
+            raise box_node.error("[[x_lo, x_hi], [y_lo, y_hi]] in m")
+        box = tuple(r.vector(2, unit="m") for r in rows)
+        for r, (lo, hi) in zip(rows, box):
+            if not lo <= hi:
+                raise r.error("[lo, hi] in m with lo <= hi")
+        placement = BasePlacement("box", box)  # type: ignore[arg-type]
+    else:
+        placement = BasePlacement(pos.string(("fixed", "free")))
+    if act != robot.base.actuation:
+        robot = dataclasses.replace(robot, base=dataclasses.replace(robot.base, actuation=act))
+    return robot, placement
+
+
+def _horizon(node: Node | None) -> Horizon:
+    if node is None:
+        return Horizon(10.0, 10.0, 40)
+    node.mapping()
+    t = node.optional("time")
+    t_lo = node.optional("t_min")
+    t_hi = node.optional("t_max")
+    intervals = node.child("intervals", 40).integer(lo=2, hi=1000)
+    node.done()
+    if t is not None:
+        if t_lo is not None or t_hi is not None:
+            raise t.error("either time (fixed) or t_min and t_max (free final time), not both")
+        T = t.number(unit="s", positive=True)
+        return Horizon(T, T, intervals)
+    if t_lo is None or t_hi is None:
+        raise node.error("time (s), or both t_min and t_max (s)", key=f"{node.key}.time")
+    lo = t_lo.number(unit="s", positive=True)
+    hi = t_hi.number(unit="s", positive=True)
+    if not lo <= hi:
+        raise t_hi.error(f"t_max >= t_min = {lo:g} s")
+    return Horizon(lo, hi, intervals)
+
+
+def _objective(node: Node | None, robot: Robot) -> Objective:
+    if node is None:
+        return Objective(omega_weights=(1.0,) * robot.n)
+    node.mapping()
+    w = node.child("omega_weights", [1.0] * robot.n)
+    weights = w.number_list(unit="-", length=robot.n)
+    if min(weights) < 0:
+        raise w.error(f"{robot.n} non-negative weights")
+    kw = {k: _opt_number(node, k, getattr(Objective, k), unit="-", nonneg=True)
+          for k in ("base_jump_weight", "effort", "time", "smooth", "pose")}
+    node.done()
+    return Objective(omega_weights=weights, **kw)
+
+
+def _solver(node: Node | None) -> SolverOptions:
+    if node is None:
+        return SolverOptions()
+    node.mapping()
+    d = SolverOptions()
+    max_iter = node.child("max_iter", d.max_iter).integer(lo=1, hi=100000)
+    tol = _opt_number(node, "tol", d.tol, unit="-", positive=True)
+    starts_node = node.optional("base_starts_deg")
+    starts = starts_node.number_list(unit="deg") if starts_node is not None else d.base_starts_deg
+    if not starts:
+        raise starts_node.error("a non-empty list of base attitude offsets in deg")  # type: ignore[union-attr]
+    comp = _opt_bool(node, "compile", d.compile)
+    s2 = node.child("stage2_max_iter", d.stage2_max_iter).integer(lo=1, hi=100000)
+    node.done()
+    return SolverOptions(max_iter=max_iter, tol=tol, base_starts_deg=tuple(starts), compile=comp, stage2_max_iter=s2)
+
+
+def problem_from_file(path: str | Path) -> PlanProblem:
+    """Read and validate a problem file.
+
+    Raises
+    ------
+    ConfigError
+        Naming the file, the key, what was expected and what arrived.
+    """
+    pf = ProblemFile(path)
+    src = str(pf.path)
+    sec = pf.section
+    robot, placement = _base(sec("base"), pf.robot)
+    try:
+        target = _target(sec("target"))
+        impact = _impact(sec("impact"))
+    except ConfigError as exc:
+        if exc.source == "<problem>":
+            raise ConfigError(src, exc.key, exc.expected, raw="missing required section") from None
+        raise
+    problem = PlanProblem(
+        robot=robot, source=src, initial=_initial(sec("initial"), robot), target=target,
+        contact=_contact(sec("contact"), robot), impact=impact, guidelines=_guidelines(sec("guidelines"), robot),
+        impact_mode=_impact_mode(sec("impact_mode"), robot, impact), limits=_limits(sec("limits"), robot),
+        base=placement, horizon=_horizon(sec("horizon")), objective=_objective(sec("objective"), robot),
+        solver=_solver(sec("solver")))
+    return problem
+
+
+def replace(problem: PlanProblem, **changes) -> PlanProblem:
+    """A copy of ``problem`` with some fields changed (tests, benchmarks, random targets)."""
+    return dataclasses.replace(problem, **changes)

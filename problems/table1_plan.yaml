@@ -1,0 +1,45 @@
+# Quick-start planning problem: the Table 1 robot strikes a target with the side of
+# link 2, anywhere on [0.1, 1.0] m, free joints. The optimum is the CoP (0.7167 m),
+# a normal impact, links normal to each other: zero exact reaction at both joints.
+robot: table1_planar.yaml
+initial:
+  base_position: [0.0, 0.0]     # m
+  base_angle_deg: 0.0
+  q_deg: [30.0, 60.0]
+  base_velocity: [0.0, 0.0]     # m/s
+  base_rate_deg: 0.0            # deg/s
+  rates_deg: [0.0, 0.0]         # deg/s
+target:
+  point: [1.0, 1.5]             # m, inertial
+  normal: [-1.0, 0.0]           # outward surface normal of the target
+  velocity: [0.0, 0.0]          # m/s
+  approach_speed: 0.05          # m/s along -normal at contact
+contact:
+  segment: [0.1, 1.0]           # m from joint 2 along link 2
+impact:
+  impulse: 1.0                  # N s
+  duration: 0.01                # s
+guidelines:
+  normal_links: {tolerance_deg: 0.01, hard: true}
+  normal_impact: {tolerance_deg: 0.01, hard: true}
+  cop: {tolerance: 1.0e-3, hard: false}
+  joint_at_cop: {tolerance: 1.0e-3, hard: false}   # design only: joint 2 sits at 1.0 m, link 1's CoP at 0.67 m
+  omega_bound: {bound: 0.05, hard: true}
+  base_jump: {bound: 0.01, hard: false}            # m/s
+impact_mode:
+  mode: free
+base:
+  actuation: reaction_wheel
+  position: fixed
+horizon:
+  t_min: 5.0                    # s
+  t_max: 20.0                   # s
+  intervals: 30
+objective:
+  omega_weights: [1.0, 1.0]
+  base_jump_weight: 1.0
+  effort: 1.0e-3
+  time: 0.01
+solver:
+  max_iter: 200
+  base_starts_deg: [0.0, -45.0, 45.0]
