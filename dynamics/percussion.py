@@ -42,6 +42,8 @@ from typing import Any, NamedTuple
 import casadi as ca
 import numpy as np
 
+from .errors import PreimpactError
+
 __all__ = [
     "PercussionError",
     "polar_inertia",
@@ -70,7 +72,7 @@ __all__ = [
 ]
 
 
-class PercussionError(ValueError):
+class PercussionError(PreimpactError):
     """A numeric input for which the requested CoP quantity does not exist.
 
     Raised only when the inputs are numbers; symbolic (CasADi SX/MX) inputs are
