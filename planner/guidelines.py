@@ -197,3 +197,35 @@ def evaluate(problem: PlanProblem, q, s, mb: Multibody | None = None, *, slack: 
 def angle_from_cos(c: float) -> float:
     """Deviation from 90 deg (deg) of an angle whose cosine is ``c`` (for reports)."""
     return math.degrees(math.asin(max(-1.0, min(1.0, c))))
+
+
+def stage2_guidelines(problem: PlanProblem, mb: Multibody) -> list[dict]:
+    """The pose guidelines as terminal constraints for the approach OCP.
+
+    Returns a list of dicts ``name, fn, lo, hi, soft`` with ``fn(q, s, normal)`` a CasADi
+    expression builder; bound-type guidelines are given squared (smooth at zero) against the
+    squared bound. Design guidelines are left out (the pose cannot change them).
+    """
+    robot = problem.robot
+    out = []
+    for name, g in problem.guidelines.items():
+        if name in DESIGN_GUIDELINES:
+            continue
+        soft = not g.hard
+        if name == "normal_links":
+            if robot.n < 2:
+                continue
+            out.append(dict(name=name, fn=lambda q, s, nrm: normal_links(robot, q), lo=-g.tolerance,
+                            hi=g.tolerance, soft=soft))
+        elif name == "normal_impact":
+            out.append(dict(name=name, fn=lambda q, s, nrm: normal_impact(robot, q, nrm), lo=-g.tolerance,
+                            hi=g.tolerance, soft=soft))
+        elif name == "cop":
+            out.append(dict(name=name, fn=lambda q, s, nrm: cop(robot, s), lo=-g.tolerance, hi=g.tolerance,
+                            soft=soft))
+        else:
+            key = f"{name}_sq"
+            hi = [(b + g.tolerance) ** 2 for b in g.bound]
+            out.append(dict(name=name, fn=lambda q, s, nrm, key=key: residual_expressions(mb, problem, q, s, nrm)[0][key],
+                            lo=[-math.inf] * len(hi), hi=hi if len(hi) > 1 else hi[0], soft=soft))
+    return out
