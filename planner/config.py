@@ -29,6 +29,7 @@ SECTIONS = {
     "base": "preimpact plan",
     "simulation": "preimpact simulate",
     "controllers": "preimpact simulate",
+    "figure": "preimpact reproduce",
 }
 
 

@@ -1,0 +1,570 @@
+"""Generators of the paper's Table 1 and figures, one function per figure.
+
+Each generator reads a problem file from ``problems/paper/`` (a ``robot:``
+section and a ``figure:`` section, validated here), writes a PNG and the CSV
+files behind it into an output directory, and returns a :class:`Artifact`
+with the key numbers of the figure. No physics lives here: the closed forms
+come from :mod:`dynamics.percussion`, the impulsive impact from
+:class:`dynamics.Multibody`, the time-domain runs from
+:mod:`planner.simulation` (see :func:`_simulate`).
+
+CSV files have one header row naming each column with its unit in brackets
+(``t [s]``, ``N_x [N]``, ``omega_tilde [-]``) and hold exactly the numbers that
+are plotted. Regenerate them with ``preimpact reproduce --out DIR``.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+os.environ.setdefault("MPLBACKEND", "Agg")
+import matplotlib  # noqa: E402
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from dynamics import percussion as pc  # noqa: E402
+from dynamics.errors import PreimpactError  # noqa: E402
+from dynamics.multibody import Multibody  # noqa: E402
+from dynamics.robot import Robot  # noqa: E402
+from dynamics.schema import Node  # noqa: E402
+
+from .config import ProblemFile  # noqa: E402
+
+FIGURE_IDS = ("table1", "fig4", "fig5", "fig6", "fig10a", "fig10b", "fig10c", "fig11", "fig12")
+CONTROLLERS = ("free", "ic2")
+
+
+class FigureError(PreimpactError):
+    """A figure that cannot be produced from its problem file (beyond a schema error)."""
+
+
+@dataclass
+class Artifact:
+    """What one generator wrote and the numbers that summarise it."""
+
+    name: str
+    """Figure id, e.g. ``fig10a``."""
+    source: str
+    """Problem file it was generated from."""
+    files: list[Path] = field(default_factory=list)
+    """PNG and CSV files written."""
+    key: dict[str, str] = field(default_factory=dict)
+    """Key figures, label -> formatted value with unit."""
+    values: dict[str, float] = field(default_factory=dict)
+    """The same key figures as numbers (SI), for callers and tests."""
+
+
+# --------------------------------------------------------------------------- output helpers
+def _write_csv(path: Path, header: list[str], rows) -> Path:
+    """Write ``rows`` under ``header`` (each entry ``name [unit]``); floats round-trip exactly (repr)."""
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(header)
+        for row in rows:
+            w.writerow([repr(float(x)) if isinstance(x, (float, np.floating)) else x for x in row])
+    return path
+
+
+def _save(fig, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+# --------------------------------------------------------------------------- spec reading
+def _number_list(node: Node, unit: str, *, positive=False) -> tuple[float, ...]:
+    vals = node.number_list(unit=unit)
+    if not vals:
+        raise node.error(f"a non-empty list of numbers in {unit}")
+    if positive and min(vals) <= 0:
+        raise node.error(f"a list of positive numbers in {unit}")
+    return vals
+
+
+def _samples(fig: Node, default: int) -> int:
+    return fig.child("samples", default).integer(lo=11, hi=100001)
+
+
+def _figure_node(pf: ProblemFile, expected_id: str) -> Node:
+    fig = pf.section("figure")
+    if fig is None:
+        raise pf.root.error("a `figure:` section", "missing section", key="figure")
+    fig.mapping()
+    fid = fig.child("id").string(FIGURE_IDS)
+    if fid != expected_id:
+        raise fig.child("id").error(f"{expected_id} (this generator's figure)")
+    return fig
+
+
+@dataclass(frozen=True)
+class ImpactCase:
+    """One impact of a sweep: where, at what angle, and its label in the outputs."""
+
+    label: str
+    point: float
+    """Distance of the impact point from the impacted link's joint along its axis, m."""
+    angle: float
+    """Impact angle phi from the link axis (counter-clockwise), rad; pi/2 is normal."""
+    at_cop: bool
+
+
+@dataclass(frozen=True)
+class ImpactSpec:
+    """The validated ``figure:`` section of a time-domain figure (Figs. 10-12)."""
+
+    q_joints: tuple[float, ...]
+    """Joint angles at the impact, rad (base at the origin, at rest)."""
+    link: int
+    cases: tuple[ImpactCase, ...]
+    sweep: str
+    """``point``, ``angle`` or ``none``: what varies between cases."""
+    force: float
+    """Force magnitude, N."""
+    start: float
+    """Pulse start, s."""
+    duration: float
+    """Pulse duration, s."""
+    controllers: tuple[str, ...]
+    reaction_joints: tuple[int, ...]
+    t_end: float
+    step: float
+
+
+def _point_values(node: Node, link, where_cop: float) -> list[tuple[float, bool]]:
+    """``point:`` as a number, ``cop``, or a list of those -> [(m, is_cop)]."""
+    raw = node.value if isinstance(node.value, list) else [node.value]
+    out = []
+    for i, v in enumerate(raw):
+        sub = Node(v, node.source, f"{node.key}[{i}]" if isinstance(node.value, list) else node.key)
+        if v == "cop":
+            out.append((where_cop, True))
+        else:
+            x = sub.number(unit="m (or cop)", positive=True)
+            if x > link.length + 1e-12:
+                raise sub.error(f"a point on the link, at most its length {link.length:g} m")
+            out.append((x, abs(x - where_cop) < 1e-12))
+    if not out:
+        raise node.error("a number in m, cop, or a non-empty list of them")
+    return out
+
+
+def _impact_spec(pf: ProblemFile, expected_id: str) -> ImpactSpec:
+    fig = _figure_node(pf, expected_id)
+    robot = pf.robot
+    qn = fig.child("q_deg")
+    q = qn.vector(robot.n, unit="deg")
+    imp = fig.child("impact").mapping()
+    link_node = imp.child("link")
+    k = link_node.integer(lo=1, hi=robot.n)
+    if k != robot.n:
+        raise link_node.error(f"the last link ({robot.n}): IC2 and the figures concern impacts on it")
+    link = robot.links[k - 1]
+    if link.cm_offset != 0.0:
+        raise link_node.error("a link whose CM is on its axis (the paper's figures assume it)")
+    points = _point_values(imp.child("point"), link, link.l_cop)
+    an = imp.child("angle_deg")
+    angles = list(an.number_list(unit="deg")) if isinstance(an.value, list) else [an.number(unit="deg")]
+    if not angles:
+        raise an.error("a number in deg or a non-empty list of them")
+    for a in angles:
+        if not 0.0 < a < 180.0:
+            raise an.error("impact angles in (0, 180) deg, measured from the link axis")
+    if len(points) > 1 and len(angles) > 1:
+        raise an.error("a single angle when `point` is a list (one sweep per figure)")
+    force = imp.child("force").number(unit="N", positive=True)
+    start = imp.child("start").number(unit="s", nonneg=True)
+    duration = imp.child("duration").number(unit="s", positive=True)
+    imp.done()
+    cn = fig.child("controllers")
+    ctrl = tuple(c.string(CONTROLLERS) for c in cn.items())
+    if not ctrl or len(set(ctrl)) != len(ctrl):
+        raise cn.error(f"a non-empty list of distinct controllers from {', '.join(CONTROLLERS)}")
+    rn = fig.child("reaction_joints")
+    rj = tuple(j.integer(lo=1, hi=robot.n) for j in rn.items())
+    if not rj:
+        raise rn.error(f"a non-empty list of joint numbers in 1..{robot.n}")
+    t_end = fig.child("t_end").number(unit="s", positive=True)
+    step = fig.child("step").number(unit="s", positive=True)
+    if t_end < start + duration:
+        raise fig.child("t_end").error(f"a time after the pulse ends ({start + duration:g} s)")
+    if step > duration / 5:
+        raise fig.child("step").error(f"a step at most a fifth of the pulse duration ({duration / 5:g} s)")
+    fig.done()
+    cases = []
+    if len(angles) > 1:
+        (l, cop), sweep = points[0], "angle"
+        cases = [ImpactCase(f"{a:g} deg", l, math.radians(a), cop) for a in angles]
+    else:
+        sweep = "point" if len(points) > 1 else "none"
+        a = angles[0]
+        cases = [ImpactCase("CoP %.4g m" % l if cop else f"{l:g} m", l, math.radians(a), cop) for l, cop in points]
+    return ImpactSpec(tuple(math.radians(x) for x in q), k, tuple(cases), sweep, force, start, duration, ctrl, rj,
+                      t_end, step)
+
+
+# --------------------------------------------------------------------------- Table 1
+def table1(pf: ProblemFile, out: Path) -> Artifact:
+    """Table 1: the links' CoP distances (eq. 12) and C_MD (eq. 41) against the printed CoP column."""
+    fig = _figure_node(pf, "table1")
+    robot = pf.robot
+    pn = fig.child("printed_cop")
+    printed = pn.vector(robot.n, unit="m")
+    fig.done()
+    art = Artifact("table1", str(pf.path))
+    rows = []
+    for i, (link, p) in enumerate(zip(robot.links, printed), start=1):
+        lc = pc.l_cop(link.mass, link.inertia, link.rho)
+        rows.append([i, link.name, link.mass, link.inertia, link.joint_distance, link.rho, lc, p, lc - p,
+                     pc.r_cop(link.mass, link.inertia, link.rho), pc.c_md(link.mass, link.inertia, link.rho)])
+        art.values[f"l_cop_{i}"] = lc
+        art.key[f"l_cop link {i}"] = f"{lc:.4f} m (printed {p:g})"
+    header = ["link [-]", "name [-]", "mass [kg]", "inertia_cm [kg m^2]", "joint_distance [m]", "cm [m]",
+              "l_cop [m]", "l_cop_printed [m]", "l_cop_minus_printed [m]", "r_cop [m]", "c_md [-]"]
+    art.files.append(_write_csv(out / "table1.csv", header, rows))
+    f, ax = plt.subplots(figsize=(8, 1.2 + 0.4 * robot.n))
+    ax.axis("off")
+    cells = [["Base", f"{robot.base.mass:g}", f"{robot.base.inertia:g}", "N/A", "0", "-", "-", "-"]]
+    cells += [[str(r[0]), f"{r[2]:g}", f"{r[3]:g}", f"{r[4]:g}", f"{r[5]:g}", f"{r[6]:.4f}", f"{r[7]:g}",
+               f"{r[10]:.4f}"] for r in rows]
+    ax.table(cellText=cells, colLabels=["Link", "Mass (kg)", "Inertia (kg m^2)", "Joint dist. (m)", "CM (m)",
+                                        "CoP eq.12 (m)", "CoP printed (m)", "C_MD"], loc="center")
+    ax.set_title(f"Table 1: physical characteristics of {robot.name}")
+    art.files.append(_save(f, out / "table1.png"))
+    return art
+
+
+# --------------------------------------------------------------------------- Figs. 4-6 (closed forms)
+def fig4(pf: ProblemFile, out: Path) -> Artifact:
+    """Fig. 4: dOmega~/dphi against phi per C_ID (4a) and dOmega~/dC_ID against C_ID per phi (4b)."""
+    fig = _figure_node(pf, "fig4")
+    cids = _number_list(fig.child("c_id"), "-")
+    phis = _number_list(fig.child("phi_deg"), "deg")
+    ns = _samples(fig, 181)
+    fig.done()
+    art = Artifact("fig4", str(pf.path))
+    phi_grid = np.linspace(0.0, 180.0, ns)
+    cid_grid = np.linspace(0.0, 2.0, ns)
+    # Fig. 4a: AD of eq. (7) with respect to phi (NaN at the cone point C_ID = 1, phi = 90 deg).
+    da = np.array([pc.d_omega_d_phi(np.full(ns, c), np.radians(phi_grid)) for c in cids])
+    db = np.array([pc.d_omega_d_cid(cid_grid, np.full(ns, math.radians(p))) for p in phis])
+    art.files.append(_write_csv(out / "fig4a.csv", ["phi [deg]"] + [f"d_omega_d_phi at c_id={c:g} [1/rad]" for c in cids],
+                                np.column_stack([phi_grid, da.T])))
+    art.files.append(_write_csv(out / "fig4b.csv", ["c_id [-]"] + [f"d_omega_d_cid at phi={p:g}deg [-]" for p in phis],
+                                np.column_stack([cid_grid, db.T])))
+    f, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.2))
+    for c, row in zip(cids, da):
+        a1.plot(phi_grid, row, label=f"C_ID = {c:g}", lw=2.2 if c == 1.0 else 1.2)
+    a1.set(xlabel="impact angle phi (deg)", ylabel="dOmega~/dphi (1/rad)", title="(a) (C_ID and 2 - C_ID coincide)")
+    a1.legend(fontsize=8)
+    a1.grid(alpha=0.3)
+    for p, row in zip(phis, db):
+        a2.plot(cid_grid, row, label=f"phi = {p:g} deg", lw=2.2 if p == 90.0 else 1.2)
+    a2.set(xlabel="C_ID", ylabel="dOmega~/dC_ID (-)", title="(b)")
+    a2.legend(fontsize=8)
+    a2.grid(alpha=0.3)
+    f.suptitle("Fig. 4: sensitivity of the non-dimensional reaction impulse, eq. (7)")
+    art.files.append(_save(f, out / "fig4.png"))
+    peak = [np.nanmax(np.abs(r)) for r in da]
+    best = cids[int(np.argmax(peak))]
+    art.values.update(c_id_max_sensitivity=best)
+    art.key["4a: largest |dOmega~/dphi| on curve"] = f"C_ID = {best:g}"
+    if 90.0 in phis:
+        # At phi = 90 deg eq. (7) is |1 - C_ID|: slope magnitude 1 except on the cone point itself.
+        row = np.abs(db[phis.index(90.0)])[np.abs(cid_grid - 1.0) > 1e-9]
+        art.values.update(slope90_min=float(np.nanmin(row)), slope90_max=float(np.nanmax(row)))
+        art.key["4b: |dOmega~/dC_ID| at phi = 90 deg"] = f"{np.nanmin(row):.4g} .. {np.nanmax(row):.4g}"
+    return art
+
+
+def fig5(pf: ProblemFile, out: Path) -> Artifact:
+    """Fig. 5: the admissible (phi, C_ID) region for Omega~ <= bound, corrected eq. (39)."""
+    fig = _figure_node(pf, "fig5")
+    w = fig.child("omega_bound").number(unit="-", positive=True, hi=1.0)
+    ns = _samples(fig, 361)
+    fig.done()
+    art = Artifact("fig5", str(pf.path))
+    pmin = pc.phi_min(w)
+    phi = np.linspace(pmin, math.pi - pmin, ns)
+    lo, hi = np.array([pc.c_id_range(p, w) for p in phi]).T
+    art.files.append(_write_csv(out / "fig5.csv", ["phi [deg]", "c_id_lower [-]", "c_id_upper [-]"],
+                                np.column_stack([np.degrees(phi), lo, hi])))
+    cmin, cmax = pc.c_id_max(w)
+    f, ax = plt.subplots(figsize=(6.5, 4.5))
+    ax.fill_between(np.degrees(phi), lo, hi, alpha=0.3, label=f"Omega~ <= {w:g}")
+    ax.plot(np.degrees(phi), lo, "k", np.degrees(phi), hi, "k", lw=1)
+    ax.plot([90, 90], [cmin, cmax], "o", color="C3", label=f"C_ID,max = {cmin:g}, {cmax:g} (eq. 38)")
+    ax.plot([math.degrees(pmin), 180 - math.degrees(pmin)], [1, 1], "s", color="C2",
+            label=f"phi_min = {math.degrees(pmin):.2f} deg (eq. 37)")
+    ax.set(xlabel="impact angle phi (deg)", ylabel="C_ID", xlim=(0, 180), ylim=(0, 2),
+           title=f"Fig. 5: feasible impacts for Omega~ = {w:g} (eq. 39, corrected)")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    art.files.append(_save(f, out / "fig5.png"))
+    art.values.update(phi_min=pmin, c_id_max_minus=cmin, c_id_max_plus=cmax)
+    art.key["phi_min"] = f"{math.degrees(pmin):.2f} deg"
+    art.key["C_ID,max"] = f"{cmin:.4g} / {cmax:.4g}"
+    return art
+
+
+def fig6(pf: ProblemFile, out: Path) -> Artifact:
+    """Fig. 6: Omega~(C_ID) on constant-angle lines, and the Section 3.3 example points."""
+    fig = _figure_node(pf, "fig6")
+    w = fig.child("omega_bound").number(unit="-", positive=True, hi=1.0)
+    phis = _number_list(fig.child("phi_deg"), "deg")
+    en = fig.child("example_phi_deg")
+    ex = en.number(unit="deg", lo=0.0, hi=90.0)
+    ln = fig.child("link")
+    k = ln.integer(lo=1, hi=pf.robot.n)
+    ns = _samples(fig, 401)
+    fig.done()
+    pmin = pc.phi_min(w)
+    if math.radians(ex) < pmin:
+        raise en.error(f"an angle of at least phi_min = {math.degrees(pmin):.4g} deg for Omega~ = {w:g}")
+    art = Artifact("fig6", str(pf.path))
+    link = pf.robot.links[k - 1]
+    cmd = pc.c_md(link.mass, link.inertia, link.rho)
+    rcop = pc.r_cop(link.mass, link.inertia, link.rho)
+    lcop = pc.l_cop(link.mass, link.inertia, link.rho)
+    cid = np.linspace(0.0, 2.0, ns)
+    curves = np.array([pc.omega_tilde(cid, np.full(ns, math.radians(p))) for p in phis])
+    art.files.append(_write_csv(out / "fig6.csv", ["c_id [-]"] + [f"omega_tilde at phi={p:g}deg [-]" for p in phis],
+                                np.column_stack([cid, curves.T])))
+    b, c = pc.c_id_range(math.radians(ex), w)
+    a, d = pc.c_id_max(w)
+    pts = {"A": (a, 90.0), "B": (b, ex), "C": (c, ex), "D": (d, 90.0), "H": (1.0, ex)}
+    rows = []
+    for name, (x, p) in pts.items():
+        om = pc.omega_tilde(x, math.radians(p))
+        # eq. (40): C_ID = 1 + C_MD r~ turns a C_ID into an impact point on the chosen link.
+        rt = (x - 1.0) / cmd
+        rows.append([name, x, p, om, rt, lcop + rt * rcop])
+    art.files.append(_write_csv(out / "fig6_points.csv", ["point [-]", "c_id [-]", "phi [deg]", "omega_tilde [-]",
+                                                          "r_tilde [-]", f"l_link{k} [m]"], rows))
+    f, ax = plt.subplots(figsize=(7, 4.8))
+    for p, row in zip(phis, curves):
+        ax.plot(cid, row, lw=2 if p in (90.0, ex) else 1, label=f"phi = {p:g} deg")
+    ax.axhline(w, color="k", ls="--", lw=1, label=f"Omega~ = {w:g}")
+    for r in rows:
+        ax.plot(r[1], r[3], "ko", ms=4)
+        ax.annotate(f"{r[0]} ({r[1]:.3f})", (r[1], r[3]), textcoords="offset points", xytext=(4, 5), fontsize=8)
+    ax.set(xlabel="C_ID", ylabel="Omega~", xlim=(0, 2), ylim=(0, 1.05),
+           title=f"Fig. 6: feasible impacts; B, C at eq. (7) for phi = {ex:g} deg")
+    ax.text(0.02, 0.02, "text of Sec. 3.3 reads 0.68 / 1.32 (misprint)", transform=ax.transAxes, fontsize=7)
+    ax.legend(fontsize=7, loc="upper center", ncol=3)
+    ax.grid(alpha=0.3)
+    art.files.append(_save(f, out / "fig6.png"))
+    art.values.update(c_id_B=b, c_id_C=c, l_B=rows[1][5], l_C=rows[2][5])
+    art.key["B / C (eq. 7)"] = f"C_ID = {b:.4f} / {c:.4f}"
+    art.key[f"admissible IP on link {k}"] = f"{rows[1][5]:.4f} .. {rows[2][5]:.4f} m"
+    return art
+
+
+# --------------------------------------------------------------------------- impact figures (10-12)
+def _impact_geometry(robot: Robot, spec: ImpactSpec, case: ImpactCase):
+    """q, v, the contact point in the link frame and the unit force direction (inertial)."""
+    q = np.concatenate([[0.0, 0.0, 0.0], spec.q_joints])
+    theta = sum(q[2:3 + spec.link])  # absolute angle of the impacted link
+    direction = np.array([math.cos(theta + case.angle), math.sin(theta + case.angle)])
+    return q, np.zeros(robot.nv), np.array([case.point, 0.0]), direction
+
+
+def _impulse_case(mb: Multibody, spec: ImpactSpec, case: ImpactCase, controller: str) -> dict:
+    """The exact impulsive impact (configuration frozen) for one case, as pulse-mean forces.
+
+    Returns the local joint reaction forces averaged over the pulse (impulse /
+    duration, N, 2 x n), the non-dimensional reaction impulses (n) and the IC2
+    torque impulses divided by the duration (N m; zeros for free joints).
+    """
+    robot = mb.robot
+    q, v, p, u = _impact_geometry(robot, spec, case)
+    P = spec.force * spec.duration * u
+    if controller == "ic2":
+        dtau = np.array(mb.ic2(q, p, P)).ravel()
+        modes = "actuated"
+    else:
+        dtau = np.zeros(len(robot.actuated))
+        modes = "free"
+    res = mb.impact(spec.link, modes)(q=q, v=v, p=p, P=P, dtau=dtau)
+    return {"N_local": np.array(res["N_local"]) / spec.duration, "omega": np.array(res["omega"]).ravel(),
+            "tau": dtau / spec.duration}
+
+
+def _simulate(robot: Robot, spec: ImpactSpec, case: ImpactCase, controller: str):
+    """Time-domain run of one case, or None while :mod:`planner.simulation` is not available."""
+    try:
+        from . import simulation  # noqa: F401
+    except ImportError:
+        return None
+    return None
+
+
+def _impact_figure(pf: ProblemFile, out: Path, fid: str) -> tuple[Artifact, ImpactSpec, list]:
+    """Run every case of an impact figure; write the impulse-level CSV shared by Figs. 10-12."""
+    spec = _impact_spec(pf, fid)
+    robot = pf.robot
+    mb = Multibody(robot)
+    art = Artifact(fid, str(pf.path))
+    results = []
+    rows = []
+    for case in spec.cases:
+        for ctrl in spec.controllers:
+            imp = _impulse_case(mb, spec, case, ctrl)
+            results.append((case, ctrl, imp))
+            row = [case.label, case.point, math.degrees(case.angle), ctrl]
+            for j in spec.reaction_joints:
+                nx, ny = imp["N_local"][:, j - 1]
+                row += [nx, ny, math.hypot(nx, ny), imp["omega"][j - 1]]
+            row += list(imp["tau"])
+            rows.append(row)
+    header = ["case [-]", "point [m]", "angle [deg]", "controller [-]"]
+    for j in spec.reaction_joints:
+        header += [f"N{j}_x_mean [N]", f"N{j}_y_mean [N]", f"N{j}_mean_norm [N]", f"omega_tilde_{j} [-]"]
+    header += [f"tau_{_dof_name(robot, d)}_mean [N m]" for d in robot.actuated]
+    art.files.append(_write_csv(out / f"{fid}_impulse.csv", header, rows))
+    return art, spec, results
+
+
+def _dof_name(robot: Robot, dof: int) -> str:
+    return {0: "thrust_x", 1: "thrust_y", 2: "wheel"}.get(dof, f"joint{dof - 2}")
+
+
+def _sweep_value(spec: ImpactSpec, case: ImpactCase) -> float:
+    return math.degrees(case.angle) if spec.sweep == "angle" else case.point
+
+
+def _reaction_sweep(pf: ProblemFile, out: Path, fid: str, title: str) -> Artifact:
+    """Figs. 10a-c: local reaction force at one joint against the swept impact parameter."""
+    art, spec, results = _impact_figure(pf, out, fid)
+    j = spec.reaction_joints[0]
+    xs = np.array([_sweep_value(spec, c) for c, _, _ in results])
+    mags = np.array([math.hypot(*r["N_local"][:, j - 1]) for _, _, r in results])
+    nx = np.array([r["N_local"][0, j - 1] for _, _, r in results])
+    ny = np.array([r["N_local"][1, j - 1] for _, _, r in results])
+    order = np.argsort(xs)
+    xlabel = "impact angle (deg)" if spec.sweep == "angle" else f"impact point on link {spec.link} (m)"
+    f, ax = plt.subplots(figsize=(7, 4.5))
+    ax.plot(xs[order], nx[order], "o-", label=f"N{j} local x")
+    ax.plot(xs[order], ny[order], "s-", label=f"N{j} local y")
+    ax.plot(xs[order], mags[order], "k^-", label=f"|N{j}|")
+    ax.set(xlabel=xlabel, ylabel="pulse-mean reaction force (N)",
+           title=f"{title} (impulse model: reaction impulse / duration)")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    art.files.append(_save(f, out / f"{fid}.png"))
+    i = int(np.argmin(mags))
+    unit = "deg" if spec.sweep == "angle" else "m"
+    art.values.update(argmin=float(xs[i]), min_reaction=float(mags[i]), max_reaction=float(mags.max()))
+    art.key[f"argmin |N{j}|"] = f"{xs[i]:.4g} {unit} ({mags[i]:.3g} N vs max {mags.max():.4g} N)"
+    return art
+
+
+def fig10a(pf: ProblemFile, out: Path) -> Artifact:
+    """Fig. 10a: joint-2 reaction for impact points along link 2 (free joints)."""
+    return _reaction_sweep(pf, out, "fig10a", "Fig. 10a: joint-2 reaction vs impact point")
+
+
+def fig10b(pf: ProblemFile, out: Path) -> Artifact:
+    """Fig. 10b: joint-2 reaction for impact angles at link 2's CoP (free joints)."""
+    return _reaction_sweep(pf, out, "fig10b", "Fig. 10b: joint-2 reaction vs impact angle at the CoP")
+
+
+def fig10c(pf: ProblemFile, out: Path) -> Artifact:
+    """Fig. 10c: joint-1 reaction for impact angles, joint 2 at link 1's CoP (free joints)."""
+    return _reaction_sweep(pf, out, "fig10c", "Fig. 10c: joint-1 reaction vs impact angle, joint 2 at CoP 1")
+
+
+def fig11(pf: ProblemFile, out: Path) -> Artifact:
+    """Fig. 11: free joints against IC2, reactions at joints 1-2 (a) and IC2 torques (b)."""
+    art, spec, results = _impact_figure(pf, out, "fig11")
+    by_ctrl = {ctrl: r for _, ctrl, r in results}
+    f, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.2))
+    labels, width = [], 0.8 / len(by_ctrl)
+    for ci, (ctrl, r) in enumerate(by_ctrl.items()):
+        vals = [math.hypot(*r["N_local"][:, j - 1]) for j in spec.reaction_joints]
+        a1.bar(np.arange(len(vals)) + ci * width, vals, width, label=ctrl)
+    a1.set_xticks(np.arange(len(spec.reaction_joints)) + 0.4 - width / 2, [f"joint {j}" for j in spec.reaction_joints])
+    a1.set(ylabel="pulse-mean |reaction| (N)", title="(a) reactions")
+    a1.legend()
+    if "ic2" in by_ctrl:
+        tau = by_ctrl["ic2"]["tau"]
+        a2.bar([_dof_name(pf.robot, d) for d in pf.robot.actuated], tau)
+        a2.set(ylabel="pulse-mean torque (N m)", title="(b) IC2 torques")
+    f.suptitle("Fig. 11: IC2 demonstration (impulse model)")
+    art.files.append(_save(f, out / "fig11.png"))
+    if "free" in by_ctrl and "ic2" in by_ctrl:
+        for j in spec.reaction_joints:
+            fr = math.hypot(*by_ctrl["free"]["N_local"][:, j - 1])
+            ic = math.hypot(*by_ctrl["ic2"]["N_local"][:, j - 1])
+            art.values[f"free_{j}"], art.values[f"ic2_{j}"] = fr, ic
+            art.key[f"|N{j}| free -> IC2"] = f"{fr:.4g} N -> {ic:.3g} N"
+    return art
+
+
+def fig12(pf: ProblemFile, out: Path) -> Artifact:
+    """Fig. 12: IC2 joint and wheel torques for various impact points on link 2."""
+    art, spec, results = _impact_figure(pf, out, "fig12")
+    robot = pf.robot
+    xs = np.array([c.point for c, ctrl, _ in results if ctrl == "ic2"])
+    taus = np.array([r["tau"] for _, ctrl, r in results if ctrl == "ic2"])
+    order = np.argsort(xs)
+    f, ax = plt.subplots(figsize=(7, 4.5))
+    for i, d in enumerate(robot.actuated):
+        ax.plot(xs[order], taus[order, i], "o-", label=_dof_name(robot, d))
+    lcop = robot.links[spec.link - 1].l_cop
+    ax.axvline(lcop, color="k", ls=":", label=f"CoP {lcop:.4f} m")
+    ax.axhline(0, color="k", lw=0.5)
+    ax.set(xlabel=f"impact point on link {spec.link} (m)", ylabel="pulse-mean IC2 torque (N m)",
+           title="Fig. 12: IC2 torques vs impact point (impulse model)")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    art.files.append(_save(f, out / "fig12.png"))
+    jcol = robot.actuated.index(2 + spec.link)
+    t = taus[order, jcol]
+    x = xs[order]
+    cross = _zero_crossings(x, t)
+    if cross:
+        art.values["zero_crossing"] = cross[0]
+        art.key[f"joint-{spec.link} torque sign change"] = f"{cross[0]:.4f} m (CoP {lcop:.4f} m)"
+    return art
+
+
+def _zero_crossings(x, y) -> list[float]:
+    """Abscissae where the piecewise-linear y(x) changes sign (a sample exactly at zero counts once)."""
+    out = []
+    for i in range(len(x) - 1):
+        if y[i] == 0.0 and (i == 0 or y[i - 1] != 0.0):
+            out.append(float(x[i]))
+        elif y[i] * y[i + 1] < 0:
+            out.append(float(x[i] - y[i] * (x[i + 1] - x[i]) / (y[i + 1] - y[i])))
+    return out
+
+
+GENERATORS: dict[str, Callable[[ProblemFile, Path], Artifact]] = {
+    "table1": table1, "fig4": fig4, "fig5": fig5, "fig6": fig6, "fig10a": fig10a, "fig10b": fig10b,
+    "fig10c": fig10c, "fig11": fig11, "fig12": fig12,
+}
+"""Figure id -> generator; the problem file's ``figure.id`` picks one."""
+
+
+def figure_id(pf: ProblemFile) -> str:
+    """The ``figure.id`` of a problem file (validated)."""
+    fig = pf.section("figure")
+    if fig is None:
+        raise pf.root.error("a `figure:` section", "missing section", key="figure")
+    fig.mapping()
+    return Node(fig.value.get("id"), fig.source, "figure.id").string(FIGURE_IDS)
+
+
+def generate(pf: ProblemFile, out: Path) -> Artifact:
+    """Run the generator named by the file's ``figure.id`` into directory ``out``."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    return GENERATORS[figure_id(pf)](pf, out)

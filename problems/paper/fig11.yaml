@@ -1,0 +1,19 @@
+# Fig. 11: IC2 demonstration (Section 6.2): links normal (q1 = -90 deg,
+# q2 = 90 deg), 100 N for 0.1 s from t = 0.5 s at the tip of link 2, normal to
+# it; free joints against IC2. 11a: local reactions at joints 1 and 2;
+# 11b: IC2 joint motor torques and the base reaction-wheel torque.
+robot: ../table1_planar.yaml
+figure:
+  id: fig11
+  q_deg: [-90, 90]
+  impact:
+    link: 2
+    point: 1.0             # m, the tip of link 2
+    angle_deg: 90
+    force: 100             # N
+    start: 0.5             # s
+    duration: 0.1          # s
+  controllers: [free, ic2]
+  reaction_joints: [1, 2]
+  t_end: 0.8
+  step: 1.0e-3
