@@ -145,6 +145,56 @@ class Robot:
 
 
 # ---------------------------------------------------------------------- loading
+def inertia_tensor_problem(tensor) -> str | None:
+    """Why a 3x3 inertia tensor about a CM is not physical, or None when it is.
+
+    A rigid body's inertia tensor is symmetric and positive definite, and its
+    principal moments obey the triangle inequality I_1 <= I_2 + I_3 (each moment
+    is an integral of r^2 - r_k^2 over the mass; equality only for a flat body).
+
+    Parameters
+    ----------
+    tensor : sequence of 3 sequences of 3 floats
+        Inertia about the CM, kg m^2.
+    """
+    import numpy as np  # only this check needs it
+
+    I = np.asarray(tensor, dtype=float)
+    scale = float(np.abs(I).max())
+    tol = 1e-9 * scale
+    if not np.allclose(I, I.T, rtol=0.0, atol=tol):
+        return "a symmetric tensor"
+    moments = np.linalg.eigvalsh(0.5 * (I + I.T))
+    if not moments.min() > tol:
+        return f"a positive definite tensor (principal moments {', '.join(f'{m:.6g}' for m in moments)})"
+    a, b, c = moments
+    if c > a + b + tol:
+        return (f"principal moments obeying the triangle inequality I_3 <= I_1 + I_2 "
+                f"(got {c:.6g} > {a:.6g} + {b:.6g})")
+    return None
+
+
+def _inertia_z(node: Node) -> float:
+    """Planar inertia about the CM's z axis, kg m^2: a positive number or a full 3x3 tensor.
+
+    A 3x3 tensor (e.g. from CAD) must be physical (:func:`inertia_tensor_problem`) and
+    have z as a principal axis, since a planar model keeps only I_zz.
+    """
+    v = node.value
+    if isinstance(v, list) and len(v) == 3 and all(isinstance(r, list) for r in v):
+        rows = [Node(r, node.source, f"{node.key}[{i}]").vector(3, unit="kg m^2") for i, r in enumerate(v)]
+        why = inertia_tensor_problem(rows)
+        if why is not None:
+            raise node.error(f"a physical inertia tensor about the CM in kg m^2: {why}")
+        scale = max(abs(x) for r in rows for x in r)
+        if max(abs(rows[0][2]), abs(rows[1][2]), abs(rows[2][0]), abs(rows[2][1])) > 1e-9 * scale:
+            raise node.error("a tensor with z as a principal axis (I_xz = I_yz = 0) for a planar robot")
+        return rows[2][2]
+    if isinstance(v, list):
+        raise node.error("a positive number in kg m^2 (the z inertia about the CM) or a 3x3 tensor")
+    return node.number(unit="kg m^2", positive=True)
+
+
 def _angle_pair_deg(node: Node) -> tuple[float, float]:
     lo, hi = node.vector(2, unit="deg")
     if not lo < hi:
@@ -155,7 +205,7 @@ def _angle_pair_deg(node: Node) -> tuple[float, float]:
 def _base_from(node: Node) -> Base:
     node.mapping()
     mass = node.child("mass").number(unit="kg", positive=True)
-    inertia = node.child("inertia").number(unit="kg m^2", positive=True)
+    inertia = _inertia_z(node.child("inertia"))
     mount = node.child("mount").vector(2, unit="m")
     act = node.child("actuation", "free").string(BASE_ACTUATION)
     wheel = node.optional("wheel_torque_limit")
@@ -170,7 +220,7 @@ def _link_from(node: Node, index: int) -> Link:
     node.mapping()
     name = node.child("name", f"link{index + 1}").string()
     mass = node.child("mass").number(unit="kg", positive=True)
-    inertia = node.child("inertia").number(unit="kg m^2", positive=True)
+    inertia = _inertia_z(node.child("inertia"))
     cm_node = node.child("cm")
     cm = cm_node.number(unit="m")
     off_node = node.optional("cm_offset")

@@ -26,13 +26,16 @@ def load_yaml(path: str | Path) -> "Node":
     try:
         text = path.read_text()
     except OSError as exc:
-        raise ConfigError(src, "<file>", "a readable YAML file", raw=f"cannot read file ({exc.strerror})") from None
+        raise ConfigError(src, "<file>", "a readable YAML file",
+                          raw=f"expected a readable YAML file, got {exc.strerror or 'an unreadable file'}") from None
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}" if mark is not None else ""
-        raise ConfigError(src, "<file>", "valid YAML", raw=f"YAML syntax error{where}") from None
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+        problem = getattr(exc, "problem", None)
+        why = f" ({problem})" if problem else ""
+        raise ConfigError(src, "<file>", "valid YAML", raw=f"expected valid YAML, got a YAML syntax error{where}{why}") from None
     return Node(data, src, "", base_dir=path.parent)
 
 
@@ -72,7 +75,8 @@ class Node:
         self._used.add(name)
         if name not in self.value:
             if default is _MISSING:
-                raise ConfigError(self.source, self._child_key(name), "this key to be present", raw="missing required key")
+                raise ConfigError(self.source, self._child_key(name), "this required key",
+                                  raw="expected this required key, got nothing (missing required key)")
             return Node(default, self.source, self._child_key(name), self.base_dir)
         return Node(self.value[name], self.source, self._child_key(name), self.base_dir)
 
@@ -97,12 +101,15 @@ class Node:
         if extra:
             known = ", ".join(sorted(self._used)) or "none"
             raise ConfigError(self.source, self._child_key(str(extra[0])), f"one of the known keys ({known})",
-                              raw=f"unknown key (known keys here: {known})")
+                              raw=f"expected one of the known keys here ({known}), got unknown key {extra[0]!r}")
 
     # ------------------------------------------------------------- scalar types
     def number(self, *, unit: str, positive: bool = False, nonneg: bool = False,
                lo: float | None = None, hi: float | None = None) -> float:
         v = self.value
+        if isinstance(v, str):
+            # "30 kg": units are fixed by the key, never written in the value.
+            raise self.error(f"a bare number in {unit} (the unit is implied by the key, not written)")
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(float(v)):
             raise self.error(f"a finite number in {unit}")
         v = float(v)
