@@ -17,6 +17,8 @@ reaction wheel's theta_b, or thrusters) always take their entry of dtau.
 
 from __future__ import annotations
 
+import math
+
 import casadi as ca
 
 from .kinematics import angular_jacobian, body_angles, body_origins, body_point, cm_local, cm_positions, cross2, rot
@@ -141,3 +143,86 @@ def impact_response(robot: Robot, q, v, k: int, p_local, P, dtau, modes: tuple[s
     return dict(dv=dv, N=N, N_local=N_local, T=T, omega=omega, omega_eq7=omega7, lam=lam,
                 T_before=kinetic_energy(robot, q, v), T_after=kinetic_energy(robot, q, v + dv), dp=dp,
                 point=point)
+
+
+# ---------------------------------------------------------------------- analysis helpers
+def cm_line(robot: Robot, k: int) -> ca.DM:
+    """Unit vector along link k's joint-to-CM line, in link k's frame.
+
+    The CoP and the meaning of "normal impact" follow this line, not the link
+    axis, when the CM is off the axis (physics notes, "A CM off the link axis").
+    """
+    link = robot.links[k - 1]
+    return ca.DM([link.cm, link.cm_offset]) / link.rho
+
+
+def impact_direction(robot: Robot, q, k: int, phi):
+    """Inertial unit vector at angle ``phi`` (rad, counter-clockwise) from link k's joint-to-CM line.
+
+    ``phi = pi/2`` is a normal impact pushing towards the link's local +y side.
+    """
+    e = rot(body_angles(robot, q)[k]) @ cm_line(robot, k)
+    c, s = ca.cos(phi), ca.sin(phi)
+    return ca.vertcat(c * e[0] - s * e[1], s * e[0] + c * e[1])
+
+
+def single_body_prediction(robot: Robot, q, k: int, p_local, P) -> dict:
+    """The paper's single-body, fixed-pivot view of an impact on link k (eqs. 7-9, 36, 40).
+
+    The impact line crosses the joint-to-CM line at ``l_eff`` from the joint
+    (``l_eff = l`` for an impact point on that line); C_ID = m rho l_eff / I_o
+    (eq. 8), phi is the angle from the line to P (rad, in (-pi, pi]) and
+    Omega~ follows eq. (7) through :func:`dynamics.percussion.omega_tilde`.
+    For an impulse along the line (sin phi = 0) C_ID is undefined (reported
+    as NaN) and eq. (7) gives Omega~ = 1 whatever the point.
+
+    Returns a dict of expressions ``c_id``, ``phi``, ``r_tilde`` (eq. 40) and ``omega``.
+    """
+    from . import percussion  # noqa: PLC0415 - closed-form CoP theory, imported where it is used
+
+    link = robot.links[k - 1]
+    e_local = cm_line(robot, k)
+    R = rot(body_angles(robot, q)[k])
+    P_local = R.T @ P
+    along = ca.dot(e_local, P_local)
+    across = cross2(e_local, P_local)
+    phi = ca.atan2(across, along)
+    I_o = link.inertia + link.mass * link.rho**2
+    # C_ID sin(phi) |P| = m rho (p x P) / I_o: the moment of P about the joint, scaled.
+    moment = cross2(p_local, P_local)
+    degenerate = ca.fabs(across) <= 1e-14 * ca.sqrt(ca.dot(P, P))
+    c_id = ca.if_else(degenerate, math.nan, link.mass * link.rho * moment / (I_o * ca.if_else(degenerate, 1, across)))
+    omega = ca.if_else(degenerate, 1.0, percussion.omega_tilde(ca.if_else(degenerate, 1, c_id), phi))
+    return dict(c_id=c_id, phi=phi, r_tilde=(c_id - 1) / link.c_md, omega=omega)
+
+
+def analysis_response(robot: Robot, q, v, k: int, p_local, P, dtau, joints) -> dict:
+    """:func:`impact_response` plus what an analysis reports (symbolic).
+
+    ``joints`` is a tuple of joint modes, or ``"ic2"``: every joint actuated
+    with the IC2 torque impulses of :func:`ic2_torque_impulse` (impact on the
+    last link only) added to ``dtau``. Extra outputs: ``dtau_applied`` (the actuator
+    torque impulses applied, n_act), ``dL`` (angular momentum jump about the
+    inertial origin), ``c_id``, ``phi``, ``r_tilde``, ``omega_single`` (eq. 7 for
+    link k alone on a fixed joint).
+    """
+    from .inertia import momentum  # noqa: PLC0415
+
+    if joints == "ic2":
+        if k != robot.n:
+            raise ValueError(f"IC2 needs the impact on the last link ({robot.n}), got link {k}")
+        applied = dtau + ic2_torque_impulse(robot, q, p_local, P)
+        modes = ("actuated",) * robot.n
+    else:
+        applied = dtau
+        modes = tuple(joints)
+    out = impact_response(robot, q, v, k, p_local, P, applied, modes)
+    # Report only the torque impulses that act: a free or locked joint ignores its dtau entry.
+    mask = [1.0 if dof < 3 or modes[dof - 3] == "actuated" else 0.0 for dof in robot.actuated]
+    out["dtau_applied"] = ca.DM(mask) * applied
+    _, L0 = momentum(robot, q, v)
+    _, L1 = momentum(robot, q, v + out["dv"])
+    out["dL"] = L1 - L0
+    single = single_body_prediction(robot, q, k, p_local, P)
+    out.update(c_id=single["c_id"], phi=single["phi"], r_tilde=single["r_tilde"], omega_single=single["omega"])
+    return out

@@ -181,10 +181,76 @@ class Multibody:
         return ca.Function("ic2", [self.q, p, P], [_imp.ic2_torque_impulse(self.robot, self.q, p, P)],
                            ["q", "p", "P"], ["dtau"])
 
+    ANALYSIS_OUTPUTS = ("dv", "N", "N_local", "T", "omega", "omega_eq7", "lam", "T_before", "T_after", "dp",
+                        "point", "dtau_applied", "dL", "c_id", "phi", "r_tilde", "omega_single")
+
+    def impact_analysis(self, k: int, joints: tuple[str, ...] | str = "free") -> ca.Function:
+        """Function analysis_k_<modes>: :meth:`impact` plus what ``preimpact analyze`` reports.
+
+        ``joints`` is as for :meth:`impact`, or ``"ic2"`` (impact on the last link; every joint
+        actuated with the IC2 torque impulses of :attr:`ic2` added to the input dtau).
+        Inputs q, v, p (body-k frame, m), P (inertial, N s), dtau (n_act, N m s).
+        Outputs those of :meth:`impact` and point (inertial impact point, m), dtau_applied (the actuator
+        torque impulses applied), dL (angular momentum jump about the origin, N m s), c_id, phi
+        (rad, from the joint-to-CM line to P), r_tilde and omega_single (eq. 7 for link k alone
+        on a fixed joint).
+        """
+        self._check_link(k)
+        modes = "ic2" if joints == "ic2" else self._modes(joints)
+        if modes == "ic2" and k != self.robot.n:
+            raise ModelError(f"IC2 compensates an impact on the last link ({self.robot.n}), got link {k}")
+        key = ("analysis", k, modes)
+        if key not in self._cache:
+            p = ca.SX.sym("p", 2)
+            P = ca.SX.sym("P", 2)
+            dtau = ca.SX.sym("dtau", len(self.robot.actuated))
+            out = _imp.analysis_response(self.robot, self.q, self.v, k, p, P, dtau, modes)
+            names = list(self.ANALYSIS_OUTPUTS)
+            tag = "ic2" if modes == "ic2" else "_".join(m[0] for m in modes)
+            self._cache[key] = ca.Function(f"analysis_{k}_{tag}", [self.q, self.v, p, P, dtau],
+                                           [out[nm] for nm in names], ["q", "v", "p", "P", "dtau"], names)
+        return self._cache[key]
+
+    def impact_direction(self, k: int) -> ca.Function:
+        """Function direction_k: (q, phi) -> u, the inertial unit vector at angle phi (rad, CCW) from
+        link k's joint-to-CM line (phi = pi/2: a normal impact towards the link's local +y)."""
+        self._check_link(k)
+        key = ("direction", k)
+        if key not in self._cache:
+            phi = ca.SX.sym("phi")
+            self._cache[key] = ca.Function(f"direction_{k}", [self.q, phi],
+                                           [_imp.impact_direction(self.robot, self.q, k, phi)], ["q", "phi"], ["u"])
+        return self._cache[key]
+
+    def impact_scan(self, k: int, joints: tuple[str, ...] | str = "free") -> ca.Function:
+        """Function scan_k_<modes>: Omega~ of an impact at distance s along link k's joint-to-CM line.
+
+        Inputs q, v, s (m from the joint), phi (rad from that line, CCW), impulse (N s), dtau.
+        Outputs omega (n, exact), omega_eq7 (n, fixed-pivot chain) and omega_single (eq. 7 for
+        link k). Cheap to ``map`` over a grid of (s, phi).
+        """
+        f = self.impact_analysis(k, joints)
+        key = ("scan", k, f.name())
+        if key not in self._cache:
+            s, phi, mag = ca.SX.sym("s"), ca.SX.sym("phi"), ca.SX.sym("impulse")
+            dtau = ca.SX.sym("dtau", len(self.robot.actuated))
+            p = s * _imp.cm_line(self.robot, k)
+            P = mag * _imp.impact_direction(self.robot, self.q, k, phi)
+            out = f(q=self.q, v=self.v, p=p, P=P, dtau=dtau)
+            self._cache[key] = ca.Function(f"scan_{f.name()}", [self.q, self.v, s, phi, mag, dtau],
+                                           [out["omega"], out["omega_eq7"], out["omega_single"]],
+                                           ["q", "v", "s", "phi", "impulse", "dtau"],
+                                           ["omega", "omega_eq7", "omega_single"])
+        return self._cache[key]
+
     # ----------------------------------------------------------- helpers
     def _check_body(self, k: int) -> None:
         if not (isinstance(k, int) and 0 <= k <= self.robot.n):
             raise ModelError(f"body index must be an integer in 0..{self.robot.n}, got {k!r}")
+
+    def _check_link(self, k: int) -> None:
+        if not (isinstance(k, int) and not isinstance(k, bool) and 1 <= k <= self.robot.n):
+            raise ModelError(f"link index must be an integer in 1..{self.robot.n}, got {k!r}")
 
     def _modes(self, modes) -> tuple[str, ...]:
         if isinstance(modes, str):
