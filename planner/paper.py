@@ -146,6 +146,8 @@ def _point_values(node: Node, link, where_cop: float) -> list[tuple[float, bool]
         sub = Node(v, node.source, f"{node.key}[{i}]" if isinstance(node.value, list) else node.key)
         if v == "cop":
             out.append((where_cop, True))
+        elif isinstance(v, str):
+            raise sub.error("a distance in m from the link's joint, or cop (the link's CoP)")
         else:
             x = sub.number(unit="m (or cop)", positive=True)
             if x > link.length + 1e-12:
@@ -397,27 +399,67 @@ def _impulse_case(mb: Multibody, spec: ImpactSpec, case: ImpactCase, controller:
             "tau": dtau / spec.duration}
 
 
-def _simulate(robot: Robot, spec: ImpactSpec, case: ImpactCase, controller: str):
-    """Time-domain run of one case, or None while :mod:`planner.simulation` is not available."""
+def _simulate(robot: Robot, spec: ImpactSpec, case: ImpactCase) -> dict | None:
+    """Time-domain runs of one case under every controller of the figure (planner.simulation).
+
+    Returns controller name -> SimulationResult, or None when the simulation
+    module is not installed (the figure then shows the impulse model only).
+    The pulse is rectangular, its direction fixed in space at its start.
+    """
     try:
-        from . import simulation  # noqa: F401
+        from .simulation import ForcePulse, Scenario, simulate_many
     except ImportError:
         return None
-    return None
+    q, v, _, _ = _impact_geometry(robot, spec, case)
+    pulse = ForcePulse(link=spec.link, s=case.point, magnitude=spec.force, duration=spec.duration, t0=spec.start,
+                       angle=case.angle, shape="rect", frame="space")
+    sc = Scenario(q0=list(q), v0=list(v), t_end=spec.t_end, impact=pulse, dt_out=spec.step)
+    runs = simulate_many(robot, sc, list(spec.controllers))
+    for name, res in runs.items():
+        if not res.success:
+            raise FigureError(f"{spec.link}: simulation of case {case.label!r} under {name} failed: {res.message}")
+    return runs
 
 
-def _impact_figure(pf: ProblemFile, out: Path, fid: str) -> tuple[Artifact, ImpactSpec, list]:
+@dataclass
+class CaseResult:
+    """Impulse-model and (when available) time-domain results of one case and controller."""
+
+    case: ImpactCase
+    controller: str
+    impulse: dict
+    sim: object | None
+
+    def window(self, spec: ImpactSpec) -> np.ndarray:
+        t = np.asarray(self.sim.t)
+        return (t >= spec.start - 1e-12) & (t <= spec.start + spec.duration + 1e-12)
+
+    def reaction(self, j: int) -> np.ndarray:
+        """Local reaction force at joint j over time, 2 x N, N."""
+        return np.asarray(self.sim.N_local)[:, j - 1, :]
+
+    def peak_impact(self, spec: ImpactSpec, j: int) -> float:
+        """Largest |N_j| during the pulse, N (from the plotted samples)."""
+        return float(np.max(np.linalg.norm(self.reaction(j)[:, self.window(spec)], axis=0)))
+
+    def mean_impact(self, spec: ImpactSpec, j: int) -> float:
+        """|reaction impulse over the pulse| / duration, N (the simulation's own window integral)."""
+        return float(np.asarray(self.sim.metrics["reaction_impulse"]).ravel()[j - 1]) / spec.duration
+
+
+def _impact_figure(pf: ProblemFile, out: Path, fid: str) -> tuple[Artifact, ImpactSpec, list[CaseResult]]:
     """Run every case of an impact figure; write the impulse-level CSV shared by Figs. 10-12."""
     spec = _impact_spec(pf, fid)
     robot = pf.robot
     mb = Multibody(robot)
     art = Artifact(fid, str(pf.path))
-    results = []
+    results: list[CaseResult] = []
     rows = []
     for case in spec.cases:
+        sims = _simulate(robot, spec, case)
         for ctrl in spec.controllers:
             imp = _impulse_case(mb, spec, case, ctrl)
-            results.append((case, ctrl, imp))
+            results.append(CaseResult(case, ctrl, imp, None if sims is None else sims[ctrl]))
             row = [case.label, case.point, math.degrees(case.angle), ctrl]
             for j in spec.reaction_joints:
                 nx, ny = imp["N_local"][:, j - 1]
@@ -429,6 +471,7 @@ def _impact_figure(pf: ProblemFile, out: Path, fid: str) -> tuple[Artifact, Impa
         header += [f"N{j}_x_mean [N]", f"N{j}_y_mean [N]", f"N{j}_mean_norm [N]", f"omega_tilde_{j} [-]"]
     header += [f"tau_{_dof_name(robot, d)}_mean [N m]" for d in robot.actuated]
     art.files.append(_write_csv(out / f"{fid}_impulse.csv", header, rows))
+    art.values["time_domain"] = float(results[0].sim is not None)
     return art, spec, results
 
 
@@ -440,29 +483,85 @@ def _sweep_value(spec: ImpactSpec, case: ImpactCase) -> float:
     return math.degrees(case.angle) if spec.sweep == "angle" else case.point
 
 
+def _time_series_csv(path: Path, spec: ImpactSpec, results: list[CaseResult], joints, robot: Robot,
+                     torques: bool) -> Path:
+    """Long-format time series: one row per case, controller and sample."""
+    header = ["case [-]", "point [m]", "angle [deg]", "controller [-]", "t [s]"]
+    for j in joints:
+        header += [f"N{j}_x [N]", f"N{j}_y [N]", f"N{j}_norm [N]"]
+    if torques:
+        header += [f"tau_{_dof_name(robot, d)} [N m]" for d in robot.actuated]
+    rows = []
+    for r in results:
+        t = np.asarray(r.sim.t)
+        cols = [t]
+        for j in joints:
+            n = r.reaction(j)
+            cols += [n[0], n[1], np.linalg.norm(n, axis=0)]
+        if torques:
+            cols += list(np.asarray(r.sim.tau).reshape(len(robot.actuated), -1))
+        for k in range(len(t)):
+            rows.append([r.case.label, r.case.point, math.degrees(r.case.angle), r.controller]
+                        + [float(c[k]) for c in cols])
+    return _write_csv(path, header, rows)
+
+
 def _reaction_sweep(pf: ProblemFile, out: Path, fid: str, title: str) -> Artifact:
-    """Figs. 10a-c: local reaction force at one joint against the swept impact parameter."""
+    """Figs. 10a-c: local reaction force at one joint over time, one curve per swept impact parameter."""
     art, spec, results = _impact_figure(pf, out, fid)
     j = spec.reaction_joints[0]
-    xs = np.array([_sweep_value(spec, c) for c, _, _ in results])
-    mags = np.array([math.hypot(*r["N_local"][:, j - 1]) for _, _, r in results])
-    nx = np.array([r["N_local"][0, j - 1] for _, _, r in results])
-    ny = np.array([r["N_local"][1, j - 1] for _, _, r in results])
-    order = np.argsort(xs)
-    xlabel = "impact angle (deg)" if spec.sweep == "angle" else f"impact point on link {spec.link} (m)"
-    f, ax = plt.subplots(figsize=(7, 4.5))
-    ax.plot(xs[order], nx[order], "o-", label=f"N{j} local x")
-    ax.plot(xs[order], ny[order], "s-", label=f"N{j} local y")
-    ax.plot(xs[order], mags[order], "k^-", label=f"|N{j}|")
-    ax.set(xlabel=xlabel, ylabel="pulse-mean reaction force (N)",
-           title=f"{title} (impulse model: reaction impulse / duration)")
-    ax.legend(fontsize=8)
-    ax.grid(alpha=0.3)
-    art.files.append(_save(f, out / f"{fid}.png"))
-    i = int(np.argmin(mags))
+    xs = np.array([_sweep_value(spec, r.case) for r in results])
+    imp = np.array([math.hypot(*r.impulse["N_local"][:, j - 1]) for r in results])
+    order = np.argsort(xs, kind="stable")
     unit = "deg" if spec.sweep == "angle" else "m"
-    art.values.update(argmin=float(xs[i]), min_reaction=float(mags[i]), max_reaction=float(mags.max()))
-    art.key[f"argmin |N{j}|"] = f"{xs[i]:.4g} {unit} ({mags[i]:.3g} N vs max {mags.max():.4g} N)"
+    xlabel = "impact angle (deg)" if spec.sweep == "angle" else f"impact point on link {spec.link} (m)"
+    timed = results[0].sim is not None
+    if timed:
+        art.files.append(_time_series_csv(out / f"{fid}.csv", spec, results, [j], pf.robot, torques=False))
+        peak = np.array([r.peak_impact(spec, j) for r in results])
+        mean = np.array([r.mean_impact(spec, j) for r in results])
+        art.files.append(_write_csv(out / f"{fid}_summary.csv",
+                                    ["case [-]", "point [m]", "angle [deg]", f"N{j}_peak_impact [N]",
+                                     f"N{j}_mean_impact [N]", f"N{j}_impulse_model_mean [N]"],
+                                    [[r.case.label, r.case.point, math.degrees(r.case.angle), pk, mn, im]
+                                     for r, pk, mn, im in zip(results, peak, mean, imp)]))
+        f, axes = plt.subplots(1, 3, figsize=(15, 4.3))
+        cmap = plt.get_cmap("viridis")
+        for n, i in enumerate(order):
+            r = results[i]
+            t = np.asarray(r.sim.t)
+            nl = r.reaction(j)
+            style = dict(color="C3", lw=2.2) if r.case.at_cop and spec.sweep == "point" else \
+                dict(color=cmap(n / max(len(order) - 1, 1)), lw=1.2)
+            axes[0].plot(t, nl[0], label=r.case.label, **style)
+            axes[1].plot(t, nl[1], label=r.case.label, **style)
+        for ax, comp in zip(axes[:2], ("x (along link)", "y (normal)")):
+            ax.axvspan(spec.start, spec.start + spec.duration, color="0.9")
+            ax.set(xlabel="t (s)", ylabel=f"N{j} local {comp} (N)")
+            ax.grid(alpha=0.3)
+        axes[0].legend(fontsize=7, ncol=2)
+        axes[2].plot(xs[order], peak[order], "ko-", label="peak during pulse (simulation)")
+        axes[2].plot(xs[order], mean[order], "s--", color="C0", label="pulse mean (simulation)")
+        axes[2].plot(xs[order], imp[order], "x:", color="C1", label="pulse mean (impulse model)")
+        axes[2].set(xlabel=xlabel, ylabel=f"|N{j}| (N)")
+        axes[2].legend(fontsize=8)
+        axes[2].grid(alpha=0.3)
+        f.suptitle(f"{title}: free joints, {spec.force:g} N for {spec.duration:g} s")
+        metric = peak
+    else:
+        f, ax = plt.subplots(figsize=(7, 4.5))
+        ax.plot(xs[order], imp[order], "k^-", label=f"|N{j}|")
+        ax.set(xlabel=xlabel, ylabel="pulse-mean reaction force (N)",
+               title=f"{title} (impulse model only: simulation unavailable)")
+        ax.grid(alpha=0.3)
+        metric = imp
+    art.files.append(_save(f, out / f"{fid}.png"))
+    i = int(np.argmin(metric))
+    art.values.update(argmin=float(xs[i]), min_reaction=float(metric[i]), max_reaction=float(metric.max()),
+                      impulse_max=float(imp.max()), impulse_min=float(imp.min()))
+    what = "peak" if timed else "impulse-model"
+    art.key[f"argmin {what} |N{j}|"] = f"{xs[i]:.4g} {unit} ({metric[i]:.3g} N vs max {metric.max():.4g} N)"
+    art.key[f"impulse model |N{j}|"] = f"{imp.min():.2g} .. {imp.max():.4g} N"
     return art
 
 
@@ -482,29 +581,64 @@ def fig10c(pf: ProblemFile, out: Path) -> Artifact:
 
 
 def fig11(pf: ProblemFile, out: Path) -> Artifact:
-    """Fig. 11: free joints against IC2, reactions at joints 1-2 (a) and IC2 torques (b)."""
+    """Fig. 11: free joints against IC2, reactions at joints 1-2 (a) and IC2 motor/wheel torques (b)."""
     art, spec, results = _impact_figure(pf, out, "fig11")
-    by_ctrl = {ctrl: r for _, ctrl, r in results}
-    f, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.2))
-    labels, width = [], 0.8 / len(by_ctrl)
-    for ci, (ctrl, r) in enumerate(by_ctrl.items()):
-        vals = [math.hypot(*r["N_local"][:, j - 1]) for j in spec.reaction_joints]
-        a1.bar(np.arange(len(vals)) + ci * width, vals, width, label=ctrl)
-    a1.set_xticks(np.arange(len(spec.reaction_joints)) + 0.4 - width / 2, [f"joint {j}" for j in spec.reaction_joints])
-    a1.set(ylabel="pulse-mean |reaction| (N)", title="(a) reactions")
-    a1.legend()
-    if "ic2" in by_ctrl:
-        tau = by_ctrl["ic2"]["tau"]
-        a2.bar([_dof_name(pf.robot, d) for d in pf.robot.actuated], tau)
-        a2.set(ylabel="pulse-mean torque (N m)", title="(b) IC2 torques")
-    f.suptitle("Fig. 11: IC2 demonstration (impulse model)")
-    art.files.append(_save(f, out / "fig11.png"))
-    if "free" in by_ctrl and "ic2" in by_ctrl:
-        for j in spec.reaction_joints:
-            fr = math.hypot(*by_ctrl["free"]["N_local"][:, j - 1])
-            ic = math.hypot(*by_ctrl["ic2"]["N_local"][:, j - 1])
-            art.values[f"free_{j}"], art.values[f"ic2_{j}"] = fr, ic
-            art.key[f"|N{j}| free -> IC2"] = f"{fr:.4g} N -> {ic:.3g} N"
+    robot = pf.robot
+    by_ctrl = {r.controller: r for r in results}
+    if results[0].sim is None:
+        f, ax = plt.subplots(figsize=(6, 4))
+        for ci, (ctrl, r) in enumerate(by_ctrl.items()):
+            vals = [math.hypot(*r.impulse["N_local"][:, j - 1]) for j in spec.reaction_joints]
+            ax.bar(np.arange(len(vals)) + 0.4 * ci, vals, 0.4, label=ctrl)
+        ax.set(ylabel="pulse-mean |reaction| (N)", title="Fig. 11 (impulse model only: simulation unavailable)")
+        ax.legend()
+        art.files.append(_save(f, out / "fig11.png"))
+        return art
+    art.files.append(_time_series_csv(out / "fig11a.csv", spec, results, spec.reaction_joints, robot, torques=False))
+    ic2 = [r for r in results if r.controller == "ic2"]
+    if ic2:
+        art.files.append(_time_series_csv(out / "fig11b.csv", spec, ic2, [], robot, torques=True))
+    nj = len(spec.reaction_joints)
+    f, axes = plt.subplots(nj, 2, figsize=(11, 3.2 * nj), squeeze=False)
+    for row, j in enumerate(spec.reaction_joints):
+        for col, comp in enumerate(("x", "y")):
+            ax = axes[row, col]
+            for r in results:
+                ax.plot(np.asarray(r.sim.t), r.reaction(j)[col], label=r.controller,
+                        lw=1.6 if r.controller == "ic2" else 1.1)
+            ax.axvspan(spec.start, spec.start + spec.duration, color="0.9")
+            ax.set(xlabel="t (s)", ylabel=f"N{j} local {comp} (N)")
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=8)
+    f.suptitle(f"Fig. 11a: joint reactions, {spec.force:g} N for {spec.duration:g} s at {spec.cases[0].point:g} m "
+               f"on link {spec.link}")
+    art.files.append(_save(f, out / "fig11a.png"))
+    if ic2:
+        f, ax = plt.subplots(figsize=(7, 4.2))
+        tau = np.asarray(ic2[0].sim.tau).reshape(len(robot.actuated), -1)
+        for i, d in enumerate(robot.actuated):
+            ax.plot(np.asarray(ic2[0].sim.t), tau[i], label=_dof_name(robot, d))
+        ax.axvspan(spec.start, spec.start + spec.duration, color="0.9")
+        ax.set(xlabel="t (s)", ylabel="torque (N m)", title="Fig. 11b: IC2 joint motor and reaction-wheel torques")
+        ax.legend(fontsize=8)
+        ax.grid(alpha=0.3)
+        art.files.append(_save(f, out / "fig11b.png"))
+    rows = []
+    for j in spec.reaction_joints:
+        row = [j]
+        for ctrl in spec.controllers:
+            r = by_ctrl[ctrl]
+            pk, mn = r.peak_impact(spec, j), r.mean_impact(spec, j)
+            post = float(np.asarray(r.sim.metrics["peak_post"]).ravel()[j - 1])
+            art.values[f"{ctrl}_peak_{j}"], art.values[f"{ctrl}_mean_{j}"], art.values[f"{ctrl}_post_{j}"] = pk, mn, post
+            row += [pk, mn, post]
+        rows.append(row)
+        if "free" in by_ctrl and "ic2" in by_ctrl:
+            fr, ic = art.values[f"free_peak_{j}"], art.values[f"ic2_peak_{j}"]
+            art.values[f"reduction_{j}"] = 1.0 - ic / fr
+            art.key[f"peak |N{j}| in pulse free -> IC2"] = f"{fr:.4g} -> {ic:.3g} N ({100 * (1 - ic / fr):.1f}% less)"
+    header = ["joint [-]"] + [f"{c}_{m} [N]" for c in spec.controllers for m in ("peak_impact", "mean_impact", "peak_post")]
+    art.files.append(_write_csv(out / "fig11_summary.csv", header, rows))
     return art
 
 
@@ -512,27 +646,61 @@ def fig12(pf: ProblemFile, out: Path) -> Artifact:
     """Fig. 12: IC2 joint and wheel torques for various impact points on link 2."""
     art, spec, results = _impact_figure(pf, out, "fig12")
     robot = pf.robot
-    xs = np.array([c.point for c, ctrl, _ in results if ctrl == "ic2"])
-    taus = np.array([r["tau"] for _, ctrl, r in results if ctrl == "ic2"])
-    order = np.argsort(xs)
-    f, ax = plt.subplots(figsize=(7, 4.5))
-    for i, d in enumerate(robot.actuated):
-        ax.plot(xs[order], taus[order, i], "o-", label=_dof_name(robot, d))
+    ic2 = sorted([r for r in results if r.controller == "ic2"], key=lambda r: r.case.point)
+    xs = np.array([r.case.point for r in ic2])
+    imp_tau = np.array([r.impulse["tau"] for r in ic2])
     lcop = robot.links[spec.link - 1].l_cop
-    ax.axvline(lcop, color="k", ls=":", label=f"CoP {lcop:.4f} m")
-    ax.axhline(0, color="k", lw=0.5)
-    ax.set(xlabel=f"impact point on link {spec.link} (m)", ylabel="pulse-mean IC2 torque (N m)",
-           title="Fig. 12: IC2 torques vs impact point (impulse model)")
-    ax.legend(fontsize=8)
-    ax.grid(alpha=0.3)
-    art.files.append(_save(f, out / "fig12.png"))
     jcol = robot.actuated.index(2 + spec.link)
-    t = taus[order, jcol]
-    x = xs[order]
-    cross = _zero_crossings(x, t)
+    if ic2 and ic2[0].sim is not None:
+        art.files.append(_time_series_csv(out / "fig12.csv", spec, ic2, [], robot, torques=True))
+        mean_tau = np.array([np.mean(np.asarray(r.sim.tau).reshape(len(robot.actuated), -1)[:, r.window(spec)], axis=1)
+                             for r in ic2])
+        art.files.append(_write_csv(out / "fig12_summary.csv",
+                                    ["case [-]", "point [m]"]
+                                    + [f"tau_{_dof_name(robot, d)}_mean_impact [N m]" for d in robot.actuated]
+                                    + [f"tau_{_dof_name(robot, d)}_impulse_model [N m]" for d in robot.actuated],
+                                    [[r.case.label, r.case.point] + list(m) + list(im)
+                                     for r, m, im in zip(ic2, mean_tau, imp_tau)]))
+        f, (a1, a2) = plt.subplots(1, 2, figsize=(12, 4.3))
+        cmap = plt.get_cmap("coolwarm")
+        for n, r in enumerate(ic2):
+            tau = np.asarray(r.sim.tau).reshape(len(robot.actuated), -1)
+            a1.plot(np.asarray(r.sim.t), tau[jcol], color="k" if r.case.at_cop else cmap(n / max(len(ic2) - 1, 1)),
+                    lw=2 if r.case.at_cop else 1.2, label=r.case.label)
+        a1.axvspan(spec.start, spec.start + spec.duration, color="0.93")
+        a1.set(xlabel="t (s)", ylabel=f"joint-{spec.link} torque (N m)", title="IC2 motor torque over time")
+        a1.legend(fontsize=7, ncol=2)
+        a1.grid(alpha=0.3)
+        for i, d in enumerate(robot.actuated):
+            a2.plot(xs, mean_tau[:, i], "o-", label=f"{_dof_name(robot, d)} (simulation)")
+        a2.plot(xs, imp_tau[:, jcol], "kx:", label="eq. 52 impulse model")
+        a2.axvline(lcop, color="k", ls=":", lw=1)
+        a2.axhline(0, color="k", lw=0.5)
+        a2.set(xlabel=f"impact point on link {spec.link} (m)", ylabel="mean torque during the pulse (N m)",
+               title=f"mean over the pulse; CoP at {lcop:.4f} m")
+        a2.legend(fontsize=7)
+        a2.grid(alpha=0.3)
+        f.suptitle("Fig. 12: IC2 joint motor and reaction-wheel torques for various impact points")
+        t = mean_tau[:, jcol]
+    else:
+        f, ax = plt.subplots(figsize=(7, 4.5))
+        for i, d in enumerate(robot.actuated):
+            ax.plot(xs, imp_tau[:, i], "o-", label=_dof_name(robot, d))
+        ax.axvline(lcop, color="k", ls=":")
+        ax.set(xlabel=f"impact point on link {spec.link} (m)", ylabel="pulse-mean IC2 torque (N m)",
+               title="Fig. 12 (impulse model only: simulation unavailable)")
+        ax.legend(fontsize=8)
+        t = imp_tau[:, jcol]
+    art.files.append(_save(f, out / "fig12.png"))
+    cross = _zero_crossings(xs, t)
     if cross:
         art.values["zero_crossing"] = cross[0]
         art.key[f"joint-{spec.link} torque sign change"] = f"{cross[0]:.4f} m (CoP {lcop:.4f} m)"
+    at = [i for i, r in enumerate(ic2) if r.case.at_cop]
+    if at:
+        art.values["tau_at_cop"] = float(t[at[0]])
+        art.values["tau_max_abs"] = float(np.max(np.abs(t)))
+        art.key["torque at CoP / max"] = f"{t[at[0]]:.3g} / {np.max(np.abs(t)):.4g} N m"
     return art
 
 

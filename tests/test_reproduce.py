@@ -139,3 +139,80 @@ def test_fig6_points_b_c_at_eq7_not_the_misprint(closed_form):
         p = math.radians(float(name.split("phi=")[1].split("deg")[0]))
         np.testing.assert_allclose(data[:, j], eq7(data[:, 0], p), atol=1e-9)
     assert_png(closed_form / "fig6.png")
+
+
+# ----------------------------------------------------------------------------- bad input
+def _fig10a_with(tmp_path: Path, edit) -> Path:
+    """A problem directory holding one edited copy of fig10a.yaml (robot file alongside)."""
+    d = tmp_path / "paper"
+    d.mkdir()
+    shutil.copy(ROOT / "problems" / "table1_planar.yaml", tmp_path / "table1_planar.yaml")
+    data = yaml.safe_load((PAPER / "fig10a.yaml").read_text())
+    edit(data)
+    (d / "fig10a.yaml").write_text(yaml.safe_dump(data))
+    return d
+
+
+def _set(path, value):
+    def edit(data):
+        node = data
+        for k in path[:-1]:
+            node = node[k]
+        if value is _DELETE:
+            del node[path[-1]]
+        else:
+            node[path[-1]] = value
+    return edit
+
+
+_DELETE = object()
+
+
+@pytest.mark.parametrize("edit, match", [
+    (_set(["figure", "colour"], "red"), r"figure\.colour: expected one of the known keys.*got unknown key"),
+    (_set(["figure", "impact", "point"], [0.5, 1.5]), r"figure\.impact\.point\[1\]: expected a point on the link"),
+    (_set(["figure", "impact", "point"], "tip"), r"figure\.impact\.point: expected a distance in m from the link's joint, or cop"),
+    (_set(["figure", "impact", "angle_deg"], [60, 90]), r"figure\.impact\.angle_deg: expected a single angle"),
+    (_set(["figure", "impact", "angle_deg"], 0), r"figure\.impact\.angle_deg: expected impact angles in \(0, 180\)"),
+    (_set(["figure", "impact", "force"], -5), r"figure\.impact\.force: expected a positive number in N"),
+    (_set(["figure", "impact", "link"], 1), r"figure\.impact\.link: expected the last link \(2\)"),
+    (_set(["figure", "impact", "duration"], _DELETE), r"figure\.impact\.duration: expected this required key"),
+    (_set(["figure", "controllers"], ["free", "pid"]), r"figure\.controllers\[1\]: expected one of free, ic2"),
+    (_set(["figure", "reaction_joints"], [3]), r"figure\.reaction_joints\[0\]: expected an integer <= 2"),
+    (_set(["figure", "t_end"], 0.005), r"figure\.t_end: expected a time after the pulse ends"),
+    (_set(["figure", "step"], 0.01), r"figure\.step: expected a step at most a fifth"),
+    (_set(["figure", "q_deg"], [90]), r"figure\.q_deg: expected a list of 2 finite numbers in deg"),
+    (_set(["figure", "id"], "fig99"), r"figure\.id: expected one of table1, fig4"),
+    (_set(["figure"], _DELETE), r"figure: expected a `figure:` section"),
+    (_set(["figures"], {}), r"figures: expected a known section"),
+])
+def test_bad_problem_file_is_one_line_exit_2(tmp_path, capsys, edit, match):
+    d = _fig10a_with(tmp_path, edit)
+    code = main(["reproduce", "--out", str(tmp_path / "out"), "--problems", str(d), "--only", "fig10a"])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert "fig10a.yaml" in err
+    assert __import__("re").search(match, err), err
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["--only", "fig99"], r"--only: expected comma-separated ids from table1"),
+    (["--only", ","], r"--only: expected comma-separated ids"),
+    (["--problems", "/nonexistent/dir"], r"--problems: no such directory"),
+])
+def test_bad_command_line_is_one_line_exit_2(tmp_path, capsys, argv, match):
+    code = main(["reproduce", "--out", str(tmp_path / "out")] + argv)
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1
+    assert __import__("re").search(match, err), err
+
+
+def test_duplicate_figure_ids_and_missing_figure_are_rejected(tmp_path, capsys):
+    d = _fig10a_with(tmp_path, lambda data: None)
+    shutil.copy(d / "fig10a.yaml", d / "copy.yaml")
+    assert main(["reproduce", "--out", str(tmp_path / "o"), "--problems", str(d), "--only", "fig10a"]) == 2
+    assert "figure.id: expected an id not used by another file" in capsys.readouterr().err
+    (d / "copy.yaml").unlink()
+    assert main(["reproduce", "--out", str(tmp_path / "o"), "--problems", str(d), "--only", "fig11"]) == 2
+    assert "--only: expected figures that have a problem file here" in capsys.readouterr().err
