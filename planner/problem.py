@@ -22,7 +22,7 @@ Sections (units in the key name where they are not SI)::
     limits:       joint_limits_deg [[lo, hi] x n], rate_limits_deg [n], torque_limits [n] (N m),
                   wheel_torque_limit (N m); each defaults to the robot file's value
     base:         actuation: free | reaction_wheel (default: the robot's),
-                  position: fixed | free | {box: [[x_lo, x_hi], [y_lo, y_hi]]} (impact pose)
+                  position: fixed | cm | free | {box: [[x_lo, x_hi], [y_lo, y_hi]]} (impact pose)
     horizon:      time (s, fixed) or t_min, t_max (s, free final time); intervals
     objective:    omega_weights [n], base_jump_weight, effort, time, smooth, pose
     solver:       max_iter, tol, base_starts_deg, compile, stage2_max_iter
@@ -152,7 +152,13 @@ class Limits:
 
 @dataclass(frozen=True)
 class BasePlacement:
-    """Where the impact pose may put the base CM: ``fixed`` (at the initial position), ``free`` or ``box``."""
+    """Where the impact pose may put the base CM.
+
+    ``fixed``: at the initial base position. ``cm``: wherever puts the system CM where momentum
+    conservation carries it by the end of the horizon (c0 + p0 / m_total * T, T the fixed horizon
+    or the middle of [t_min, t_max]); exact for a free-floating robot with no external force.
+    ``free``: anywhere. ``box``: within [[x_lo, x_hi], [y_lo, y_hi]] m.
+    """
 
     position: str = "fixed"
     box: tuple[tuple[float, float], tuple[float, float]] | None = None
@@ -447,7 +453,7 @@ def _base(node: Node | None, robot: Robot) -> tuple[Robot, BasePlacement]:
                 raise r.error("[lo, hi] in m with lo <= hi")
         placement = BasePlacement("box", box)  # type: ignore[arg-type]
     else:
-        placement = BasePlacement(pos.string(("fixed", "free")))
+        placement = BasePlacement(pos.string(("fixed", "cm", "free")))
     if act != robot.base.actuation:
         robot = dataclasses.replace(robot, base=dataclasses.replace(robot.base, actuation=act))
     return robot, placement

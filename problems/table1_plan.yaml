@@ -1,6 +1,10 @@
 # Quick-start planning problem: the Table 1 robot strikes a target with the side of
 # link 2, anywhere on [0.1, 1.0] m, free joints. The optimum is the CoP (0.7167 m),
 # a normal impact, links normal to each other: zero exact reaction at both joints.
+# The target was placed where that pose can reach it with the system CM where
+# momentum conservation keeps it (base position: cm): the pose theta_b = 0,
+# q = [20, 90] deg, contact at l_cop; its contact point and link-2 normal are the
+# target point and normal below (6 decimals).
 robot: table1_planar.yaml
 initial:
   base_position: [0.0, 0.0]     # m
@@ -10,8 +14,8 @@ initial:
   base_rate_deg: 0.0            # deg/s
   rates_deg: [0.0, 0.0]         # deg/s
 target:
-  point: [1.0, 1.5]             # m, inertial
-  normal: [-1.0, 0.0]           # outward surface normal of the target
+  point: [1.194338, 1.529590]  # m, inertial
+  normal: [-0.939693, -0.342020]  # outward surface normal of the target
   velocity: [0.0, 0.0]          # m/s
   approach_speed: 0.05          # m/s along -normal at contact
 contact:
@@ -30,7 +34,7 @@ impact_mode:
   mode: free
 base:
   actuation: reaction_wheel
-  position: fixed
+  position: cm                  # system CM where momentum conservation puts it
 horizon:
   t_min: 5.0                    # s
   t_max: 20.0                   # s

@@ -1,0 +1,507 @@
+"""Stage 1: the impact pose NLP.
+
+Decision variables (named blocks, see :class:`Blocks`): the base CM position
+``base_xy`` (fixed by its bounds unless the problem frees it), the base attitude
+``theta_b``, the joint angles ``qj``, the contact distance ``s`` on the last link,
+and one non-negative slack per guideline residual (held at zero by its bounds
+when the guideline is hard). Constraints: the contact point [s, 0] of the last
+link coincides with the target point; the base CM and the inboard joints lie on
+the outward side of the target's surface; each guideline residual
+(:mod:`planner.guidelines`) stays within its tolerance up to its slack; in IC2
+mode the torque impulses respect ``torque_limit * duration``.
+
+Objective: sum_i w_i Omega~_i^2 with the exact multibody impulse model
+(``Multibody.impact`` called on the symbols, eq. 9's Omega~ from the
+Newton-Euler reaction impulses), plus w_b (m_b |dv_b| / |P|)^2, plus the soft
+guidelines' weighted slacks, plus a small centring term on the equality
+residuals so the pose sits in the middle of a tolerance band rather than at an
+arbitrary point of it.
+
+The NLP's structure depends only on the robot and the joint modes: every number
+of the problem (target, normal, impulse, tolerances, bounds, weights, hard or
+soft) is a parameter or a bound. It is built once with SX, its C code generated
+and compiled (cached on disk by a hash of that code, see
+:func:`dynamics.codegen.cache_dir`), and reused for every start and every
+problem with the same model.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+import subprocess
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from dynamics.codegen import CompileError, cache_dir, compiler
+from dynamics.errors import PreimpactError
+from dynamics.kinematics import body_origins, body_point
+from dynamics.multibody import Multibody
+
+from . import guidelines as G
+from .problem import BOUND_GUIDELINES, DESIGN_GUIDELINES, PlanProblem
+from .result import STATUS_FAILED, STATUS_INFEASIBLE, STATUS_OK, PoseResult
+
+#: Weight of the centring term on equality residuals (dimensionless, small next to Omega~^2).
+CENTRING_WEIGHT = 1e-4
+#: Penalty on the slacks of the hard guidelines when they are relaxed to find the least violation.
+RELAX_WEIGHT = 1e4
+#: Ipopt return statuses accepted as a converged solve.
+_CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+
+
+class Blocks:
+    """Named blocks of a stacked vector (decision variables, parameters or constraints).
+
+    ``add`` registers a block and returns its symbol (or stores an expression); ``stack``
+    returns the stacked vector; ``split`` maps a numeric stacked vector back to named arrays;
+    ``pack`` builds a numeric stacked vector from named values. No caller indexes by position.
+    """
+
+    def __init__(self, kind: str = "x"):
+        self.kind = kind
+        self._items: list[tuple[str, object]] = []
+
+    def add(self, name: str, size_or_expr) -> ca.SX:
+        if isinstance(size_or_expr, int):
+            expr = ca.SX.sym(f"{self.kind}_{name}", size_or_expr)
+        else:
+            expr = ca.reshape(ca.SX(size_or_expr), -1, 1)
+        self._items.append((name, expr))
+        return expr
+
+    def names(self) -> list[str]:
+        return [n for n, _ in self._items]
+
+    def size(self, name: str) -> int:
+        return dict(self._items)[name].numel()
+
+    def stack(self) -> ca.SX:
+        return ca.vertcat(*[e for _, e in self._items])
+
+    def split(self, vec) -> dict[str, np.ndarray]:
+        vec = np.asarray(vec, dtype=float).ravel()
+        out, k = {}, 0
+        for name, e in self._items:
+            out[name] = vec[k:k + e.numel()]
+            k += e.numel()
+        return out
+
+    def pack(self, values: dict, default: float = 0.0) -> np.ndarray:
+        parts = []
+        for name, e in self._items:
+            v = values.get(name, default)
+            parts.append(np.broadcast_to(np.asarray(v, dtype=float).ravel(), (e.numel(),)))
+        return np.concatenate(parts) if parts else np.zeros(0)
+
+
+#: Slack blocks: one per guideline residual group plus the geometric constraints.
+SLACKS = ("reach", "outside", "normal_links", "normal_impact", "cop", "omega_bound", "base_jump",
+          "base_rate_jump", "ic2_limit")
+
+
+@dataclass
+class PoseNLP:
+    """A built (and possibly compiled) stage-1 NLP for one robot and joint-mode set."""
+
+    solver: ca.Function
+    x: Blocks
+    p: Blocks
+    g: Blocks
+    build_time: float
+    compiled: bool
+    cache_hit: bool
+
+
+_MEMORY: dict = {}
+
+
+def _structure_key(problem: PlanProblem) -> tuple:
+    return (repr(problem.robot.links), repr(problem.robot.base), problem.impact_mode.joint_modes(problem.robot.n),
+            problem.impact_mode.is_ic2)
+
+
+def build_nlp(problem: PlanProblem, mb: Multibody | None = None, *, compile: bool | None = None) -> PoseNLP:
+    """The stage-1 NLP for ``problem``'s robot and joint modes (in-memory and on-disk cached).
+
+    Parameters
+    ----------
+    compile : bool, optional
+        Generate C and compile it (default: ``problem.solver.compile``); False interprets SX.
+    """
+    compile = problem.solver.compile if compile is None else compile
+    key = _structure_key(problem) + (compile,)
+    if key in _MEMORY:
+        nlp = _MEMORY[key]
+        return PoseNLP(nlp.solver, nlp.x, nlp.p, nlp.g, 0.0, nlp.compiled, True)
+    t0 = time.perf_counter()
+    robot = problem.robot
+    mb = mb if mb is not None else Multibody(robot)
+    n = robot.n
+    x, p, g = Blocks("x"), Blocks("p"), Blocks("g")
+    base_xy = x.add("base_xy", 2)
+    theta_b = x.add("theta_b", 1)
+    qj = x.add("qj", n)
+    s = x.add("s", 1)
+    sl = {}
+    sizes = dict(reach=2, outside=n, normal_links=max(n - 1, 0), normal_impact=1, cop=1, omega_bound=n,
+                 base_jump=1, base_rate_jump=1, ic2_limit=len(robot.actuated) if problem.impact_mode.is_ic2 else 0)
+    for name in SLACKS:
+        sl[name] = x.add(f"slack_{name}", sizes[name])
+
+    target = p.add("target", 2)
+    normal = p.add("normal", 2)
+    impulse = p.add("impulse", 1)
+    w_omega = p.add("w_omega", n)
+    w_base = p.add("w_base", 1)
+    w_slack = {name: p.add(f"w_{name}", 1) for name in SLACKS}
+    w_centre = p.add("w_centre", 1)
+    p_cm = p.add("cm_target", 2)
+
+    q = ca.vertcat(base_xy, theta_b, qj)
+    res, terms = G.residual_expressions(mb, problem, q, s, normal, impulse)
+    contact = body_point(robot, q, n, ca.vertcat(s, 0))
+
+    # Geometric constraints (hard unless relaxed): contact at the target, robot outside the target.
+    g.add("reach_lo", contact - target + sl["reach"])
+    g.add("reach_hi", contact - target - sl["reach"])
+    origins = body_origins(robot, q)  # base CM, joints 1..n
+    side = [ca.dot(origins[k] - target, normal) for k in range(n)]  # base CM and joints 1..n-1
+    g.add("outside", ca.vertcat(*side) + sl["outside"])
+    # System CM placement (active only for base position "cm"; infinite bounds otherwise).
+    g.add("cm", mb.system_cm(q) - p_cm)
+    # Equality-type guidelines: -tol <= r + slack and r - slack <= tol.
+    for name in ("normal_links", "normal_impact", "cop"):
+        r = res[name]
+        if r.numel() == 0:
+            continue
+        g.add(f"{name}_lo", r + sl[name])
+        g.add(f"{name}_hi", r - sl[name])
+    # Bound-type guidelines on squared quantities: value^2 - slack <= (bound + tol)^2.
+    for name in BOUND_GUIDELINES:
+        g.add(name, res[f"{name}_sq"] - sl[name])
+    if problem.impact_mode.is_ic2:
+        g.add("ic2_limit_lo", terms["dtau"] + sl["ic2_limit"])
+        g.add("ic2_limit_hi", terms["dtau"] - sl["ic2_limit"])
+
+    PP = impulse ** 2
+    f = ca.dot(w_omega, res["omega_bound_sq"])
+    f += w_base * robot.base.mass ** 2 * res["base_jump_sq"] / PP
+    for name in SLACKS:
+        if sl[name].numel():
+            f += w_slack[name] * ca.sum1(sl[name])
+    f += w_centre * (ca.sumsqr(res["normal_links"]) + ca.sumsqr(res["normal_impact"])
+                     + ca.sumsqr(res["cop"]) / robot.links[-1].length ** 2)
+
+    nlp = {"x": x.stack(), "p": p.stack(), "f": f, "g": g.stack()}
+    opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+            "ipopt.max_iter": problem.solver.max_iter, "ipopt.tol": problem.solver.tol,
+            "ipopt.acceptable_tol": 1e-8, "ipopt.mu_strategy": "adaptive", "ipopt.bound_relax_factor": 1e-10}
+    solver = ca.nlpsol("pose", "ipopt", nlp, opts)
+    compiled, hit = False, False
+    if compile:
+        solver, hit = _compiled(solver, opts)
+        compiled = True
+    built = PoseNLP(solver, x, p, g, time.perf_counter() - t0, compiled, hit)
+    _MEMORY[key] = built
+    return built
+
+
+def _compiled(solver: ca.Function, opts: dict) -> tuple[ca.Function, bool]:
+    """Generate the NLP's C code, compile it once per code hash (-O1), load it into Ipopt."""
+    cc = compiler()
+    if cc is None:
+        raise CompileError("no C compiler found (set CC, or install gcc); or set solver.compile: false")
+    with tempfile.TemporaryDirectory() as tmp:
+        src = Path(tmp) / "pose_nlp.c"
+        cwd = os.getcwd()
+        try:
+            os.chdir(tmp)
+            solver.generate_dependencies("pose_nlp.c")
+        finally:
+            os.chdir(cwd)
+        digest = hashlib.sha256(src.read_bytes()).hexdigest()[:16]
+        lib = cache_dir() / f"pose_nlp_{digest}.so"
+        hit = lib.exists()
+        if not hit:
+            part = lib.with_suffix(f".{os.getpid()}.part")
+            cmd = [cc, "-shared", "-fPIC", "-O1", str(src), "-o", str(part), "-lm"]
+            out = subprocess.run(cmd, capture_output=True, text=True)
+            if out.returncode != 0:
+                raise CompileError(f"C compiler failed on the pose NLP: {out.stderr.strip().splitlines()[-1:]}")
+            os.replace(part, lib)
+    return ca.nlpsol("pose", "ipopt", str(lib), opts), hit
+
+
+# ---------------------------------------------------------------------- numbers
+def _bounds(problem: PlanProblem, nlp: PoseNLP, relax: frozenset[str] = frozenset()):
+    """lbx, ubx, lbg, ubg and the parameter vector for one solve.
+
+    ``relax`` names the hard guidelines (and "reach"/"outside") whose slack is opened.
+    """
+    robot, n = problem.robot, problem.robot.n
+    gl = problem.guidelines
+    lim = problem.limits
+    x0b = np.asarray(problem.initial.q[0:2], dtype=float)
+    if problem.base.position == "fixed":
+        bxy_lo = bxy_hi = x0b
+    elif problem.base.position in ("free", "cm"):
+        bxy_lo, bxy_hi = np.full(2, -np.inf), np.full(2, np.inf)
+    else:
+        (xl, xh), (yl, yh) = problem.base.box
+        bxy_lo, bxy_hi = np.array([xl, yl]), np.array([xh, yh])
+    lbx = dict(base_xy=bxy_lo, theta_b=-np.inf, qj=np.asarray(lim.q_min), s=problem.contact.s_min)
+    ubx = dict(base_xy=bxy_hi, theta_b=np.inf, qj=np.asarray(lim.q_max), s=problem.contact.s_max)
+    weights = {}
+    for name in SLACKS:
+        present = name in gl or name in ("reach", "outside", "ic2_limit")
+        soft = (name in gl and not gl[name].hard) or name in relax
+        lbx[f"slack_{name}"] = 0.0
+        # An absent guideline's slack is pinned at 0; its constraint rows get infinite bounds below.
+        ubx[f"slack_{name}"] = np.inf if (present and soft) else 0.0
+        if name in relax:
+            weights[f"w_{name}"] = RELAX_WEIGHT
+        else:
+            weights[f"w_{name}"] = gl[name].weight if name in gl else 0.0
+
+    inf = np.inf
+    lbg: dict = {"reach_lo": 0.0, "reach_hi": -inf, "outside": 0.0}
+    ubg: dict = {"reach_lo": inf, "reach_hi": 0.0, "outside": inf}
+    cm_on = problem.base.position == "cm"
+    lbg["cm"], ubg["cm"] = (0.0, 0.0) if cm_on else (-inf, inf)
+    for name in ("normal_links", "normal_impact", "cop"):
+        tol = gl[name].tolerance if name in gl else inf
+        lbg[f"{name}_lo"], ubg[f"{name}_lo"] = -tol, inf
+        lbg[f"{name}_hi"], ubg[f"{name}_hi"] = -inf, tol
+    for name in BOUND_GUIDELINES:
+        lbg[name] = -inf
+        ubg[name] = (np.asarray(gl[name].bound) + gl[name].tolerance) ** 2 if name in gl else inf
+    if problem.impact_mode.is_ic2:
+        lim_ic2 = problem.ic2_impulse_limit
+        lbg["ic2_limit_lo"], ubg["ic2_limit_lo"] = -lim_ic2, inf
+        lbg["ic2_limit_hi"], ubg["ic2_limit_hi"] = -inf, lim_ic2
+    par = dict(target=problem.target.point, normal=problem.target.normal, impulse=problem.impact.impulse,
+               w_omega=problem.objective.omega_weights, w_base=problem.objective.base_jump_weight,
+               w_centre=CENTRING_WEIGHT, cm_target=cm_target(problem), **weights)
+    return (nlp.x.pack(lbx), nlp.x.pack(ubx), nlp.g.pack(lbg), nlp.g.pack(ubg), nlp.p.pack(par))
+
+
+def cm_target(problem: PlanProblem, mb: Multibody | None = None) -> np.ndarray:
+    """Where momentum conservation puts the system CM at contact: c0 + p0 / m_total * T (m).
+
+    T is the fixed horizon, or the middle of [t_min, t_max] for a free final time (stage 2
+    re-optimises the terminal pose for the time it finds).
+    """
+    mb = mb if mb is not None else _mb_for(problem)
+    q0, v0 = problem.initial.q, problem.initial.v
+    c0 = np.array(mb.system_cm(q0)).ravel()
+    p0 = np.array(mb.momentum(q0, v0)[0]).ravel()
+    h = problem.horizon
+    T = h.t_min if h.fixed else 0.5 * (h.t_min + h.t_max)
+    return c0 + p0 / problem.robot.total_mass * T
+
+
+_MB: dict = {}
+
+
+def _mb_for(problem: PlanProblem) -> Multibody:
+    key = (repr(problem.robot.links), repr(problem.robot.base))
+    if key not in _MB:
+        _MB[key] = Multibody(problem.robot)
+    return _MB[key]
+
+
+def starting_points(problem: PlanProblem, mb: Multibody) -> list[tuple[str, dict]]:
+    """Elbow up / elbow down (q_2..q_n = +-90 deg) x the base attitude offsets of ``solver.base_starts_deg``.
+
+    Joint 1 is turned so that the contact point points from joint 1 towards the target,
+    with s at the CoP clipped into the contact segment.
+    """
+    robot, n = problem.robot, problem.robot.n
+    q0 = np.asarray(problem.initial.q, dtype=float)
+    lim = problem.limits
+    s0 = float(np.clip(robot.links[-1].l_cop, problem.contact.s_min, problem.contact.s_max))
+    xy = q0[0:2].copy()
+    if problem.base.position == "box":
+        xy = np.clip(xy, [b[0] for b in problem.base.box], [b[1] for b in problem.base.box])
+    tgt = np.asarray(problem.target.point)
+    out = []
+    elbows = (("elbow up", 1.0), ("elbow down", -1.0)) if n > 1 else (("single link", 1.0),)
+    for label, sign in elbows:
+        for off in problem.solver.base_starts_deg:
+            th = q0[2] + math.radians(off)
+            qj = np.zeros(n)
+            qj[1:] = sign * math.pi / 2
+            qj = np.clip(qj, np.asarray(lim.q_min) + 1e-6, np.asarray(lim.q_max) - 1e-6)
+            q = np.concatenate([xy, [th], qj])
+            if problem.base.position == "cm":
+                q[0:2] += cm_target(problem, mb) - np.array(mb.system_cm(q)).ravel()
+            r, _, _ = mb.point(n)(q, [s0, 0.0])
+            j1 = np.array(mb.fk(q)[0]).reshape(2, n, order="F")[:, 0]
+            r = np.array(r).ravel()
+            want = math.atan2(*(tgt - j1)[::-1])
+            have = math.atan2(*(r - j1)[::-1])
+            q1 = math.atan2(math.sin(qj[0] + want - have), math.cos(qj[0] + want - have))
+            qj[0] = float(np.clip(q1, lim.q_min[0] + 1e-6, lim.q_max[0] - 1e-6))
+            if problem.base.position == "cm":  # joint 1's turn moved the CM: put it back
+                q[3:] = qj
+                q[0:2] += cm_target(problem, mb) - np.array(mb.system_cm(q)).ravel()
+            out.append((f"{label}, base {off:+g} deg", dict(base_xy=q[0:2].copy(), theta_b=th, qj=qj, s=s0)))
+    return out
+
+
+def _solve_once(problem, nlp, x0, bounds):
+    lbx, ubx, lbg, ubg, par = bounds
+    t0 = time.perf_counter()
+    sol = nlp.solver(x0=np.clip(x0, lbx, ubx), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, p=par)
+    dt = time.perf_counter() - t0
+    st = nlp.solver.stats()
+    return dict(x=nlp.x.split(np.array(sol["x"]).ravel()), f=float(sol["f"]), status=st["return_status"],
+                iterations=int(st["iter_count"]), time=dt)
+
+
+def _pose_result(problem, mb, run, label, timings) -> PoseResult:
+    xs = run["x"]
+    q = np.concatenate([xs["base_xy"], xs["theta_b"], xs["qj"]])
+    s = float(xs["s"][0])
+    rep = G.evaluate(problem, q, s, mb)
+    terms = rep.pop("_terms")
+    contact = np.array(mb.point(problem.robot.n)(q, [s, 0.0])[0]).ravel()
+    reach = float(np.linalg.norm(contact - np.asarray(problem.target.point)))
+    origins = np.array(mb.fk(q)[0]).reshape(2, problem.robot.n, order="F")
+    side = [float(np.dot(np.asarray(c) - problem.target.point, problem.target.normal))
+            for c in [q[0:2]] + [origins[:, k] for k in range(problem.robot.n - 1)]]
+    lim = problem.ic2_impulse_limit
+    ic2_excess = float(np.max(np.abs(terms["dtau"]))) - lim if problem.impact_mode.is_ic2 else -math.inf
+    geometric_ok = reach <= 1e-7 and min(side) >= -1e-7 and ic2_excess <= 1e-9
+    hard_ok = all(r.met for r in rep.values() if r.hard)
+    converged = run["status"] in _CONVERGED
+    return PoseResult(
+        success=bool(converged and geometric_ok and hard_ok), status=STATUS_OK, message="",
+        ipopt_status=run["status"], iterations=run["iterations"], timings=dict(timings), q=q, s=s, start=label,
+        objective=run["f"], contact_point=contact, reach_error=reach, outside_margin=min(side),
+        ic2_excess=ic2_excess, cop_distance=s - problem.robot.links[-1].l_cop, guidelines=rep,
+        omega=terms["omega"].ravel(), omega_eq7=terms["omega_eq7"].ravel(), dv=terms["dv"].ravel(),
+        dtau=terms["dtau"].ravel(), N=terms["N"], runner_up=None, violations=[], starts=[])
+
+
+def _distinct(a: PoseResult, b: PoseResult, tol: float = 1e-3) -> bool:
+    d = np.asarray(a.q) - np.asarray(b.q)
+    d[2:] = np.arctan2(np.sin(d[2:]), np.cos(d[2:]))
+    return bool(np.max(np.abs(d)) > tol or abs(a.s - b.s) > tol)
+
+
+def solve_pose(problem: PlanProblem, mb: Multibody | None = None, *, compile: bool | None = None) -> PoseResult:
+    """Solve stage 1 from every starting point; the best pose, with the runner-up attached.
+
+    Returns
+    -------
+    PoseResult
+        ``status`` 0 when a start meets every hard guideline (checked independently), 1 when
+        none can (``violations`` then lists the guidelines and the least violation found with
+        their slacks opened), 2 when the solver failed everywhere.
+    """
+    mb = mb if mb is not None else _mb_for(problem)
+    nlp = build_nlp(problem, mb, compile=compile)
+    timings = {"build": nlp.build_time, "solve": 0.0, "cache_hit": nlp.cache_hit, "compiled": nlp.compiled}
+    starts = starting_points(problem, mb)
+    bounds = _bounds(problem, nlp)
+    runs, total_iter = [], 0
+    t_solve = time.perf_counter()
+    for label, guess in starts:
+        run = _solve_once(problem, nlp, nlp.x.pack(guess), bounds)
+        total_iter += run["iterations"]
+        runs.append((label, run))
+    timings["solve"] = time.perf_counter() - t_solve
+    results = [_pose_result(problem, mb, run, label, timings) for label, run in runs]
+    for r in results:
+        r.starts = [dict(start=lbl, ipopt_status=run["status"], iterations=run["iterations"], objective=run["f"],
+                         time=run["time"]) for lbl, run in runs]
+    design = [g for g in results[0].guidelines.values() if g.kind == "design" and g.hard and not g.met]
+    ok = sorted([r for r in results if r.success], key=lambda r: r.objective)
+    if ok and not design:
+        best = ok[0]
+        best.runner_up = next((r for r in ok[1:] if _distinct(r, best)), None)
+        best.message = f"impact pose found from {len(ok)} of {len(starts)} starts"
+        best.iterations_total = total_iter
+        return best
+    return _least_violation(problem, mb, nlp, starts, timings, total_iter, design, results)
+
+
+def _least_violation(problem, mb, nlp, starts, timings, total_iter, design, results) -> PoseResult:
+    """Re-solve with hard guidelines relaxed to find which cannot be met and by how much.
+
+    First each hard guideline alone is relaxed (the others stay hard); if one such solve meets
+    everything else, that guideline is the culprit and its violation is the least found with the
+    rest held. Otherwise every hard guideline and the geometric constraints are relaxed together.
+    """
+    t0 = time.perf_counter()
+    start_log = results[0].starts
+    hard = [k for k, g in problem.guidelines.items() if g.hard and k not in DESIGN_GUIDELINES]
+    candidates: list[tuple[frozenset, PoseResult]] = []
+    plans = [frozenset([h]) for h in hard] + [frozenset(hard + ["reach", "outside"] +
+                                                         (["ic2_limit"] if problem.impact_mode.is_ic2 else []))]
+    for relax in plans:
+        bounds = _bounds(problem, nlp, relax)
+        best = None
+        for label, guess in starts:
+            run = _solve_once(problem, nlp, nlp.x.pack(guess), bounds)
+            total_iter += run["iterations"]
+            if run["status"] not in _CONVERGED:
+                continue
+            r = _pose_result(problem, mb, run, label, timings)
+            others_ok = all(g.met for k, g in r.guidelines.items() if g.hard and k not in relax and
+                            k not in DESIGN_GUIDELINES)
+            others_ok &= ("reach" in relax or r.reach_error <= 1e-7) and ("outside" in relax or r.outside_margin >= -1e-7)
+            if others_ok and (best is None or r.objective < best.objective):
+                best = r
+        if best is not None:
+            candidates.append((relax, best))
+            if len(relax) == 1 and not best.success:
+                break
+    timings = dict(timings, relax=time.perf_counter() - t0)
+    single = [(rl, r) for rl, r in candidates if len(rl) == 1 and not r.success]
+    chosen = single[0] if single else (candidates[-1] if candidates else None)
+    if chosen is None:
+        base = min(results, key=lambda r: r.objective)
+        base.update(success=False, status=STATUS_FAILED, timings=timings, iterations_total=total_iter,
+                    message="the pose NLP did not converge from any start, even with the guidelines relaxed "
+                            f"(last Ipopt status: {base.ipopt_status})")
+        return base
+    relax, r = chosen
+    r.starts = start_log
+    r.relaxed = sorted(relax)
+    viol = []
+    for k, g in r.guidelines.items():
+        if g.hard and not g.met:
+            viol.append(dict(name=k, violation=g.violation, residual=g.residual, bound=g.bound,
+                             tolerance=g.tolerance, unit=g.unit))
+    for g in design:
+        viol.append(dict(name=g.name, violation=g.violation, residual=g.residual, bound=[], tolerance=g.tolerance,
+                         unit=g.unit, note="design guideline: the robot's geometry fixes it"))
+    if r.reach_error > 1e-7:
+        viol.append(dict(name="reach", violation=r.reach_error, unit="m", note="target point out of reach"))
+    if r.outside_margin < -1e-7:
+        viol.append(dict(name="outside", violation=-r.outside_margin, unit="m",
+                         note="the robot would have to be inside the target"))
+    if problem.impact_mode.is_ic2 and r.ic2_excess > 1e-9:
+        viol.append(dict(name="ic2_limit", violation=r.ic2_excess, unit="N m s"))
+    if not viol:
+        # The relaxed solve met everything: the strict solves failed numerically, not on feasibility.
+        r.update(status=STATUS_OK, success=True, message="impact pose found (after a relaxed re-solve)",
+                 timings=timings, iterations_total=total_iter)
+        return r
+    names = ", ".join(f"{v['name']} (least violation {v['violation']:.3g} {v['unit']})" for v in viol)
+    r.update(success=False, status=STATUS_INFEASIBLE, violations=viol, timings=timings, iterations_total=total_iter,
+             message=f"no impact pose meets the hard guidelines: {names}")
+    return r
+
+
+class PoseError(PreimpactError):
+    """Stage 1 could not be set up (e.g. no compiler and compile requested)."""
