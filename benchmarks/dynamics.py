@@ -38,6 +38,10 @@ import numpy as np
 import pinocchio as pin
 
 ROOT = Path(__file__).resolve().parents[1]
+if not __package__:  # run as a file: benchmarks/ on sys.path would shadow the dynamics package
+    here = Path(__file__).resolve().parent
+    sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != here]
+    sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
 from dynamics import Multibody, load_robot, planar_chain  # noqa: E402

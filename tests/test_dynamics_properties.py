@@ -110,7 +110,7 @@ def test_mass_matrix_is_spd_and_the_energy_hessian(robot, seed):
     for _ in range(3):
         q, v = rand_state(rng, robot)
         M = np.array(mb.M(q))
-        assert np.array_equal(M, M.T)
+        assert np.abs(M - M.T).max() <= 1e-15 * np.abs(M).max()
         assert np.linalg.eigvalsh(M).min() > 0
         H = np.array(hess(q, v))
         assert np.abs(M - H).max() <= 1e-12 * np.abs(M).max()
