@@ -120,7 +120,7 @@ class Controller:
     law: str = "cop"
     during: str = "replace"
     post: str = "damp"
-    damping: float = 2.0
+    damping: float = 0.5
     glide_time: float = 1.0
     source: str = "<Controller>"
 

@@ -485,12 +485,14 @@ def simulate(robot: Robot, sc: Scenario, controller: str | Controller = "ic2") -
     timings["build"] = time.perf_counter() - tic
     tic = time.perf_counter()
     runner = _PulseRun if sc.is_pulse else _ContactRun
-    segs = runner(robot, sc, ctrl, loop, integ).run()
+    runner_obj = runner(robot, sc, ctrl, loop, integ)
+    segs = runner_obj.run()
     timings["integrate"] = time.perf_counter() - tic
     tic = time.perf_counter()
     res = _assemble(robot, sc, ctrl, loop, segs)
     timings["outputs"] = time.perf_counter() - tic
     res["timings"] = timings
+    res["nfev"] = runner_obj.nfev
     return res
 
 
@@ -675,7 +677,7 @@ def _assemble(robot: Robot, sc: Scenario, ctrl: Controller, loop: ClosedLoop, se
                            v=x[slice(*X.parts["v"])], vdot=o["vdot"], tau=o["tau"], tau_cmd=o["tau_cmd"],
                            tau_names=_tau_names(robot), F=o["F"], point=o["point"], N=N, N_local=N_local,
                            T_joint=_unflatten(o["T"], n)[0], p=o["p_lin"], L=o["L"].ravel(), energy=o["E"].ravel(),
-                           tau_fric=o["tau_fric"], x=x, nfev=sum(1 for _ in segs))
+                           tau_fric=o["tau_fric"], x=x)
     IN, IF = x[slice(*X.parts["IN"])], x[slice(*X.parts["IF"])]
     if X.has("target"):
         res["target"] = x[slice(*X.parts["target"])]
@@ -710,6 +712,7 @@ def _assemble(robot: Robot, sc: Scenario, ctrl: Controller, loop: ClosedLoop, se
         "peak_torque": np.abs(o["tau"]).max(axis=1).tolist() if o["tau"].size else [],
         "peak_torque_impact": np.abs(o["tau"][:, phase == 1]).max(axis=1).tolist() if o["tau"].size else [],
         "energy_change": float(o["E"].ravel()[b] - o["E"].ravel()[a]),
+        "saturated_fraction": _saturated_fraction(robot, o["tau_cmd"][:, phase == 1]),
     }
     if X.has("target"):
         sep = np.flatnonzero((phase == 2) & (np.arange(phase.size) > b))
@@ -717,6 +720,14 @@ def _assemble(robot: Robot, sc: Scenario, ctrl: Controller, loop: ClosedLoop, se
         m["contact_duration"] = float(t[b] - t[a])
     res["metrics"] = m
     return res
+
+
+def _saturated_fraction(robot, tau_cmd) -> float:
+    """Fraction of the impact-window samples where some commanded effort exceeds its limit."""
+    if tau_cmd.size == 0:
+        return 0.0
+    lim = np.array(torque_limits(robot)).reshape(-1, 1)
+    return float(np.mean(np.any(np.abs(tau_cmd) > lim * (1 + 1e-12), axis=0)))
 
 
 def _no_contact_metrics(robot):
@@ -746,12 +757,14 @@ def _tau_names(robot: Robot) -> list[str]:
 # ---------------------------------------------------------------------- planner hook
 def verify_impact(robot: Robot, q, v, link: int, s: float, impulse_vector, duration: float,
                   controllers=("ic2", "free"), *, shape: str = "half_sine", frame: str = "space",
-                  post_time: float | None = None, offset: float = 0.0, source: str = "<plan>") -> dict:
+                  post_time: float | None = None, offset: float = 0.0, saturate: bool = True,
+                  source: str = "<plan>") -> dict:
     """Simulate a planned impact under several controllers; the metrics of each, by name.
 
     The impact is a pulse of the given impulse (inertial, N s) at the point [s, offset] of ``link``,
     starting at t = 0 from state (q, v) and lasting ``duration`` s, followed by ``post_time`` s
-    (default max(0.2 s, 5 durations)).
+    (default max(0.2 s, 5 durations)). ``saturate`` applies the robot's torque limits (a short,
+    stiff pulse can ask IC2 for more than the motors give: see the ``saturated_fraction`` metric).
     """
     P = np.asarray(impulse_vector, float).ravel()
     if P.size != 2 or not np.all(np.isfinite(P)) or np.linalg.norm(P) == 0:
@@ -764,9 +777,34 @@ def verify_impact(robot: Robot, q, v, link: int, s: float, impulse_vector, durat
     pulse = ForcePulse(link=link, s=s, magnitude=mag, duration=duration, t0=0.0, direction=tuple(P),
                        shape=shape, frame=frame, offset=offset)
     sc = Scenario(q0=tuple(np.ravel(q)), v0=tuple(np.ravel(v)), t_end=duration + post, impact=pulse,
-                  dt_out=min(1e-3, duration / 10), source=source)
+                  dt_out=min(1e-3, duration / 10), saturate=saturate, source=source)
     out = {}
     for c in controllers:
         r = simulate(robot, sc, c)
         out[r.controller] = dict(r.metrics, success=bool(r.success))
     return out
+
+
+def verify_plan(problem, mb, pose, approach, controllers=("ic2", "free")) -> dict:
+    """The simulation check ``preimpact plan`` runs on a finished plan (see :func:`verify_impact`).
+
+    The impact state is the approach's last node (or the stage-1 pose at rest without one); the
+    impulse and its duration are the problem's (a half-sine pulse; 10 ms when the problem gives no
+    duration). Returns {"controllers": {name: metrics}, "duration": s, "reduction": per-joint
+    1 - peak_impact(ic2) / peak_impact(free)}.
+    """
+    robot = problem.robot
+    if approach is not None and approach.get("q") is not None:
+        q = np.asarray(approach["q"])[:, -1]
+        v = np.asarray(approach["v"])[:, -1]
+    else:
+        q, v = np.asarray(pose.q, float), np.zeros(robot.nv)
+    d = float(getattr(problem.impact, "duration", math.nan))
+    if not (math.isfinite(d) and d > 0):
+        d = 0.01
+    out = verify_impact(robot, q, v, robot.n, float(pose.s), problem.impulse_vector, d, controllers,
+                        source=str(getattr(problem, "source", "<plan>")))
+    red = None
+    if "ic2" in out and "free" in out:
+        red = [1 - a / b if b > 0 else math.nan for a, b in zip(out["ic2"]["peak_impact"], out["free"]["peak_impact"])]
+    return {"controllers": out, "duration": d, "reduction": red}

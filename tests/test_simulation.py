@@ -1,0 +1,364 @@
+"""Time-domain simulation: Pinocchio cross-check of the reactions, conservation laws, the limit of
+short pulses against the exact impulse model, the paper's Figs. 11-12 claims, compliant contact,
+and bad inputs."""
+
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from dynamics import ConfigError, planar_chain
+from planner.friction import Friction
+from planner.simulation import (ContactTarget, ForcePulse, Scenario, multibody, simulate, simulate_many,
+                                verify_impact)
+
+Q_FIG11 = (0.0, 0.0, 0.0, -math.pi / 2, math.pi / 2)
+REST = (0.0,) * 5
+
+
+def fig11(shape="rect", frame="space", s=1.0, t_end=0.8, **kw):
+    pulse = ForcePulse(link=2, s=s, magnitude=100.0, duration=0.1, t0=0.5, shape=shape, frame=frame)
+    return Scenario(q0=Q_FIG11, v0=REST, t_end=t_end, impact=pulse, **kw)
+
+
+# ---------------------------------------------------------------------- Pinocchio
+def pin_model(robot):
+    """The same planar robot in Pinocchio: planar base joint at the base CM, revolute z joints."""
+    model = pin.Model()
+    model.gravity = pin.Motion.Zero()
+    jid = model.addJoint(0, pin.JointModelPlanar(), pin.SE3.Identity(), "base")
+    model.appendBodyToJoint(jid, pin.Inertia(robot.base.mass, np.zeros(3), np.diag([1.0, 1.0, robot.base.inertia])),
+                            pin.SE3.Identity())
+    parent, place = jid, pin.SE3(np.eye(3), np.array([*robot.base.mount, 0.0]))
+    for i, link in enumerate(robot.links):
+        jid = model.addJoint(parent, pin.JointModelRZ(), place, f"joint{i + 1}")
+        model.appendBodyToJoint(jid, pin.Inertia(link.mass, np.array([link.cm, link.cm_offset, 0.0]),
+                                                 np.diag([1.0, 1.0, link.inertia])), pin.SE3.Identity())
+        parent, place = jid, pin.SE3(np.eye(3), np.array([link.joint_distance, 0.0, 0.0]))
+    return model
+
+
+def pin_state(q, v, vdot):
+    """q_pin, v_pin = T(q) v, a_pin = T vdot + dT/dt v with T = blkdiag(R(th)^T, 1, I)."""
+    th, w = q[2], v[2]
+    c, s = math.cos(th), math.sin(th)
+    Rt = np.array([[c, s], [-s, c]])
+    dRt = w * np.array([[-s, c], [-c, -s]])
+    qp = np.concatenate([q[0:2], [c, s], q[3:]])
+    vp = np.concatenate([Rt @ v[0:2], v[2:]])
+    ap = np.concatenate([Rt @ vdot[0:2] + dRt @ v[0:2], vdot[2:]])
+    return qp, vp, ap
+
+
+def test_reactions_match_pinocchio_joint_forces(table1):
+    """Simulated N_local, joint moments and applied torques against pin.rnea with fext (data.f[i])."""
+    sc = fig11(friction=Friction(model="smooth", coulomb=0.5, viscous=0.3, eps=0.05), t_end=0.7)
+    res = simulate(table1, sc, "ic2")
+    model = pin_model(table1)
+    data = model.createData()
+    k, p_local = 2, np.array([1.0, 0.0])
+    idx = np.flatnonzero(res.phase >= 1)[::40]
+    assert idx.size > 5 and np.ptp(res.v[4, idx]) > 0.5     # moving links, so velocity terms matter
+    worst = 0.0
+    for j in idx:
+        q, v, vdot = res.q[:, j], res.v[:, j], res.vdot[:, j]
+        qp, vp, ap = pin_state(q, v, vdot)
+        theta_k = q[2] + q[3] + q[4]
+        Rk = np.array([[math.cos(theta_k), -math.sin(theta_k)], [math.sin(theta_k), math.cos(theta_k)]])
+        f_loc = np.array([*(Rk.T @ res.F[:, j]), 0.0])
+        fext = [pin.Force.Zero() for _ in range(model.njoints)]
+        fext[k + 1] = pin.Force(f_loc, np.cross(np.array([*p_local, 0.0]), f_loc))
+        tau_pin = pin.rnea(model, data, qp, vp, ap, fext)
+        for i in range(table1.n):
+            f = data.f[i + 2]
+            worst = max(worst, np.abs(f.linear[0:2] - res.N_local[:, i, j]).max(), abs(f.angular[2] - res.T_joint[i, j]))
+        # the generalized forces: wheel torque on the base, motor torque minus friction at the joints
+        tau_j = res.tau[1:, j] - res.tau_fric[:, j]
+        worst = max(worst, np.abs(tau_pin[3:] - tau_j).max(), abs(tau_pin[2] - res.tau[0, j]),
+                    np.abs(tau_pin[0:2]).max())
+    assert worst < 1e-9
+
+
+# ---------------------------------------------------------------------- conservation
+@pytest.mark.parametrize("shape", ["rect", "half_sine"])
+def test_momentum_and_energy_without_control(table1, shape):
+    v0 = (0.01, -0.02, 0.03, 0.2, -0.1)
+    pulse = ForcePulse(link=2, s=0.9, magnitude=80.0, duration=0.05, t0=0.2, shape=shape, angle=1.2)
+    sc = Scenario(q0=(0.1, 0.2, 0.3, -1.0, 1.4), v0=v0, t_end=0.5, impact=pulse, rtol=1e-11, atol=1e-12)
+    res = simulate(table1, sc, "free")
+    p, E, L = res.p, res.energy, res.L
+    for ph in (0, 2):
+        sel = res.phase == ph
+        assert np.abs(p[:, sel] - p[:, sel][:, :1]).max() < 1e-9
+        assert np.abs(L[sel] - L[sel][0]).max() < 1e-9
+        assert np.abs(E[sel] - E[sel][0]).max() < 1e-9 * E[sel][0]
+    jump = p[:, res.phase == 2][:, 0] - p[:, res.phase == 0][:, -1]
+    assert np.linalg.norm(jump - res.metrics["applied_impulse"]) < 1e-9
+    assert abs(np.linalg.norm(jump) - pulse.impulse) < 1e-8 * pulse.impulse
+    assert res.metrics["energy_change"] > 1e-3       # the pulse does work
+
+
+def test_ic2_keeps_linear_momentum_jump_equal_to_impulse(table1):
+    """Motor and wheel torques are internal or pure moments: they cannot change linear momentum."""
+    res = simulate(table1, fig11(), "ic2")
+    m = res.metrics
+    assert np.allclose(m["momentum_jump"], m["applied_impulse"], atol=1e-8)
+    assert np.allclose(m["applied_impulse"], [0.0, 10.0], atol=1e-8)
+
+
+# ---------------------------------------------------------------------- impulse limit
+@pytest.mark.parametrize("s", [0.4, 0.7167, 1.0])
+@pytest.mark.parametrize("ctrl,modes", [("free", "free"), ("locked", "locked"), ("ic2", "actuated")])
+def test_short_pulse_tends_to_exact_impulse_model(table1, table1_mb, s, ctrl, modes):
+    """1 ms stiff pulse: the integral of the simulated reactions and the velocity jump against
+    Multibody.impact (for IC2, with the torque impulses of Multibody.ic2) to 1 % of the impulse."""
+    q0 = np.array([0.0, 0.0, 0.2, -1.5, 1.6])
+    v0 = np.array([0.0, 0.0, 0.0, 0.0, 0.0])
+    d, P = 1e-3, np.array([-2.0, 9.0])
+    pulse = ForcePulse(link=2, s=s, magnitude=np.linalg.norm(P) / d, duration=d, t0=0.0, direction=tuple(P))
+    # unsaturated: 9 kN for 1 ms asks IC2 for several hundred N m
+    res = simulate(table1, Scenario(q0=tuple(q0), v0=tuple(v0), t_end=d, impact=pulse, saturate=False), ctrl)
+    p = np.array([s, 0.0])
+    dtau = np.asarray(table1_mb.ic2(q0, p, P)).ravel() if ctrl == "ic2" else np.zeros(len(table1.actuated))
+    ref = table1_mb.impact(2, modes)(q=q0, v=v0, p=p, P=P, dtau=dtau)
+    N_ref = np.asarray(ref["N"])
+    N_sim = np.array(res.metrics["reaction_impulse_vec"]).T
+    Pn = np.linalg.norm(P)
+    assert np.abs(N_sim - N_ref).max() < 0.01 * Pn
+    dv_sim = res.v[:, -1] - v0
+    assert np.abs(dv_sim - np.asarray(ref["dv"]).ravel()).max() < 0.01 * np.abs(np.asarray(ref["dv"])).max() + 1e-12
+    if ctrl == "free" and abs(s - 0.7167) > 0.01:
+        rel = np.linalg.norm(N_sim - N_ref) / np.linalg.norm(N_ref)
+        assert rel < 0.01
+
+
+def test_short_pulse_converges_linearly(table1, table1_mb):
+    """Halving the pulse duration halves the gap to the impulse model (the configuration drift is O(d))."""
+    q0 = np.array([0.0, 0.0, 0.0, -math.pi / 2, math.pi / 2])
+    P, p = np.array([0.0, 10.0]), np.array([1.0, 0.0])
+    N_ref = np.asarray(table1_mb.impact(2, "free")(q=q0, v=np.zeros(5), p=p, P=P, dtau=np.zeros(3))["N"])
+    gaps = []
+    for d in (4e-3, 2e-3, 1e-3):
+        pulse = ForcePulse(link=2, s=1.0, magnitude=10.0 / d, duration=d, direction=(0.0, 1.0))
+        res = simulate(table1, Scenario(q0=tuple(q0), v0=REST, t_end=d, impact=pulse), "free")
+        gaps.append(np.abs(np.array(res.metrics["reaction_impulse_vec"]).T - N_ref).max())
+    assert gaps[2] < 0.01 * 10.0
+    assert 1.7 < gaps[0] / gaps[1] < 2.3 and 1.7 < gaps[1] / gaps[2] < 2.3
+
+
+# ---------------------------------------------------------------------- Fig. 11
+@pytest.fixture(scope="module")
+def fig11_runs(table1):
+    runs = {}
+    for shape in ("rect", "half_sine"):
+        for frame in ("space", "link"):
+            runs[shape, frame] = simulate_many(table1, fig11(shape, frame), ["free", "ic2", "ic2-hold", "ctc"])
+    return runs
+
+
+@pytest.mark.parametrize("shape", ["rect", "half_sine"])
+@pytest.mark.parametrize("frame", ["space", "link"])
+def test_fig11_ic2_cuts_peak_reactions_during_the_impact(fig11_runs, shape, frame):
+    runs = fig11_runs[shape, frame]
+    free, ic2 = runs["free"].metrics, runs["ic2"].metrics
+    red = 1 - np.array(ic2["peak_impact"]) / np.array(free["peak_impact"])
+    assert np.all(red >= 0.80), red
+    # the free-joint peaks are those of a 100 N force at the tip (a third of the force or more)
+    assert np.all(np.array(free["peak_impact"]) > 25.0)
+
+
+@pytest.mark.parametrize("shape", ["rect", "half_sine"])
+def test_fig11_post_impact_modes(fig11_runs, shape):
+    runs = fig11_runs[shape, "space"]
+    free, ic2, hold, ctc = (runs[k].metrics for k in ("free", "ic2", "ic2-hold", "ctc"))
+    # gentle damping after the impact: no larger than free joints over the same window ...
+    assert np.all(np.array(ic2["peak_post"]) <= np.array(free["peak_post"]))
+    # ... and the whole run stays at least 60 % below free joints
+    assert np.all(np.array(ic2["peak_total"]) <= 0.4 * np.array(free["peak_total"]))
+    # a stiff position hold after IC2 sends more through the joints than free joints did
+    assert np.all(np.array(hold["peak_post"]) > np.array(free["peak_post"]))
+    assert np.all(np.array(ctc["peak_post"]) > np.array(free["peak_post"]))
+
+
+def test_fig11_wheel_applies_joint1_torque(fig11_runs, table1):
+    res = fig11_runs["rect", "space"]["ic2"]
+    sel = res.phase == 1
+    assert res.tau_names == ["wheel", "joint1", "joint2"]
+    assert np.abs(res.tau[0, sel] - res.tau[1, sel]).max() < 1e-12
+    # eq. (53): at the start of the pulse, tau = (l_cop - l) F at every joint
+    expected = (table1.links[1].l_cop - 1.0) * 100.0
+    first = np.flatnonzero(sel)[0]
+    assert np.allclose(res.tau[:, first], expected, atol=1e-9)
+
+
+# ---------------------------------------------------------------------- Fig. 12
+def test_fig12_torque_changes_sign_at_the_cop(table1):
+    l_cop = table1.links[1].l_cop
+    points = [0.4, 0.5, 0.6, l_cop, 0.8, 0.9, 1.0]
+    mean_tau = []
+    for s in points:
+        res = simulate(table1, fig11(s=s, t_end=0.6), "ic2")
+        sel = res.phase == 1
+        mean_tau.append(res.tau[:, sel].mean(axis=1))
+    mean_tau = np.array(mean_tau)           # points x (wheel, joint1, joint2)
+    i_cop = points.index(l_cop)
+    scale = np.abs(mean_tau).max()
+    assert np.all(mean_tau[:i_cop] > 0.05 * scale) and np.all(mean_tau[i_cop + 1:] < -0.05 * scale)
+    assert np.abs(mean_tau[i_cop]).max() < 1e-6 * scale
+    assert np.all(np.diff(mean_tau[:, 2]) < 0)       # monotone in the impact point
+    # the mean torque follows (l_cop - s) * mean force (the link rotates only a little)
+    assert np.allclose(mean_tau[:, 2], (l_cop - np.array(points)) * 100.0, rtol=0.01, atol=0.05)
+    # with the eq. (51) recursion the joint-1 and wheel torque are not exactly zero at the CoP (the
+    # spinning link 2 loads joint 2 along its axis) but small, and the sign still changes there
+    eq51 = []
+    for s in (0.6, l_cop, 0.8):
+        res = simulate(table1, fig11(s=s, t_end=0.6), "ic2-eq51")
+        eq51.append(res.tau[:, res.phase == 1].mean(axis=1))
+    eq51 = np.array(eq51)
+    assert abs(eq51[1, 2]) < 1e-9 and 1e-3 * scale < np.abs(eq51[1, :2]).max() < 0.1 * scale
+    assert np.all(eq51[0] > 0) and np.all(eq51[2] < 0)
+
+
+def test_ic2_reactions_do_not_depend_on_the_impact_point(table1):
+    """Under the CoP law the impacted link moves as if the force acted at its CoP, wherever it acts."""
+    runs = [simulate(table1, fig11(s=s, t_end=0.65), "ic2") for s in (0.3, 0.7167, 1.0)]
+    for r in runs[1:]:
+        assert np.abs(r.N - runs[0].N).max() < 1e-6
+        assert np.abs(r.q - runs[0].q).max() < 1e-9
+
+
+# ---------------------------------------------------------------------- compliant contact
+def contact_scenario(robot, law="hunt_crossley", damping=0.5, t_end=0.5):
+    q0 = Q_FIG11
+    tip = np.asarray(multibody(robot).fk(q0)[3]).ravel()
+    target = ContactTarget(mass=50.0, inertia=5.0, position=(tip[0] + 0.1, tip[1] + 0.02 + 0.2), angle=math.pi / 2,
+                           velocity=(0.0, -0.2), depth=0.2, law=law, stiffness=1e6 if law == "hunt_crossley" else 2e4,
+                           damping=damping)
+    return Scenario(q0=q0, v0=REST, t_end=t_end, impact=target, contact_link=2, contact_s=1.0)
+
+
+def total_momentum(robot, res):
+    target = res.target
+    return res.p + 50.0 * target[3:5]
+
+
+@pytest.mark.parametrize("law", ["hunt_crossley", "spring_damper"])
+def test_contact_conserves_total_momentum_and_separates(table1, law):
+    res = simulate(table1, contact_scenario(table1, law), "free")
+    m = res.metrics
+    ptot = total_momentum(table1, res)
+    assert np.abs(ptot - ptot[:, :1]).max() < 1e-8
+    ta, tb = res.impact_window
+    assert abs(ta - 0.1) < 1e-6                         # 0.02 m gap closed at 0.2 m/s
+    assert 0 < tb - ta < 0.2 and m["separation_velocity"] > 0
+    # the robot received the impulse the target lost
+    dp_target = 50.0 * (res.target[3:5, -1] - res.target[3:5, 0])
+    assert np.allclose(-dp_target, m["applied_impulse"], atol=1e-8)
+    assert m["applied_impulse"][1] < 0
+
+
+def test_hunt_crossley_restitution(table1):
+    """Hunt-Crossley with damping c: restitution e ~ 1 - 2 c v_in / 3 (small c v_in), whatever the masses."""
+    for ctrl in ("free", "ic2"):
+        res = simulate(table1, contact_scenario(table1, damping=0.3), ctrl)
+        e = res.metrics["separation_velocity"] / 0.2
+        assert abs(e - (1 - 2 * 0.3 * 0.2 / 3)) < 0.01
+
+
+def test_contact_ic2_cuts_reactions(table1):
+    runs = simulate_many(table1, contact_scenario(table1), ["free", "ic2"])
+    red = 1 - np.array(runs["ic2"].metrics["peak_impact"]) / np.array(runs["free"].metrics["peak_impact"])
+    assert np.all(red > 0.8)
+
+
+# ---------------------------------------------------------------------- integrators, verify_impact
+def test_integrators_agree(table1):
+    a = simulate(table1, fig11(shape="half_sine", t_end=0.7), "ic2")
+    b = simulate(table1, fig11(shape="half_sine", t_end=0.7, integrator="scipy", method="DOP853"), "ic2")
+    assert np.allclose(a.metrics["peak_impact"], b.metrics["peak_impact"], rtol=1e-6)
+    assert np.allclose(a.q[:, -1], b.q[:, -1], atol=1e-8)
+
+
+def test_verify_impact_matches_impulse_model(table1, table1_mb):
+    q = np.array([0.0, 0.0, 0.0, -math.pi / 2, math.pi / 2])
+    out = verify_impact(table1, q, np.zeros(5), 2, 0.9, [0.0, 5.0], 1e-3, controllers=("free", "ic2"),
+                        saturate=False)
+    ref = np.asarray(table1_mb.impact(2, "free")(q=q, v=np.zeros(5), p=[0.9, 0.0], P=[0.0, 5.0],
+                                                 dtau=np.zeros(3))["omega"]).ravel()
+    assert np.allclose(out["free"]["omega"], ref, atol=0.01)
+    assert max(out["ic2"]["omega"]) < 0.01
+    assert set(out["free"]) >= {"peak_impact", "peak_post", "peak_total", "reaction_impulse", "omega", "base_dv"}
+    assert out["ic2"]["saturated_fraction"] > 0.5        # commanded beyond the limits (not clipped here)
+    assert out["free"]["saturated_fraction"] == 0.0
+    # with the motors' 50 N m limits, IC2 cannot follow a 5 N s, 1 ms pulse
+    sat = verify_impact(table1, q, np.zeros(5), 2, 0.9, [0.0, 5.0], 1e-3, controllers=("ic2",))
+    assert sat["ic2"]["saturated_fraction"] > 0.5 and max(sat["ic2"]["omega"]) > 0.05
+
+
+def test_other_robots_run(table1):
+    """A three-link chain with a thruster base: CTC has no unactuated coordinates there."""
+    r = planar_chain([10, 8, 5], [1.0, 0.6, 0.3], [0.4, 0.35, 0.3], [1.0, 0.9, 0.8], actuation="thrusters")
+    pulse = ForcePulse(link=3, s=0.8, magnitude=20.0, duration=0.05, t0=0.1)
+    sc = Scenario(q0=(0, 0, 0, -1.0, 1.2, 1.3), v0=(0,) * 6, t_end=0.3, impact=pulse)
+    runs = simulate_many(r, sc, ["free", "ctc", "ic2"])
+    assert all(x.success for x in runs.values())
+    assert np.allclose(runs["free"].metrics["momentum_jump"], runs["free"].metrics["applied_impulse"], atol=1e-9)
+
+
+# ---------------------------------------------------------------------- bad input
+BAD = [
+    (dict(duration=-0.1), "impact.duration.*positive duration"),
+    (dict(duration=0.0), "impact.duration.*positive duration"),
+    (dict(s=1.2), "impact.point.*\\[0, 1\\] m"),
+    (dict(s=-0.1), "impact.point"),
+    (dict(link=3), "impact.link.*1..2"),
+    (dict(link=0), "impact.link"),
+    (dict(shape="square"), "impact.shape.*rect, half_sine"),
+    (dict(frame="body"), "impact.frame.*space, link"),
+    (dict(magnitude=-5.0), "impact.force"),
+    (dict(t0=0.75), "impact.duration.*ends by t_end"),
+    (dict(direction=(0.0, 0.0)), "impact.direction"),
+]
+
+
+@pytest.mark.parametrize("change,match", BAD)
+def test_bad_pulse_is_a_config_error(table1, change, match):
+    kw = dict(link=2, s=1.0, magnitude=100.0, duration=0.1, t0=0.5)
+    kw.update(change)
+    sc = Scenario(q0=Q_FIG11, v0=REST, t_end=0.8, impact=ForcePulse(**kw))
+    with pytest.raises(ConfigError, match=match):
+        simulate(table1, sc, "free")
+
+
+@pytest.mark.parametrize("change,match", [
+    (dict(q0=(0.0, 0.0, 0.0)), "q0.*5 finite numbers"),
+    (dict(v0=(0.0,) * 6), "v0"),
+    (dict(t_end=-1.0), "t_end"),
+    (dict(integrator="euler"), "integrator"),
+    (dict(dt_out=0.0), "dt_out"),
+])
+def test_bad_scenario_is_a_config_error(table1, change, match):
+    sc = fig11(**{k: v for k, v in change.items() if k not in ("q0", "v0", "t_end")})
+    import dataclasses
+    sc = dataclasses.replace(sc, **change)
+    with pytest.raises(ConfigError, match=match):
+        simulate(table1, sc, "free")
+
+
+@pytest.mark.parametrize("name", ["ic3", "IC2", "", "pid"])
+def test_unknown_controller_is_a_config_error(table1, name):
+    with pytest.raises(ConfigError, match="controller.*one of free, locked"):
+        simulate(table1, fig11(), name)
+
+
+@pytest.mark.parametrize("kw,match", [
+    (dict(impulse_vector=[0.0, 0.0]), "impulse_vector"),
+    (dict(duration=-1e-3), "duration"),
+    (dict(s=1.5), "impact.point"),
+])
+def test_bad_verify_impact_input(table1, kw, match):
+    args = dict(q=Q_FIG11, v=REST, link=2, s=1.0, impulse_vector=[0.0, 1.0], duration=1e-3)
+    args.update(kw)
+    with pytest.raises(ConfigError, match=match):
+        verify_impact(table1, **args)
