@@ -99,7 +99,7 @@ def feasible_region(result: AnalysisResult, path: Path) -> Path:
     if math.isfinite(c_now):
         k = result.input.link - 1
         ax1.plot([c_now], [phi_now], "k*", ms=12, label="this impact")
-        ax2.plot([c_now], [result.omega_single], "k*", ms=12, label="this impact, eq. (7)")
+        ax2.plot([c_now], [result.omega_single], "k*", ms=12, label="this impact, eq. (7), free joint")
         ax2.plot([c_now], [result.omega[k]], "rD", ms=7, label=f"this impact, exact at joint {k + 1}")
     ax1.set(xlabel="C_ID (-)", ylabel="impact angle phi (deg)", xlim=(-0.1, 2.1), ylim=(0, 180),
             title=f"(Fig. 5) feasible impacts for Omega~ <= {W:g}")

@@ -343,3 +343,19 @@ def test_ic2_needs_the_same_torque_at_every_joint_and_the_wheel(table1, table1_m
     assert np.linalg.norm(partial["N"][:, 0]) > 0.3 * np.linalg.norm(free["N"][:, 0])
     assert full["dtau_applied"][0] == full["dtau_applied"][1] == full["dtau_applied"][2]
     assert full["dtau_applied"][2] == pytest.approx((table1.links[1].l_cop - 1.0) * 4.0, abs=1e-12)
+
+
+def test_ic2_on_a_massive_inboard_chain_leaves_minus_the_along_axis_part_at_the_last_joint():
+    """Fixed-pivot limit of the IC2 result: the last joint carries -P_par (the part through the joint), and the
+    free-floating value is smaller (the inboard chain yields along the link)."""
+    P = 3.0 * (rot(0.3 + 1.0 + math.radians(65)) @ [1.0, 0.0])
+    q = np.array([0.0, 0.0, 0.3, -0.7, 1.0])
+    values = []
+    for s in (1.0, 1e8):
+        links = (Link("a", 30 * s, 3.33 * s, 0.3, 1.0, 1.0), Link("b", 20.0, 2.5, 0.3, 1.0, 1.0))
+        robot = Robot("scaled", Base(300 * s, 50 * s, (0.5, 0.5), actuation="reaction_wheel"), links)
+        out = run(Multibody(robot), q, np.zeros(5), 2, np.array([0.9, 0.0]), P, "ic2")
+        P_par = along_line(q, 2, links[1], P)
+        values.append(out["N"][:, 1])
+    assert np.allclose(values[1], -P_par, atol=1e-6)
+    assert np.linalg.norm(values[0]) < 0.9 * np.linalg.norm(P_par)
