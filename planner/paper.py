@@ -38,7 +38,8 @@ from dynamics.schema import Node  # noqa: E402
 from .config import ProblemFile  # noqa: E402
 
 FIGURE_IDS = ("table1", "fig4", "fig5", "fig6", "fig10a", "fig10b", "fig10c", "fig11", "fig12")
-CONTROLLERS = ("free", "ic2")
+CONTROLLERS = ("free", "ic2", "ic2-eq51", "ic2-ref")
+"""Controllers a figure may name: planner.simulation names (ic2 = the ``cop`` law of eq. 52-53)."""
 
 
 class FigureError(PreimpactError):
@@ -388,7 +389,8 @@ def _impulse_case(mb: Multibody, spec: ImpactSpec, case: ImpactCase, controller:
     robot = mb.robot
     q, v, p, u = _impact_geometry(robot, spec, case)
     P = spec.force * spec.duration * u
-    if controller == "ic2":
+    if controller.startswith("ic2"):
+        # Every IC2 law reduces to eq. (52)-(53) at the impulse level (frozen configuration, at rest).
         dtau = np.array(mb.ic2(q, p, P)).ravel()
         modes = "actuated"
     else:
@@ -414,10 +416,10 @@ def _simulate(robot: Robot, spec: ImpactSpec, case: ImpactCase) -> dict | None:
     pulse = ForcePulse(link=spec.link, s=case.point, magnitude=spec.force, duration=spec.duration, t0=spec.start,
                        angle=case.angle, shape="rect", frame="space")
     sc = Scenario(q0=list(q), v0=list(v), t_end=spec.t_end, impact=pulse, dt_out=spec.step)
-    runs = simulate_many(robot, sc, list(spec.controllers))
+    runs = dict(zip(spec.controllers, simulate_many(robot, sc, list(spec.controllers)).values()))
     for name, res in runs.items():
         if not res.success:
-            raise FigureError(f"{spec.link}: simulation of case {case.label!r} under {name} failed: {res.message}")
+            raise FigureError(f"simulation of case {case.label!r} under {name} failed: {res.message}")
     return runs
 
 
@@ -431,8 +433,8 @@ class CaseResult:
     sim: object | None
 
     def window(self, spec: ImpactSpec) -> np.ndarray:
-        t = np.asarray(self.sim.t)
-        return (t >= spec.start - 1e-12) & (t <= spec.start + spec.duration + 1e-12)
+        """Samples inside the pulse (the simulation's phase 1), as a boolean mask."""
+        return np.asarray(self.sim.phase) == 1
 
     def reaction(self, j: int) -> np.ndarray:
         """Local reaction force at joint j over time, 2 x N, N."""
@@ -486,7 +488,7 @@ def _sweep_value(spec: ImpactSpec, case: ImpactCase) -> float:
 def _time_series_csv(path: Path, spec: ImpactSpec, results: list[CaseResult], joints, robot: Robot,
                      torques: bool) -> Path:
     """Long-format time series: one row per case, controller and sample."""
-    header = ["case [-]", "point [m]", "angle [deg]", "controller [-]", "t [s]"]
+    header = ["case [-]", "point [m]", "angle [deg]", "controller [-]", "t [s]", "phase [-]"]
     for j in joints:
         header += [f"N{j}_x [N]", f"N{j}_y [N]", f"N{j}_norm [N]"]
     if torques:
@@ -494,7 +496,7 @@ def _time_series_csv(path: Path, spec: ImpactSpec, results: list[CaseResult], jo
     rows = []
     for r in results:
         t = np.asarray(r.sim.t)
-        cols = [t]
+        cols = [t, np.asarray(r.sim.phase)]
         for j in joints:
             n = r.reaction(j)
             cols += [n[0], n[1], np.linalg.norm(n, axis=0)]
@@ -502,7 +504,7 @@ def _time_series_csv(path: Path, spec: ImpactSpec, results: list[CaseResult], jo
             cols += list(np.asarray(r.sim.tau).reshape(len(robot.actuated), -1))
         for k in range(len(t)):
             rows.append([r.case.label, r.case.point, math.degrees(r.case.angle), r.controller]
-                        + [float(c[k]) for c in cols])
+                        + [float(cols[0][k]), int(cols[1][k])] + [float(c[k]) for c in cols[2:]])
     return _write_csv(path, header, rows)
 
 
@@ -595,7 +597,7 @@ def fig11(pf: ProblemFile, out: Path) -> Artifact:
         art.files.append(_save(f, out / "fig11.png"))
         return art
     art.files.append(_time_series_csv(out / "fig11a.csv", spec, results, spec.reaction_joints, robot, torques=False))
-    ic2 = [r for r in results if r.controller == "ic2"]
+    ic2 = [r for r in results if r.controller.startswith("ic2")][:1]  # 11b shows the first IC2 law listed
     if ic2:
         art.files.append(_time_series_csv(out / "fig11b.csv", spec, ic2, [], robot, torques=True))
     nj = len(spec.reaction_joints)
@@ -605,7 +607,7 @@ def fig11(pf: ProblemFile, out: Path) -> Artifact:
             ax = axes[row, col]
             for r in results:
                 ax.plot(np.asarray(r.sim.t), r.reaction(j)[col], label=r.controller,
-                        lw=1.6 if r.controller == "ic2" else 1.1)
+                        lw=1.6 if r.controller.startswith("ic2") else 1.1)
             ax.axvspan(spec.start, spec.start + spec.duration, color="0.9")
             ax.set(xlabel="t (s)", ylabel=f"N{j} local {comp} (N)")
             ax.grid(alpha=0.3)
@@ -616,8 +618,10 @@ def fig11(pf: ProblemFile, out: Path) -> Artifact:
     if ic2:
         f, ax = plt.subplots(figsize=(7, 4.2))
         tau = np.asarray(ic2[0].sim.tau).reshape(len(robot.actuated), -1)
+        # During the pulse the wheel and every joint carry the same torque (eq. 53): dashes keep all visible.
         for i, d in enumerate(robot.actuated):
-            ax.plot(np.asarray(ic2[0].sim.t), tau[i], label=_dof_name(robot, d))
+            ax.plot(np.asarray(ic2[0].sim.t), tau[i], label=_dof_name(robot, d), lw=3.5 - 1.2 * i,
+                    ls=("-", "--", ":", "-.")[i % 4])
         ax.axvspan(spec.start, spec.start + spec.duration, color="0.9")
         ax.set(xlabel="t (s)", ylabel="torque (N m)", title="Fig. 11b: IC2 joint motor and reaction-wheel torques")
         ax.legend(fontsize=8)
@@ -633,10 +637,11 @@ def fig11(pf: ProblemFile, out: Path) -> Artifact:
             art.values[f"{ctrl}_peak_{j}"], art.values[f"{ctrl}_mean_{j}"], art.values[f"{ctrl}_post_{j}"] = pk, mn, post
             row += [pk, mn, post]
         rows.append(row)
-        if "free" in by_ctrl and "ic2" in by_ctrl:
-            fr, ic = art.values[f"free_peak_{j}"], art.values[f"ic2_peak_{j}"]
-            art.values[f"reduction_{j}"] = 1.0 - ic / fr
-            art.key[f"peak |N{j}| in pulse free -> IC2"] = f"{fr:.4g} -> {ic:.3g} N ({100 * (1 - ic / fr):.1f}% less)"
+        for ctrl in spec.controllers:
+            if "free" in by_ctrl and ctrl.startswith("ic2"):
+                fr, ic = art.values[f"free_peak_{j}"], art.values[f"{ctrl}_peak_{j}"]
+                art.values[f"{ctrl}_reduction_{j}"] = 1.0 - ic / fr
+                art.key[f"peak |N{j}| in pulse free -> {ctrl}"] = f"{fr:.4g} -> {ic:.3g} N ({100 * (1 - ic / fr):.1f}% less)"
     header = ["joint [-]"] + [f"{c}_{m} [N]" for c in spec.controllers for m in ("peak_impact", "mean_impact", "peak_post")]
     art.files.append(_write_csv(out / "fig11_summary.csv", header, rows))
     return art
@@ -646,7 +651,10 @@ def fig12(pf: ProblemFile, out: Path) -> Artifact:
     """Fig. 12: IC2 joint and wheel torques for various impact points on link 2."""
     art, spec, results = _impact_figure(pf, out, "fig12")
     robot = pf.robot
-    ic2 = sorted([r for r in results if r.controller == "ic2"], key=lambda r: r.case.point)
+    law = next((c for c in spec.controllers if c.startswith("ic2")), None)
+    if law is None:
+        raise FigureError(f"{pf.path}: figure.controllers: Fig. 12 needs an IC2 controller (ic2, ic2-eq51, ic2-ref)")
+    ic2 = sorted([r for r in results if r.controller == law], key=lambda r: r.case.point)
     xs = np.array([r.case.point for r in ic2])
     imp_tau = np.array([r.impulse["tau"] for r in ic2])
     lcop = robot.links[spec.link - 1].l_cop
@@ -668,11 +676,13 @@ def fig12(pf: ProblemFile, out: Path) -> Artifact:
             a1.plot(np.asarray(r.sim.t), tau[jcol], color="k" if r.case.at_cop else cmap(n / max(len(ic2) - 1, 1)),
                     lw=2 if r.case.at_cop else 1.2, label=r.case.label)
         a1.axvspan(spec.start, spec.start + spec.duration, color="0.93")
-        a1.set(xlabel="t (s)", ylabel=f"joint-{spec.link} torque (N m)", title="IC2 motor torque over time")
+        a1.set(xlabel="t (s)", ylabel=f"joint-{spec.link} torque (N m)",
+               title=f"IC2 joint-{spec.link} torque over time (inboard joints and wheel: same in the pulse)")
         a1.legend(fontsize=7, ncol=2)
         a1.grid(alpha=0.3)
         for i, d in enumerate(robot.actuated):
-            a2.plot(xs, mean_tau[:, i], "o-", label=f"{_dof_name(robot, d)} (simulation)")
+            a2.plot(xs, mean_tau[:, i], ("o-", "s--", "^:", "d-.")[i % 4], ms=7 - 1.5 * i,
+                    label=f"{_dof_name(robot, d)} (simulation)")
         a2.plot(xs, imp_tau[:, jcol], "kx:", label="eq. 52 impulse model")
         a2.axvline(lcop, color="k", ls=":", lw=1)
         a2.axhline(0, color="k", lw=0.5)

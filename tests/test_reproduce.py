@@ -216,3 +216,138 @@ def test_duplicate_figure_ids_and_missing_figure_are_rejected(tmp_path, capsys):
     (d / "copy.yaml").unlink()
     assert main(["reproduce", "--out", str(tmp_path / "o"), "--problems", str(d), "--only", "fig11"]) == 2
     assert "--only: expected figures that have a problem file here" in capsys.readouterr().err
+
+
+# ----------------------------------------------------------------------------- Figs. 10-12 (time domain)
+@pytest.fixture(scope="module")
+def timed(tmp_path_factory):
+    out = tmp_path_factory.mktemp("timed")
+    assert main(["reproduce", "--out", str(out), "--only", "fig10a,fig10b,fig10c,fig11,fig12"]) == 0
+    return out
+
+
+def _summary(path: Path) -> dict[str, dict[str, str]]:
+    header, rows = read_csv(path)
+    return {r[0]: dict(zip(header, r)) for r in rows}
+
+
+def _window_peak(path: Path, case: str, j: int, controller: str | None = None) -> float:
+    """max |N_j| over the pulse samples (phase 1) of one case, recomputed from the time-series CSV."""
+    return float(np.max(column(path, f"N{j}_norm [N]", where=lambda r: r["case [-]"] == case and r["phase [-]"] == "1"
+                               and (controller is None or r["controller [-]"] == controller))))
+
+
+def test_fig10a_joint2_reaction_smallest_at_the_cop(timed):
+    s = _summary(timed / "fig10a_summary.csv")
+    pts = np.array([float(r["point [m]"]) for r in s.values()])
+    peak = np.array([float(r["N2_peak_impact [N]"]) for r in s.values()])
+    grid_step = 0.1
+    assert abs(pts[np.argmin(peak)] - L_COP_2) <= grid_step + 1e-12
+    # Among the 0.1 m grid alone (without the extra CoP case) the minimum is the neighbour of the CoP.
+    on_grid = np.abs(pts - L_COP_2) > 1e-9
+    assert abs(pts[on_grid][np.argmin(peak[on_grid])] - L_COP_2) <= grid_step
+    # "Almost eliminated": the time-domain peak at the CoP is under 1 % of the largest one.
+    assert peak[~on_grid][0] < 0.01 * peak.max()
+    # The plotted time series hold these peaks.
+    for case, row in s.items():
+        assert _window_peak(timed / "fig10a.csv", case, 2) == pytest.approx(float(row["N2_peak_impact [N]"]), rel=1e-12)
+    # Independent cross-check: the pulse-mean reaction of the simulation is the exact impulse model's
+    # reaction impulse / duration, up to the links' small rotation during 0.01 s.
+    mean = np.array([float(r["N2_mean_impact [N]"]) for r in s.values()])
+    imp = np.array([float(r["N2_impulse_model_mean [N]"]) for r in s.values()])
+    big = imp > 50.0
+    np.testing.assert_allclose(mean[big], imp[big], rtol=0.02)
+    assert imp[~on_grid][0] < 1e-9 * imp.max()  # exactly zero at the CoP in the impulse model
+    # Away from the CoP the reaction is mostly the normal component (local y), as the paper's plot shows.
+    assert_png(timed / "fig10a.png")
+
+
+def test_fig10b_joint2_reaction_smallest_for_a_normal_impact(timed):
+    s = _summary(timed / "fig10b_summary.csv")
+    ang = np.array([float(r["angle [deg]"]) for r in s.values()])
+    peak = np.array([float(r["N2_peak_impact [N]"]) for r in s.values()])
+    assert ang[np.argmin(peak)] == 90.0
+    assert np.sort(peak)[0] < 0.1 * np.sort(peak)[1]
+    # Impulse model: at the CoP only the along-axis part F cos(phi) reaches joint 2, and the chain is
+    # linear in it, so |N2| / |cos phi| is one constant and phi, 180 - phi give the same reaction.
+    imp = _summary(timed / "fig10b_impulse.csv")
+    a = np.radians([float(r["angle [deg]"]) for r in imp.values()])
+    n2 = np.array([float(r["N2_mean_norm [N]"]) for r in imp.values()])
+    oblique = np.abs(np.cos(a)) > 1e-6
+    ratio = n2[oblique] / np.abs(np.cos(a[oblique]))
+    np.testing.assert_allclose(ratio, ratio[0], rtol=1e-9)
+    assert n2[~oblique][0] < 1e-9 * n2.max()
+    assert_png(timed / "fig10b.png")
+
+
+def test_fig10c_joint1_reaction_smallest_at_90deg_with_joint2_at_cop1(timed, capsys):
+    s = _summary(timed / "fig10c_summary.csv")
+    ang = np.array([float(r["angle [deg]"]) for r in s.values()])
+    peak = np.array([float(r["N1_peak_impact [N]"]) for r in s.values()])
+    assert ang[np.argmin(peak)] == 90.0
+    assert peak.min() < 0.5 * np.sort(peak)[1]
+    # With links normal and joint 2 on link 1's CoP, the impulse model filters every angle completely:
+    # the along-axis part arrives at link 1 as a normal impact at its CoP (physics notes, IC2 section).
+    imp = column(timed / "fig10c_impulse.csv", "N1_mean_norm [N]")
+    assert imp.max() < 1e-9 * 1000.0
+    # ... so what the simulation shows comes from the links turning during the pulse: small next to 1 kN.
+    assert peak.max() < 0.01 * 1000.0
+    assert_png(timed / "fig10c.png")
+
+
+def test_fig11_ic2_cuts_the_reactions_during_the_impact(timed):
+    s = _summary(timed / "fig11_summary.csv")
+    for j in ("1", "2"):
+        free, ic2 = float(s[j]["free_peak_impact [N]"]), float(s[j]["ic2_peak_impact [N]"])
+        assert ic2 < 0.25 * free, (j, free, ic2)
+        assert _window_peak(timed / "fig11a.csv", "1 m", int(j), "free") == pytest.approx(free, rel=1e-12)
+        assert _window_peak(timed / "fig11a.csv", "1 m", int(j), "ic2") == pytest.approx(ic2, rel=1e-12)
+    # Free joints at the tip, 100 N: the pulse-mean reaction is the exact impulse model's within 5 %
+    # (the pulse lasts 0.1 s, so the links turn more than in Fig. 10).
+    imp = {r["controller [-]"]: r for r in _summary_rows(timed / "fig11_impulse.csv")}
+    assert float(s["2"]["free_mean_impact [N]"]) == pytest.approx(float(imp["free"]["N2_mean_norm [N]"]), rel=0.05)
+    # 11b: during the pulse the joint-2 torque is eq. (52), (l_cop - l) F, and the wheel and joint 1 apply
+    # the same torque (eq. 53 and the remark after it).
+    win = lambda r: r["phase [-]"] == "1"  # noqa: E731
+    tau2 = column(timed / "fig11b.csv", "tau_joint2 [N m]", where=win)
+    assert tau2[0] == pytest.approx((L_COP_2 - 1.0) * 100.0, rel=1e-9)
+    np.testing.assert_allclose(tau2, (L_COP_2 - 1.0) * 100.0, rtol=0.01)
+    np.testing.assert_allclose(column(timed / "fig11b.csv", "tau_joint1 [N m]", where=win), tau2, rtol=1e-9)
+    np.testing.assert_allclose(column(timed / "fig11b.csv", "tau_wheel [N m]", where=win), tau2, rtol=1e-9)
+    assert_png(timed / "fig11a.png")
+    assert_png(timed / "fig11b.png")
+
+
+def _summary_rows(path: Path) -> list[dict[str, str]]:
+    header, rows = read_csv(path)
+    return [dict(zip(header, r)) for r in rows]
+
+
+def test_fig12_ic2_torque_changes_sign_at_the_cop(timed):
+    rows = _summary_rows(timed / "fig12_summary.csv")
+    x = np.array([float(r["point [m]"]) for r in rows])
+    tau = np.array([float(r["tau_joint2_mean_impact [N m]"]) for r in rows])
+    beyond, inside = x > L_COP_2 + 1e-9, x < L_COP_2 - 1e-9
+    assert np.all(tau[beyond] < 0) and np.all(tau[inside] > 0)  # clockwise beyond the CoP (Section 6.2)
+    at = np.abs(x - L_COP_2) < 1e-9
+    assert abs(tau[at][0]) < 0.01 * np.abs(tau).max()
+    # Linear interpolation of the mean torque crosses zero within a grid step of the CoP.
+    order = np.argsort(x)
+    xs, ts = x[order][~at[order]], tau[order][~at[order]]
+    i = int(np.flatnonzero(ts[:-1] * ts[1:] < 0)[0])
+    zero = xs[i] - ts[i] * (xs[i + 1] - xs[i]) / (ts[i + 1] - ts[i])
+    assert abs(zero - L_COP_2) < 0.1
+    # The mean torque is eq. (52), (l_cop - l) F, up to the link's turn during the pulse.
+    np.testing.assert_allclose(tau[~at], (L_COP_2 - x[~at]) * 100.0, rtol=0.02)
+    assert_png(timed / "fig12.png")
+
+
+def test_summary_table_names_every_figure_and_its_key_numbers(tmp_path, capsys):
+    assert main(["reproduce", "--out", str(tmp_path), "--only", "table1,fig6,fig10b"]) == 0
+    out = capsys.readouterr().out
+    assert "0.7167 m (printed 0.72)" in out and "0.6700 m (printed 0.67)" in out
+    assert "C_ID = 0.7793 / 1.2207" in out
+    assert "argmin peak |N2|: 90 deg" in out
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
+        ["table1.csv", "table1.png", "fig6.csv", "fig6_points.csv", "fig6.png", "fig10b.csv", "fig10b.png",
+         "fig10b_summary.csv", "fig10b_impulse.csv"])

@@ -13,7 +13,7 @@ figure:
     force: 100             # N
     start: 0.5             # s
     duration: 0.1          # s
-  controllers: [free, ic2]
+  controllers: [free, ic2]   # ic2: eq. (52)-(53) "cop" law; ic2-eq51 and ic2-ref are accepted too
   reaction_joints: [1, 2]
   t_end: 0.8
   step: 1.0e-3

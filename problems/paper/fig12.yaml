@@ -12,7 +12,7 @@ figure:
     force: 100
     start: 0.5
     duration: 0.1
-  controllers: [ic2]
+  controllers: [ic2]        # eq. (52)-(53) "cop" law; ic2-eq51 and ic2-ref are accepted too
   reaction_joints: [1, 2]
   t_end: 0.7
   step: 1.0e-3
