@@ -379,3 +379,57 @@ def torque_limits(robot: Robot) -> list[float]:
         else:
             lim.append(robot.base.thrust_limit)
     return lim
+
+
+# ---------------------------------------------------------------------- problem-file section
+#: Per-kind settings a problem file's ``controllers:`` section may give, with their units.
+SETTINGS = {
+    "ctc": {"wn": "rad/s", "zeta": "-", "model_error": "-"},
+    "pd": {"kp": "N m/rad", "kd": "N m s/rad"},
+    "ic2": {"wn": "rad/s", "zeta": "-", "model_error": "-", "damping": "N m s/rad", "glide_time": "s"},
+}
+
+
+def controllers_from_node(node, names=None) -> list[Controller]:
+    """Controllers named by the ``controllers:`` section (``run: [...]``, default free and ic2), or by
+    ``names`` (overriding ``run``), each with the settings of its kind (``ctc:``, ``pd:``, ``ic2:``)."""
+    settings: dict[str, dict] = {}
+    run = ["free", "ic2"]
+    source = "<controllers>"
+    if node is not None:
+        node.mapping()
+        source = node.source
+        rn = node.optional("run")
+        if rn is not None:
+            run = [it.string(tuple(CONTROLLERS)) for it in rn.items()]
+            if not run:
+                raise rn.error("a non-empty list of controller names")
+        for kind, keys in SETTINGS.items():
+            kn = node.optional(kind)
+            if kn is None:
+                continue
+            kn.mapping()
+            vals = {}
+            for key, unit in keys.items():
+                c = kn.optional(key)
+                if c is not None:
+                    vals[key] = c.number(unit=unit)
+            if kind == "ic2":
+                for key, choices in (("law", IC2_LAWS), ("during", DURING), ("post", POST_MODES)):
+                    c = kn.optional(key)
+                    if c is not None:
+                        vals[key] = c.string(choices)
+            kn.done()
+            settings[kind] = vals
+        node.done()
+    if names is not None:
+        run = list(names)
+    out = []
+    for name in run:
+        if name not in CONTROLLERS:
+            raise ConfigError(source, "controller", "one of " + ", ".join(CONTROLLERS), name)
+        base = CONTROLLERS[name]
+        # a named variant (ic2-glide...) keeps its own choice over the file's setting
+        kw = {**settings.get(base["kind"], {}), **base}
+        out.append(Controller(name=name, source=source, **kw))
+    return out

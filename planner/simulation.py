@@ -381,6 +381,8 @@ class ClosedLoop:
         ctx = LoopContext(robot=robot, est=est, mb=mb, mb_est=mb_est, t=t, q=q, v=v, phase=phase, link=link,
                           p_local=p_local, F=F, w_ext=w_ext, tau_fric=tau_f, n_fr=n_fr, ref=ref)
         tau_cmd, sat = controller_torque(controller, ctx)
+        # efforts that go through motors (brakes are not limited)
+        self.limited = bool(sat)
         tau = tau_cmd
         if sat and saturate:
             lim = torque_limits(robot)
@@ -408,6 +410,10 @@ class ClosedLoop:
                                       ["t", "x", "p"], ["g"])
         self.out_names = list(outs)
         self.out = ca.Function("sim_out", [t, x, p], list(outs.values()), ["t", "x", "p"], self.out_names)
+        # one flat column per sample: a single DM -> numpy conversion for a whole segment
+        self.out_shapes = [tuple(e.shape) for e in outs.values()]
+        self.out_flat = ca.Function("sim_out_flat", [t, x, p], [ca.vertcat(*[ca.vec(e) for e in outs.values()])],
+                                    ["t", "x", "p"], ["y"])
         self.jac = ca.Function("sim_jac", [t, x, p], [ca.jacobian(xdot, x)], ["t", "x", "p"], ["J"])
         self._dae = {"t": t, "x": x, "p": p, "ode": xdot}
         self._compiled = None
@@ -487,7 +493,8 @@ def simulate(robot: Robot, sc: Scenario, controller: str | Controller = "ic2") -
     runner = _PulseRun if sc.is_pulse else _ContactRun
     runner_obj = runner(robot, sc, ctrl, loop, integ)
     segs = runner_obj.run()
-    timings["integrate"] = time.perf_counter() - tic
+    timings["integrator_setup"] = runner_obj.setup
+    timings["integrate"] = time.perf_counter() - tic - runner_obj.setup
     tic = time.perf_counter()
     res = _assemble(robot, sc, ctrl, loop, segs)
     timings["outputs"] = time.perf_counter() - tic
@@ -511,6 +518,7 @@ class _Run:
     def __init__(self, robot, sc, ctrl, loop: ClosedLoop, integ: str):
         self.robot, self.sc, self.ctrl, self.loop, self.integ = robot, sc, ctrl, loop, integ
         self.nfev = 0
+        self.setup = 0.0          # integrator construction (once per output grid size), s
         act = list(robot.actuated)
         q0, v0 = np.asarray(sc.q0, float), np.asarray(sc.v0, float)
         self.act = act
@@ -527,7 +535,9 @@ class _Run:
         n_out = _segment_grid(ta, tb, dt)
         sc = self.sc
         if self.integ == "cvodes":
+            tic = time.perf_counter()
             F = self.loop.cvodes(n_out, sc.rtol, sc.atol)
+            self.setup += time.perf_counter() - tic
             sol = F(x0=x0, p=np.concatenate([pvec, [ta, tb]]))
             xs = np.asarray(sol["xf"])          # the grid starts at tau = 0: column 0 is x0
             ts = np.linspace(ta, tb, n_out + 1)
@@ -660,9 +670,13 @@ def _assemble(robot: Robot, sc: Scenario, ctrl: Controller, loop: ClosedLoop, se
     X = loop.X
     ts, xs, phases, outs = [], [], [], {k: [] for k in loop.out_names}
     for phase, pv, t, x in segs:
-        o = loop.out.map(t.size)(t.reshape(1, -1), x, np.tile(pv.reshape(-1, 1), (1, t.size)))
-        for k, val in zip(loop.out_names, o):
-            outs[k].append(np.asarray(val))
+        y = np.asarray(loop.out_flat.map(t.size)(t.reshape(1, -1), x, pv))
+        row = 0
+        for k, (r, c) in zip(loop.out_names, loop.out_shapes):
+            # column-major vec of an r x c output, per sample -> r x (c * samples), as Function.map lays it out
+            blk = y[row:row + r * c]
+            outs[k].append(blk.reshape(c, r, t.size).transpose(1, 2, 0).reshape(r, t.size * c) if c > 1 else blk)
+            row += r * c
         ts.append(t)
         xs.append(x)
         phases.append(np.full(t.size, phase))
@@ -712,7 +726,7 @@ def _assemble(robot: Robot, sc: Scenario, ctrl: Controller, loop: ClosedLoop, se
         "peak_torque": np.abs(o["tau"]).max(axis=1).tolist() if o["tau"].size else [],
         "peak_torque_impact": np.abs(o["tau"][:, phase == 1]).max(axis=1).tolist() if o["tau"].size else [],
         "energy_change": float(o["E"].ravel()[b] - o["E"].ravel()[a]),
-        "saturated_fraction": _saturated_fraction(robot, o["tau_cmd"][:, phase == 1]),
+        "saturated_fraction": _saturated_fraction(robot, o["tau_cmd"][:, phase == 1]) if loop.limited else 0.0,
     }
     if X.has("target"):
         sep = np.flatnonzero((phase == 2) & (np.arange(phase.size) > b))
@@ -808,3 +822,97 @@ def verify_plan(problem, mb, pose, approach, controllers=("ic2", "free")) -> dic
     if "ic2" in out and "free" in out:
         red = [1 - a / b if b > 0 else math.nan for a, b in zip(out["ic2"]["peak_impact"], out["free"]["peak_impact"])]
     return {"controllers": out, "duration": d, "reduction": red}
+
+
+# ---------------------------------------------------------------------- problem-file sections
+def scenario_from_node(node, robot: Robot) -> Scenario:
+    """The ``simulation:`` section of a problem file as a :class:`Scenario` (keys in readme-simulation.md)."""
+    from .friction import FRICTION_MODELS  # noqa: PLC0415
+
+    node.mapping()
+    src = node.source
+    n = robot.n
+    qn = node.optional("q_deg")
+    q_joints = [math.radians(x) for x in qn.number_list(unit="deg", length=n)] if qn else [0.0] * n
+    bp = node.optional("base_position")
+    base_pos = bp.vector(2, unit="m") if bp else (0.0, 0.0)
+    ba = node.optional("base_angle_deg")
+    base_ang = math.radians(ba.number(unit="deg")) if ba else 0.0
+    vn = node.optional("v0")
+    v0 = vn.number_list(unit="m/s, rad/s", length=robot.nv) if vn else (0.0,) * robot.nv
+    t_end = node.child("t_end").number(unit="s", positive=True)
+    dtn = node.optional("dt_out")
+    dt_out = dtn.number(unit="s", positive=True) if dtn else 1e-3
+    imp = node.child("impact").mapping()
+    kind = imp.child("type", "pulse").string(("pulse", "contact"))
+    link = imp.child("link", n).integer(lo=1, hi=n)
+    pnode = imp.child("point")
+    if pnode.value == "cop":
+        s = robot.links[link - 1].l_cop
+    else:
+        s = pnode.number(unit="m (or cop)")
+    off = imp.optional("offset")
+    offset = off.number(unit="m") if off else 0.0
+    if kind == "pulse":
+        dn = imp.optional("direction")
+        direction = dn.vector(2, unit="(any length)") if dn else None
+        if direction is not None and math.hypot(*direction) == 0:
+            raise dn.error("a non-zero 2-vector")
+        an = imp.optional("angle_deg")
+        angle = math.radians(an.number(unit="deg")) if an else math.pi / 2
+        impact = ForcePulse(link=link, s=s, offset=offset,
+                            magnitude=imp.child("force").number(unit="N", nonneg=True),
+                            duration=imp.child("duration").number(unit="s", positive=True),
+                            t0=imp.child("start", 0.0).number(unit="s", nonneg=True),
+                            angle=angle, direction=direction,
+                            shape=imp.child("shape", "rect").string(SHAPES),
+                            frame=imp.child("frame", "space").string(FRAMES))
+        imp.done()
+        contact = {}
+    else:
+        imp.done()
+        tn = node.child("target").mapping()
+        rate = tn.optional("rate_deg")
+        an = tn.optional("angle_deg")
+        vel = tn.optional("velocity")
+        dep = tn.optional("depth")
+        impact = ContactTarget(
+            mass=tn.child("mass").number(unit="kg", positive=True),
+            inertia=tn.child("inertia").number(unit="kg m^2", positive=True),
+            position=tn.child("position").vector(2, unit="m"),
+            angle=math.radians(an.number(unit="deg")) if an else 0.0,
+            velocity=vel.vector(2, unit="m/s") if vel else (0.0, 0.0),
+            rate=math.radians(rate.number(unit="deg/s")) if rate else 0.0,
+            depth=dep.number(unit="m", nonneg=True) if dep else 0.0,
+            law=tn.child("law", "hunt_crossley").string(CONTACT_LAWS),
+            stiffness=tn.child("stiffness", 1e6).number(unit="N/m or N/m^e", positive=True),
+            damping=tn.child("damping", 0.2).number(unit="N s/m or s/m", nonneg=True),
+            exponent=tn.child("exponent", 1.5).number(unit="-", positive=True))
+        tn.done()
+        contact = dict(contact_link=link, contact_s=s, contact_offset=offset)
+    fn = node.optional("friction")
+    friction = Friction(source=src)
+    if fn is not None:
+        fn.mapping()
+        kw = {"model": fn.child("model", "smooth").string(FRICTION_MODELS)}
+        units = {"coulomb": "N m", "viscous": "N m s/rad", "eps": "rad/s", "stiction": "N m", "stribeck": "rad/s",
+                 "sigma0": "N m/rad", "sigma1": "N m s/rad", "compensation": "-"}
+        for key, unit in units.items():
+            c = fn.optional(key)
+            if c is not None:
+                kw[key] = c.number(unit=unit, positive=key in ("eps", "stribeck", "sigma0", "sigma1"), nonneg=True)
+        fn.done()
+        friction = Friction(source=src, **kw)
+    sat = node.optional("saturate")
+    integ = node.optional("integrator")
+    meth = node.optional("method")
+    rt, at = node.optional("rtol"), node.optional("atol")
+    sc = Scenario(q0=(*base_pos, base_ang, *q_joints), v0=tuple(v0), t_end=t_end, impact=impact, friction=friction,
+                  saturate=sat.boolean() if sat else True, dt_out=dt_out,
+                  integrator=integ.string(INTEGRATORS) if integ else "auto",
+                  method=meth.string(("RK45", "DOP853", "LSODA", "Radau", "BDF")) if meth else "DOP853",
+                  rtol=rt.number(unit="-", positive=True) if rt else 1e-9,
+                  atol=at.number(unit="-", positive=True) if at else 1e-10, source=src, **contact)
+    node.done()
+    validate(robot, sc)
+    return sc

@@ -1,0 +1,215 @@
+"""``preimpact simulate FILE``: simulate the impact under several controllers and compare them.
+
+The problem file's ``simulation:`` section gives the initial state, the impact (force pulse or
+compliant contact) and the plant; ``controllers:`` the controllers to run and their settings.
+``--plan result.json`` (written by ``preimpact plan --out``) replaces the initial state and the
+impact point by the plan's.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from dynamics.errors import ConfigError
+
+from .config import ProblemFile
+from .controllers import CONTROLLERS, controllers_from_node
+from .simulation import ForcePulse, scenario_from_node, simulate, validate
+
+ALL = ("free", "locked", "ctc", "ic2", "ic2-hold")
+
+
+def add_arguments(p) -> None:
+    p.add_argument("file", help="problem YAML file with robot and simulation sections")
+    p.add_argument("--plan", metavar="RESULT_JSON", help="start from a plan's impact state and point (preimpact plan --out)")
+    p.add_argument("--controller", metavar="NAME",
+                   help="free|locked|pd|ctc|ic2 (or a variant: " + ", ".join(k for k in CONTROLLERS if "-" in k)
+                   + "), a comma-separated list, or 'all' (" + ", ".join(ALL) + "); default: the file's controllers.run")
+    p.add_argument("--json", action="store_true", help="print the metrics as JSON")
+    p.add_argument("--plot", metavar="DIR", help="write reactions.png, torques.png and base.png into DIR")
+
+
+def _controller_names(arg: str | None):
+    if arg is None:
+        return None
+    names = list(ALL) if arg == "all" else [a.strip() for a in arg.split(",")]
+    for nm in names:
+        if nm not in CONTROLLERS:
+            raise ConfigError("--controller", "controller", "one of " + ", ".join(CONTROLLERS) + " or all", nm)
+    return names
+
+
+def _num_list(x, src, key, n):
+    try:
+        arr = np.asarray(x, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigError(src, key, f"{n} numbers", x) from None
+    if arr.shape != (n,) or not np.all(np.isfinite(arr)):
+        raise ConfigError(src, key, f"{n} finite numbers", x if arr.size < 12 else f"array of shape {arr.shape}")
+    return arr
+
+
+def apply_plan(path: str, robot, sc):
+    """The scenario started from the plan's impact state (last approach node, or the stage-1 pose at
+    rest) and with the impact at the plan's contact point on the last link."""
+    src = str(path)
+    try:
+        data = json.loads(Path(path).read_text())
+    except OSError as exc:
+        raise ConfigError(src, "<file>", "a readable plan result (JSON)", raw=f"cannot read file ({exc.strerror})") from None
+    except json.JSONDecodeError as exc:
+        raise ConfigError(src, "<file>", "a plan result (JSON)", raw=f"invalid JSON at line {exc.lineno}") from None
+    if not isinstance(data, dict) or not isinstance(data.get("stage1"), dict):
+        raise ConfigError(src, "stage1", "a preimpact plan result with a stage1 section", type(data).__name__)
+    prob = data.get("problem")
+    if isinstance(prob, str) and Path(prob).is_file():
+        try:
+            other = ProblemFile(prob).robot
+        except ConfigError:
+            other = None
+        if other is not None and (other.name != robot.name or replace(other, source="") != replace(robot, source="")):
+            raise ConfigError(src, "problem", f"a plan for robot {robot.name!r} ({robot.source})",
+                              f"a plan for robot {other.name!r} ({prob})")
+    try:
+        q_rad = data["stage1"]["pose"]["q_rad"]
+        s = data["stage1"]["contact"]["s_m"]
+    except (KeyError, TypeError):
+        raise ConfigError(src, "stage1.pose.q_rad", "the plan's impact pose and contact point",
+                          raw="missing stage1.pose.q_rad or stage1.contact.s_m") from None
+    if not isinstance(q_rad, list) or len(q_rad) != robot.nv:
+        raise ConfigError(src, "stage1.pose.q_rad", f"{robot.nv} coordinates (a plan for robot {robot.name!r})",
+                          f"{len(q_rad) if isinstance(q_rad, list) else q_rad!r} coordinates")
+    q = _num_list(q_rad, src, "stage1.pose.q_rad", robot.nv)
+    v = np.zeros(robot.nv)
+    st2 = data.get("stage2")
+    if isinstance(st2, dict) and st2.get("q") is not None and st2.get("v") is not None:
+        qq = np.asarray(st2["q"], dtype=float)
+        vv = np.asarray(st2["v"], dtype=float)
+        if qq.ndim != 2 or qq.shape[0] != robot.nv or vv.shape != qq.shape:
+            raise ConfigError(src, "stage2.q", f"{robot.nv} x N arrays q and v", f"shapes {qq.shape}, {vv.shape}")
+        q, v = qq[:, -1], vv[:, -1]
+    if not isinstance(s, (int, float)) or isinstance(s, bool):
+        raise ConfigError(src, "stage1.contact.s_m", "a contact distance in m", s)
+    link = robot.n
+    if sc.is_pulse:
+        new = replace(sc, q0=tuple(q), v0=tuple(v), impact=replace(sc.impact, link=link, s=float(s)))
+    else:
+        new = replace(sc, q0=tuple(q), v0=tuple(v), contact_link=link, contact_s=float(s))
+    validate(robot, new)
+    return new
+
+
+ROWS = [
+    ("peak_impact", "peak |N{j}| during impact (N)"),
+    ("peak_post", "peak |N{j}| after impact (N)"),
+    ("peak_total", "peak |N{j}| whole run (N)"),
+    ("reaction_impulse", "|int N{j} dt| over impact (N s)"),
+    ("omega", "Omega~{j} (eq. 9)"),
+]
+
+
+def _describe(robot, sc) -> str:
+    imp = sc.impact
+    if sc.is_pulse:
+        d = (f"direction ({imp.direction[0]:g}, {imp.direction[1]:g})" if imp.direction is not None
+             else f"{math.degrees(imp.angle):g} deg from the link axis")
+        return (f"{imp.shape} pulse {imp.magnitude:g} N for {imp.duration:g} s at t = {imp.t0:g} s on "
+                f"{robot.links[imp.link - 1].name} at s = {imp.s:g} m, {d} ({imp.frame} frame)")
+    return (f"compliant contact ({imp.law}) with a {imp.mass:g} kg target at {robot.links[sc.link - 1].name} "
+            f"s = {sc.point_local[0]:g} m")
+
+
+def table(robot, runs: dict) -> list[str]:
+    names = list(runs)
+    w = max(12, *(len(n) + 2 for n in names))
+    lines = [f"{'metric':<36}" + "".join(f"{n:>{w}}" for n in names)]
+
+    def row(label, vals):
+        lines.append(f"{label:<36}" + "".join(f"{v:>{w}.4g}" if isinstance(v, float) else f"{v:>{w}}" for v in vals))
+
+    for key, lab in ROWS:
+        for j in range(robot.n):
+            row(lab.format(j=j + 1), [float(runs[n].metrics[key][j]) for n in names])
+    for j, lab in enumerate(("x (m/s)", "y (m/s)", "rate (rad/s)")):
+        row(f"base velocity change {lab}", [float(runs[n].metrics["base_dv"][j]) for n in names])
+    tn = runs[names[0]].tau_names
+    for j, nm in enumerate(tn):
+        row(f"peak |{nm} torque| (N m)", [float(runs[n].metrics["peak_torque"][j]) for n in names])
+    row("samples saturated during impact", [float(runs[n].metrics["saturated_fraction"]) for n in names])
+    if "separation_velocity" in runs[names[0]].metrics:
+        row("separation velocity (m/s)", [float(runs[n].metrics["separation_velocity"]) for n in names])
+    row("simulated s per wall s", [float(_speed(runs[n])) for n in names])
+    return lines
+
+
+def _speed(res) -> float:
+    wall = res.timings["integrate"] + res.timings["outputs"]
+    return (res.t[-1] - res.t[0]) / wall if wall > 0 else math.inf
+
+
+def run(args) -> int:
+    pf = ProblemFile(args.file)
+    robot = pf.robot
+    node = pf.section("simulation")
+    if node is None:
+        raise ConfigError(str(pf.path), "simulation", "a simulation section (initial state, impact, t_end)", raw="missing required section")
+    sc = scenario_from_node(node, robot)
+    ctrls = controllers_from_node(pf.section("controllers"), _controller_names(args.controller))
+    if args.plan:
+        sc = apply_plan(args.plan, robot, sc)
+    runs = {}
+    for c in ctrls:
+        res = simulate(robot, sc, c)
+        if res.get("metrics") is None:
+            raise ConfigError(str(pf.path), "simulation", "a run with an impact", res.message)
+        runs[c.name] = res
+    if args.json:
+        out = {"file": str(pf.path), "robot": robot.name, "scenario": _describe(robot, sc),
+               "plan": args.plan, "controllers": {}}
+        for name, res in runs.items():
+            out["controllers"][name] = {"metrics": _jsonable(res.metrics), "impact_window": res.impact_window,
+                                        "timings": res.timings, "message": res.message}
+        print(json.dumps(out, indent=2))
+    else:
+        print(f"preimpact simulate: {pf.path} (robot {robot.name!r}); {_describe(robot, sc)}")
+        w = runs[next(iter(runs))].impact_window
+        print(f"impact window {w[0]:.6g} .. {w[1]:.6g} s, run 0 .. {sc.t_end:g} s")
+        print("\n".join(table(robot, runs)))
+        if "free" in runs:
+            for name in runs:
+                if name == "free":
+                    continue
+                red = [1 - a / b for a, b in zip(runs[name].metrics["peak_impact"], runs["free"].metrics["peak_impact"])]
+                tot = [1 - a / b for a, b in zip(runs[name].metrics["peak_total"], runs["free"].metrics["peak_total"])]
+                print(f"{name} vs free: peak reaction during impact {_pct(red)}, whole run {_pct(tot)} lower")
+    if args.plot:
+        from .simulation_plots import plot_runs  # noqa: PLC0415 - matplotlib only when asked
+
+        paths = plot_runs(runs, args.plot, title=f"({robot.name})")
+        if not args.json:
+            print("wrote " + ", ".join(str(p) for p in paths))
+    return 0
+
+
+def _pct(xs) -> str:
+    return "[" + ", ".join(f"{100 * x:.1f} %" for x in xs) + "]"
+
+
+def _jsonable(x):
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _jsonable(x.tolist())
+    if isinstance(x, (float, np.floating)):
+        x = float(x)
+        return x if math.isfinite(x) else str(x)
+    if isinstance(x, np.integer):
+        return int(x)
+    return x
