@@ -36,6 +36,7 @@ from dynamics.robot import Robot  # noqa: E402
 from dynamics.schema import Node  # noqa: E402
 
 from .config import ProblemFile  # noqa: E402
+from .simulation import ForcePulse, Scenario, simulate_many  # noqa: E402
 
 FIGURE_IDS = ("table1", "fig4", "fig5", "fig6", "fig10a", "fig10b", "fig10c", "fig11", "fig12")
 CONTROLLERS = ("free", "ic2", "ic2-eq51", "ic2-ref")
@@ -190,6 +191,10 @@ def _impact_spec(pf: ProblemFile, expected_id: str) -> ImpactSpec:
     ctrl = tuple(c.string(CONTROLLERS) for c in cn.items())
     if not ctrl or len(set(ctrl)) != len(ctrl):
         raise cn.error(f"a non-empty list of distinct controllers from {', '.join(CONTROLLERS)}")
+    if expected_id == "fig12" and not any(c.startswith("ic2") for c in ctrl):
+        raise cn.error("a list naming an IC2 controller (Fig. 12 plots its torques)")
+    if expected_id.startswith("fig10") and len(ctrl) != 1:
+        raise cn.error("a single controller (Fig. 10 draws one curve per impact case)")
     rn = fig.child("reaction_joints")
     rj = tuple(j.integer(lo=1, hi=robot.n) for j in rn.items())
     if not rj:
@@ -401,17 +406,12 @@ def _impulse_case(mb: Multibody, spec: ImpactSpec, case: ImpactCase, controller:
             "tau": dtau / spec.duration}
 
 
-def _simulate(robot: Robot, spec: ImpactSpec, case: ImpactCase) -> dict | None:
+def _simulate(robot: Robot, spec: ImpactSpec, case: ImpactCase) -> dict:
     """Time-domain runs of one case under every controller of the figure (planner.simulation).
 
-    Returns controller name -> SimulationResult, or None when the simulation
-    module is not installed (the figure then shows the impulse model only).
-    The pulse is rectangular, its direction fixed in space at its start.
+    Returns controller name -> SimulationResult. The pulse is rectangular,
+    its direction fixed in space at its start.
     """
-    try:
-        from .simulation import ForcePulse, Scenario, simulate_many
-    except ImportError:
-        return None
     q, v, _, _ = _impact_geometry(robot, spec, case)
     pulse = ForcePulse(link=spec.link, s=case.point, magnitude=spec.force, duration=spec.duration, t0=spec.start,
                        angle=case.angle, shape="rect", frame="space")
@@ -430,7 +430,8 @@ class CaseResult:
     case: ImpactCase
     controller: str
     impulse: dict
-    sim: object | None
+    sim: object
+    """The SimulationResult of planner.simulation."""
 
     def window(self, spec: ImpactSpec) -> np.ndarray:
         """Samples inside the pulse (the simulation's phase 1), as a boolean mask."""
@@ -461,7 +462,7 @@ def _impact_figure(pf: ProblemFile, out: Path, fid: str) -> tuple[Artifact, Impa
         sims = _simulate(robot, spec, case)
         for ctrl in spec.controllers:
             imp = _impulse_case(mb, spec, case, ctrl)
-            results.append(CaseResult(case, ctrl, imp, None if sims is None else sims[ctrl]))
+            results.append(CaseResult(case, ctrl, imp, sims[ctrl]))
             row = [case.label, case.point, math.degrees(case.angle), ctrl]
             for j in spec.reaction_joints:
                 nx, ny = imp["N_local"][:, j - 1]
@@ -473,7 +474,6 @@ def _impact_figure(pf: ProblemFile, out: Path, fid: str) -> tuple[Artifact, Impa
         header += [f"N{j}_x_mean [N]", f"N{j}_y_mean [N]", f"N{j}_mean_norm [N]", f"omega_tilde_{j} [-]"]
     header += [f"tau_{_dof_name(robot, d)}_mean [N m]" for d in robot.actuated]
     art.files.append(_write_csv(out / f"{fid}_impulse.csv", header, rows))
-    art.values["time_domain"] = float(results[0].sim is not None)
     return art, spec, results
 
 
@@ -517,52 +517,43 @@ def _reaction_sweep(pf: ProblemFile, out: Path, fid: str, title: str) -> Artifac
     order = np.argsort(xs, kind="stable")
     unit = "deg" if spec.sweep == "angle" else "m"
     xlabel = "impact angle (deg)" if spec.sweep == "angle" else f"impact point on link {spec.link} (m)"
-    timed = results[0].sim is not None
-    if timed:
-        art.files.append(_time_series_csv(out / f"{fid}.csv", spec, results, [j], pf.robot, torques=False))
-        peak = np.array([r.peak_impact(spec, j) for r in results])
-        mean = np.array([r.mean_impact(spec, j) for r in results])
-        art.files.append(_write_csv(out / f"{fid}_summary.csv",
-                                    ["case [-]", "point [m]", "angle [deg]", f"N{j}_peak_impact [N]",
-                                     f"N{j}_mean_impact [N]", f"N{j}_impulse_model_mean [N]"],
-                                    [[r.case.label, r.case.point, math.degrees(r.case.angle), pk, mn, im]
-                                     for r, pk, mn, im in zip(results, peak, mean, imp)]))
-        f, axes = plt.subplots(1, 3, figsize=(15, 4.3))
-        cmap = plt.get_cmap("viridis")
-        for n, i in enumerate(order):
-            r = results[i]
-            t = np.asarray(r.sim.t)
-            nl = r.reaction(j)
-            style = dict(color="C3", lw=2.2) if r.case.at_cop and spec.sweep == "point" else \
-                dict(color=cmap(n / max(len(order) - 1, 1)), lw=1.2)
-            axes[0].plot(t, nl[0], label=r.case.label, **style)
-            axes[1].plot(t, nl[1], label=r.case.label, **style)
-        for ax, comp in zip(axes[:2], ("x (along link)", "y (normal)")):
-            ax.axvspan(spec.start, spec.start + spec.duration, color="0.9")
-            ax.set(xlabel="t (s)", ylabel=f"N{j} local {comp} (N)")
-            ax.grid(alpha=0.3)
-        axes[0].legend(fontsize=7, ncol=2)
-        axes[2].plot(xs[order], peak[order], "ko-", label="peak during pulse (simulation)")
-        axes[2].plot(xs[order], mean[order], "s--", color="C0", label="pulse mean (simulation)")
-        axes[2].plot(xs[order], imp[order], "x:", color="C1", label="pulse mean (impulse model)")
-        axes[2].set(xlabel=xlabel, ylabel=f"|N{j}| (N)")
-        axes[2].legend(fontsize=8)
-        axes[2].grid(alpha=0.3)
-        f.suptitle(f"{title}: free joints, {spec.force:g} N for {spec.duration:g} s")
-        metric = peak
-    else:
-        f, ax = plt.subplots(figsize=(7, 4.5))
-        ax.plot(xs[order], imp[order], "k^-", label=f"|N{j}|")
-        ax.set(xlabel=xlabel, ylabel="pulse-mean reaction force (N)",
-               title=f"{title} (impulse model only: simulation unavailable)")
+    art.files.append(_time_series_csv(out / f"{fid}.csv", spec, results, [j], pf.robot, torques=False))
+    peak = np.array([r.peak_impact(spec, j) for r in results])
+    mean = np.array([r.mean_impact(spec, j) for r in results])
+    art.files.append(_write_csv(out / f"{fid}_summary.csv",
+                                ["case [-]", "point [m]", "angle [deg]", f"N{j}_peak_impact [N]",
+                                 f"N{j}_mean_impact [N]", f"N{j}_impulse_model_mean [N]"],
+                                [[r.case.label, r.case.point, math.degrees(r.case.angle), pk, mn, im]
+                                 for r, pk, mn, im in zip(results, peak, mean, imp)]))
+    f, axes = plt.subplots(1, 3, figsize=(15, 4.3))
+    cmap = plt.get_cmap("viridis")
+    for n, i in enumerate(order):
+        r = results[i]
+        t = np.asarray(r.sim.t)
+        nl = r.reaction(j)
+        style = dict(color="C3", lw=2.2) if r.case.at_cop and spec.sweep == "point" else \
+            dict(color=cmap(n / max(len(order) - 1, 1)), lw=1.2)
+        axes[0].plot(t, nl[0], label=r.case.label, **style)
+        axes[1].plot(t, nl[1], label=r.case.label, **style)
+    for ax, comp in zip(axes[:2], ("x (along link)", "y (normal)")):
+        ax.axvspan(spec.start, spec.start + spec.duration, color="0.9")
+        ax.set(xlabel="t (s)", ylabel=f"N{j} local {comp} (N)")
         ax.grid(alpha=0.3)
-        metric = imp
+    axes[0].legend(fontsize=7, ncol=2)
+    axes[2].plot(xs[order], peak[order], "ko-", label="peak during pulse (simulation)")
+    axes[2].plot(xs[order], mean[order], "s--", color="C0", label="pulse mean (simulation)")
+    axes[2].plot(xs[order], imp[order], "x:", color="C1", label="pulse mean (impulse model)")
+    axes[2].set(xlabel=xlabel, ylabel=f"|N{j}| (N)")
+    axes[2].legend(fontsize=8)
+    axes[2].grid(alpha=0.3)
+    joints = "free joints" if spec.controllers[0] == "free" else spec.controllers[0]
+    f.suptitle(f"{title}: {joints}, {spec.force:g} N for {spec.duration:g} s")
+    metric = peak
     art.files.append(_save(f, out / f"{fid}.png"))
     i = int(np.argmin(metric))
     art.values.update(argmin=float(xs[i]), min_reaction=float(metric[i]), max_reaction=float(metric.max()),
                       impulse_max=float(imp.max()), impulse_min=float(imp.min()))
-    what = "peak" if timed else "impulse-model"
-    art.key[f"argmin {what} |N{j}|"] = f"{xs[i]:.4g} {unit} ({metric[i]:.3g} N vs max {metric.max():.4g} N)"
+    art.key[f"argmin peak |N{j}|"] = f"{xs[i]:.4g} {unit} ({metric[i]:.3g} N vs max {metric.max():.4g} N)"
     art.key[f"impulse model |N{j}|"] = f"{imp.min():.2g} .. {imp.max():.4g} N"
     return art
 
@@ -587,15 +578,6 @@ def fig11(pf: ProblemFile, out: Path) -> Artifact:
     art, spec, results = _impact_figure(pf, out, "fig11")
     robot = pf.robot
     by_ctrl = {r.controller: r for r in results}
-    if results[0].sim is None:
-        f, ax = plt.subplots(figsize=(6, 4))
-        for ci, (ctrl, r) in enumerate(by_ctrl.items()):
-            vals = [math.hypot(*r.impulse["N_local"][:, j - 1]) for j in spec.reaction_joints]
-            ax.bar(np.arange(len(vals)) + 0.4 * ci, vals, 0.4, label=ctrl)
-        ax.set(ylabel="pulse-mean |reaction| (N)", title="Fig. 11 (impulse model only: simulation unavailable)")
-        ax.legend()
-        art.files.append(_save(f, out / "fig11.png"))
-        return art
     art.files.append(_time_series_csv(out / "fig11a.csv", spec, results, spec.reaction_joints, robot, torques=False))
     ic2 = [r for r in results if r.controller.startswith("ic2")][:1]  # 11b shows the first IC2 law listed
     if ic2:
@@ -651,56 +633,44 @@ def fig12(pf: ProblemFile, out: Path) -> Artifact:
     """Fig. 12: IC2 joint and wheel torques for various impact points on link 2."""
     art, spec, results = _impact_figure(pf, out, "fig12")
     robot = pf.robot
-    law = next((c for c in spec.controllers if c.startswith("ic2")), None)
-    if law is None:
-        raise FigureError(f"{pf.path}: figure.controllers: Fig. 12 needs an IC2 controller (ic2, ic2-eq51, ic2-ref)")
+    law = next(c for c in spec.controllers if c.startswith("ic2"))
     ic2 = sorted([r for r in results if r.controller == law], key=lambda r: r.case.point)
     xs = np.array([r.case.point for r in ic2])
     imp_tau = np.array([r.impulse["tau"] for r in ic2])
     lcop = robot.links[spec.link - 1].l_cop
     jcol = robot.actuated.index(2 + spec.link)
-    if ic2 and ic2[0].sim is not None:
-        art.files.append(_time_series_csv(out / "fig12.csv", spec, ic2, [], robot, torques=True))
-        mean_tau = np.array([np.mean(np.asarray(r.sim.tau).reshape(len(robot.actuated), -1)[:, r.window(spec)], axis=1)
-                             for r in ic2])
-        art.files.append(_write_csv(out / "fig12_summary.csv",
-                                    ["case [-]", "point [m]"]
-                                    + [f"tau_{_dof_name(robot, d)}_mean_impact [N m]" for d in robot.actuated]
-                                    + [f"tau_{_dof_name(robot, d)}_impulse_model [N m]" for d in robot.actuated],
-                                    [[r.case.label, r.case.point] + list(m) + list(im)
-                                     for r, m, im in zip(ic2, mean_tau, imp_tau)]))
-        f, (a1, a2) = plt.subplots(1, 2, figsize=(12, 4.3))
-        cmap = plt.get_cmap("coolwarm")
-        for n, r in enumerate(ic2):
-            tau = np.asarray(r.sim.tau).reshape(len(robot.actuated), -1)
-            a1.plot(np.asarray(r.sim.t), tau[jcol], color="k" if r.case.at_cop else cmap(n / max(len(ic2) - 1, 1)),
-                    lw=2 if r.case.at_cop else 1.2, label=r.case.label)
-        a1.axvspan(spec.start, spec.start + spec.duration, color="0.93")
-        a1.set(xlabel="t (s)", ylabel=f"joint-{spec.link} torque (N m)",
-               title=f"IC2 joint-{spec.link} torque over time (inboard joints and wheel: same in the pulse)")
-        a1.legend(fontsize=7, ncol=2)
-        a1.grid(alpha=0.3)
-        for i, d in enumerate(robot.actuated):
-            a2.plot(xs, mean_tau[:, i], ("o-", "s--", "^:", "d-.")[i % 4], ms=7 - 1.5 * i,
-                    label=f"{_dof_name(robot, d)} (simulation)")
-        a2.plot(xs, imp_tau[:, jcol], "kx:", label="eq. 52 impulse model")
-        a2.axvline(lcop, color="k", ls=":", lw=1)
-        a2.axhline(0, color="k", lw=0.5)
-        a2.set(xlabel=f"impact point on link {spec.link} (m)", ylabel="mean torque during the pulse (N m)",
-               title=f"mean over the pulse; CoP at {lcop:.4f} m")
-        a2.legend(fontsize=7)
-        a2.grid(alpha=0.3)
-        f.suptitle("Fig. 12: IC2 joint motor and reaction-wheel torques for various impact points")
-        t = mean_tau[:, jcol]
-    else:
-        f, ax = plt.subplots(figsize=(7, 4.5))
-        for i, d in enumerate(robot.actuated):
-            ax.plot(xs, imp_tau[:, i], "o-", label=_dof_name(robot, d))
-        ax.axvline(lcop, color="k", ls=":")
-        ax.set(xlabel=f"impact point on link {spec.link} (m)", ylabel="pulse-mean IC2 torque (N m)",
-               title="Fig. 12 (impulse model only: simulation unavailable)")
-        ax.legend(fontsize=8)
-        t = imp_tau[:, jcol]
+    art.files.append(_time_series_csv(out / "fig12.csv", spec, ic2, [], robot, torques=True))
+    mean_tau = np.array([_time_mean(r.sim.t, np.asarray(r.sim.tau).reshape(len(robot.actuated), -1), r.window(spec))
+                         for r in ic2])
+    art.files.append(_write_csv(out / "fig12_summary.csv",
+                                ["case [-]", "point [m]"]
+                                + [f"tau_{_dof_name(robot, d)}_mean_impact [N m]" for d in robot.actuated]
+                                + [f"tau_{_dof_name(robot, d)}_impulse_model [N m]" for d in robot.actuated],
+                                [[r.case.label, r.case.point] + list(m) + list(im)
+                                 for r, m, im in zip(ic2, mean_tau, imp_tau)]))
+    f, (a1, a2) = plt.subplots(1, 2, figsize=(12, 4.3))
+    cmap = plt.get_cmap("coolwarm")
+    for n, r in enumerate(ic2):
+        tau = np.asarray(r.sim.tau).reshape(len(robot.actuated), -1)
+        a1.plot(np.asarray(r.sim.t), tau[jcol], color="k" if r.case.at_cop else cmap(n / max(len(ic2) - 1, 1)),
+                lw=2 if r.case.at_cop else 1.2, label=r.case.label)
+    a1.axvspan(spec.start, spec.start + spec.duration, color="0.93")
+    a1.set(xlabel="t (s)", ylabel=f"joint-{spec.link} torque (N m)",
+           title=f"IC2 joint-{spec.link} torque over time (inboard joints and wheel: same in the pulse)")
+    a1.legend(fontsize=7, ncol=2)
+    a1.grid(alpha=0.3)
+    for i, d in enumerate(robot.actuated):
+        a2.plot(xs, mean_tau[:, i], ("o-", "s--", "^:", "d-.")[i % 4], ms=7 - 1.5 * i,
+                label=f"{_dof_name(robot, d)} (simulation)")
+    a2.plot(xs, imp_tau[:, jcol], "kx:", label="eq. 52 impulse model")
+    a2.axvline(lcop, color="k", ls=":", lw=1)
+    a2.axhline(0, color="k", lw=0.5)
+    a2.set(xlabel=f"impact point on link {spec.link} (m)", ylabel="mean torque during the pulse (N m)",
+           title=f"mean over the pulse; CoP at {lcop:.4f} m")
+    a2.legend(fontsize=7)
+    a2.grid(alpha=0.3)
+    f.suptitle("Fig. 12: IC2 joint motor and reaction-wheel torques for various impact points")
+    t = mean_tau[:, jcol]
     art.files.append(_save(f, out / "fig12.png"))
     cross = _zero_crossings(xs, t)
     if cross:
@@ -712,6 +682,12 @@ def fig12(pf: ProblemFile, out: Path) -> Artifact:
         art.values["tau_max_abs"] = float(np.max(np.abs(t)))
         art.key["torque at CoP / max"] = f"{t[at[0]]:.3g} / {np.max(np.abs(t)):.4g} N m"
     return art
+
+
+def _time_mean(t, y, mask) -> np.ndarray:
+    """Time average (trapezoidal) of each row of y over the samples in mask."""
+    t = np.asarray(t)[mask]
+    return np.trapezoid(np.asarray(y)[:, mask], t, axis=1) / (t[-1] - t[0])
 
 
 def _zero_crossings(x, y) -> list[float]:

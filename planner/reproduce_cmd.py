@@ -68,9 +68,11 @@ def run(args) -> int:
         art = generate(files[fid], out)
         rows.append((art, time.perf_counter() - t0))
     print(f"preimpact reproduce: wrote {sum(len(a.files) for a, _ in rows)} files to {out}")
-    print(f"{'figure':<8} {'time s':>7}  {'files':<44} key figures")
+    print(f"{'figure':<8} {'time s':>7}  key figures")
     for art, dt in rows:
-        names = ", ".join(p.name for p in art.files)
-        keys = "; ".join(f"{k}: {v}" for k, v in art.key.items())
-        print(f"{art.name:<8} {dt:>7.2f}  {names:<44} {keys}")
+        keys = list(art.key.items()) or [("(none)", "")]
+        for i, (k, v) in enumerate(keys):
+            lead = f"{art.name:<8} {dt:>7.2f}" if i == 0 else " " * 16
+            print(f"{lead}  {k}: {v}")
+        print(" " * 18 + "files: " + ", ".join(p.name for p in art.files))
     return 0

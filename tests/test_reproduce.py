@@ -178,6 +178,7 @@ _DELETE = object()
     (_set(["figure", "impact", "link"], 1), r"figure\.impact\.link: expected the last link \(2\)"),
     (_set(["figure", "impact", "duration"], _DELETE), r"figure\.impact\.duration: expected this required key"),
     (_set(["figure", "controllers"], ["free", "pid"]), r"figure\.controllers\[1\]: expected one of free, ic2"),
+    (_set(["figure", "controllers"], ["free", "ic2"]), r"figure\.controllers: expected a single controller"),
     (_set(["figure", "reaction_joints"], [3]), r"figure\.reaction_joints\[0\]: expected an integer <= 2"),
     (_set(["figure", "t_end"], 0.005), r"figure\.t_end: expected a time after the pulse ends"),
     (_set(["figure", "step"], 0.01), r"figure\.step: expected a step at most a fifth"),
