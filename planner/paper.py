@@ -708,6 +708,12 @@ GENERATORS: dict[str, Callable[[ProblemFile, Path], Artifact]] = {
 """Figure id -> generator; the problem file's ``figure.id`` picks one."""
 
 
+def write_values(path: Path, artifacts: list[Artifact]) -> Path:
+    """Write the key numbers of ``artifacts`` as CSV rows (figure, key, value in SI units)."""
+    rows = [[a.name, k, float(v)] for a in artifacts for k, v in a.values.items()]
+    return _write_csv(Path(path), ["figure [-]", "key [-]", "value [SI]"], rows)
+
+
 def figure_id(pf: ProblemFile) -> str:
     """The ``figure.id`` of a problem file (validated)."""
     fig = pf.section("figure")

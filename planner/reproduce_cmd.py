@@ -25,6 +25,8 @@ def add_arguments(p) -> None:
                    help="comma-separated figure ids to make (table1, fig4, fig5, fig6, fig10a, fig10b, fig10c, "
                         "fig11, fig12); default all")
     p.add_argument("--problems", default=None, help=f"directory of figure problem files (default {DEFAULT_PROBLEMS})")
+    p.add_argument("--values", default=None, metavar="FILE",
+                   help="also write every key number (SI) to FILE as CSV: figure, key, value")
 
 
 def _problem_files(directory: Path) -> dict[str, ProblemFile]:
@@ -67,6 +69,10 @@ def run(args) -> int:
         t0 = time.perf_counter()
         art = generate(files[fid], out)
         rows.append((art, time.perf_counter() - t0))
+    if args.values:
+        from .paper import write_values
+
+        write_values(Path(args.values), [a for a, _ in rows])
     print(f"preimpact reproduce: wrote {sum(len(a.files) for a, _ in rows)} files to {out}")
     print(f"{'figure':<8} {'time s':>7}  key figures")
     for art, dt in rows:

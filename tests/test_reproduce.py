@@ -53,7 +53,8 @@ def assert_png(path: Path) -> None:
 @pytest.fixture(scope="module")
 def closed_form(tmp_path_factory):
     out = tmp_path_factory.mktemp("closed")
-    assert main(["reproduce", "--out", str(out), "--only", "table1,fig4,fig5,fig6"]) == 0
+    assert main(["reproduce", "--out", str(out), "--only", "table1,fig4,fig5,fig6", "--values",
+                 str(out / "values.csv")]) == 0
     return out
 
 
@@ -223,7 +224,8 @@ def test_duplicate_figure_ids_and_missing_figure_are_rejected(tmp_path, capsys):
 @pytest.fixture(scope="module")
 def timed(tmp_path_factory):
     out = tmp_path_factory.mktemp("timed")
-    assert main(["reproduce", "--out", str(out), "--only", "fig10a,fig10b,fig10c,fig11,fig12"]) == 0
+    assert main(["reproduce", "--out", str(out), "--only", "fig10a,fig10b,fig10c,fig11,fig12", "--values",
+                 str(out / "values.csv")]) == 0
     return out
 
 
@@ -352,3 +354,20 @@ def test_summary_table_names_every_figure_and_its_key_numbers(tmp_path, capsys):
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
         ["table1.csv", "table1.png", "fig6.csv", "fig6_points.csv", "fig6.png", "fig10b.csv", "fig10b.png",
          "fig10b_summary.csv", "fig10b_impulse.csv"])
+
+
+# ----------------------------------------------------------------------------- regression reference
+def test_key_numbers_match_the_regression_reference(closed_form, timed):
+    """Key numbers against tests/reference/reproduce_values.csv.
+
+    Regenerate (after a deliberate change) with
+    ``preimpact reproduce --out /tmp/paper --values tests/reference/reproduce_values.csv``.
+    """
+    ref = {(r[0], r[1]): float(r[2]) for r in read_csv(ROOT / "tests" / "reference" / "reproduce_values.csv")[1]}
+    got = {}
+    for d in (closed_form, timed):
+        got.update({(r[0], r[1]): float(r[2]) for r in read_csv(d / "values.csv")[1]})
+    assert set(got) == set(ref)
+    for k, v in ref.items():
+        # atol covers the round-off-level reactions (1e-14 N) of the exact CoP cases.
+        assert got[k] == pytest.approx(v, rel=1e-6, abs=1e-6), k
