@@ -180,6 +180,9 @@ class Scenario:
         solve_ivp method for the scipy integrator.
     compiled : bool
         Compile the right-hand side to C (scipy integrator).
+    q_ref : tuple or None
+        Reference pose of the PD and CTC controllers (nv; its actuated entries are used); the
+        reference moves as q_ref + v0 t. Default: q0.
     source : str
         File the scenario came from (named in error messages).
     """
@@ -199,6 +202,7 @@ class Scenario:
     integrator: str = "auto"
     method: str = "DOP853"
     compiled: bool = True
+    q_ref: tuple | None = None
     source: str = "<Scenario>"
 
     @property
@@ -223,8 +227,10 @@ def validate(robot: Robot, sc: Scenario) -> None:
     def bad(key, expected, got):
         raise ConfigError(src, f"simulation.{key}", expected, got)
 
-    for name in ("q0", "v0"):
+    for name in ("q0", "v0", "q_ref"):
         val = getattr(sc, name)
+        if val is None and name == "q_ref":
+            continue
         if len(val) != robot.nv or not all(math.isfinite(float(x)) for x in val):
             bad(name, f"{robot.nv} finite numbers (x_b, y_b, theta_b, q_1..q_{robot.n})", list(val))
     if not (math.isfinite(sc.t_end) and sc.t_end > 0):
@@ -522,7 +528,8 @@ class _Run:
         act = list(robot.actuated)
         q0, v0 = np.asarray(sc.q0, float), np.asarray(sc.v0, float)
         self.act = act
-        self.base_params = {"point": sc.point_local, "qa0": q0[act], "va0": v0[act], "qs": q0[act],
+        qr = np.asarray(sc.q_ref, float) if sc.q_ref is not None else q0
+        self.base_params = {"point": sc.point_local, "qa0": qr[act], "va0": v0[act], "qs": q0[act],
                             "vs": v0[act], "ts": 0.0}
         X = loop.X
         vals = {"q": q0, "v": v0}
