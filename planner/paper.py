@@ -263,7 +263,8 @@ def fig4(pf: ProblemFile, out: Path) -> Artifact:
     # Fig. 4a: AD of eq. (7) with respect to phi (NaN at the cone point C_ID = 1, phi = 90 deg).
     da = np.array([pc.d_omega_d_phi(np.full(ns, c), np.radians(phi_grid)) for c in cids])
     db = np.array([pc.d_omega_d_cid(cid_grid, np.full(ns, math.radians(p))) for p in phis])
-    art.files.append(_write_csv(out / "fig4a.csv", ["phi [deg]"] + [f"d_omega_d_phi at c_id={c:g} [1/rad]" for c in cids],
+    art.files.append(_write_csv(out / "fig4a.csv",
+                                ["phi [deg]"] + [f"d_omega_d_phi at c_id={c:g} [1/rad]" for c in cids],
                                 np.column_stack([phi_grid, da.T])))
     art.files.append(_write_csv(out / "fig4b.csv", ["c_id [-]"] + [f"d_omega_d_cid at phi={p:g}deg [-]" for p in phis],
                                 np.column_stack([cid_grid, db.T])))
@@ -616,15 +617,17 @@ def fig11(pf: ProblemFile, out: Path) -> Artifact:
             r = by_ctrl[ctrl]
             pk, mn = r.peak_impact(spec, j), r.mean_impact(spec, j)
             post = float(np.asarray(r.sim.metrics["peak_post"]).ravel()[j - 1])
-            art.values[f"{ctrl}_peak_{j}"], art.values[f"{ctrl}_mean_{j}"], art.values[f"{ctrl}_post_{j}"] = pk, mn, post
+            art.values.update({f"{ctrl}_peak_{j}": pk, f"{ctrl}_mean_{j}": mn, f"{ctrl}_post_{j}": post})
             row += [pk, mn, post]
         rows.append(row)
         for ctrl in spec.controllers:
             if "free" in by_ctrl and ctrl.startswith("ic2"):
                 fr, ic = art.values[f"free_peak_{j}"], art.values[f"{ctrl}_peak_{j}"]
                 art.values[f"{ctrl}_reduction_{j}"] = 1.0 - ic / fr
-                art.key[f"peak |N{j}| in pulse free -> {ctrl}"] = f"{fr:.4g} -> {ic:.3g} N ({100 * (1 - ic / fr):.1f}% less)"
-    header = ["joint [-]"] + [f"{c}_{m} [N]" for c in spec.controllers for m in ("peak_impact", "mean_impact", "peak_post")]
+                art.key[f"peak |N{j}| in pulse free -> {ctrl}"] = \
+                    f"{fr:.4g} -> {ic:.3g} N ({100 * (1 - ic / fr):.1f}% less)"
+    header = ["joint [-]"] + [f"{c}_{m} [N]" for c in spec.controllers
+                              for m in ("peak_impact", "mean_impact", "peak_post")]
     art.files.append(_write_csv(out / "fig11_summary.csv", header, rows))
     return art
 

@@ -63,7 +63,8 @@ def run(args) -> int:
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise ConfigError("<command line>", "--out", "a writable directory", raw=f"cannot create {out} ({exc.strerror})") from None
+        raise ConfigError("<command line>", "--out", "a writable directory",
+                          raw=f"cannot create {out} ({exc.strerror})") from None
     rows = []
     for fid in wanted:
         t0 = time.perf_counter()

@@ -172,7 +172,8 @@ _DELETE = object()
 @pytest.mark.parametrize("edit, match", [
     (_set(["figure", "colour"], "red"), r"figure\.colour: expected one of the known keys.*got unknown key"),
     (_set(["figure", "impact", "point"], [0.5, 1.5]), r"figure\.impact\.point\[1\]: expected a point on the link"),
-    (_set(["figure", "impact", "point"], "tip"), r"figure\.impact\.point: expected a distance in m from the link's joint, or cop"),
+    (_set(["figure", "impact", "point"], "tip"),
+     r"figure\.impact\.point: expected a distance in m from the link's joint, or cop"),
     (_set(["figure", "impact", "angle_deg"], [60, 90]), r"figure\.impact\.angle_deg: expected a single angle"),
     (_set(["figure", "impact", "angle_deg"], 0), r"figure\.impact\.angle_deg: expected impact angles in \(0, 180\)"),
     (_set(["figure", "impact", "force"], -5), r"figure\.impact\.force: expected a positive number in N"),
@@ -371,3 +372,11 @@ def test_key_numbers_match_the_regression_reference(closed_form, timed):
     for k, v in ref.items():
         # atol covers the round-off-level reactions (1e-14 N) of the exact CoP cases.
         assert got[k] == pytest.approx(v, rel=1e-6, abs=1e-6), k
+
+
+def test_out_that_is_a_file_is_one_line_exit_2(tmp_path, capsys):
+    target = tmp_path / "taken"
+    target.write_text("x")
+    assert main(["reproduce", "--out", str(target), "--only", "table1"]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "--out: cannot create" in err
