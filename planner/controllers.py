@@ -413,7 +413,14 @@ def controllers_from_node(node, names=None) -> list[Controller]:
             for key, unit in keys.items():
                 c = kn.optional(key)
                 if c is not None:
-                    vals[key] = c.number(unit=unit)
+                    if key in ("wn", "zeta", "glide_time"):
+                        vals[key] = c.number(unit=unit, positive=True)
+                    elif key == "model_error":
+                        vals[key] = c.number(unit="(relative error > -1)")
+                        if not vals[key] > -1:
+                            raise c.error("a relative error > -1")
+                    else:
+                        vals[key] = c.number(unit=unit, nonneg=True)
             if kind == "ic2":
                 for key, choices in (("law", IC2_LAWS), ("during", DURING), ("post", POST_MODES)):
                     c = kn.optional(key)

@@ -1,0 +1,160 @@
+"""``preimpact simulate``: the side-by-side report, JSON, plots, --plan, and one-line errors (exit 2)."""
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from planner.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+FILE = ROOT / "problems" / "table1_simulate.yaml"
+
+
+def run(argv, capsys):
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def write_problem(tmp_path, change=None, drop=None, name="p.yaml"):
+    data = yaml.safe_load(FILE.read_text())
+    data["robot"] = str(ROOT / "problems" / "table1_planar.yaml")
+    for path, value in (change or {}).items():
+        d = data
+        keys = path.split(".")
+        for k in keys[:-1]:
+            d = d[k]
+        d[keys[-1]] = value
+    for path in drop or []:
+        d = data
+        keys = path.split(".")
+        for k in keys[:-1]:
+            d = d[k]
+        del d[keys[-1]]
+    p = tmp_path / name
+    p.write_text(yaml.safe_dump(data))
+    return p
+
+
+def test_report_side_by_side(capsys):
+    code, out, err = run(["simulate", FILE], capsys)
+    assert code == 0 and err == ""
+    header = next(line for line in out.splitlines() if line.startswith("metric"))
+    assert header.split()[1:] == ["free", "ic2"]
+    assert "peak |N1| during impact (N)" in out and "peak |N2| after impact (N)" in out
+    line = next(line for line in out.splitlines() if line.startswith("ic2 vs free"))
+    pcts = [float(x) for x in line.split("during impact [")[1].split("]")[0].replace("%", "").split(",")]
+    assert min(pcts) >= 80.0
+
+
+def test_json_all_controllers(capsys):
+    code, out, _ = run(["simulate", FILE, "--controller", "all", "--json"], capsys)
+    assert code == 0
+    data = json.loads(out)
+    assert list(data["controllers"]) == ["free", "locked", "ctc", "ic2", "ic2-hold"]
+    m = {k: v["metrics"] for k, v in data["controllers"].items()}
+    for k in ("peak_impact", "peak_post", "peak_total", "reaction_impulse", "omega", "base_dv"):
+        assert len(m["ic2"][k]) in (2, 3)
+    # the stiff hold after the impact sends more through the joints than free joints
+    assert all(a > b for a, b in zip(m["ic2-hold"]["peak_post"], m["free"]["peak_post"]))
+    assert all(a < b for a, b in zip(m["ic2"]["peak_post"], m["free"]["peak_post"]))
+
+
+def test_plots(tmp_path, capsys):
+    code, out, _ = run(["simulate", FILE, "--controller", "free,ic2", "--plot", tmp_path / "plots"], capsys)
+    assert code == 0
+    for name in ("reactions.png", "torques.png", "base.png"):
+        f = tmp_path / "plots" / name
+        assert f.stat().st_size > 10_000 and f.read_bytes()[:4] == b"\x89PNG"
+
+
+def plan_json(tmp_path, q_rad, s=0.7167, problem=None, stage2=None, name="result.json"):
+    d = {"status": 0, "problem": str(problem or FILE),
+         "stage1": {"pose": {"q_rad": q_rad}, "contact": {"s_m": s}}, "stage2": stage2}
+    p = tmp_path / name
+    p.write_text(json.dumps(d))
+    return p
+
+
+def test_plan_replaces_state_and_point(tmp_path, capsys):
+    q = [0.1, -0.2, 0.3, -1.2, 1.5]
+    v = [[0.0, 0.0], [0.0, 0.0], [0.0, 0.01], [0.0, -0.02], [0.0, 0.03]]
+    plan = plan_json(tmp_path, q, s=0.7167, stage2={"q": [[x, x] for x in q], "v": v})
+    code, out, _ = run(["simulate", FILE, "--plan", plan, "--json"], capsys)
+    assert code == 0
+    data = json.loads(out)
+    assert "s = 0.7167 m" in data["scenario"]
+    # at the CoP, free joints already see small reactions at joint 2 compared to the tip impact
+    tip = json.loads(run(["simulate", FILE, "--json"], capsys)[1])
+    assert data["controllers"]["free"]["metrics"]["omega"][1] < 0.5 * tip["controllers"]["free"]["metrics"]["omega"][1]
+
+
+def other_robot_problem(tmp_path):
+    data = yaml.safe_load((ROOT / "problems" / "table1_planar.yaml").read_text())
+    data["robot"]["name"] = "other"
+    data["robot"]["links"][1]["mass"] = 25
+    p = tmp_path / "other.yaml"
+    p.write_text(yaml.safe_dump(data))
+    return p
+
+
+BAD = [
+    (dict(change={"simulation.impact.duration": -0.1}), "simulation.impact.duration: expected a positive number in s"),
+    (dict(change={"simulation.impact.point": 1.5}), "simulation.impact.point: expected a distance along link 2 in \\[0, 1\\] m"),
+    (dict(change={"simulation.impact.link": 3}), "simulation.impact.link: expected an integer <= 2"),
+    (dict(change={"simulation.impact.shape": "square"}), "simulation.impact.shape: expected one of rect, half_sine"),
+    (dict(change={"simulation.impact.start": 0.75}), "simulation.impact.duration: expected a pulse that ends by t_end"),
+    (dict(change={"simulation.q_deg": [10]}), "simulation.q_deg: expected a list of 2 finite numbers in deg"),
+    (dict(change={"simulation.t_end": "long"}), "simulation.t_end: expected .*number in s.*'long'"),
+    (dict(change={"simulation.speed": 3}), "simulation.speed: .*unknown key 'speed'"),
+    (dict(drop=["simulation.t_end"]), "simulation.t_end: .*missing required key"),
+    (dict(change={"controllers.run": ["free", "ic3"]}), "controllers.run\\[1\\]: expected one of free, locked"),
+    (dict(change={"controllers.ic2.law": "magic"}), "controllers.ic2.law: expected one of cop, eq51, reference"),
+    (dict(change={"controllers.ctc.wn": -2}), "controllers.ctc.wn: expected a positive number"),
+    (dict(change={"simulation.friction": {"model": "smooth", "coulomb": -1}}), "simulation.friction.coulomb"),
+]
+
+
+@pytest.mark.parametrize("case,match", BAD)
+def test_bad_problem_file_one_line_exit_2(tmp_path, capsys, case, match):
+    p = write_problem(tmp_path, **case)
+    code, out, err = run(["simulate", p], capsys)
+    assert code == 2 and out == ""
+    assert err.count("\n") == 1 and err.startswith("preimpact: error: ")
+    assert str(p) in err or "controllers." in err
+    import re
+    assert re.search(match, err), err
+
+
+@pytest.mark.parametrize("make,match", [
+    (lambda d: d / "missing.json", "missing.json: <file>: cannot read file"),
+    (lambda d: (d / "bad.json").write_text("{not json") and d / "bad.json", "bad.json: <file>: invalid JSON"),
+    (lambda d: plan_json(d, [0.0, 0.0, 0.0, 1.0]), "stage1.pose.q_rad: expected 5 coordinates"),
+    (lambda d: plan_json(d, [0.0, 0.0, 0.0, -1.0, 1.0], problem=other_robot_problem(d)),
+     "problem: expected a plan for robot 'table1_planar'"),
+    (lambda d: plan_json(d, [0.0, 0.0, 0.0, -1.0, 1.0], s=1.4), "simulation.impact.point"),
+])
+def test_bad_plan_file(tmp_path, capsys, make, match):
+    plan = make(tmp_path)
+    code, out, err = run(["simulate", FILE, "--plan", plan], capsys)
+    assert code == 2 and out == "" and err.count("\n") == 1
+    import re
+    assert re.search(match, err), err
+
+
+@pytest.mark.parametrize("arg", ["ic3", "free,nope", "ALL"])
+def test_unknown_controller_option(capsys, arg):
+    code, out, err = run(["simulate", FILE, "--controller", arg], capsys)
+    assert code == 2 and out == "" and err.count("\n") == 1
+    assert "controller: expected one of free, locked" in err
+
+
+def test_console_script_exit_code():
+    exe = Path(sys.executable).with_name("preimpact")
+    r = subprocess.run([str(exe), "simulate", str(FILE), "--controller", "bogus"], capture_output=True, text=True)
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "Traceback" not in r.stderr
