@@ -617,7 +617,8 @@ def fig11(pf: ProblemFile, out: Path) -> Artifact:
             r = by_ctrl[ctrl]
             pk, mn = r.peak_impact(spec, j), r.mean_impact(spec, j)
             post = float(np.asarray(r.sim.metrics["peak_post"]).ravel()[j - 1])
-            art.values.update({f"{ctrl}_peak_{j}": pk, f"{ctrl}_mean_{j}": mn, f"{ctrl}_post_{j}": post})
+            # After the pulse the reactions depend on the controller's post-impact mode: CSV only.
+            art.values.update({f"{ctrl}_peak_{j}": pk, f"{ctrl}_mean_{j}": mn})
             row += [pk, mn, post]
         rows.append(row)
         for ctrl in spec.controllers:
