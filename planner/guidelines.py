@@ -104,11 +104,12 @@ def impact_terms(mb: Multibody, problem: PlanProblem, q, s, P) -> dict:
                 omega_eq7=out["omega_eq7"], omega=out["omega"])
 
 
-def residual_expressions(mb: Multibody, problem: PlanProblem, q, s, normal=None, impulse=None) -> dict:
+def residual_expressions(mb: Multibody, problem: PlanProblem, q, s, normal=None, impulse=None,
+                         terms: dict | None = None) -> tuple[dict, dict]:
     """Residual of every pose guideline (symbolic or numeric) and the impact terms.
 
     Returns ``(residuals, terms)``: residuals keyed by guideline name, terms from
-    :func:`impact_terms`.
+    :func:`impact_terms` (or the ``terms`` given, e.g. from another impulse formulation).
 
     Bound-type guidelines give the squared quantity under ``<name>_sq`` as well (smooth at 0),
     which the NLP constrains against the squared bound.
@@ -116,7 +117,7 @@ def residual_expressions(mb: Multibody, problem: PlanProblem, q, s, normal=None,
     robot = problem.robot
     nrm = ca.DM(problem.target.normal) if normal is None else normal
     P = impulse_vector(problem, nrm, impulse)
-    t = impact_terms(mb, problem, q, s, P)
+    t = impact_terms(mb, problem, q, s, P) if terms is None else terms
     dv = t["dv"]
     res = {
         "normal_links": normal_links(robot, q),

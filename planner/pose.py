@@ -127,22 +127,55 @@ def _structure_key(problem: PlanProblem) -> tuple:
             problem.impact_mode.is_ic2)
 
 
-def build_nlp(problem: PlanProblem, mb: Multibody | None = None, *, compile: bool | None = None) -> PoseNLP:
+def naive_impact_terms(problem: PlanProblem, q, s, P) -> dict:
+    """The impulse model written the naive way: dv = inv(M) G with M inverted symbolically.
+
+    Same physics as :meth:`Multibody.impact` (free or IC2-actuated joints; locked joints need
+    the constrained solve and are not offered here). Used only as the benchmark baseline.
+    """
+    from dynamics.impulse import contact_wrench, effective_torque_impulse, ic2_torque_impulse
+    from dynamics.inertia import mass_matrix
+    from dynamics.kinematics import angular_jacobian, cm_positions
+    from dynamics.reactions import backward_pass
+
+    robot = problem.robot
+    modes = problem.impact_mode.joint_modes(robot.n)
+    if "locked" in modes:
+        raise PoseError("the naive formulation does not model locked joints")
+    p = ca.vertcat(s, 0)
+    dtau = ic2_torque_impulse(robot, q, p, P) if problem.impact_mode.is_ic2 else ca.DM.zeros(len(robot.actuated))
+    Jc = ca.jacobian(body_point(robot, q, robot.n, p), q)
+    G = Jc.T @ P + effective_torque_impulse(robot, modes, dtau)
+    dv = ca.inv(mass_matrix(robot, q)) @ G
+    dvc = [ca.jacobian(c, q) @ dv for c in cm_positions(robot, q)]
+    dw = [angular_jacobian(robot, b) @ dv for b in range(robot.n + 1)]
+    N, _, T = backward_pass(robot, q, dvc, dw, contact_wrench(robot, q, robot.n, p, P))
+    omega_sq = ca.vertcat(*[ca.dot(N[:, i], N[:, i]) for i in range(robot.n)]) / ca.dot(P, P)
+    return dict(dv=dv, N=N, omega_sq=omega_sq, dtau=dtau, T=T)
+
+
+def build_nlp(problem: PlanProblem, mb: Multibody | None = None, *, compile: bool | None = None,
+              formulation: str = "exact") -> PoseNLP:
     """The stage-1 NLP for ``problem``'s robot and joint modes (in-memory and on-disk cached).
 
     Parameters
     ----------
     compile : bool, optional
         Generate C and compile it (default: ``problem.solver.compile``); False interprets SX.
+    formulation : {"exact", "naive"}
+        ``exact``: Multibody.impact (LDL^T solve) called on the symbols. ``naive``: the
+        benchmark baseline, :func:`naive_impact_terms` (M inverted symbolically).
     """
     compile = problem.solver.compile if compile is None else compile
-    key = _structure_key(problem) + (compile,)
+    if formulation not in ("exact", "naive"):
+        raise PoseError(f"formulation must be exact or naive, got {formulation!r}")
+    key = _structure_key(problem) + (compile, formulation)
     if key in _MEMORY:
         nlp = _MEMORY[key]
         return PoseNLP(nlp.solver, nlp.x, nlp.p, nlp.g, 0.0, nlp.compiled, True)
     t0 = time.perf_counter()
     robot = problem.robot
-    mb = mb if mb is not None else Multibody(robot)
+    mb = mb if mb is not None else _mb_for(problem)
     n = robot.n
     x, p, g = Blocks("x"), Blocks("p"), Blocks("g")
     base_xy = x.add("base_xy", 2)
@@ -165,7 +198,8 @@ def build_nlp(problem: PlanProblem, mb: Multibody | None = None, *, compile: boo
     p_cm = p.add("cm_target", 2)
 
     q = ca.vertcat(base_xy, theta_b, qj)
-    res, terms = G.residual_expressions(mb, problem, q, s, normal, impulse)
+    naive = naive_impact_terms(problem, q, s, impulse * normal) if formulation == "naive" else None
+    res, terms = G.residual_expressions(mb, problem, q, s, normal, impulse, terms=naive)
     contact = body_point(robot, q, n, ca.vertcat(s, 0))
 
     # Geometric constraints (hard unless relaxed): contact at the target, robot outside the target.
@@ -397,7 +431,8 @@ def _distinct(a: PoseResult, b: PoseResult, tol: float = 1e-3) -> bool:
     return bool(np.max(np.abs(d)) > tol or abs(a.s - b.s) > tol)
 
 
-def solve_pose(problem: PlanProblem, mb: Multibody | None = None, *, compile: bool | None = None) -> PoseResult:
+def solve_pose(problem: PlanProblem, mb: Multibody | None = None, *, compile: bool | None = None,
+               formulation: str = "exact") -> PoseResult:
     """Solve stage 1 from every starting point; the best pose, with the runner-up attached.
 
     Returns
@@ -408,7 +443,7 @@ def solve_pose(problem: PlanProblem, mb: Multibody | None = None, *, compile: bo
         their slacks opened), 2 when the solver failed everywhere.
     """
     mb = mb if mb is not None else _mb_for(problem)
-    nlp = build_nlp(problem, mb, compile=compile)
+    nlp = build_nlp(problem, mb, compile=compile, formulation=formulation)
     timings = {"build": nlp.build_time, "solve": 0.0, "cache_hit": nlp.cache_hit, "compiled": nlp.compiled}
     starts = starting_points(problem, mb)
     bounds = _bounds(problem, nlp)
@@ -437,17 +472,19 @@ def solve_pose(problem: PlanProblem, mb: Multibody | None = None, *, compile: bo
 def _least_violation(problem, mb, nlp, starts, timings, total_iter, design, results) -> PoseResult:
     """Re-solve with hard guidelines relaxed to find which cannot be met and by how much.
 
-    First each hard guideline alone is relaxed (the others stay hard); if one such solve meets
-    everything else, that guideline is the culprit and its violation is the least found with the
-    rest held. Otherwise every hard guideline and the geometric constraints are relaxed together.
+    First each hard guideline alone is relaxed (the others stay hard). Every such solve that
+    meets the rest shows one way out; the primary report is the first of them in the order
+    bound guidelines (Omega~, base jump: quantities to trade) before geometric ones, and the
+    others are listed as ``alternatives``. When no single relaxation works, every hard guideline
+    and the geometric constraints (reach, outside, IC2 limit) are relaxed together.
     """
     t0 = time.perf_counter()
     start_log = results[0].starts
     hard = [k for k, g in problem.guidelines.items() if g.hard and k not in DESIGN_GUIDELINES]
-    candidates: list[tuple[frozenset, PoseResult]] = []
-    plans = [frozenset([h]) for h in hard] + [frozenset(hard + ["reach", "outside"] +
-                                                         (["ic2_limit"] if problem.impact_mode.is_ic2 else []))]
-    for relax in plans:
+    hard = [k for _, k in sorted(enumerate(hard), key=lambda ik: (ik[1] not in BOUND_GUIDELINES, ik[0]))]
+
+    def relaxed_solve(relax):
+        nonlocal total_iter
         bounds = _bounds(problem, nlp, relax)
         best = None
         for label, guess in starts:
@@ -461,19 +498,36 @@ def _least_violation(problem, mb, nlp, starts, timings, total_iter, design, resu
             others_ok &= ("reach" in relax or r.reach_error <= 1e-7) and ("outside" in relax or r.outside_margin >= -1e-7)
             if others_ok and (best is None or r.objective < best.objective):
                 best = r
-        if best is not None:
-            candidates.append((relax, best))
-            if len(relax) == 1 and not best.success:
-                break
+        return best
+
+    single = []
+    for h in hard:
+        r = relaxed_solve(frozenset([h]))
+        if r is not None and r.success and not design:
+            # The relaxed solve met everything: the strict solves failed numerically, not on feasibility.
+            r.update(message="impact pose found (after a relaxed re-solve)", starts=start_log,
+                     timings=dict(timings, relax=time.perf_counter() - t0), iterations_total=total_iter)
+            return r
+        if r is not None:
+            single.append((frozenset([h]), r))
+    chosen = single[0] if single else None
+    if chosen is None:
+        every = frozenset(hard + ["reach", "outside"] + (["ic2_limit"] if problem.impact_mode.is_ic2 else []))
+        r = relaxed_solve(every)
+        chosen = (every, r) if r is not None else None
     timings = dict(timings, relax=time.perf_counter() - t0)
-    single = [(rl, r) for rl, r in candidates if len(rl) == 1 and not r.success]
-    chosen = single[0] if single else (candidates[-1] if candidates else None)
     if chosen is None:
         base = min(results, key=lambda r: r.objective)
         base.update(success=False, status=STATUS_FAILED, timings=timings, iterations_total=total_iter,
                     message="the pose NLP did not converge from any start, even with the guidelines relaxed "
                             f"(last Ipopt status: {base.ipopt_status})")
         return base
+    alternatives = []
+    for rl, alt in single[1:]:
+        (name,) = rl
+        g = alt.guidelines[name]
+        alternatives.append(dict(name=name, violation=g.violation, residual=g.residual, unit=g.unit,
+                                 q=np.asarray(alt.q).tolist(), s=alt.s))
     relax, r = chosen
     r.starts = start_log
     r.relaxed = sorted(relax)
@@ -498,8 +552,12 @@ def _least_violation(problem, mb, nlp, starts, timings, total_iter, design, resu
                  timings=timings, iterations_total=total_iter)
         return r
     names = ", ".join(f"{v['name']} (least violation {v['violation']:.3g} {v['unit']})" for v in viol)
-    r.update(success=False, status=STATUS_INFEASIBLE, violations=viol, timings=timings, iterations_total=total_iter,
-             message=f"no impact pose meets the hard guidelines: {names}")
+    msg = f"no impact pose meets the hard guidelines: {names}"
+    if alternatives:
+        msg += "; or else relax " + " or ".join(f"{a['name']} (least violation {a['violation']:.3g} {a['unit']})"
+                                                 for a in alternatives)
+    r.update(success=False, status=STATUS_INFEASIBLE, violations=viol, alternatives=alternatives, timings=timings,
+             iterations_total=total_iter, message=msg)
     return r
 
 

@@ -273,8 +273,7 @@ def _initial(node: Node | None, robot: Robot) -> InitialState:
 
 def _target(node: Node | None) -> Target:
     if node is None:
-        raise ConfigError("<problem>", "target", "a target section (point, normal, approach_speed)",
-                          raw="missing required section")
+        raise ConfigError("<problem>", "target", "a target section (point, normal, approach_speed)")
     node.mapping()
     point = node.child("point").vector(2, unit="m")
     nrm_node = node.child("normal")
@@ -307,8 +306,7 @@ def _contact(node: Node | None, robot: Robot) -> Contact:
 
 def _impact(node: Node | None) -> Impact:
     if node is None:
-        raise ConfigError("<problem>", "impact", "an impact section (impulse, or force and duration)",
-                          raw="missing required section")
+        raise ConfigError("<problem>", "impact", "an impact section (impulse, or force and duration)")
     node.mapping()
     imp = node.optional("impulse")
     force = node.optional("force")
@@ -393,8 +391,9 @@ def _impact_mode(node: Node | None, robot: Robot, impact: Impact) -> ImpactMode:
     if tl is not None and mode != "ic2":
         raise tl.error("no torque_limit unless mode is ic2 (it limits the IC2 torque impulses)")
     if math.isfinite(limit) and not math.isfinite(impact.duration):
-        raise ConfigError(node.source, "impact.duration",
-                          "the impact duration (s): the IC2 torque limit needs it", raw="missing required key")
+        raise ConfigError(node.source, "impact.duration", "the impact duration (s): the IC2 torque limit needs it",
+                          raw="expected the impact duration in s (the IC2 torque limit needs it), "
+                              "got nothing (missing required key)")
     return ImpactMode(mode=mode, torque_limit=limit)
 
 
@@ -530,7 +529,8 @@ def problem_from_file(path: str | Path) -> PlanProblem:
         impact = _impact(sec("impact"))
     except ConfigError as exc:
         if exc.source == "<problem>":
-            raise ConfigError(src, exc.key, exc.expected, raw="missing required section") from None
+            raise ConfigError(src, exc.key, exc.expected,
+                              raw=f"expected {exc.expected}, got nothing (missing required section)") from None
         raise
     problem = PlanProblem(
         robot=robot, source=src, initial=_initial(sec("initial"), robot), target=target,

@@ -76,6 +76,11 @@ class PoseResult(OptimizeResult):
         Best distinct pose from another start.
     violations : list of dict
         When infeasible: guideline name, least violation found, unit.
+    alternatives : list of dict
+        When infeasible: other hard guidelines whose relaxation alone would also do, with
+        their least violation.
+    starts : list of dict
+        Every start: label, Ipopt status, iterations, objective, time (s).
     """
 
     def summary_dict(self) -> dict:
@@ -97,6 +102,8 @@ class PoseResult(OptimizeResult):
             velocity_jump=np.asarray(self.dv).ravel().tolist(),
             torque_impulses=np.asarray(self.dtau).ravel().tolist(),
             violations=list(self.get("violations", [])),
+            alternatives=list(self.get("alternatives", [])),
+            starts=list(self.get("starts", [])),
         )
         return _jsonable(d)
 

@@ -1,0 +1,194 @@
+"""``preimpact plan FILE``: the impact pose (stage 1) and the approach trajectory (stage 2).
+
+Exit codes: 0 a plan that meets every hard guideline, 2 bad input, 3 infeasible (the
+guidelines that cannot be met are named with the least violation found), 1 a solver
+failure that is not a proven infeasibility.
+"""
+
+from __future__ import annotations
+
+import importlib
+import math
+import sys
+import time
+
+import numpy as np
+
+from .problem import PlanProblem, problem_from_file
+from .result import STATUS_FAILED, STATUS_INFEASIBLE, STATUS_OK, PlanResult
+
+EXIT_OK, EXIT_FAILED, EXIT_INFEASIBLE = 0, 1, 3
+
+
+def add_arguments(p) -> None:
+    p.add_argument("file", help="problem YAML file (robot, initial, target, contact, impact, guidelines, ...)")
+    p.add_argument("--json", action="store_true", help="print the result as JSON instead of the text report")
+    p.add_argument("--out", metavar="DIR", help="write result.json and trajectory.csv into DIR")
+    p.add_argument("--plot", metavar="DIR", help="write the impact-pose and trajectory figures (PNG) into DIR")
+    p.add_argument("--no-verify", action="store_true", help="skip the simulation check of the plan")
+    p.add_argument("--stage1-only", action="store_true", help="plan the impact pose only (no approach trajectory)")
+
+
+def _stage2(problem: PlanProblem, mb, pose):
+    """Run the approach OCP; returns (result or None, note or None)."""
+    try:
+        approach = importlib.import_module("planner.approach")
+        plan_approach = approach.plan_approach
+    except (ImportError, AttributeError) as exc:
+        return None, f"stage 2 unavailable ({type(exc).__name__}: {exc}); the impact pose alone is reported"
+    return plan_approach(mb, problem, pose), None
+
+
+def _verify(problem: PlanProblem, mb, pose, approach) -> tuple[dict | None, str | None]:
+    """Simulation check of the plan (planner.simulation), when that module offers one."""
+    try:
+        sim = importlib.import_module("planner.simulation")
+    except ImportError as exc:
+        return None, f"simulation check unavailable ({exc})"
+    fn = getattr(sim, "verify_plan", None)
+    if fn is None:
+        return None, "simulation check not wired (planner.simulation has no verify_plan)"
+    return fn(problem, mb, pose, approach), None
+
+
+def plan(problem: PlanProblem, *, stage1_only: bool = False, verify: bool = True) -> PlanResult:
+    """Plan ``problem``: stage 1 then (unless ``stage1_only`` or infeasible) stage 2.
+
+    Returns
+    -------
+    PlanResult
+        status 0 ok, 1 infeasible (stage 1 or 2), 2 solver failure.
+    """
+    from .pose import _mb_for, solve_pose
+
+    t0 = time.perf_counter()
+    mb = _mb_for(problem)
+    pose = solve_pose(problem, mb)
+    notes: list[str] = []
+    approach = None
+    status, message = pose.status, pose.message
+    timings = {"stage1": dict(pose.timings)}
+    if pose.status == STATUS_OK and not stage1_only:
+        approach, note = _stage2(problem, mb, pose)
+        if note:
+            notes.append(note)
+        if approach is not None:
+            timings["stage2"] = dict(approach.get("timings", {}))
+            if approach.status != 0:
+                status = STATUS_INFEASIBLE if approach.status == 1 else STATUS_FAILED
+                message = f"stage 2 (approach): {approach.message}"
+            else:
+                message = f"{pose.message}; approach planned ({approach.message})"
+    elif stage1_only:
+        notes.append("stage 2 skipped (--stage1-only)")
+    verification = None
+    if verify and status == STATUS_OK and approach is not None:
+        verification, note = _verify(problem, mb, pose, approach)
+        if note:
+            notes.append(note)
+    timings["total"] = time.perf_counter() - t0
+    return PlanResult(status=status, success=status == STATUS_OK, message=message, problem=problem.source,
+                      pose=pose, approach=approach, notes=notes, timings=timings, verification=verification,
+                      q_names=_q_names(problem))
+
+
+def _q_names(problem: PlanProblem) -> list[str]:
+    return ["x_b", "y_b", "theta_b"] + [f"q{i + 1}" for i in range(problem.robot.n)]
+
+
+# ---------------------------------------------------------------------- report
+def _fmt(xs, f="{:.4g}") -> str:
+    return "[" + ", ".join(f.format(float(x)) for x in np.ravel(xs)) + "]"
+
+
+def pose_lines(problem: PlanProblem, pose, title: str) -> list[str]:
+    """Text block describing one impact pose."""
+    q = np.asarray(pose.q)
+    last = problem.robot.links[-1]
+    deg = [math.degrees(math.atan2(math.sin(a), math.cos(a))) for a in q[2:]]
+    out = [f"{title} ({pose.start}): Ipopt {pose.ipopt_status}, {pose.iterations} iterations, "
+           f"objective {pose.objective:.6g}",
+           f"  base CM ({q[0]:.6f}, {q[1]:.6f}) m, theta_b {deg[0]:.4f} deg, q {_fmt(deg[1:], '{:.4f}')} deg",
+           f"  contact s = {pose.s:.6f} m on {last.name} (CoP at {last.l_cop:.6f} m, distance "
+           f"{pose.cop_distance:+.3e} m), point ({pose.contact_point[0]:.6f}, {pose.contact_point[1]:.6f}) m"]
+    return out
+
+
+def report(result: PlanResult, problem: PlanProblem) -> str:
+    """The text report ``preimpact plan`` prints."""
+    pose = result.pose
+    lines = [f"preimpact plan: {problem.source} (robot {problem.robot.name!r}, {problem.robot.n} links, "
+             f"impact mode {problem.impact_mode.mode if isinstance(problem.impact_mode.mode, str) else list(problem.impact_mode.mode)})"]
+    status = {STATUS_OK: "OK", STATUS_INFEASIBLE: "INFEASIBLE", STATUS_FAILED: "FAILED"}[result.status]
+    lines.append(f"status: {status}: {result.message}")
+    t = pose.timings
+    lines.append(f"stage 1 (impact pose): build {t['build'] * 1e3:.1f} ms "
+                 f"({'compiled' if t.get('compiled') else 'interpreted'}{', cached' if t.get('cache_hit') else ''}), "
+                 f"solve {t['solve'] * 1e3:.1f} ms over {len(pose.get('starts', []))} starts, "
+                 f"{pose.get('iterations_total', pose.iterations)} iterations in all")
+    lines += pose_lines(problem, pose, "  best" if pose.status == STATUS_OK else "  least-violation pose")
+    lines.append(f"  {'guideline':<16}{'residual':>26}{'tolerance':>12}{'bound':>16}  {'hard':<5} met")
+    for name, g in pose.guidelines.items():
+        b = _fmt(g.bound) if g.bound else ""
+        lines.append(f"  {name:<16}{_fmt(g.residual, '{:.3e}'):>26}{g.tolerance:>12.3g}{b:>16}  "
+                     f"{'hard' if g.hard else 'soft':<5} {'yes' if g.met else 'NO'}"
+                     + ("  (design: the pose cannot change it)" if g.kind == "design" else ""))
+    lines.append(f"  {'joint':<8}{'Omega~ exact':>14}{'eq. (7)':>12}")
+    for i, (w, w7) in enumerate(zip(np.ravel(pose.omega), np.ravel(pose.omega_eq7))):
+        lines.append(f"  {i + 1:<8}{w:>14.4e}{w7:>12.4e}")
+    dv = np.ravel(pose.dv)
+    lines.append(f"  base velocity jump {_fmt(dv[0:2], '{:.3e}')} m/s, {dv[2]:.3e} rad/s")
+    if problem.impact_mode.is_ic2:
+        lines.append(f"  IC2 torque impulses {_fmt(pose.dtau, '{:.4e}')} N m s (limit {problem.ic2_impulse_limit:.4g})")
+    if pose.get("violations"):
+        lines.append("  could not be met:")
+        for v in pose.violations:
+            lines.append(f"    {v['name']}: least violation {v['violation']:.4g} {v['unit']}"
+                         + (f" (residual {_fmt(v['residual'], '{:.4g}')})" if "residual" in v else "")
+                         + (f" - {v['note']}" if v.get("note") else ""))
+    for a in pose.get("alternatives", []):
+        lines.append(f"    or relax {a['name']} instead: least violation {a['violation']:.4g} {a['unit']}")
+    ru = pose.get("runner_up")
+    if ru is not None:
+        lines += pose_lines(problem, ru, "  runner-up")
+        lines.append(f"    Omega~ {_fmt(ru.omega, '{:.3e}')}")
+    elif pose.status == STATUS_OK:
+        lines.append("  runner-up: no second distinct pose met the hard guidelines")
+    ap = result.approach
+    if ap is not None:
+        at = ap.get("timings", {})
+        lines.append(f"stage 2 (approach): {'OK' if ap.status == 0 else 'FAILED'}: {ap.message}")
+        lines.append(f"  Ipopt {ap.get('ipopt_status')}, {ap.get('iterations')} iterations, build "
+                     f"{at.get('build', float('nan')):.2f} s, solve {at.get('solve', float('nan')):.2f} s, "
+                     f"T = {float(ap.get('T', float('nan'))):.4g} s")
+        if ap.get("contact_point") is not None:
+            lines.append(f"  contact point at T {_fmt(ap.contact_point, '{:.6f}')} m, target "
+                         f"{_fmt(ap.get('target_point_T', []), '{:.6f}')} m, relative velocity "
+                         f"{_fmt(ap.get('contact_velocity_rel', []), '{:.4g}')} m/s")
+    for n in result.notes:
+        lines.append(f"note: {n}")
+    return "\n".join(lines)
+
+
+def run(args) -> int:
+    problem = problem_from_file(args.file)
+    result = plan(problem, stage1_only=args.stage1_only, verify=not args.no_verify)
+    if args.json:
+        print(result.to_json())
+    else:
+        print(report(result, problem))
+    if args.out:
+        for p in result.write(args.out):
+            print(f"wrote {p}", file=sys.stderr if args.json else sys.stdout)
+    if args.plot:
+        from .plan_plots import plot_plan
+
+        for p in plot_plan(result, problem, args.plot):
+            print(f"wrote {p}", file=sys.stderr if args.json else sys.stdout)
+    if result.status == STATUS_INFEASIBLE:
+        print(f"preimpact: infeasible: {result.message}", file=sys.stderr)
+        return EXIT_INFEASIBLE
+    if result.status != STATUS_OK:
+        print(f"preimpact: solver failure: {result.message}", file=sys.stderr)
+        return EXIT_FAILED
+    return EXIT_OK

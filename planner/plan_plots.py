@@ -1,0 +1,142 @@
+"""Figures of a plan (``preimpact plan --plot DIR``): the impact pose, the trajectories, the torques.
+
+Headless: the Agg backend is selected before pyplot is imported.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .problem import PlanProblem  # noqa: E402
+
+
+def _draw_robot(ax, mb, robot, q, *, color="C0", alpha=1.0, label=None, marks=True):
+    """Base outline, links, joints, CMs and CoPs of ``robot`` at ``q``."""
+    fk = mb.fk(q)
+    joints = np.array(fk[0]).reshape(2, robot.n, order="F")
+    cms = np.array(fk[1]).reshape(2, robot.n + 1, order="F")
+    tool = np.array(fk[3]).ravel()
+    th = float(q[2])
+    c, s = math.cos(th), math.sin(th)
+    R = np.array([[c, -s], [s, c]])
+    half = max(abs(robot.base.mount[0]), abs(robot.base.mount[1]), 0.3)
+    box = np.array([[-half, -half], [half, -half], [half, half], [-half, half], [-half, -half]]).T
+    pts = R @ box + np.asarray(q[0:2]).reshape(2, 1)
+    ax.plot(pts[0], pts[1], color=color, alpha=alpha, lw=1.2, label=label)
+    chain = np.column_stack([np.asarray(q[0:2]), joints, tool])
+    ax.plot(chain[0, 1:], chain[1, 1:], "-", color=color, alpha=alpha, lw=3)
+    ax.plot(joints[0], joints[1], "o", color=color, alpha=alpha, mfc="white", ms=7)
+    if not marks:
+        return
+    ax.plot(cms[0], cms[1], "+", color="k", ms=8, label="CMs" if label else None)
+    cops = []
+    for k, link in enumerate(robot.links, start=1):
+        r = np.array(mb.point(k)(q, [link.l_cop * math.cos(link.cm_angle), link.l_cop * math.sin(link.cm_angle)])[0])
+        cops.append(r.ravel())
+    cops = np.array(cops).T
+    ax.plot(cops[0], cops[1], "D", color="C3", ms=6, mfc="none", label="CoPs" if label else None)
+
+
+def plot_pose(result, problem: PlanProblem, path: Path, mb) -> Path:
+    """The robot at the impact pose (and at t = 0), the target, its normal, the contact point and the CoPs."""
+    pose = result.pose
+    fig, ax = plt.subplots(figsize=(6.5, 6))
+    _draw_robot(ax, mb, problem.robot, np.asarray(problem.initial.q), color="0.6", alpha=0.6, marks=False)
+    _draw_robot(ax, mb, problem.robot, np.asarray(pose.q), color="C0", label="impact pose")
+    tgt = np.asarray(problem.target.point)
+    nrm = np.asarray(problem.target.normal)
+    tan = np.array([-nrm[1], nrm[0]])
+    # A short patch of the target surface: the contact is local (an edge or a fitting of the target).
+    surf = np.array([tgt - 0.15 * tan, tgt + 0.15 * tan]).T
+    ax.fill(*np.column_stack([surf, surf[:, ::-1] - 0.12 * nrm.reshape(2, 1)]), color="0.8", zorder=0,
+            label="target")
+    ax.plot(surf[0], surf[1], color="k", lw=1, zorder=0)
+    ax.annotate("", xy=tgt + 0.35 * nrm, xytext=tgt, arrowprops=dict(arrowstyle="->", color="C2", lw=2))
+    ax.text(*(tgt + 0.38 * nrm), "normal", color="C2")
+    ax.plot(*np.asarray(pose.contact_point).ravel(), "x", color="C1", ms=10, mew=2, label="contact point")
+    ax.set_aspect("equal")
+    ax.grid(alpha=0.3)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    om = ", ".join(f"{w:.2g}" for w in np.ravel(pose.omega))
+    ax.set_title(f"impact pose: s = {pose.s:.4f} m (CoP {problem.robot.links[-1].l_cop:.4f} m), Omega~ = [{om}]",
+                 fontsize=9)
+    ax.legend(loc="best", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_trajectories(ap, path: Path, names) -> Path:
+    """Joint angles and base pose over the approach, with their rates."""
+    t = np.asarray(ap["t"]).ravel()
+    q = np.atleast_2d(np.asarray(ap["q"]))
+    v = np.atleast_2d(np.asarray(ap["v"]))
+    fig, axes = plt.subplots(2, 2, figsize=(10, 6.5), sharex=True)
+    axes[0, 0].plot(t, q[0], label=names[0])
+    axes[0, 0].plot(t, q[1], label=names[1])
+    axes[0, 0].set_ylabel("base CM (m)")
+    axes[0, 1].plot(t, np.degrees(q[2]), label=names[2])
+    for i in range(3, q.shape[0]):
+        axes[0, 1].plot(t, np.degrees(q[i]), label=names[i])
+    axes[0, 1].set_ylabel("angle (deg)")
+    axes[1, 0].plot(t, v[0], label="d" + names[0])
+    axes[1, 0].plot(t, v[1], label="d" + names[1])
+    axes[1, 0].set_ylabel("base CM velocity (m/s)")
+    for i in range(2, v.shape[0]):
+        axes[1, 1].plot(t, np.degrees(v[i]), label="d" + names[i])
+    axes[1, 1].set_ylabel("rate (deg/s)")
+    for ax in axes.ravel():
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    for ax in axes[1]:
+        ax.set_xlabel("t (s)")
+    fig.suptitle("approach trajectory")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_torques(ap, path: Path) -> Path:
+    """Piecewise-constant actuator torques over the approach."""
+    t = np.asarray(ap["t"]).ravel()
+    tau = np.atleast_2d(np.asarray(ap["tau"]))
+    names = list(ap.get("tau_names") or [f"tau{i}" for i in range(tau.shape[0])])
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for i in range(tau.shape[0]):
+        ax.step(t[: tau.shape[1] + 1], np.append(tau[i], tau[i, -1]), where="post", label=names[i])
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("torque (N m)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title("actuator torques")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_plan(result, problem: PlanProblem, out_dir) -> list[Path]:
+    """Write impact_pose.png and, when stage 2 ran, trajectory.png and torques.png into ``out_dir``."""
+    from .pose import _mb_for
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    mb = _mb_for(problem)
+    paths = [plot_pose(result, problem, out / "impact_pose.png", mb)]
+    ap = result.approach
+    if ap is not None and ap.get("t") is not None:
+        names = list(ap.get("q_names") or result.get("q_names"))
+        paths.append(plot_trajectories(ap, out / "trajectory.png", names))
+        if ap.get("tau") is not None:
+            paths.append(plot_torques(ap, out / "torques.png"))
+    return paths

@@ -1,0 +1,254 @@
+"""Stage 1, the impact pose: regression on the optimal poses, checked independently of the NLP.
+
+Independent checks use a fresh Multibody (not the one inside the NLP), the closed forms of
+the paper (eq. 7, eq. 12) and a velocity-jump solve written here with numpy: M dv = J^T P
+(+ S^T dtau), and the joint reactions from the momentum balance of the outboard links
+(N_i = sum_{k >= i} m_k dv_cm,k - P), not from the library's backward pass.
+"""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from dynamics import Multibody
+from dynamics.percussion import c_id, omega_tilde
+from planner import pose as P
+from planner.problem import BasePlacement, ImpactMode, Target, problem_from_file, replace
+
+from conftest import PROBLEMS
+
+DEG = math.pi / 180
+
+
+@pytest.fixture(scope="module")
+def plan_problem():
+    return problem_from_file(PROBLEMS / "table1_plan.yaml")
+
+
+@pytest.fixture(scope="module")
+def tip_problem():
+    return problem_from_file(PROBLEMS / "table1_tip.yaml")
+
+
+@pytest.fixture(scope="module")
+def fresh_mb(plan_problem):
+    return Multibody(plan_problem.robot)
+
+
+def wrap(a):
+    return math.atan2(math.sin(a), math.cos(a))
+
+
+def link_angle(q, k):
+    """Absolute angle of link k: theta_b + q_1 + ... + q_k."""
+    return q[2] + sum(q[3:3 + k])
+
+
+def independent_reactions(mb, robot, q, s, Pvec, dtau=None):
+    """Omega~ per joint from numpy: dv = M^-1 (J^T P + S^T dtau), N_i from outboard momentum."""
+    q = np.asarray(q, float)
+    M = np.array(mb.M(q))
+    _, J, _ = mb.point(robot.n)(q, [s, 0.0])
+    G = np.array(J).T @ Pvec
+    if dtau is not None:
+        for j, dof in enumerate(robot.actuated):
+            G[dof] += dtau[j]
+    dv = np.linalg.solve(M, G)
+    omegas = []
+    for i in range(1, robot.n + 1):
+        mom = np.zeros(2)
+        for k in range(i, robot.n + 1):
+            link = robot.links[k - 1]
+            _, Jc, _ = mb.point(k)(q, [link.cm, link.cm_offset])
+            mom += link.mass * (np.array(Jc) @ dv)
+        omegas.append(np.linalg.norm(mom - Pvec) / np.linalg.norm(Pvec))
+    return np.array(omegas), dv
+
+
+def test_table1_cop_pose(plan_problem, fresh_mb):
+    """Segment containing the CoP, free joints: contact at the CoP, q2 = 90 deg, normal impact, zero reactions."""
+    pb = plan_problem
+    res = P.solve_pose(pb)
+    assert res.success and res.status == 0, res.message
+    q = np.asarray(res.q)
+    l_cop = 0.3 + 2.5 / (20 * 0.3)                         # eq. (12), Table 1 link 2
+    assert abs(res.s - l_cop) < 1e-3 and abs(res.s - 0.7167) < 1e-3
+    assert abs(abs(wrap(q[4])) - math.pi / 2) < 0.1 * DEG
+    # Normal impact: the impulse direction is perpendicular to link 2's axis.
+    th2 = link_angle(q, 2)
+    n = np.asarray(pb.target.normal)
+    angle = math.degrees(math.acos(abs(np.dot([math.cos(th2), math.sin(th2)], n))))
+    assert abs(angle - 90.0) < 0.1
+    # The contact point is the target point, and the system CM is where momentum keeps it.
+    r = np.array(fresh_mb.point(2)(q, [res.s, 0.0])[0]).ravel()
+    assert np.allclose(r, pb.target.point, atol=1e-7)
+    c0 = np.array(fresh_mb.system_cm(pb.initial.q)).ravel()
+    assert np.allclose(np.array(fresh_mb.system_cm(q)).ravel(), c0, atol=1e-7)
+    # Exact Omega~ at both joints, evaluated independently of the NLP.
+    om, dv = independent_reactions(fresh_mb, pb.robot, q, res.s, np.asarray(pb.impulse_vector))
+    assert np.all(om <= 1e-6) and np.all(np.asarray(res.omega) <= 1e-6)
+    out = fresh_mb.impact(2, "free")(q=q, v=np.zeros(5), p=[res.s, 0], P=pb.impulse_vector, dtau=np.zeros(3))
+    assert np.all(np.array(out["omega"]) <= 1e-6)
+    # Nothing inboard moves (CoP impact on a free-floating chain): base and joint 1 rates unchanged.
+    assert np.max(np.abs(dv[:4])) < 1e-6
+    # Every guideline is reported; the design one cannot be met by Table 1 (joint 2 at 1.0 m, CoP 0.67 m).
+    assert res.guidelines["joint_at_cop"].residual == pytest.approx([1.0 - (0.3 + 3.33 / 9.0)], abs=1e-12)
+    assert not res.guidelines["joint_at_cop"].met
+    labels = [s["start"] for s in res.starts]
+    assert any("elbow up" in l for l in labels) and any("elbow down" in l for l in labels)
+
+
+def test_tip_only_pose(tip_problem, fresh_mb):
+    """Tip-only contact: normal links and normal impact hold; Omega~ equals the impact analysis at that pose."""
+    pb = tip_problem
+    res = P.solve_pose(pb)
+    assert res.success, res.message
+    q = np.asarray(res.q)
+    assert res.s == pytest.approx(1.0, abs=1e-12)
+    assert abs(abs(wrap(q[4])) - math.pi / 2) <= 0.0101 * DEG
+    th2 = link_angle(q, 2)
+    n = np.asarray(pb.target.normal)
+    phi = math.acos(np.clip(np.dot([math.cos(th2), math.sin(th2)], -n), -1, 1))
+    assert abs(math.degrees(phi) - 90) <= 0.0101
+    om, _ = independent_reactions(fresh_mb, pb.robot, q, 1.0, n * pb.impact.impulse)
+    assert np.allclose(res.omega, om, rtol=1e-9, atol=1e-12)
+    out = fresh_mb.impact(2, "free")(q=q, v=np.zeros(5), p=[1.0, 0], P=n, dtau=np.zeros(3))
+    assert np.allclose(res.omega, np.array(out["omega"]).ravel(), rtol=1e-12)
+    assert np.all(om > 0.3)                                 # away from the CoP the reactions cannot vanish
+    # eq. (7) beside it: single link 2 on a fixed pivot, hit at l = 1.0 m.
+    link = pb.robot.links[1]
+    w7 = omega_tilde(c_id(link.mass, link.inertia, link.cm, 1.0), phi)
+    assert res.omega_eq7[1] == pytest.approx(w7, rel=1e-9)
+    # With normal links the joint-2 reaction is along link 1: joint 1 sees it as an axial load
+    # (eq. 7 fixed-pivot chain gives the same value at both joints).
+    assert res.omega_eq7[0] == pytest.approx(res.omega_eq7[1], rel=1e-6)
+
+
+def test_tip_ic2_torque_impulse(tip_problem, fresh_mb):
+    """IC2 at the tip: torque impulse (l_cop - l) x normal impulse at every joint and the wheel; reactions vanish."""
+    pb = replace(tip_problem, impact_mode=ImpactMode("ic2"))
+    res = P.solve_pose(pb)
+    assert res.success, res.message
+    q = np.asarray(res.q)
+    th2 = link_angle(q, 2)
+    Pvec = np.asarray(pb.impulse_vector)
+    p_perp = np.dot(Pvec, [-math.sin(th2), math.cos(th2)])  # impulse component normal to link 2
+    expected = (pb.robot.links[1].l_cop - 1.0) * p_perp
+    assert pb.robot.actuated == (2, 3, 4)                   # wheel, joint 1, joint 2
+    assert np.allclose(res.dtau, expected, rtol=1e-10, atol=1e-14)
+    assert abs(expected) == pytest.approx(0.2833, abs=1e-4)
+    om, dv = independent_reactions(fresh_mb, pb.robot, q, 1.0, Pvec, dtau=res.dtau)
+    assert np.all(om < 1e-6) and np.all(np.asarray(res.omega) < 1e-6)
+    assert np.max(np.abs(dv[:4])) < 1e-6                    # only link 2 moves; the wheel takes the momentum
+
+
+def test_ic2_torque_limit_is_a_constraint(tip_problem):
+    """An IC2 torque limit below (l_cop - l) |P| cannot allow a normal tip impact: infeasible, limit held."""
+    pb = replace(tip_problem, impact_mode=ImpactMode("ic2", torque_limit=10.0))   # 10 N m x 0.01 s = 0.1 N m s
+    assert pb.ic2_impulse_limit == pytest.approx(0.1)
+    res = P.solve_pose(pb)
+    assert res.status == 1 and not res.success
+    assert np.max(np.abs(res.dtau)) <= 0.1 + 1e-9
+    names = [v["name"] for v in res.violations]
+    assert "normal_impact" in names and "normal_impact" in res.message
+
+
+def test_unreachable_omega_bound_reports_least_violation(tip_problem):
+    """Tip-only contact, free joints, Omega~ <= 1e-3: infeasible; the least Omega~ is the tip plan's."""
+    pb = problem_from_file(PROBLEMS / "infeasible_bound.yaml")
+    res = P.solve_pose(pb)
+    assert res.status == 1
+    assert [v["name"] for v in res.violations] == ["omega_bound"]
+    best = P.solve_pose(tip_problem)             # same pose family with no bound: the least Omega~ there
+    assert np.allclose(res.violations[0]["residual"], best.omega, rtol=1e-5)
+    assert res.violations[0]["violation"] == pytest.approx(max(best.omega) - 1e-3, rel=1e-5)
+    assert res.guidelines["normal_links"].met and res.guidelines["normal_impact"].met
+
+
+def test_runner_up_is_a_distinct_valid_pose(plan_problem, fresh_mb):
+    """With the base free to be placed, starts reach distinct poses: best and runner-up both valid."""
+    pb = replace(plan_problem, base=BasePlacement("free"))
+    res = P.solve_pose(pb)
+    ru = res.runner_up
+    assert res.success and ru is not None and ru.success
+    assert ru.objective >= res.objective - 1e-12
+    d = np.asarray(ru.q) - np.asarray(res.q)
+    assert np.max(np.abs(np.arctan2(np.sin(d[2:]), np.cos(d[2:])))) > 1e-3 or np.max(np.abs(d[:2])) > 1e-3
+    for r in (res, ru):
+        om, _ = independent_reactions(fresh_mb, pb.robot, r.q, r.s, np.asarray(pb.impulse_vector))
+        assert np.all(om < 1e-6)
+
+
+def test_naive_formulation_finds_the_same_pose(plan_problem):
+    """The benchmark's baseline (M inverted symbolically, interpreted) agrees with the exact one."""
+    a = P.solve_pose(plan_problem)
+    b = P.solve_pose(plan_problem, compile=False, formulation="naive")
+    assert b.success and np.allclose(a.q, b.q, atol=1e-6) and a.s == pytest.approx(b.s, abs=1e-7)
+
+
+def test_compiled_nlp_is_cached_on_disk(plan_problem, tmp_path, monkeypatch):
+    monkeypatch.setenv("PREIMPACT_CACHE", str(tmp_path))
+    monkeypatch.setattr(P, "_MEMORY", {})
+    first = P.build_nlp(plan_problem)
+    assert first.compiled and not first.cache_hit
+    assert len(list(tmp_path.glob("pose_nlp_*.so"))) == 1
+    monkeypatch.setattr(P, "_MEMORY", {})
+    second = P.build_nlp(plan_problem)
+    assert second.cache_hit and second.build_time < first.build_time
+
+
+# ---------------------------------------------------------------- random targets
+def _target_from_pose(mb, pb, th_b, q1, sign, s, tilt):
+    """Target point and normal that the pose (th_b, q1, q2 = sign 90 deg, s) reaches, normal tilted by ``tilt``."""
+    q = np.array([0.0, 0.0, th_b, q1, sign * math.pi / 2])
+    c0 = np.array(mb.system_cm(pb.initial.q)).ravel()
+    q[0:2] += c0 - np.array(mb.system_cm(q)).ravel()
+    point = np.array(mb.point(2)(q, [s, 0.0])[0]).ravel()
+    th2 = link_angle(q, 2) + tilt
+    nrm = np.array([-math.sin(th2), math.cos(th2)])
+    j1 = np.array(mb.fk(q)[0]).reshape(2, 2, order="F")[:, 0]
+    if np.dot(j1 - point, nrm) < 0:              # outward normal: towards the robot
+        nrm = -nrm
+    return q, point, nrm
+
+
+@settings(max_examples=24, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(th_b=st.floats(-1.0, 1.0), q1=st.floats(-1.2, 1.2), sign=st.sampled_from([-1.0, 1.0]),
+       s=st.floats(0.1, 1.0), tilt=st.sampled_from([0.0, 0.0, 0.0, 0.05]), bound=st.sampled_from([0.05, 0.5]))
+def test_random_targets_plan_or_report(plan_problem, fresh_mb, th_b, q1, sign, s, tilt, bound):
+    """A plan meeting every hard guideline (checked independently), or a clear infeasibility report."""
+    pb0 = plan_problem
+    q_gen, point, nrm = _target_from_pose(fresh_mb, pb0, th_b, q1, sign, s, tilt)
+    gl = dict(pb0.guidelines, omega_bound=replace(pb0.guidelines["omega_bound"], bound=(bound, bound)))
+    pb = replace(pb0, target=Target(point=tuple(point), normal=tuple(nrm), approach_speed=0.05), guidelines=gl)
+    res = P.solve_pose(pb)
+    Pvec = nrm * pb.impact.impulse
+    bounds = np.asarray(pb.guidelines["omega_bound"].bound)
+    if res.success:
+        q = np.asarray(res.q)
+        r = np.array(fresh_mb.point(2)(q, [res.s, 0.0])[0]).ravel()
+        assert np.allclose(r, point, atol=1e-7)
+        assert pb.contact.s_min - 1e-9 <= res.s <= pb.contact.s_max + 1e-9
+        tol_nl = pb.guidelines["normal_links"].tolerance
+        assert abs(math.cos(q[4])) <= tol_nl + 1e-9
+        th2 = link_angle(q, 2)
+        assert abs(np.dot([math.cos(th2), math.sin(th2)], nrm)) <= pb.guidelines["normal_impact"].tolerance + 1e-9
+        om, _ = independent_reactions(fresh_mb, pb.robot, q, res.s, Pvec)
+        assert np.all(om <= bounds + 1e-9)
+        assert np.allclose(om, res.omega, rtol=1e-8, atol=1e-12)
+        assert all(pb.limits.q_min[i] - 1e-9 <= q[3 + i] <= pb.limits.q_max[i] + 1e-9 for i in range(2))
+    else:
+        assert res.status == 1, res.message
+        assert res.violations and "no impact pose meets the hard guidelines" in res.message
+        for v in res.violations:
+            assert v["name"] in res.message and v["violation"] > 0
+            if v["name"] == "omega_bound":      # the reported least violation is the pose's own, recomputed
+                om, _ = independent_reactions(fresh_mb, pb.robot, res.q, res.s, Pvec)
+                assert v["violation"] == pytest.approx(max(om - bounds), rel=1e-6, abs=1e-9)
+        # The generating pose meets every geometric hard guideline exactly; if it also met the bound
+        # (and lies within the joint limits), the planner had no reason to fail.
+        om_gen, _ = independent_reactions(fresh_mb, pb.robot, q_gen, s, Pvec)
+        assert tilt != 0.0 or np.any(om_gen > bound - 5e-3)

@@ -1,0 +1,179 @@
+"""Problem-file validation: every section's rules, as an error table, in the API and through the CLI."""
+
+import copy
+import math
+
+import pytest
+import yaml
+
+from dynamics.errors import ConfigError
+from planner.cli import main
+from planner.problem import problem_from_file
+
+from conftest import PROBLEMS
+
+ROBOT = str(PROBLEMS / "table1_planar.yaml")
+
+
+def base_problem() -> dict:
+    return {
+        "robot": ROBOT,
+        "initial": {"base_position": [0.0, 0.0], "base_angle_deg": 10.0, "q_deg": [30.0, 60.0],
+                    "base_velocity": [0.01, 0.0], "base_rate_deg": 1.0, "rates_deg": [2.0, -3.0]},
+        "target": {"point": [1.2, 1.5], "normal": [-3.0, -4.0], "approach_speed": 0.05},
+        "contact": {"segment": [0.1, 1.0]},
+        "impact": {"force": 100.0, "duration": 0.01},
+        "guidelines": {"normal_links": {"tolerance_deg": 0.5, "hard": True},
+                       "normal_impact": {"tolerance_deg": 1.0, "hard": False, "weight": 10.0},
+                       "cop": {"tolerance": 1e-3},
+                       "omega_bound": {"bound": [0.1, 0.2]},
+                       "base_jump": {"bound": 0.01}},
+        "impact_mode": {"mode": "ic2", "torque_limit": 40.0},
+        "limits": {"joint_limits_deg": [[-170, 170], [-150, 150]], "rate_limits_deg": [20, 25],
+                   "torque_limits": [30, 35], "wheel_torque_limit": 45},
+        "base": {"actuation": "reaction_wheel", "position": {"box": [[-0.1, 0.1], [-0.2, 0.2]]}},
+        "horizon": {"t_min": 4.0, "t_max": 12.0, "intervals": 25},
+        "objective": {"omega_weights": [1.0, 2.0], "base_jump_weight": 0.5, "effort": 1e-2},
+        "solver": {"max_iter": 100, "base_starts_deg": [0, 30]},
+    }
+
+
+def write(tmp_path, data, name="p.yaml"):
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def test_valid_file_reads_with_units_converted(tmp_path):
+    pb = problem_from_file(write(tmp_path, base_problem()))
+    assert pb.initial.q == pytest.approx((0.0, 0.0, math.radians(10), math.radians(30), math.radians(60)))
+    assert pb.initial.v == pytest.approx((0.01, 0.0, math.radians(1), math.radians(2), math.radians(-3)))
+    assert pb.target.normal == pytest.approx((-0.6, -0.8))           # normalised
+    assert pb.impact.impulse == pytest.approx(1.0)                   # force x duration
+    assert pb.impulse_vector == pytest.approx((-0.6, -0.8))
+    g = pb.guidelines
+    assert g["normal_links"].tolerance == pytest.approx(math.sin(math.radians(0.5)))  # cosine residual
+    assert g["normal_links"].hard and not g["normal_impact"].hard and g["normal_impact"].weight == 10.0
+    assert g["omega_bound"].bound == (0.1, 0.2) and g["base_jump"].bound == (0.01,)
+    assert pb.impact_mode.is_ic2 and pb.impact_mode.joint_modes(2) == ("actuated", "actuated")
+    assert pb.ic2_impulse_limit == pytest.approx(0.4)                # 40 N m x 0.01 s
+    assert pb.limits.q_max == pytest.approx((math.radians(170), math.radians(150)))
+    assert pb.limits.rate == pytest.approx((math.radians(20), math.radians(25)))
+    assert pb.limits.torque == (30, 35) and pb.limits.wheel_torque == 45
+    assert pb.base.position == "box" and pb.base.box == ((-0.1, 0.1), (-0.2, 0.2))
+    assert (pb.horizon.t_min, pb.horizon.t_max, pb.horizon.intervals, pb.horizon.fixed) == (4.0, 12.0, 25, False)
+    assert pb.objective.omega_weights == (1.0, 2.0) and pb.objective.effort == 1e-2
+    assert pb.solver.max_iter == 100 and pb.solver.base_starts_deg == (0.0, 30.0)
+
+
+def test_defaults_and_overrides(tmp_path):
+    d = base_problem()
+    for k in ("limits", "base", "objective", "solver", "impact_mode"):
+        del d[k]
+    d["contact"] = {"segment": "tip"}
+    d["impact"] = {"impulse": 2.0}
+    d["horizon"] = {"time": 8.0}
+    pb = problem_from_file(write(tmp_path, d))
+    assert (pb.contact.s_min, pb.contact.s_max, pb.contact.tip_only) == (1.0, 1.0, True)
+    assert math.isnan(pb.impact.duration) and pb.impact.impulse == 2.0
+    assert pb.horizon.fixed and pb.horizon.t_max == 8.0
+    assert pb.limits.torque == (50.0, 50.0)               # from the robot file
+    assert pb.impact_mode.joint_modes(2) == ("free", "free")
+    assert pb.base.position == "fixed"
+    d["base"] = {"actuation": "free"}
+    assert problem_from_file(write(tmp_path, d)).robot.actuated == (3, 4)
+
+
+def _set(d, path, value):
+    keys = path.split(".")
+    for k in keys[:-1]:
+        d = d[k]
+    if value is DELETE:
+        del d[keys[-1]]
+    else:
+        d[keys[-1]] = value
+
+
+DELETE = object()
+
+ERRORS = [
+    ("target", DELETE, r"target: expected a target section .*got nothing"),
+    ("impact", DELETE, r"impact: expected an impact section .*got nothing"),
+    ("bogus", {"a": 1}, r"bogus: expected a known section"),
+    ("initial.q_deg", [30.0], r"initial.q_deg: expected a list of 2 finite numbers in deg"),
+    ("initial.q_deg", [30.0, 175.0], r"initial.q_deg\[1\]: expected an angle within joint 2's limits"),
+    ("initial.spin", 1.0, r"initial.spin: expected one of the known keys"),
+    ("target.normal", [0.0, 0.0], r"target.normal: expected a non-zero direction vector"),
+    ("target.point", [1.0], r"target.point: expected a list of 2 finite numbers in m"),
+    ("target.approach_speed", -0.1, r"target.approach_speed: expected a positive number in m/s"),
+    ("target.approach_speed", DELETE, r"target.approach_speed: expected this required key"),
+    ("contact.segment", [0.5, 2.0], r"contact.segment: expected \[s_min, s_max\] in m with 0 <= s_min <= s_max"),
+    ("contact.segment", [0.8, 0.2], r"contact.segment: expected \[s_min, s_max\]"),
+    ("contact.segment", "middle", r'contact.segment: expected "tip" or \[s_min, s_max\] in m'),
+    ("impact.impulse", 1.0, r"impact.force: expected either impulse or force"),
+    ("impact.duration", DELETE, r"impact.duration: expected duration \(s\) together with force"),
+    ("impact.force", "lots", r"impact.force: expected a bare number in N"),
+    ("impact.force", 0.0, r"impact.force: expected a positive number in N"),
+    ("guidelines.normal_links.tolerance_deg", 95.0, r"normal_links.tolerance_deg: expected a tolerance below 90"),
+    ("guidelines.normal_links.hard", "yes", r"normal_links.hard: expected true or false"),
+    ("guidelines.cop.tolerance", -1.0, r"cop.tolerance: expected a non-negative number in m"),
+    ("guidelines.omega_bound.bound", DELETE, r"omega_bound.bound: expected this required key"),
+    ("guidelines.omega_bound.bound", [0.1, -0.1], r"omega_bound.bound: expected 2 non-negative numbers"),
+    ("guidelines.omega_bound.bound", [0.1], r"omega_bound.bound: expected a list of 2 finite numbers"),
+    ("guidelines.base_jump.bound", -1.0, r"base_jump.bound: expected a non-negative number in m/s"),
+    ("guidelines.straight_links", {"hard": True}, r"guidelines.straight_links: expected one of the known keys"),
+    ("guidelines.cop.weight", 0.0, r"cop.weight: expected a positive number"),
+    ("impact_mode.mode", "brake", r"impact_mode.mode: expected one of free, locked, ic2"),
+    ("impact_mode.mode", ["free"], r"impact_mode.mode: expected a list of 2 joint modes"),
+    ("impact_mode.mode", "free", r"impact_mode.torque_limit: expected no torque_limit unless mode is ic2"),
+    ("impact_mode.torque_limit", -5.0, r"impact_mode.torque_limit: expected a positive number in N m"),
+    ("limits.joint_limits_deg", [[-10, 10]], r"limits.joint_limits_deg: expected a list of 2 \[min, max\] pairs"),
+    ("limits.joint_limits_deg", [[-10, 10], [20, 10]], r"joint_limits_deg\[1\]: expected \[min, max\] in deg with min < max"),
+    ("limits.rate_limits_deg", [10, 0], r"limits.rate_limits_deg: expected 2 positive numbers in deg/s"),
+    ("limits.torque_limits", [10], r"limits.torque_limits: expected a list of 2 finite numbers in N m"),
+    ("base.actuation", "jets", r"base.actuation: expected one of free, reaction_wheel, thrusters"),
+    ("base.position", "anywhere", r"base.position: expected one of fixed, cm, free"),
+    ("base.position", {"box": [[0, 1]]}, r"base.position.box: expected \[\[x_lo, x_hi\], \[y_lo, y_hi\]\] in m"),
+    ("base.position", {"box": [[0, 1], [1, 0]]}, r"box\[1\]: expected \[lo, hi\] in m with lo <= hi"),
+    ("horizon.time", 5.0, r"horizon.time: expected either time \(fixed\) or t_min and t_max"),
+    ("horizon.t_max", 2.0, r"horizon.t_max: expected t_max >= t_min = 4 s"),
+    ("horizon.t_min", DELETE, r"horizon.time: expected time \(s\), or both t_min and t_max"),
+    ("horizon.intervals", 1, r"horizon.intervals: expected an integer >= 2"),
+    ("objective.omega_weights", [1.0], r"objective.omega_weights: expected a list of 2 finite numbers"),
+    ("objective.omega_weights", [1.0, -1.0], r"objective.omega_weights: expected 2 non-negative weights"),
+    ("objective.effort", -1.0, r"objective.effort: expected a non-negative number"),
+    ("solver.max_iter", 0, r"solver.max_iter: expected an integer >= 1"),
+    ("solver.base_starts_deg", [], r"solver.base_starts_deg: expected a non-empty list"),
+    ("solver.linear_solver", "ma57", r"solver.linear_solver: expected one of the known keys"),
+]
+
+
+@pytest.mark.parametrize("path,value,match", ERRORS, ids=[f"{p}={v!r}"[:60] for p, v, _ in ERRORS])
+def test_bad_problem_is_rejected(tmp_path, path, value, match):
+    d = copy.deepcopy(base_problem())
+    _set(d, path, value)
+    f = write(tmp_path, d)
+    with pytest.raises(ConfigError, match=match) as exc:
+        problem_from_file(f)
+    assert str(f) in str(exc.value)                # the message names the file
+
+
+def test_ic2_torque_limit_needs_duration(tmp_path):
+    d = base_problem()
+    d["impact"] = {"impulse": 1.0}
+    with pytest.raises(ConfigError, match=r"impact.duration: expected the impact duration in s"):
+        problem_from_file(write(tmp_path, d))
+
+
+@pytest.mark.parametrize("path,value,match", [ERRORS[i] for i in (0, 6, 10, 26, 36)])
+def test_bad_problem_exits_2_with_one_line(tmp_path, capsys, path, value, match):
+    d = copy.deepcopy(base_problem())
+    _set(d, path, value)
+    f = write(tmp_path, d)
+    rc = main(["plan", str(f), "--stage1-only"])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert str(f) in err
+    import re
+    assert re.search(match, err)
