@@ -423,9 +423,24 @@ class ClosedLoop:
         self.jac = ca.Function("sim_jac", [t, x, p], [ca.jacobian(xdot, x)], ["t", "x", "p"], ["J"])
         self._dae = {"t": t, "x": x, "p": p, "ode": xdot}
         self._compiled = None
+        self._out_c = None
+        self._maps: dict = {}
         self._integrators: dict = {}
 
     # -------------------------------------------------------------- integrators
+    def outputs(self, compiled: bool):
+        """The flat output Function, compiled to C when asked and a compiler is there."""
+        if not compiled:
+            return self.out_flat
+        if self._out_c is None:
+            from dynamics.codegen import CompileError, compile_function  # noqa: PLC0415
+            try:
+                tag = f"simout_{self.robot.name}_{self.controller.kind}".replace("-", "_")
+                self._out_c = compile_function(self.out_flat, tag)
+            except CompileError:
+                self._out_c = self.out_flat
+        return self._out_c
+
     def compiled(self):
         """(rhs, jac, events) compiled to C (cached on disk by dynamics.codegen)."""
         if self._compiled is None:
@@ -494,6 +509,7 @@ def simulate(robot: Robot, sc: Scenario, controller: str | Controller = "ic2") -
         raise ConfigError(sc.source, "simulation.integrator", "scipy for a compliant contact (events)", integ)
     if integ == "scipy" and sc.compiled:
         loop.compiled()
+    loop.outputs(sc.compiled)
     timings["build"] = time.perf_counter() - tic
     tic = time.perf_counter()
     runner = _PulseRun if sc.is_pulse else _ContactRun
@@ -676,8 +692,12 @@ def _assemble(robot: Robot, sc: Scenario, ctrl: Controller, loop: ClosedLoop, se
     n = robot.n
     X = loop.X
     ts, xs, phases, outs = [], [], [], {k: [] for k in loop.out_names}
+    out_f = loop.outputs(sc.compiled)
     for phase, pv, t, x in segs:
-        y = np.asarray(loop.out_flat.map(t.size)(t.reshape(1, -1), x, pv))
+        key = (id(out_f), t.size)
+        if key not in loop._maps:
+            loop._maps[key] = out_f.map(t.size)
+        y = np.asarray(loop._maps[key](t.reshape(1, -1), x, pv))
         row = 0
         for k, (r, c) in zip(loop.out_names, loop.out_shapes):
             # column-major vec of an r x c output, per sample -> r x (c * samples), as Function.map lays it out
