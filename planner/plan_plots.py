@@ -50,7 +50,9 @@ def plot_pose(result, problem: PlanProblem, path: Path, mb) -> Path:
     fig, ax = plt.subplots(figsize=(6.5, 6))
     _draw_robot(ax, mb, problem.robot, np.asarray(problem.initial.q), color="0.6", alpha=0.6, marks=False)
     _draw_robot(ax, mb, problem.robot, np.asarray(pose.q), color="C0", label="impact pose")
-    tgt = np.asarray(problem.target.point)
+    from .pose import contact_time
+
+    tgt = np.asarray(problem.target.point_at(contact_time(problem)))  # where the target is at contact
     nrm = np.asarray(problem.target.normal)
     tan = np.array([-nrm[1], nrm[0]])
     # A short patch of the target surface: the contact is local (an edge or a fitting of the target).

@@ -320,7 +320,7 @@ def _bounds(problem: PlanProblem, nlp: PoseNLP, relax: frozenset[str] = frozense
         lim_ic2 = problem.ic2_impulse_limit
         lbg["ic2_limit_lo"], ubg["ic2_limit_lo"] = -lim_ic2, inf
         lbg["ic2_limit_hi"], ubg["ic2_limit_hi"] = -inf, lim_ic2
-    par = dict(target=problem.target.point, normal=problem.target.normal, impulse=problem.impact.impulse,
+    par = dict(target=problem.target.point_at(contact_time(problem)), normal=problem.target.normal, impulse=problem.impact.impulse,
                w_omega=problem.objective.omega_weights, w_base=problem.objective.base_jump_weight,
                w_centre=CENTRING_WEIGHT, cm_target=cm_target(problem), **weights)
     return (nlp.x.pack(lbx), nlp.x.pack(ubx), nlp.g.pack(lbg), nlp.g.pack(ubg), nlp.p.pack(par))
@@ -336,9 +336,17 @@ def cm_target(problem: PlanProblem, mb: Multibody | None = None) -> np.ndarray:
     q0, v0 = problem.initial.q, problem.initial.v
     c0 = np.array(mb.system_cm(q0)).ravel()
     p0 = np.array(mb.momentum(q0, v0)[0]).ravel()
+    return c0 + p0 / problem.robot.total_mass * contact_time(problem)
+
+
+def contact_time(problem: PlanProblem) -> float:
+    """The contact time stage 1 assumes (s): the fixed horizon, or the middle of [t_min, t_max].
+
+    It places a moving target (``target.velocity``) and the drifting system CM; stage 2
+    re-optimises the terminal pose for the time it actually finds.
+    """
     h = problem.horizon
-    T = h.t_min if h.fixed else 0.5 * (h.t_min + h.t_max)
-    return c0 + p0 / problem.robot.total_mass * T
+    return h.t_min if h.fixed else 0.5 * (h.t_min + h.t_max)
 
 
 _MB: dict = {}
@@ -364,7 +372,7 @@ def starting_points(problem: PlanProblem, mb: Multibody) -> list[tuple[str, dict
     xy = q0[0:2].copy()
     if problem.base.position == "box":
         xy = np.clip(xy, [b[0] for b in problem.base.box], [b[1] for b in problem.base.box])
-    tgt = np.asarray(problem.target.point)
+    tgt = np.asarray(problem.target.point_at(contact_time(problem)))
     out = []
     elbows = (("elbow up", 1.0), ("elbow down", -1.0)) if n > 1 else (("single link", 1.0),)
     for label, sign in elbows:
@@ -407,9 +415,10 @@ def _pose_result(problem, mb, run, label, timings) -> PoseResult:
     rep = G.evaluate(problem, q, s, mb)
     terms = rep.pop("_terms")
     contact = np.array(mb.point(problem.robot.n)(q, [s, 0.0])[0]).ravel()
-    reach = float(np.linalg.norm(contact - np.asarray(problem.target.point)))
+    tgt = np.asarray(problem.target.point_at(contact_time(problem)))
+    reach = float(np.linalg.norm(contact - tgt))
     origins = np.array(mb.fk(q)[0]).reshape(2, problem.robot.n, order="F")
-    side = [float(np.dot(np.asarray(c) - problem.target.point, problem.target.normal))
+    side = [float(np.dot(np.asarray(c) - tgt, problem.target.normal))
             for c in [q[0:2]] + [origins[:, k] for k in range(problem.robot.n - 1)]]
     lim = problem.ic2_impulse_limit
     ic2_excess = float(np.max(np.abs(terms["dtau"]))) - lim if problem.impact_mode.is_ic2 else -math.inf

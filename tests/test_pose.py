@@ -168,6 +168,19 @@ def test_unreachable_omega_bound_reports_least_violation(tip_problem):
     assert res.guidelines["normal_links"].met and res.guidelines["normal_impact"].met
 
 
+def test_moving_target_is_met_where_it_will_be(plan_problem):
+    """A target moving at constant velocity is struck where it is at the contact time stage 1 assumes."""
+    pb = plan_problem
+    T = P.contact_time(pb)
+    assert T == pytest.approx(0.5 * (pb.horizon.t_min + pb.horizon.t_max))
+    vel = (0.01, -0.02)
+    start = (pb.target.point[0] - vel[0] * T, pb.target.point[1] - vel[1] * T)
+    moving = replace(pb, target=replace(pb.target, point=start, velocity=vel))
+    a, b = P.solve_pose(pb), P.solve_pose(moving)
+    assert b.success and np.allclose(b.contact_point, pb.target.point, atol=1e-7)
+    assert np.allclose(a.q, b.q, atol=1e-6)
+
+
 def test_runner_up_is_a_distinct_valid_pose(plan_problem, fresh_mb):
     """With the base free to be placed, starts reach distinct poses: best and runner-up both valid."""
     pb = replace(plan_problem, base=BasePlacement("free"))

@@ -177,3 +177,14 @@ def test_bad_problem_exits_2_with_one_line(tmp_path, capsys, path, value, match)
     assert str(f) in err
     import re
     assert re.search(match, err)
+
+
+def test_inline_robot_section(tmp_path):
+    """The robot may be given inline instead of as a path."""
+    d = base_problem()
+    d["robot"] = yaml.safe_load((PROBLEMS / "table1_planar.yaml").read_text())["robot"]
+    pb = problem_from_file(write(tmp_path, d))
+    assert pb.robot.n == 2 and pb.robot.links[1].l_cop == pytest.approx(0.3 + 2.5 / 6.0)
+    d["robot"]["links"][0]["mass"] = -1
+    with pytest.raises(ConfigError, match=r"robot.links\[0\].mass: expected a positive number in kg"):
+        problem_from_file(write(tmp_path, d))
