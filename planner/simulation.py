@@ -561,7 +561,11 @@ class _Run:
             tic = time.perf_counter()
             F = self.loop.cvodes(n_out, sc.rtol, sc.atol)
             self.setup += time.perf_counter() - tic
-            sol = F(x0=x0, p=np.concatenate([pvec, [ta, tb]]))
+            try:
+                sol = F(x0=x0, p=np.concatenate([pvec, [ta, tb]]))
+            except RuntimeError as exc:
+                last = str(exc).strip().splitlines()[-1] if str(exc).strip() else "cvodes error"
+                raise SimulationError(f"cvodes failed between t = {ta:.6g} s and {tb:.6g} s: {last}") from None
             xs = np.asarray(sol["xf"])          # the grid starts at tau = 0: column 0 is x0
             ts = np.linspace(ta, tb, n_out + 1)
             stats = F.stats()

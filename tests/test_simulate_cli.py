@@ -73,6 +73,23 @@ def test_plots(tmp_path, capsys):
         assert f.stat().st_size > 10_000 and f.read_bytes()[:4] == b"\x89PNG"
 
 
+def test_compliant_contact_from_the_file(tmp_path, capsys):
+    impact = {"type": "contact", "link": 2, "point": 1.0}
+    target = {"mass": 50, "inertia": 5, "position": [1.5, -0.28], "angle_deg": 90, "velocity": [0, -0.2],
+              "depth": 0.2, "law": "hunt_crossley", "stiffness": 1.0e6, "damping": 0.3}
+    p = write_problem(tmp_path, change={"simulation.impact": impact, "simulation.target": target,
+                                        "simulation.t_end": 0.4})
+    code, out, err = run(["simulate", p, "--json"], capsys)
+    assert code == 0, err
+    data = json.loads(out)
+    for name in ("free", "ic2"):
+        m = data["controllers"][name]["metrics"]
+        assert abs(m["separation_velocity"] / 0.2 - (1 - 2 * 0.3 * 0.2 / 3)) < 0.01
+    assert max(data["controllers"]["ic2"]["metrics"]["omega"]) < 0.2 * min(data["controllers"]["free"]["metrics"]["omega"])
+    w = data["controllers"]["free"]["impact_window"]
+    assert abs(w[0] - 0.1) < 1e-6
+
+
 def plan_json(tmp_path, q_rad, s=0.7167, problem=None, stage2=None, name="result.json"):
     d = {"status": 0, "problem": str(problem or FILE),
          "stage1": {"pose": {"q_rad": q_rad}, "contact": {"s_m": s}}, "stage2": stage2}
@@ -117,6 +134,9 @@ BAD = [
     (dict(change={"controllers.ic2.law": "magic"}), "controllers.ic2.law: expected one of cop, eq51, reference"),
     (dict(change={"controllers.ctc.wn": -2}), "controllers.ctc.wn: expected a positive number"),
     (dict(change={"simulation.friction": {"model": "smooth", "coulomb": -1}}), "simulation.friction.coulomb"),
+    (dict(change={"simulation.impact.type": "contact"}), "simulation.impact.angle_deg: .*unknown key"),
+    (dict(change={"simulation.impact": {"type": "contact", "point": 1.0}}), "simulation.target: .*missing required key"),
+
 ]
 
 

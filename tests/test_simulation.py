@@ -181,6 +181,18 @@ def test_fig11_post_impact_modes(fig11_runs, shape):
     assert np.all(np.array(ctc["peak_post"]) > np.array(free["peak_post"]))
 
 
+def test_long_post_impact_window(table1):
+    """Over 2.5 s after the impact, free links keep loading the joints (more than the impact did);
+    IC2 with its gentle post-impact damping stays below them, and a CTC added during the impact
+    (instead of replacing it, eq. 54) spoils the compensation."""
+    runs = simulate_many(table1, fig11(t_end=3.0), ["free", "ic2", "ic2-add"])
+    free, ic2, add = (runs[k].metrics for k in ("free", "ic2", "ic2-add"))
+    assert np.all(np.array(free["peak_post"]) > np.array(free["peak_impact"]))
+    assert np.all(np.array(ic2["peak_post"]) < 0.5 * np.array(free["peak_post"]))
+    assert np.all(np.array(ic2["peak_total"]) <= 0.4 * np.array(free["peak_total"]))
+    assert np.all(np.array(add["peak_impact"]) > 3 * np.array(ic2["peak_impact"]))
+
+
 def test_fig11_wheel_applies_joint1_torque(fig11_runs, table1):
     res = fig11_runs["rect", "space"]["ic2"]
     sel = res.phase == 1
