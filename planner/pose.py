@@ -52,6 +52,10 @@ from .result import STATUS_FAILED, STATUS_INFEASIBLE, STATUS_OK, PoseResult
 CENTRING_WEIGHT = 1e-4
 #: Penalty on the slacks of the hard guidelines when they are relaxed to find the least violation.
 RELAX_WEIGHT = 1e4
+#: Ipopt options of the pose NLP (max_iter and tol come from the problem's solver section).
+#: The adaptive barrier update took fewer iterations than the monotone one on the Table 1 problems.
+IPOPT_OPTIONS = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.acceptable_tol": 1e-8,
+                 "ipopt.mu_strategy": "adaptive", "ipopt.bound_relax_factor": 1e-10}
 #: Ipopt return statuses accepted as a converged solve.
 _CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
@@ -234,9 +238,7 @@ def build_nlp(problem: PlanProblem, mb: Multibody | None = None, *, compile: boo
                      + ca.sumsqr(res["cop"]) / robot.links[-1].length ** 2)
 
     nlp = {"x": x.stack(), "p": p.stack(), "f": f, "g": g.stack()}
-    opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
-            "ipopt.max_iter": problem.solver.max_iter, "ipopt.tol": problem.solver.tol,
-            "ipopt.acceptable_tol": 1e-8, "ipopt.mu_strategy": "adaptive", "ipopt.bound_relax_factor": 1e-10}
+    opts = dict(IPOPT_OPTIONS, **{"ipopt.max_iter": problem.solver.max_iter, "ipopt.tol": problem.solver.tol})
     solver = ca.nlpsol("pose", "ipopt", nlp, opts)
     compiled, hit = False, False
     if compile:

@@ -145,6 +145,26 @@ def test_tip_ic2_torque_impulse(tip_problem, fresh_mb):
     assert np.max(np.abs(dv[:4])) < 1e-6                    # only link 2 moves; the wheel takes the momentum
 
 
+def test_locked_joints_react_as_one_rigid_body(tip_problem, fresh_mb):
+    """All joints locked: the robot is one rigid body; Omega~ from the rigid-body impulse response."""
+    pb = replace(tip_problem, impact_mode=ImpactMode("locked"))
+    res = P.solve_pose(pb)
+    assert res.success, res.message
+    q, robot = np.asarray(res.q), pb.robot
+    Pvec = np.asarray(pb.impulse_vector)
+    masses = [robot.base.mass] + [l.mass for l in robot.links]
+    inertias = [robot.base.inertia] + [l.inertia for l in robot.links]
+    cms = np.array(fresh_mb.fk(q)[1]).reshape(2, robot.n + 1, order="F").T
+    c = np.average(cms, axis=0, weights=masses)
+    I = sum(Ik + m * np.sum((ck - c) ** 2) for m, Ik, ck in zip(masses, inertias, cms))
+    r = np.asarray(res.contact_point) - c
+    dw = (r[0] * Pvec[1] - r[1] * Pvec[0]) / I
+    dvc = [Pvec / sum(masses) + dw * np.array([-(ck - c)[1], (ck - c)[0]]) for ck in cms]
+    om = [np.linalg.norm(sum(masses[k] * dvc[k] for k in range(i, robot.n + 1)) - Pvec) for i in (1, 2)]
+    assert np.allclose(res.omega, om, rtol=1e-9)
+    assert np.all(np.asarray(res.omega) > np.asarray(P.solve_pose(tip_problem).omega))   # locking hurts here
+
+
 def test_ic2_torque_limit_is_a_constraint(tip_problem):
     """An IC2 torque limit below (l_cop - l) |P| cannot allow a normal tip impact: infeasible, limit held."""
     pb = replace(tip_problem, impact_mode=ImpactMode("ic2", torque_limit=10.0))   # 10 N m x 0.01 s = 0.1 N m s
