@@ -165,6 +165,12 @@ def report(result: PlanResult, problem: PlanProblem) -> str:
             lines.append(f"  contact point at T {_fmt(ap.contact_point, '{:.6f}')} m, target "
                          f"{_fmt(ap.get('target_point_T', []), '{:.6f}')} m, relative velocity "
                          f"{_fmt(ap.get('contact_velocity_rel', []), '{:.4g}')} m/s")
+        for name, g in (ap.get("guidelines") or {}).items():
+            if hasattr(g, "residual"):
+                lines.append(f"  terminal {name:<16}{_fmt(g.residual, '{:.3e}'):>26}  "
+                             f"{'hard' if g.hard else 'soft':<5} {'yes' if g.met else 'NO'}")
+        for v in ap.get("violations") or []:
+            lines.append(f"  could not be met: {v}")
     for n in result.notes:
         lines.append(f"note: {n}")
     return "\n".join(lines)

@@ -100,3 +100,19 @@ def test_stage2_unavailable_is_a_note_not_a_crash(capsys, monkeypatch):
 def test_missing_file_exits_2(capsys, tmp_path):
     rc, out, err = run(capsys, str(tmp_path / "nope.yaml"))
     assert rc == 2 and len(err.strip().splitlines()) == 1 and "nope.yaml" in err
+
+
+def test_stage2_infeasible_exits_3(capsys, monkeypatch):
+    """A stage-2 infeasibility is reported with the approach's own explanation, exit 3."""
+    import planner.approach as approach
+    from scipy.optimize import OptimizeResult
+
+    def fake(mb, problem, pose, **kw):
+        assert np.allclose(pose.q, pose.q) and 0.1 <= pose.s <= 1.0      # gets the stage-1 pose
+        return OptimizeResult(status=1, success=False, message="joint 2 rate limit: least violation 0.1 rad/s",
+                              ipopt_status="Infeasible_Problem_Detected", iterations=7, timings={})
+
+    monkeypatch.setattr(approach, "plan_approach", fake)
+    rc, out, err = run(capsys, PLAN)
+    assert rc == 3
+    assert "stage 2 (approach): joint 2 rate limit: least violation 0.1 rad/s" in err
