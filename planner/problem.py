@@ -344,7 +344,7 @@ def _guidelines(node: Node | None, robot: Robot) -> dict[str, Guideline]:
     node.mapping()
     for name, (tkey, unit, tdef, hdef) in _GUIDELINE_DEFAULTS.items():
         g = node.optional(name)
-        if g is None:
+        if g is None or g.value is False:  # "cop: false" switches a guideline off
             continue
         if g.value is True:  # "normal_links: true" takes every default
             g = Node({}, g.source, g.key, g.base_dir)

@@ -158,6 +158,15 @@ def test_bad_problem_is_rejected(tmp_path, path, value, match):
     assert str(f) in str(exc.value)                # the message names the file
 
 
+def test_guideline_switches(tmp_path):
+    d = base_problem()
+    d["guidelines"] = {"normal_links": True, "cop": False, "normal_impact": {"hard": False}}
+    g = problem_from_file(write(tmp_path, d)).guidelines
+    assert set(g) == {"normal_links", "normal_impact"}
+    assert g["normal_links"].hard and g["normal_links"].tolerance == pytest.approx(math.sin(math.radians(0.01)))
+    assert not g["normal_impact"].hard
+
+
 def test_ic2_torque_limit_needs_duration(tmp_path):
     d = base_problem()
     d["impact"] = {"impulse": 1.0}
