@@ -82,7 +82,9 @@ def plan(problem: PlanProblem, *, stage1_only: bool = False, verify: bool = True
     elif stage1_only:
         notes.append("stage 2 skipped (--stage1-only)")
     verification = None
-    if verify and status == STATUS_OK and approach is not None:
+    # The check simulates the impact from the approach's last state (or the pose at rest when
+    # stage 2 is unavailable); --stage1-only keeps the command quick and skips it.
+    if verify and status == STATUS_OK and not stage1_only:
         verification, note = _verify(problem, mb, pose, approach)
         if note:
             notes.append(note)
@@ -171,6 +173,14 @@ def report(result: PlanResult, problem: PlanProblem) -> str:
                              f"{'hard' if g.hard else 'soft':<5} {'yes' if g.met else 'NO'}")
         for v in ap.get("violations") or []:
             lines.append(f"  could not be met: {v}")
+    ver = result.get("verification")
+    if ver:
+        lines.append(f"simulation check (half-sine pulse of {ver['duration'] * 1e3:.3g} ms at the planned contact):")
+        for name, m in ver["controllers"].items():
+            lines.append(f"  {name:<6} peak |N| during impact {_fmt(m.get('peak_impact', []), '{:.4g}')} N, "
+                         f"Omega~ {_fmt(m.get('omega', []), '{:.3g}')}")
+        if ver.get("reduction") is not None:
+            lines.append(f"  IC2 reduction of the peak reaction vs free joints {_fmt(ver['reduction'], '{:.3g}')}")
     for n in result.notes:
         lines.append(f"note: {n}")
     return "\n".join(lines)

@@ -127,6 +127,8 @@ class PlanResult(OptimizeResult):
         E.g. "stage 2 unavailable: ...".
     timings : dict
         build/solve per stage, s.
+    verification : dict or None
+        planner.simulation.verify_plan's output (time-domain impact under IC2 and free joints).
     """
 
     def to_dict(self) -> dict:
@@ -135,6 +137,7 @@ class PlanResult(OptimizeResult):
                  stage1=self.pose.summary_dict(),
                  stage1_runner_up=self.pose.runner_up.summary_dict() if self.pose.get("runner_up") else None)
         d["stage2"] = approach_dict(self.approach) if self.approach is not None else None
+        d["verification"] = self.get("verification")
         return _jsonable(d)
 
     def to_json(self) -> str:

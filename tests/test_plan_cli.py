@@ -66,6 +66,10 @@ def test_full_plan_writes_files_and_plots(capsys, tmp_path):
         rows = list(csv.reader(fh))
     assert rows[0][0] == "t_s" and len(rows) - 1 == len(s2["t"]) == 31     # 30 intervals
     assert float(rows[1][0]) == 0.0 and float(rows[-1][0]) == pytest.approx(s2["T"])
+    # The simulation check (planner.simulation.verify_plan) ran on the plan: at the CoP, tiny reactions.
+    ver = d["verification"]
+    assert set(ver["controllers"]) == {"ic2", "free"}
+    assert max(ver["controllers"]["free"]["omega"]) < 1e-3
     for name in ("impact_pose.png", "trajectory.png", "torques.png"):
         assert (plot_dir / name).stat().st_size > 10_000
 
@@ -92,6 +96,11 @@ def test_infeasible_json_reports_least_omega(capsys):
 
 def test_stage2_unavailable_is_a_note_not_a_crash(capsys, monkeypatch):
     monkeypatch.setitem(sys.modules, "planner.approach", None)      # import raises ImportError
+    rc, out, err = run(capsys, PLAN, "--no-verify", "--json")
+    assert rc == 0, err
+    d = json.loads(out)
+    assert any("stage 2 unavailable" in n for n in d["notes"]) and d["stage2"] is None
+    assert d["verification"] is None                                 # --no-verify
     rc, out, err = run(capsys, PLAN)
     assert rc == 0, err
     assert "note: stage 2 unavailable" in out and "stage 2 (approach)" not in out
