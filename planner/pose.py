@@ -173,7 +173,8 @@ def build_nlp(problem: PlanProblem, mb: Multibody | None = None, *, compile: boo
     compile = problem.solver.compile if compile is None else compile
     if formulation not in ("exact", "naive"):
         raise PoseError(f"formulation must be exact or naive, got {formulation!r}")
-    key = _structure_key(problem) + (compile, formulation)
+    # Ipopt options are part of the in-memory key; the compiled code (on disk) does not depend on them.
+    key = _structure_key(problem) + (compile, formulation, problem.solver.max_iter, problem.solver.tol)
     if key in _MEMORY:
         nlp = _MEMORY[key]
         return PoseNLP(nlp.solver, nlp.x, nlp.p, nlp.g, 0.0, nlp.compiled, True)

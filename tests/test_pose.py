@@ -222,6 +222,16 @@ def test_naive_formulation_finds_the_same_pose(plan_problem):
     assert b.success and np.allclose(a.q, b.q, atol=1e-6) and a.s == pytest.approx(b.s, abs=1e-7)
 
 
+def test_solver_options_reach_ipopt(plan_problem):
+    """max_iter from the problem's solver section is honoured (not a cached solver's)."""
+    P.solve_pose(plan_problem)
+    short = replace(plan_problem, solver=replace(plan_problem.solver, max_iter=2))
+    res = P.solve_pose(short)
+    assert all(s["iterations"] <= 2 for s in res.starts)
+    assert all(s["ipopt_status"] == "Maximum_Iterations_Exceeded" for s in res.starts)
+    assert not res.success and res.status in (1, 2)
+
+
 def test_compiled_nlp_is_cached_on_disk(plan_problem, tmp_path, monkeypatch):
     monkeypatch.setenv("PREIMPACT_CACHE", str(tmp_path))
     monkeypatch.setattr(P, "_MEMORY", {})
