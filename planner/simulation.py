@@ -687,8 +687,8 @@ class _ContactRun(_Run):
                 phase = 2
             else:
                 phase = 1
-            # step off the event surface so the new segment does not stop at once
-            x = x.copy()
+            # solve_ivp reports sign changes between steps only, so the next segment, which starts
+            # on the event surface (gap = 0), does not stop at once
         return segs
 
 
