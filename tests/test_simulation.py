@@ -7,6 +7,8 @@ import math
 import numpy as np
 import pinocchio as pin
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from dynamics import ConfigError, planar_chain
 from planner.friction import Friction
@@ -78,6 +80,59 @@ def test_reactions_match_pinocchio_joint_forces(table1):
         worst = max(worst, np.abs(tau_pin[3:] - tau_j).max(), abs(tau_pin[2] - res.tau[0, j]),
                     np.abs(tau_pin[0:2]).max())
     assert worst < 1e-9
+
+
+@settings(max_examples=8, deadline=None)
+@given(n=st.integers(2, 3), seed=st.integers(0, 10_000), ctrl=st.sampled_from(["free", "ic2-eq51", "ctc", "pd"]))
+def test_reactions_match_pinocchio_on_random_chains(n, seed, ctrl):
+    """Random chains (CM offsets, non-tip joints), random moving states and a pulse that follows the link."""
+    rng = np.random.default_rng(seed)
+    robot = planar_chain(rng.uniform(2, 30, n), rng.uniform(0.2, 3, n), rng.uniform(0.2, 0.5, n),
+                         rng.uniform(0.6, 1.2, n), cm_offsets=rng.uniform(-0.1, 0.1, n),
+                         base_mass=rng.uniform(50, 400), base_inertia=rng.uniform(5, 60),
+                         mount=tuple(rng.uniform(-0.5, 0.5, 2)), actuation="reaction_wheel")
+    q0 = tuple(np.concatenate([rng.uniform(-1, 1, 3), rng.uniform(-2, 2, n)]))
+    v0 = tuple(rng.uniform(-0.3, 0.3, 3 + n))
+    pulse = ForcePulse(link=n, s=float(rng.uniform(0, robot.links[-1].length)), magnitude=50.0, duration=0.02,
+                       t0=0.01, angle=float(rng.uniform(0.3, 2.8)), frame="link", shape="half_sine")
+    res = simulate(robot, Scenario(q0=q0, v0=v0, t_end=0.05, impact=pulse, saturate=False), ctrl)
+    model, p_local = pin_model(robot), np.array([pulse.s, 0.0])
+    data = model.createData()
+    worst = 0.0
+    for j in range(0, res.t.size, 7):
+        q, v, vdot = res.q[:, j], res.v[:, j], res.vdot[:, j]
+        qp, vp, ap = pin_state(q, v, vdot)
+        th = q[2] + q[3:].sum()
+        Rk = np.array([[math.cos(th), -math.sin(th)], [math.sin(th), math.cos(th)]])
+        f_loc = np.array([*(Rk.T @ res.F[:, j]), 0.0])
+        fext = [pin.Force.Zero() for _ in range(model.njoints)]
+        fext[n + 1] = pin.Force(f_loc, np.cross(np.array([*p_local, 0.0]), f_loc))
+        tau_pin = pin.rnea(model, data, qp, vp, ap, fext)
+        for i in range(n):
+            worst = max(worst, np.abs(data.f[i + 2].linear[0:2] - res.N_local[:, i, j]).max())
+        worst = max(worst, np.abs(tau_pin[3:] - res.tau[1:, j]).max(), abs(tau_pin[2] - res.tau[0, j]))
+    assert worst < 1e-8 * max(1.0, np.abs(res.N_local).max(), np.abs(res.tau).max())
+
+
+def test_force_frames(table1):
+    """frame=link keeps the force at its angle to the link; frame=space keeps its inertial direction."""
+    for frame in ("link", "space"):
+        pulse = ForcePulse(link=2, s=1.0, magnitude=100.0, duration=0.1, t0=0.5, angle=1.2, frame=frame)
+        res = simulate(table1, Scenario(q0=Q_FIG11, v0=REST, t_end=0.6, impact=pulse), "free")
+        sel = res.phase == 1
+        th = res.q[2] + res.q[3] + res.q[4]
+        rel = np.arctan2(res.F[1, sel], res.F[0, sel]) - th[sel]
+        absolute = np.arctan2(res.F[1, sel], res.F[0, sel])
+        assert np.ptp(th[sel]) > 0.05                      # the link turns during the pulse
+        if frame == "link":
+            assert np.allclose(rel, 1.2, atol=1e-12)
+        else:
+            assert np.allclose(absolute, th[sel][0] + 1.2, atol=1e-12)
+        assert np.allclose(np.linalg.norm(res.F[:, sel], axis=0), 100.0)
+    # an inertial direction overrides the angle
+    pulse = ForcePulse(link=2, s=1.0, magnitude=10.0, duration=0.1, t0=0.0, direction=(3.0, 4.0))
+    res = simulate(table1, Scenario(q0=Q_FIG11, v0=REST, t_end=0.1, impact=pulse), "free")
+    assert np.allclose(res.metrics["applied_impulse"], [0.6, 0.8], atol=1e-9)
 
 
 # ---------------------------------------------------------------------- conservation
