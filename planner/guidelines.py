@@ -227,6 +227,10 @@ def stage2_guidelines(problem: PlanProblem, mb: Multibody) -> list[dict]:
         else:
             key = f"{name}_sq"
             hi = [(b + g.tolerance) ** 2 for b in g.bound]
-            out.append(dict(name=name, fn=lambda q, s, nrm, key=key: residual_expressions(mb, problem, q, s, nrm)[0][key],
+
+            def fn(q, s, nrm, key=key):
+                return residual_expressions(mb, problem, q, s, nrm)[0][key]
+
+            out.append(dict(name=name, fn=fn,
                             lo=[-math.inf] * len(hi), hi=hi if len(hi) > 1 else hi[0], soft=soft))
     return out

@@ -119,8 +119,9 @@ def pose_lines(problem: PlanProblem, pose, title: str) -> list[str]:
 def report(result: PlanResult, problem: PlanProblem) -> str:
     """The text report ``preimpact plan`` prints."""
     pose = result.pose
+    mode = problem.impact_mode.mode
     lines = [f"preimpact plan: {problem.source} (robot {problem.robot.name!r}, {problem.robot.n} links, "
-             f"impact mode {problem.impact_mode.mode if isinstance(problem.impact_mode.mode, str) else list(problem.impact_mode.mode)})"]
+             f"impact mode {mode if isinstance(mode, str) else ', '.join(mode)})"]
     status = {STATUS_OK: "OK", STATUS_INFEASIBLE: "INFEASIBLE", STATUS_FAILED: "FAILED"}[result.status]
     lines.append(f"status: {status}: {result.message}")
     t = pose.timings

@@ -323,7 +323,8 @@ def _bounds(problem: PlanProblem, nlp: PoseNLP, relax: frozenset[str] = frozense
         lim_ic2 = problem.ic2_impulse_limit
         lbg["ic2_limit_lo"], ubg["ic2_limit_lo"] = -lim_ic2, inf
         lbg["ic2_limit_hi"], ubg["ic2_limit_hi"] = -inf, lim_ic2
-    par = dict(target=problem.target.point_at(contact_time(problem)), normal=problem.target.normal, impulse=problem.impact.impulse,
+    par = dict(target=problem.target.point_at(contact_time(problem)), normal=problem.target.normal,
+               impulse=problem.impact.impulse,
                w_omega=problem.objective.omega_weights, w_base=problem.objective.base_jump_weight,
                w_centre=CENTRING_WEIGHT, cm_target=cm_target(problem), **weights)
     return (nlp.x.pack(lbx), nlp.x.pack(ubx), nlp.g.pack(lbg), nlp.g.pack(ubg), nlp.p.pack(par))
@@ -507,7 +508,8 @@ def _least_violation(problem, mb, nlp, starts, timings, total_iter, design, resu
             r = _pose_result(problem, mb, run, label, timings)
             others_ok = all(g.met for k, g in r.guidelines.items() if g.hard and k not in relax and
                             k not in DESIGN_GUIDELINES)
-            others_ok &= ("reach" in relax or r.reach_error <= 1e-7) and ("outside" in relax or r.outside_margin >= -1e-7)
+            others_ok &= "reach" in relax or r.reach_error <= 1e-7
+            others_ok &= "outside" in relax or r.outside_margin >= -1e-7
             if others_ok and (best is None or r.objective < best.objective):
                 best = r
         return best
