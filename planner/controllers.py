@@ -54,7 +54,7 @@ from dynamics.robot import Link, Robot
 
 KINDS = ("free", "locked", "pd", "ctc", "ic2")
 IC2_LAWS = ("cop", "eq51", "reference")
-POST_MODES = ("ctc", "damp", "glide", "free")
+POST_MODES = ("ctc", "damp", "absorb", "glide", "free")
 DURING = ("replace", "add")
 
 #: Names accepted wherever a controller is given as a string.
@@ -69,6 +69,7 @@ CONTROLLERS = {
     "ic2-ref": dict(kind="ic2", law="reference"),
     "ic2-hold": dict(kind="ic2", post="ctc"),
     "ic2-damp": dict(kind="ic2", post="damp"),
+    "ic2-absorb": dict(kind="ic2", post="absorb"),
     "ic2-glide": dict(kind="ic2", post="glide"),
     "ic2-free": dict(kind="ic2", post="free"),
     "ic2-add": dict(kind="ic2", during="add"),
@@ -102,8 +103,9 @@ class Controller:
         position hold), ``damp`` (gentle joint damping, torque -damping * qd_i at every joint, the
         wheel applying the joint-1 torque so the base does not turn), ``glide`` (a planned
         post-impact phase: the CTC tracks a reference that starts at the post-impact state and
-        brings the actuated rates to rest exponentially with time constant ``glide_time``) or
-        ``free``.
+        brings the actuated rates to rest exponentially with time constant ``glide_time``),
+        ``absorb`` (the last joint's rate damped by one torque applied at every joint and the wheel,
+        the eq. 53 pattern, so inboard bodies get no net torque) or ``free``.
     damping : float
         Joint damping of ``post="damp"``, N m s/rad.
     glide_time : float
@@ -342,6 +344,14 @@ def damp_torque(c: Controller, ctx: LoopContext):
     return _joint_vector(r, tj, wheel_value=tj[0])
 
 
+def absorb_torque(c: Controller, ctx: LoopContext):
+    """Brake the last link's relative rate with one torque applied at every joint and the wheel, so
+    the inboard bodies get no net torque (the IC2 pattern of eq. 53) and the wheel takes the momentum."""
+    r = ctx.robot
+    tj = -c.damping * ctx.v[3 + r.n - 1]
+    return _joint_vector(r, [tj] * r.n, wheel_value=tj)
+
+
 def controller_torque(c: Controller, ctx: LoopContext):
     """Actuator efforts (robot.actuated order) of controller ``c``; and whether the plant saturates them."""
     n_act = len(ctx.act)
@@ -360,6 +370,7 @@ def controller_torque(c: Controller, ctx: LoopContext):
         during = during + hold
     post = {"ctc": lambda: hold,
             "damp": lambda: damp_torque(c, ctx),
+            "absorb": lambda: absorb_torque(c, ctx),
             "glide": lambda: ctc_torque(c, ctx, *_reference_glide(c, ctx)),
             "free": lambda: ca.SX.zeros(n_act)}[c.post]()
     tau = ca.if_else(ctx.phase < 0.5, hold, ca.if_else(ctx.phase < 1.5, during, post))
