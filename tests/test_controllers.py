@@ -201,3 +201,27 @@ def test_unknown_controller_name(name):
 def test_bad_friction(kw, match):
     with pytest.raises(ConfigError, match=match):
         Friction(**kw)
+
+
+def test_post_impact_glide_follows_its_planned_reference(table1):
+    """glide: the CTC tracks v_a(t) = v_a(t1) exp(-(t - t1) / glide_time) from the end of the pulse, exactly
+    when the model is right (the reference starts at the post-impact state, so the error stays zero)."""
+    ctrl = Controller("ic2", post="glide", glide_time=0.4)
+    res = simulate(table1, pulse_scenario(t_end=1.2, saturate=False), ctrl)
+    post = np.flatnonzero(res.phase == 2)
+    act = list(table1.actuated)
+    t1, v1 = res.t[post[0]], res.v[act, post[0]]
+    expected = np.outer(v1, np.exp(-(res.t[post] - t1) / 0.4))
+    assert np.abs(v1).max() > 0.5
+    assert np.abs(res.v[act][:, post] - expected).max() < 1e-6
+
+
+def test_post_impact_damp_and_absorb_torques(table1):
+    for post in ("damp", "absorb"):
+        res = simulate(table1, pulse_scenario(t_end=0.8), Controller("ic2", post=post, damping=0.7))
+        sel = res.phase == 2
+        if post == "damp":
+            expected = np.vstack([-0.7 * res.v[3], -0.7 * res.v[3], -0.7 * res.v[4]])
+        else:
+            expected = np.tile(-0.7 * res.v[4], (3, 1))
+        assert np.abs(res.tau[:, sel] - expected[:, sel]).max() < 1e-12
