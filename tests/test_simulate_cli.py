@@ -178,3 +178,34 @@ def test_console_script_exit_code():
     exe = Path(sys.executable).with_name("preimpact")
     r = subprocess.run([str(exe), "simulate", str(FILE), "--controller", "bogus"], capture_output=True, text=True)
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "Traceback" not in r.stderr
+
+
+@pytest.mark.parametrize("kind,match", [
+    ("other_robot", "problem: expected a plan for robot 'table1_planar'"),
+    ("short_q", "stage1.pose.q_rad: expected 5 coordinates"),
+    ("bad_stage2", "stage2.q: expected 5 x N arrays"),
+    ("no_stage1", "stage1: expected a preimpact plan result"),
+    ("s_string", "stage1.contact.s_m: expected a contact distance in m"),
+])
+def test_apply_plan_api_errors(tmp_path, kind, match):
+    from dynamics import ConfigError
+    from planner.config import ProblemFile
+    from planner.simulate_cmd import apply_plan
+    from planner.simulation import scenario_from_node
+
+    pf = ProblemFile(FILE)
+    sc = scenario_from_node(pf.section("simulation"), pf.robot)
+    q = [0.0, 0.0, 0.0, -1.0, 1.0]
+    if kind == "other_robot":
+        plan = plan_json(tmp_path, q, problem=other_robot_problem(tmp_path))
+    elif kind == "short_q":
+        plan = plan_json(tmp_path, q[:4])
+    elif kind == "bad_stage2":
+        plan = plan_json(tmp_path, q, stage2={"q": [[0.0]] * 3, "v": [[0.0]] * 3})
+    elif kind == "no_stage1":
+        plan = tmp_path / "r.json"
+        plan.write_text(json.dumps({"status": 0}))
+    else:
+        plan = plan_json(tmp_path, q, s="tip")
+    with pytest.raises(ConfigError, match=match):
+        apply_plan(plan, pf.robot, sc)
