@@ -61,7 +61,8 @@ def bench(robot, base, repeat, title):
     print(f"{'variant':<42}{'setup s':>9}{'sim s/wall s':>14}{'incl. outputs':>15}{'vs baseline':>13}"
           f"{'(incl.)':>9}{'f evals':>9}{'|d peak| N':>12}")
     for label, setup, sp_i, sp_t, ratio, ratio_t, nfev, dpk in rows:
-        print(f"{label:<42}{setup:>9.3f}{sp_i:>14.1f}{sp_t:>15.1f}{ratio:>12.1f}x{ratio_t:>8.1f}x{nfev:>9d}{dpk:>12.2e}")
+        print(f"{label:<42}{setup:>9.3f}{sp_i:>14.1f}{sp_t:>15.1f}{ratio:>12.1f}x{ratio_t:>8.1f}x"
+              f"{nfev:>9d}{dpk:>12.2e}")
     print()
     return rows
 

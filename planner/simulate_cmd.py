@@ -26,10 +26,12 @@ ALL = ("free", "locked", "ctc", "ic2", "ic2-hold")
 
 def add_arguments(p) -> None:
     p.add_argument("file", help="problem YAML file with robot and simulation sections")
-    p.add_argument("--plan", metavar="RESULT_JSON", help="start from a plan's impact state and point (preimpact plan --out)")
+    p.add_argument("--plan", metavar="RESULT_JSON",
+                   help="start from a plan's impact state and point (preimpact plan --out)")
     p.add_argument("--controller", metavar="NAME",
                    help="free|locked|pd|ctc|ic2 (or a variant: " + ", ".join(k for k in CONTROLLERS if "-" in k)
-                   + "), a comma-separated list, or 'all' (" + ", ".join(ALL) + "); default: the file's controllers.run")
+                   + "), a comma-separated list, or 'all' (" + ", ".join(ALL)
+                   + "); default: the file's controllers.run")
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")
     p.add_argument("--plot", metavar="DIR", help="write reactions.png, torques.png and base.png into DIR")
 
@@ -61,7 +63,8 @@ def apply_plan(path: str, robot, sc):
     try:
         data = json.loads(Path(path).read_text())
     except OSError as exc:
-        raise ConfigError(src, "<file>", "a readable plan result (JSON)", raw=f"cannot read file ({exc.strerror})") from None
+        raise ConfigError(src, "<file>", "a readable plan result (JSON)",
+                          raw=f"cannot read file ({exc.strerror})") from None
     except json.JSONDecodeError as exc:
         raise ConfigError(src, "<file>", "a plan result (JSON)", raw=f"invalid JSON at line {exc.lineno}") from None
     if not isinstance(data, dict) or not isinstance(data.get("stage1"), dict):
@@ -157,7 +160,8 @@ def run(args) -> int:
     robot = pf.robot
     node = pf.section("simulation")
     if node is None:
-        raise ConfigError(str(pf.path), "simulation", "a simulation section (initial state, impact, t_end)", raw="missing required section")
+        raise ConfigError(str(pf.path), "simulation", "a simulation section (initial state, impact, t_end)",
+                          raw="missing required section")
     sc = scenario_from_node(node, robot)
     ctrls = controllers_from_node(pf.section("controllers"), _controller_names(args.controller))
     if args.plan:
@@ -184,8 +188,9 @@ def run(args) -> int:
             for name in runs:
                 if name == "free":
                     continue
-                red = [1 - a / b for a, b in zip(runs[name].metrics["peak_impact"], runs["free"].metrics["peak_impact"])]
-                tot = [1 - a / b for a, b in zip(runs[name].metrics["peak_total"], runs["free"].metrics["peak_total"])]
+                mine, free = runs[name].metrics, runs["free"].metrics
+                red = [1 - a / b for a, b in zip(mine["peak_impact"], free["peak_impact"])]
+                tot = [1 - a / b for a, b in zip(mine["peak_total"], free["peak_total"])]
                 print(f"{name} vs free: peak reaction during impact {_pct(red)}, whole run {_pct(tot)} lower")
     if args.plot:
         from .simulation_plots import plot_runs  # noqa: PLC0415 - matplotlib only when asked

@@ -85,7 +85,8 @@ def test_compliant_contact_from_the_file(tmp_path, capsys):
     for name in ("free", "ic2"):
         m = data["controllers"][name]["metrics"]
         assert abs(m["separation_velocity"] / 0.2 - (1 - 2 * 0.3 * 0.2 / 3)) < 0.01
-    assert max(data["controllers"]["ic2"]["metrics"]["omega"]) < 0.2 * min(data["controllers"]["free"]["metrics"]["omega"])
+    omega = {k: data["controllers"][k]["metrics"]["omega"] for k in ("free", "ic2")}
+    assert max(omega["ic2"]) < 0.2 * min(omega["free"])
     w = data["controllers"]["free"]["impact_window"]
     assert abs(w[0] - 0.1) < 1e-6
 
@@ -122,7 +123,8 @@ def other_robot_problem(tmp_path):
 
 BAD = [
     (dict(change={"simulation.impact.duration": -0.1}), "simulation.impact.duration: expected a positive number in s"),
-    (dict(change={"simulation.impact.point": 1.5}), "simulation.impact.point: expected a distance along link 2 in \\[0, 1\\] m"),
+    (dict(change={"simulation.impact.point": 1.5}),
+     "simulation.impact.point: expected a distance along link 2 in \\[0, 1\\] m"),
     (dict(change={"simulation.impact.link": 3}), "simulation.impact.link: expected an integer <= 2"),
     (dict(change={"simulation.impact.shape": "square"}), "simulation.impact.shape: expected one of rect, half_sine"),
     (dict(change={"simulation.impact.start": 0.75}), "simulation.impact.duration: expected a pulse that ends by t_end"),
@@ -135,7 +137,8 @@ BAD = [
     (dict(change={"controllers.ctc.wn": -2}), "controllers.ctc.wn: expected a positive number"),
     (dict(change={"simulation.friction": {"model": "smooth", "coulomb": -1}}), "simulation.friction.coulomb"),
     (dict(change={"simulation.impact.type": "contact"}), "simulation.impact.angle_deg: .*unknown key"),
-    (dict(change={"simulation.impact": {"type": "contact", "point": 1.0}}), "simulation.target: .*missing required key"),
+    (dict(change={"simulation.impact": {"type": "contact", "point": 1.0}}),
+     "simulation.target: .*missing required key"),
 
 ]
 

@@ -74,7 +74,8 @@ def test_reactions_match_pinocchio_joint_forces(table1):
         tau_pin = pin.rnea(model, data, qp, vp, ap, fext)
         for i in range(table1.n):
             f = data.f[i + 2]
-            worst = max(worst, np.abs(f.linear[0:2] - res.N_local[:, i, j]).max(), abs(f.angular[2] - res.T_joint[i, j]))
+            worst = max(worst, np.abs(f.linear[0:2] - res.N_local[:, i, j]).max(),
+                        abs(f.angular[2] - res.T_joint[i, j]))
         # the generalized forces: wheel torque on the base, motor torque minus friction at the joints
         tau_j = res.tau[1:, j] - res.tau_fric[:, j]
         worst = max(worst, np.abs(tau_pin[3:] - tau_j).max(), abs(tau_pin[2] - res.tau[0, j]),
