@@ -21,8 +21,6 @@ import sys
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import numpy as np  # noqa: E402
-
 from dynamics import load_robot  # noqa: E402
 from planner.friction import Friction  # noqa: E402
 from planner.simulation import ForcePulse, Scenario, simulate  # noqa: E402

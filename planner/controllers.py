@@ -49,7 +49,7 @@ import casadi as ca
 
 from dynamics.errors import ConfigError
 from dynamics.impulse import cop_point
-from dynamics.kinematics import body_angles, body_origins, body_point, cm_positions, cross2
+from dynamics.kinematics import body_origins, body_point, cm_positions, cross2
 from dynamics.robot import Link, Robot
 
 KINDS = ("free", "locked", "pd", "ctc", "ic2")

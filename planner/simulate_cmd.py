@@ -19,7 +19,7 @@ from dynamics.errors import ConfigError
 
 from .config import ProblemFile
 from .controllers import CONTROLLERS, controllers_from_node
-from .simulation import ForcePulse, scenario_from_node, simulate, validate
+from .simulation import scenario_from_node, simulate, validate
 
 ALL = ("free", "locked", "ctc", "ic2", "ic2-hold")
 

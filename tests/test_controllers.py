@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from dynamics import ConfigError, Multibody
+from dynamics import ConfigError
 from planner.controllers import Controller, controller_from_name, estimate_robot, torque_limits
 from planner.friction import Friction
 from planner.simulation import ForcePulse, Scenario, multibody, simulate

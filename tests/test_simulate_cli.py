@@ -1,7 +1,6 @@
 """``preimpact simulate``: the side-by-side report, JSON, plots, --plan, and one-line errors (exit 2)."""
 
 import json
-import math
 import subprocess
 import sys
 from pathlib import Path
