@@ -1,0 +1,823 @@
+"""Stage 2 of the planner: the approach trajectory from the initial state to contact.
+
+The optimal control problem (OCP) runs the free-floating robot from its initial
+state (base pose, joint angles, rates; the momentum follows from them) to
+contact with the target at the final time T, under
+
+* the free-floating dynamics in implicit (inverse-dynamics) form,
+  ``M(q) vdot + h(q, v) - S^T tau = 0`` (Multibody.id_residual, no inverse of M),
+  with the stage accelerations vdot as decision variables;
+* joint angle, joint rate, joint torque and reaction-wheel torque limits;
+* contact at T: the contact point [s, 0] of the last link on the target point
+  (which may move at constant velocity), with relative velocity
+  ``-approach_speed * normal`` (no tangential component);
+* the pose guidelines of planner/guidelines.py at the terminal state, so that a
+  base that drifted while the arm moved still meets them at contact. The
+  terminal pose and the contact distance s are decision variables, warm-started
+  from the stage-1 pose.
+
+Discretisation: N intervals, piecewise-constant torques, and on every interval a
+d-stage Radau IIA collocation (order 2d - 1; d = 3 gives order 5) written in
+stage-derivative form: with stage accelerations A_j,
+
+    V_j = v_k + h sum_l a_jl A_l,    Q_j = q_k + h c_j v_k + h^2 sum_l (a a)_jl A_l,
+    id_residual(Q_j, V_j, A_j, tau_k) = 0,
+
+and the next node is the last stage (c_d = 1). A re-simulation of the
+piecewise-constant torques with scipy's solve_ivp on the explicit forward
+dynamics (planner/resim.py) checks the result independently.
+
+The NLP is an MX graph over one SX interval Function mapped N times, so the
+generated C code stays small whatever N; it is compiled once and cached on disk
+by a hash of the model (robot, structure, and the source of the modules that
+build the graph). Every number of the problem (initial state, target, speed,
+horizon, limits, weights, tolerances) is a parameter or a bound, so one compiled
+solver serves every problem with the same structure.
+
+When the problem is infeasible, a least-violation NLP (every limit, terminal
+and guideline constraint with one slack per group, the dynamics kept exact) is
+solved and the result names the violated constraint groups with their amounts.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+import subprocess
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+from scipy.optimize import OptimizeResult
+
+from dynamics.codegen import CompileError, cache_dir, compiler
+from dynamics.errors import PreimpactError
+from dynamics.multibody import Multibody
+
+from . import guidelines as _gl
+from .problem import BOUND_GUIDELINES, DESIGN_GUIDELINES, PlanProblem
+
+#: Ipopt options for stage 2 (tuned: adaptive barrier, quiet).
+IPOPT_OPTIONS = {"ipopt.mu_strategy": "adaptive", "ipopt.print_level": 0, "ipopt.sb": "yes",
+                 "ipopt.linear_solver": "mumps", "print_time": False,
+                 # Ipopt relaxes bounds by 1e-8 (relative) by default: a guideline at its tolerance
+                 # would then miss it by 1e-8; keep the relaxation far below the tolerances.
+                 "ipopt.bound_relax_factor": 1e-12}
+
+#: The NLP bounds joint rates at check points inside each interval (stages and midpoints); the
+#: polynomial can bulge between them by a small fraction of the limit when the limit is active,
+#: so the NLP holds the rates this fraction below the limit (re-simulation verifies the result).
+RATE_MARGIN = 1e-4
+#: Hard guidelines are imposed this fraction inside their tolerance band, so that the independent
+#: check (re-simulated state, fresh Functions) meets the tolerance itself, not tolerance + round-off.
+GUIDELINE_MARGIN = 1e-3
+
+_HERE = Path(__file__).resolve()
+
+
+class ApproachError(PreimpactError):
+    """The approach problem cannot be set up (bad pose guess, unsupported model)."""
+
+
+# ---------------------------------------------------------------------- named blocks
+class Blocks:
+    """Named matrix blocks of one flat vector (column-major inside each block).
+
+    The solver sees one vector; everything else addresses it by block name, so
+    no code indexes the flat vector by stride.
+    """
+
+    def __init__(self, shapes: dict[str, tuple[int, int]]):
+        self.shapes = dict(shapes)
+        self.offsets: dict[str, int] = {}
+        off = 0
+        for name, (r, c) in self.shapes.items():
+            self.offsets[name] = off
+            off += r * c
+        self.size = off
+
+    def symbols(self, sym, name: str):
+        """One flat symbol of class ``sym`` (ca.SX or ca.MX) and its named matrix blocks."""
+        flat = sym.sym(name, self.size)
+        cuts = [self.offsets[k] for k in self.shapes] + [self.size]
+        parts = ca.vertsplit(flat, cuts) if self.shapes else []
+        return flat, {k: ca.reshape(p, *self.shapes[k]) for k, p in zip(self.shapes, parts)}
+
+    def flatten(self, exprs: dict) -> ca.MX | ca.SX:
+        """vertcat of the blocks' expressions in layout order."""
+        return ca.vertcat(*[ca.vec(exprs[k]) for k in self.shapes])
+
+    def pack(self, values: dict, fill: float = 0.0) -> np.ndarray:
+        """Flat numeric vector from named arrays (scalars broadcast; missing blocks get ``fill``)."""
+        out = np.full(self.size, fill, dtype=float)
+        for k, (r, c) in self.shapes.items():
+            if k in values:
+                val = np.asarray(values[k], dtype=float)
+                if val.ndim == 1:  # a 1-D array is a column
+                    val = val.reshape(-1, 1)
+                out[self.offsets[k]:self.offsets[k] + r * c] = np.broadcast_to(val, (r, c)).ravel(order="F")
+        return out
+
+    def unpack(self, flat) -> dict[str, np.ndarray]:
+        """Named arrays (r x c) from a flat numeric vector."""
+        flat = np.asarray(flat, dtype=float).ravel()
+        return {k: flat[self.offsets[k]:self.offsets[k] + r * c].reshape((r, c), order="F")
+                for k, (r, c) in self.shapes.items()}
+
+
+def radau(d: int) -> tuple[np.ndarray, np.ndarray]:
+    """Radau IIA collocation nodes c (d) and Butcher matrix a (d x d) on [0, 1]."""
+    c = np.array(ca.collocation_points(d, "radau"))
+    a = np.zeros((d, d))
+    for j in range(d):
+        # Lagrange polynomial l_j on the nodes c; a_ij = int_0^{c_i} l_j.
+        coef = np.poly1d([1.0])
+        for m in range(d):
+            if m != j:
+                coef = coef * np.poly1d([1.0, -c[m]]) / (c[j] - c[m])
+        integ = np.polyint(coef)
+        a[:, j] = integ(c) - integ(0.0)
+    return c, a
+
+
+def interpolation(c: np.ndarray, taus: np.ndarray) -> np.ndarray:
+    """Matrix B (len(taus) x d): the velocity at the fraction tau of an interval is v_k + h B A.
+
+    The velocity is the collocation polynomial whose derivative at the node c_l is the stage
+    acceleration A_l: B_ml = int_0^tau_m of the Lagrange polynomial l_l (B = a at tau = c).
+    """
+    d = len(c)
+    B = np.zeros((len(taus), d))
+    for j in range(d):
+        coef = np.poly1d([1.0])
+        for m in range(d):
+            if m != j:
+                coef = coef * np.poly1d([1.0, -c[m]]) / (c[j] - c[m])
+        b1 = np.polyint(coef)
+        B[:, j] = b1(taus) - b1(0.0)
+    return B
+
+
+def rate_check_points(c: np.ndarray) -> np.ndarray:
+    """Fractions of an interval where joint rates are bounded: the stages and the midpoints between
+    them (a rate limit met at the stages alone can be exceeded in between)."""
+    nodes = np.concatenate([[0.0], c])
+    return np.sort(np.concatenate([c, 0.5 * (nodes[:-1] + nodes[1:])]))
+
+
+def _sparse(a: np.ndarray) -> ca.DM:
+    """A constant matrix with its zeros structural (a dense DM would couple every interval)."""
+    return ca.sparsify(ca.DM(a))
+
+
+# ---------------------------------------------------------------------- structure
+@dataclass(frozen=True)
+class Structure:
+    """Everything that changes the NLP's graph (the rest are numbers: parameters and bounds)."""
+
+    N: int
+    d: int
+    free_time: bool
+    hard: tuple[str, ...]        # guidelines imposed as constraints
+    soft: tuple[str, ...]        # guidelines penalised with an L1 slack
+    least_violation: str = ""    # "" exact | "limits": limits and hard guidelines softened | "all": also contact
+    dynamics: str = "implicit"   # "implicit" (id_residual) | "explicit_inv" (naive baseline: ca.inv(M))
+    graph: str = "map"           # "map" (MX over a mapped SX interval) | "sx" (one flat SX graph)
+
+
+def structure_of(problem: PlanProblem, *, d: int = 3, least_violation: str = "", **kw) -> Structure:
+    """The NLP structure that ``problem`` needs."""
+    gl = [g for g in problem.guidelines.values() if g.name not in DESIGN_GUIDELINES]
+    return Structure(N=problem.horizon.intervals, d=d, free_time=not problem.horizon.fixed,
+                     hard=tuple(g.name for g in gl if g.hard), soft=tuple(g.name for g in gl if not g.hard),
+                     least_violation=least_violation, **kw)
+
+
+def _guideline_sizes(robot) -> dict[str, int]:
+    n = robot.n
+    return {"normal_links": max(n - 1, 0), "normal_impact": 1, "cop": 1, "omega_bound": n, "base_jump": 1,
+            "base_rate_jump": 1}
+
+
+def _guideline_expr(res: dict, name: str):
+    """The residual the NLP constrains: the value for equality guidelines, the square for bound ones."""
+    return res[f"{name}_sq"] if name in BOUND_GUIDELINES else res[name]
+
+
+def _limit_groups(robot, contact: bool) -> list[str]:
+    """Constraint groups that the least-violation NLP softens, one slack each."""
+    joints = [l.name for l in robot.links]
+    acts = [_act_name(robot, i) for i in robot.actuated]
+    return ([f"torque:{a}" for a in acts] + [f"joint_angle:{j}" for j in joints] + [f"joint_rate:{j}" for j in joints]
+            + (["contact_position", "contact_velocity"] if contact else []))
+
+
+def _act_name(robot, i: int) -> str:
+    return ["x_b", "y_b", "wheel"][i] if i < 3 else robot.links[i - 3].name
+
+
+class Formulation:
+    """Layouts and (on demand) the symbolic NLP of one structure for one robot."""
+
+    def __init__(self, mb: Multibody, problem: PlanProblem, st: Structure):
+        self.mb, self.problem, self.st = mb, problem, st
+        robot = problem.robot
+        self.robot = robot
+        nv, nu, n, N, d = robot.nv, len(robot.actuated), robot.n, st.N, st.d
+        self.nv, self.nu, self.n = nv, nu, n
+        self.c, self.A = radau(d)
+        self.rate_taus = rate_check_points(self.c)
+        R = len(self.rate_taus)
+        sizes = _guideline_sizes(robot)
+        xs = {"q": (nv, N + 1), "v": (nv, N + 1), "a": (nv, d * N), "tau": (nu, N), "s": (1, 1)}
+        if st.free_time:
+            xs["T"] = (1, 1)
+        for g in st.soft:
+            xs[f"slack:{g}"] = (sizes[g], 1)
+        soft_contact = st.least_violation == "all"
+        self.lv_groups = (_limit_groups(robot, soft_contact) + [f"guideline:{g}" for g in st.hard]
+                          if st.least_violation else [])
+        for g in self.lv_groups:
+            xs[f"lv:{g}"] = (1, 1)
+        self.x = Blocks(xs)
+        ps = {"target": (2, 1), "target_vel": (2, 1), "normal": (2, 1), "speed": (1, 1), "impulse": (1, 1),
+              "w_tau": (nu, 1), "w_time": (1, 1), "w_smooth": (1, 1), "w_pose": (1, 1), "q_pose": (n, 1)}
+        if not st.free_time:
+            ps["T"] = (1, 1)
+        for g in st.soft:
+            ps[f"w:{g}"] = (1, 1)
+        if st.least_violation:
+            ps["lv_scale"] = (len(self.lv_groups), 1)
+        self.p = Blocks(ps)
+        gs = {"dynamics": (nv, d * N), "continuity_q": (nv, N), "continuity_v": (nv, N)}
+        if st.least_violation:
+            for side in ("hi", "lo"):
+                gs[f"torque_{side}"] = (nu, N)
+                gs[f"joint_angle_{side}"] = (n, d * N)
+                gs[f"joint_rate_{side}"] = (n, R * N)
+                if soft_contact:
+                    gs[f"contact_position_{side}"] = (2, 1)
+                    gs[f"contact_velocity_{side}"] = (2, 1)
+                for g in st.hard:
+                    gs[f"guideline:{g}_{side}"] = (sizes[g], 1)
+            if not soft_contact:
+                gs.update({"contact_position": (2, 1), "contact_velocity": (2, 1)})
+        else:
+            gs.update({"joint_angle": (n, d * N), "joint_rate": (n, R * N), "contact_position": (2, 1),
+                       "contact_velocity": (2, 1)})
+            for g in st.hard:
+                gs[f"guideline:{g}"] = (sizes[g], 1)
+        for g in st.soft:
+            gs[f"soft:{g}_hi"] = (sizes[g], 1)
+            if g not in BOUND_GUIDELINES:
+                gs[f"soft:{g}_lo"] = (sizes[g], 1)
+        self.g = Blocks(gs)
+
+    # ------------------------------------------------------------------ graph
+    def stage_function(self) -> ca.Function:
+        """SX Function of one collocation stage: the dynamics residual at (Q, V, A, tau)."""
+        mb, nv, nu, robot = self.mb, self.nv, self.nu, self.robot
+        q, v, a, tau = ca.SX.sym("q", nv), ca.SX.sym("v", nv), ca.SX.sym("a", nv), ca.SX.sym("tau", nu)
+        if self.st.dynamics == "implicit":
+            res = mb.id_residual(q, v, a, tau, ca.DM.zeros(3, robot.n + 1))
+        else:  # the naive baseline: explicit forward dynamics through a symbolic inverse of M
+            from dynamics import inertia as _in  # noqa: PLC0415 - baseline only
+            M = _in.mass_matrix(robot, q)
+            res = a - ca.inv(M) @ (mb.S.T @ tau - _in.nonlinear_effects(robot, q, v))
+        opts = {"cse": True} if self.st.dynamics == "implicit" else {}
+        return ca.Function("approach_stage", [q, v, a, tau], [res], ["q", "v", "a", "tau"], ["residual"], opts)
+
+    def terminal_function(self) -> ca.Function:
+        """SX Function of the terminal conditions: contact position and velocity, guideline residuals."""
+        mb, robot, st, nv = self.mb, self.robot, self.st, self.nv
+        qT, vT, s, T = ca.SX.sym("q", nv), ca.SX.sym("v", nv), ca.SX.sym("s"), ca.SX.sym("T")
+        tgt, tv, nrm = ca.SX.sym("target", 2), ca.SX.sym("target_vel", 2), ca.SX.sym("normal", 2)
+        speed, imp = ca.SX.sym("speed"), ca.SX.sym("impulse")
+        r_c, J_c, _ = mb.point(robot.n)(qT, ca.vertcat(s, 0))
+        pos = r_c - (tgt + tv * T)
+        # relative contact velocity must be -speed * normal: along the normal, no tangential part
+        vel = J_c @ vT - (tv - speed * nrm)
+        names = list(st.hard) + list(st.soft)
+        gres, _ = _gl.residual_expressions(mb, self.problem, qT, s, normal=nrm, impulse=imp)
+        outs = [pos, vel] + [_guideline_expr(gres, g) for g in names]
+        opts = {"cse": True} if st.dynamics == "implicit" else {}
+        return ca.Function("approach_terminal", [qT, vT, s, T, tgt, tv, nrm, speed, imp], outs,
+                           ["q", "v", "s", "T", "target", "target_vel", "normal", "speed", "impulse"],
+                           ["position", "velocity"] + names, opts)
+
+    def nlp(self) -> dict:
+        """The NLP dict {x, p, f, g} on casadi symbols (SX or MX, per the structure)."""
+        st, robot = self.st, self.robot
+        sym = ca.MX if st.graph == "map" else ca.SX
+        X, x = self.x.symbols(sym, "x")
+        P, p = self.p.symbols(sym, "p")
+        N, d = st.N, st.d
+        T = x["T"] if st.free_time else p["T"]
+        h = T / N
+        A, A2, c = self.A, self.A @ self.A, self.c
+        eye = np.eye(N)
+        # Stage values from the nodes and the stage accelerations, written as products with
+        # block-diagonal constants (stage j of interval k is column d k + j).
+        spread = _sparse(np.kron(eye, np.ones((1, d))))              # node k -> its d stages
+        qk, vk = x["q"][:, :N], x["v"][:, :N]
+        Qs = qk @ spread + h * vk @ _sparse(np.kron(eye, c[None, :])) + h**2 * x["a"] @ _sparse(np.kron(eye, A2.T))
+        Vs = vk @ spread + h * x["a"] @ _sparse(np.kron(eye, A.T))
+        q_next = qk + h * vk + h**2 * x["a"] @ _sparse(np.kron(eye, A2[-1, :][:, None]))
+        v_next = vk + h * x["a"] @ _sparse(np.kron(eye, A[-1, :][:, None]))
+        Fs = self.stage_function()
+        Fm = Fs.map(N * d, "serial") if st.graph == "map" else Fs.map(N * d)
+        res = Fm(Qs, Vs, x["a"], x["tau"] @ spread)
+        g = {"dynamics": res, "continuity_q": x["q"][:, 1:] - q_next, "continuity_v": x["v"][:, 1:] - v_next}
+        qT, vT, s = x["q"][:, N], x["v"][:, N], x["s"]
+        term = self.terminal_function()(q=qT, v=vT, s=s, T=T, target=p["target"], target_vel=p["target_vel"],
+                                        normal=p["normal"], speed=p["speed"], impulse=p["impulse"])
+        pos, vel = term["position"], term["velocity"]
+        gres = {f"{k}_sq" if k in BOUND_GUIDELINES else k: term[k] for k in list(st.hard) + list(st.soft)}
+        R = len(self.rate_taus)
+        Br = interpolation(c, self.rate_taus)
+        Vr = vk @ _sparse(np.kron(eye, np.ones((1, R)))) + h * x["a"] @ _sparse(np.kron(eye, Br.T))
+        angles, rates = Qs[3:, :], Vr[3:, :]
+        # Effort: piecewise-constant torques, so the integral is exact: h sum_k tau_k' W tau_k.
+        f = h * ca.sum2(ca.sum1(ca.diag(p["w_tau"]) @ x["tau"] ** 2))
+        f += p["w_time"] * T
+        f += p["w_smooth"] * h * ca.sum2(ca.sum1(x["a"][3:, :] ** 2) @ _sparse(np.kron(eye, A[-1, :][:, None])))
+        f += p["w_pose"] * ca.sumsqr(qT[3:] - p["q_pose"])
+        for name in st.soft:
+            e = x[f"slack:{name}"]
+            gexpr = _guideline_expr(gres, name)
+            g[f"soft:{name}_hi"] = gexpr - e
+            if name not in BOUND_GUIDELINES:
+                g[f"soft:{name}_lo"] = gexpr + e
+            f += p[f"w:{name}"] * ca.sum1(e)
+        if not st.least_violation:
+            g.update({"joint_angle": angles, "joint_rate": rates, "contact_position": pos, "contact_velocity": vel})
+            for name in st.hard:
+                g[f"guideline:{name}"] = _guideline_expr(gres, name)
+        else:
+            # One slack per group bounds every element's excess; the objective sums them, scaled.
+            lv = {k: x[f"lv:{k}"] for k in self.lv_groups}
+            acts = [_act_name(robot, i) for i in robot.actuated]
+            joints = [l.name for l in robot.links]
+            e_tau = ca.vertcat(*[lv[f"torque:{a}"] for a in acts])
+            e_ang = ca.vertcat(*[lv[f"joint_angle:{j}"] for j in joints])
+            e_rate = ca.vertcat(*[lv[f"joint_rate:{j}"] for j in joints])
+            for side, sgn in (("hi", -1.0), ("lo", 1.0)):
+                g[f"torque_{side}"] = x["tau"] + sgn * ca.repmat(e_tau, 1, N)
+                g[f"joint_angle_{side}"] = angles + sgn * ca.repmat(e_ang, 1, d * N)
+                g[f"joint_rate_{side}"] = rates + sgn * ca.repmat(e_rate, 1, R * N)
+                if "contact_position" in lv:
+                    g[f"contact_position_{side}"] = pos + sgn * lv["contact_position"]
+                    g[f"contact_velocity_{side}"] = vel + sgn * lv["contact_velocity"]
+                else:
+                    g.update({"contact_position": pos, "contact_velocity": vel})
+                for name in st.hard:
+                    g[f"guideline:{name}_{side}"] = _guideline_expr(gres, name) + sgn * lv[f"guideline:{name}"]
+            lvv = ca.vertcat(*[lv[k] for k in self.lv_groups])
+            f = ca.dot(lvv, 1.0 / p["lv_scale"]) + 1e-6 * f
+        return {"x": X, "p": P, "f": f, "g": self.g.flatten(g)}
+
+
+# ---------------------------------------------------------------------- compiled solvers
+def _model_hash(problem: PlanProblem, st: Structure, flags: str) -> str:
+    h = hashlib.sha256()
+    robot = problem.robot
+    h.update(repr((robot.base, robot.links, robot.kind)).encode())
+    h.update(repr(st).encode())
+    h.update(repr(problem.impact_mode.joint_modes(robot.n)).encode() + repr(problem.impact_mode.is_ic2).encode())
+    h.update(repr({k: (g.hard, g.bound != ()) for k, g in problem.guidelines.items()}).encode())
+    h.update(flags.encode() + ca.__version__.encode())
+    srcs = [_HERE, _HERE.parent / "guidelines.py", *sorted((_HERE.parents[1] / "dynamics").glob("*.py"))]
+    for path in srcs:
+        h.update(path.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def build_solver(mb: Multibody, problem: PlanProblem, st: Structure, *, compile: bool = True, flags: str = "-O1",
+                 hessian: str = "exact", opts: dict | None = None) -> tuple[ca.Function, Formulation, dict]:
+    """An Ipopt solver for the structure: from the disk cache, freshly compiled, or interpreted.
+
+    Returns
+    -------
+    solver, formulation, info
+        ``info``: ``{"build": s, "cached": bool, "compiled": bool, "library": path or None}``.
+    """
+    t0 = time.perf_counter()
+    form = Formulation(mb, problem, st)
+    o = dict(IPOPT_OPTIONS)
+    if hessian != "exact":
+        o["ipopt.hessian_approximation"] = "limited-memory"
+    o.update(opts or {})
+    info = {"cached": False, "compiled": False, "library": None}
+    if not compile:
+        solver = ca.nlpsol("approach", "ipopt", form.nlp(), o)
+        info["build"] = time.perf_counter() - t0
+        return solver, form, info
+    cc = compiler()
+    if cc is None:
+        raise CompileError("no C compiler found (set CC, or set solver.compile: false)")
+    key = _model_hash(problem, st, flags + hessian)
+    lib = cache_dir() / f"approach_{st.least_violation + '_' if st.least_violation else ''}{key}.so"
+    if lib.exists():
+        info["cached"] = True
+    else:
+        raw = ca.nlpsol("approach", "ipopt", form.nlp(), o)
+        with tempfile.TemporaryDirectory() as tmp:
+            src = Path(tmp) / f"approach_{key}.c"
+            cwd = os.getcwd()
+            try:
+                os.chdir(tmp)  # generate_dependencies writes into the working directory
+                raw.generate_dependencies(src.name)
+            finally:
+                os.chdir(cwd)
+            part = lib.with_suffix(f".{os.getpid()}.part")
+            cmd = [cc, "-shared", "-fPIC", *flags.split(), str(src), "-o", str(part), "-lm"]
+            out = subprocess.run(cmd, capture_output=True, text=True)
+            if out.returncode != 0:
+                raise CompileError(f"C compiler failed on {src.name}: {out.stderr.strip().splitlines()[-1:]}")
+            os.replace(part, lib)
+        info["compiled"] = True
+    solver = ca.nlpsol("approach", "ipopt", str(lib), o)
+    info["library"] = str(lib)
+    info["build"] = time.perf_counter() - t0
+    return solver, form, info
+
+
+# ---------------------------------------------------------------------- numbers of one problem
+def _pose_of(pose, problem: PlanProblem) -> tuple[np.ndarray, float]:
+    nv = problem.robot.nv
+    if pose is None:
+        raise ApproachError("stage 2 needs a stage-1 pose (q, s) to warm-start the terminal pose")
+    if isinstance(pose, tuple):
+        q, s = pose
+    else:
+        q, s = getattr(pose, "q"), getattr(pose, "s")
+    q = np.asarray(q, dtype=float).ravel()
+    if q.size != nv or not np.all(np.isfinite(q)) or not math.isfinite(float(s)):
+        raise ApproachError(f"stage-1 pose must give q with {nv} finite values and a finite s, got q={q}, s={s}")
+    return q, float(s)
+
+
+def _effort_weights(problem: PlanProblem) -> np.ndarray:
+    """Weight of every actuator's squared torque in the effort integral (objective.effort, 1/(N m)^2 s)."""
+    return np.full(len(problem.robot.actuated), problem.objective.effort)
+
+
+def torque_limits(problem: PlanProblem) -> np.ndarray:
+    """Limit of every actuator in robot.actuated order (N m or N; inf when unlimited)."""
+    robot, lim = problem.robot, problem.limits
+    out = []
+    for i in robot.actuated:
+        out.append(lim.wheel_torque if i == 2 else robot.base.thrust_limit if i < 2 else lim.torque[i - 3])
+    return np.array(out, dtype=float)
+
+
+def _parameters(form: Formulation, problem: PlanProblem, q_pose: np.ndarray, T: float) -> np.ndarray:
+    tg, ob = problem.target, problem.objective
+    vals = {"target": tg.point, "target_vel": tg.velocity, "normal": tg.normal, "speed": tg.approach_speed,
+            "impulse": problem.impact.impulse, "w_tau": _effort_weights(problem), "w_time": ob.time,
+            "w_smooth": ob.smooth, "w_pose": ob.pose, "q_pose": q_pose[3:], "T": T}
+    for name in form.st.soft:
+        vals[f"w:{name}"] = problem.guidelines[name].weight
+    if form.st.least_violation:
+        vals["lv_scale"] = _lv_scales(form, problem)
+    return form.p.pack(vals)
+
+
+def _lv_scales(form: Formulation, problem: PlanProblem) -> np.ndarray:
+    """Natural size of each softened group: its limit, the approach speed, the guideline tolerance, ..."""
+    robot, lim = problem.robot, problem.limits
+    out = []
+    for g in form.lv_groups:
+        kind, _, name = g.partition(":")
+        if kind == "torque":
+            i = robot.actuated[[_act_name(robot, a) for a in robot.actuated].index(name)]
+            L = torque_limits(problem)[robot.actuated.index(i)]
+            out.append(L if math.isfinite(L) else 1.0)
+        elif kind == "joint_rate":
+            j = [l.name for l in robot.links].index(name)
+            out.append(lim.rate[j] if math.isfinite(lim.rate[j]) else 1.0)
+        elif kind == "joint_angle":
+            out.append(math.radians(1.0))
+        elif kind == "contact_position":
+            out.append(1e-2)
+        elif kind == "contact_velocity":
+            out.append(problem.target.approach_speed)
+        else:  # guideline
+            gl = problem.guidelines[name]
+            out.append(max(gl.tolerance, 1e-3) * (max(gl.bound) if gl.bound else 1.0))
+    return np.array(out)
+
+
+def _bounds(form: Formulation, problem: PlanProblem) -> tuple[np.ndarray, ...]:
+    st, robot, lim, init = form.st, problem.robot, problem.limits, problem.initial
+    nv, N, n, d = form.nv, st.N, form.n, st.d
+    R = len(form.rate_taus)
+    inf = np.inf
+    lq, uq = np.full((nv, N + 1), -inf), np.full((nv, N + 1), inf)
+    lq[:, 0] = uq[:, 0] = init.q
+    lv, uv = np.full((nv, N + 1), -inf), np.full((nv, N + 1), inf)
+    lv[:, 0] = uv[:, 0] = init.v
+    tl = torque_limits(problem)
+    if st.least_violation:
+        lt, ut = np.full((form.nu, N), -inf), np.full((form.nu, N), inf)
+    else:
+        lt, ut = np.tile(-tl[:, None], (1, N)), np.tile(tl[:, None], (1, N))
+    if robot.base.actuation == "reaction_wheel" and lim.wheel_torque == 0.0:
+        lt[robot.actuated.index(2)] = ut[robot.actuated.index(2)] = 0.0
+    lx = {"q": lq, "v": lv, "a": -inf, "tau": lt, "s": problem.contact.s_min}
+    ux = {"q": uq, "v": uv, "a": inf, "tau": ut, "s": problem.contact.s_max}
+    if st.free_time:
+        lx["T"], ux["T"] = problem.horizon.t_min, problem.horizon.t_max
+    for k in form.x.shapes:
+        if k.startswith(("slack:", "lv:")):
+            lx[k], ux[k] = 0.0, inf
+    qlo, qhi = np.array(lim.q_min)[:, None], np.array(lim.q_max)[:, None]
+    rate = np.array(lim.rate)[:, None] * (1.0 - RATE_MARGIN)
+    lg, ug = {}, {}
+    for k in ("dynamics", "continuity_q", "continuity_v"):
+        lg[k], ug[k] = 0.0, 0.0
+    sizes = _guideline_sizes(robot)
+
+    def gl_bounds(name):
+        g = problem.guidelines[name]
+        k = 1.0 - GUIDELINE_MARGIN if g.hard else 1.0
+        if name in BOUND_GUIDELINES:
+            return -inf, k * (np.array(g.bound) + g.tolerance) ** 2
+        return -k * g.tolerance, k * g.tolerance
+
+    if not st.least_violation:
+        lg["joint_angle"], ug["joint_angle"] = np.tile(qlo, (1, d * N)), np.tile(qhi, (1, d * N))
+        lg["joint_rate"], ug["joint_rate"] = np.tile(-rate, (1, R * N)), np.tile(rate, (1, R * N))
+        lg["contact_position"] = ug["contact_position"] = 0.0
+        lg["contact_velocity"] = ug["contact_velocity"] = 0.0
+        for name in st.hard:
+            lo, hi = gl_bounds(name)
+            lg[f"guideline:{name}"], ug[f"guideline:{name}"] = lo, hi
+    else:
+        tlf = np.where(np.isfinite(tl), tl, inf)[:, None]
+        pairs = {"torque": (np.tile(-tlf, (1, N)), np.tile(tlf, (1, N))),
+                 "joint_angle": (np.tile(qlo, (1, d * N)), np.tile(qhi, (1, d * N))),
+                 "joint_rate": (np.tile(-rate, (1, R * N)), np.tile(rate, (1, R * N)))}
+        if "contact_position_hi" in form.g.shapes:
+            pairs.update({"contact_position": (0.0, 0.0), "contact_velocity": (0.0, 0.0)})
+        else:
+            lg["contact_position"] = ug["contact_position"] = 0.0
+            lg["contact_velocity"] = ug["contact_velocity"] = 0.0
+        for name in st.hard:
+            pairs[f"guideline:{name}"] = gl_bounds(name)
+        for k, (lo, hi) in pairs.items():
+            lg[f"{k}_hi"], ug[f"{k}_hi"] = -inf, hi
+            lg[f"{k}_lo"], ug[f"{k}_lo"] = lo, inf
+    for name in st.soft:
+        lo, hi = gl_bounds(name)
+        lg[f"soft:{name}_hi"], ug[f"soft:{name}_hi"] = -inf, hi
+        if name not in BOUND_GUIDELINES:
+            lg[f"soft:{name}_lo"], ug[f"soft:{name}_lo"] = lo, inf
+    return form.x.pack(lx), form.x.pack(ux), form.g.pack(lg), form.g.pack(ug)
+
+
+def initial_guess(mb: Multibody, problem: PlanProblem, form: Formulation, q_pose: np.ndarray, s_pose: float,
+                  T: float) -> np.ndarray:
+    """Warm start: angles by cubic Hermite from the initial state to the stage-1 pose (rest at T),
+    the base placed so that the system CM drifts with the initial momentum (exact for linear
+    momentum), stage accelerations by differences, torques by inverse dynamics, clipped."""
+    robot, st = problem.robot, form.st
+    nv, N, d = form.nv, st.N, st.d
+    q0, v0 = np.array(problem.initial.q), np.array(problem.initial.v)
+    m_tot = robot.total_mass
+    p0 = np.array(mb.momentum(q0, v0)[0]).ravel()
+    c0 = np.array(mb.system_cm(q0)).ravel()
+    qf = q_pose.copy()
+
+    def q_at(t):
+        u = np.clip(t / T, 0.0, 1.0)
+        h00, h10, h01 = 2 * u**3 - 3 * u**2 + 1, (u**3 - 2 * u**2 + u) * T, -2 * u**3 + 3 * u**2
+        q = (h00[None] * q0[:, None] + h10[None] * v0[:, None] + h01[None] * qf[:, None])
+        z = q.copy()
+        z[0:2] = 0.0
+        off = np.array(mb.system_cm.map(z.shape[1])(z))
+        q[0:2] = (c0[:, None] + p0[:, None] / m_tot * t[None]) - off
+        return q
+
+    tk = np.linspace(0.0, T, N + 1)
+    ts = (tk[:-1, None] + np.asarray(form.c)[None, :] * (T / N)).ravel()
+    eps = 1e-4 * T / N
+    qk = q_at(tk)
+    vk = (q_at(tk + eps) - q_at(tk - eps)) / (2 * eps)
+    vk[:, 0] = v0
+    qs = q_at(ts)
+    vs = (q_at(ts + eps) - q_at(ts - eps)) / (2 * eps)
+    acc = (q_at(ts + eps) - 2 * qs + q_at(ts - eps)) / eps**2
+    w0 = np.zeros((3, robot.n + 1))
+    Q = np.array(mb.inverse_dynamics.map(ts.size)(qs, vs, acc, np.tile(w0, (1, ts.size))))
+    tau_s = Q[list(robot.actuated), :]
+    tau = tau_s.reshape(len(robot.actuated), N, d).mean(axis=2)
+    tl = torque_limits(problem)[:, None]
+    tau = np.clip(tau, -tl, tl)
+    vals = {"q": qk, "v": vk, "a": acc, "tau": tau, "s": s_pose}
+    if st.free_time:
+        vals["T"] = T
+    return form.x.pack(vals)
+
+
+# ---------------------------------------------------------------------- the result
+class ApproachResult(OptimizeResult):
+    """Result of stage 2 (scipy OptimizeResult: attribute access to the keys).
+
+    Keys: success, status (0 solved, 1 infeasible, 2 solver failure), message, ipopt_status,
+    iterations, timings (build, solve, total, cached), t (N+1, s), T (s), q, v (nv x N+1), q_names,
+    tau (n_act x N, piecewise constant on [t_k, t_k+1), N m / N), tau_names, a (stage accelerations,
+    nv x dN), t_stage, s (m), contact_point, target_point_T (m), contact_velocity_rel (m/s),
+    momentum {p0, L0, pT, LT, wheel_T (N m s: momentum the wheel took), L_total_T}, guidelines
+    (name -> GuidelineReport at the planned terminal pose), violations (least-violation groups,
+    when infeasible), objective, structure.
+    """
+
+
+_STATUS_OK = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+
+
+def _report_violations(form: Formulation, problem: PlanProblem, xs: dict) -> list[dict]:
+    out = []
+    units = {"torque": "N m", "joint_angle": "rad", "joint_rate": "rad/s", "contact_position": "m",
+             "contact_velocity": "m/s"}
+    scales = _lv_scales(form, problem)
+    for g, sc in zip(form.lv_groups, scales):
+        e = float(xs[f"lv:{g}"][0, 0])
+        kind, _, name = g.partition(":")
+        unit = units.get(kind, _gl.UNITS.get(name, "-"))
+        if kind == "guideline" and name in BOUND_GUIDELINES:
+            unit += "^2"
+        if e > 1e-6 * sc:
+            out.append({"constraint": g, "amount": e, "unit": unit, "relative": e / sc})
+    return sorted(out, key=lambda r: -r["relative"])
+
+
+def _describe(v: dict, problem: PlanProblem) -> str:
+    kind, _, name = v["constraint"].partition(":")
+    amt = v["amount"]
+    if kind == "torque":
+        return f"torque limit of {name} exceeded by {amt:.4g} N m"
+    if kind == "joint_rate":
+        return f"rate limit of joint {name} exceeded by {math.degrees(amt):.4g} deg/s"
+    if kind == "joint_angle":
+        return f"angle limit of joint {name} exceeded by {math.degrees(amt):.4g} deg"
+    if kind == "contact_position":
+        return f"contact point misses the target by {amt:.4g} m (per axis)"
+    if kind == "contact_velocity":
+        return f"contact velocity misses -approach_speed*normal by {amt:.4g} m/s (per axis)"
+    return f"guideline {name} misses its tolerance by {amt:.4g} {v['unit']}"
+
+
+class ApproachSolver:
+    """One compiled stage-2 solver for a problem structure; ``solve`` takes any numbers.
+
+    Parameters
+    ----------
+    mb : Multibody
+        Of ``problem.robot`` (the problem's base actuation).
+    problem : PlanProblem
+        Gives the structure (N, free or fixed T, which guidelines are hard or soft).
+    compile : bool
+        Generate and compile the NLP's C code (cached on disk); False: interpreted.
+    hessian : "exact" | "limited-memory"
+    """
+
+    def __init__(self, mb: Multibody, problem: PlanProblem, *, compile: bool | None = None, hessian: str = "exact",
+                 d: int = 3, flags: str = "-O1", **structure):
+        self.mb, self.compile, self.hessian, self.flags, self.d = mb, compile, hessian, flags, d
+        if compile is None:
+            self.compile = problem.solver.compile
+        self.st = structure_of(problem, d=d, **structure)
+        s = problem.solver
+        self._opts = {"ipopt.max_iter": s.stage2_max_iter, "ipopt.tol": max(s.tol, 1e-8)}
+        self.solver, self.form, self.build_info = build_solver(mb, problem, self.st, compile=self.compile,
+                                                               flags=flags, hessian=hessian, opts=self._opts)
+        self._lv: dict = {}
+
+    def _lv_solver(self, problem, mode: str):
+        if mode not in self._lv:
+            st = structure_of(problem, d=self.d, least_violation=mode)
+            self._lv[mode] = build_solver(self.mb, problem, st, compile=self.compile, flags=self.flags,
+                                          hessian=self.hessian, opts={"ipopt.max_iter": 3000})
+        return self._lv[mode]
+
+    def solve(self, problem: PlanProblem, pose, *, x0: np.ndarray | None = None,
+              least_violation_on_failure: bool = True) -> ApproachResult:
+        """Solve the approach OCP of ``problem`` warm-started from the stage-1 ``pose`` (.q, .s or (q, s))."""
+        t0 = time.perf_counter()
+        if structure_of(problem, d=self.d) != self.st:
+            raise ApproachError("this solver was built for another problem structure (N, horizon type, guidelines)")
+        q_pose, s_pose = _pose_of(pose, problem)
+        hz = problem.horizon
+        T_guess = hz.t_min if hz.fixed else 0.5 * (hz.t_min + hz.t_max)
+        form = self.form
+        guess = initial_guess(self.mb, problem, form, q_pose, s_pose, T_guess) if x0 is None else x0
+        pv = _parameters(form, problem, q_pose, T_guess)
+        lbx, ubx, lbg, ubg = _bounds(form, problem)
+        guess = np.clip(guess, lbx, ubx)
+        ts = time.perf_counter()
+        sol = self.solver(x0=guess, p=pv, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        t_solve = time.perf_counter() - ts
+        stats = self.solver.stats()
+        ipopt_status = stats["return_status"]
+        x = np.array(sol["x"]).ravel()
+        res = self._result(problem, form, x, pv, stats, float(sol["f"]))
+        res.timings = {"build": self.build_info["build"], "cached": self.build_info["cached"],
+                       "solve": t_solve, "prepare": ts - t0}
+        ok = ipopt_status in _STATUS_OK
+        if ok:
+            res.update(success=True, status=0, message=f"approach solved ({ipopt_status}, {res.iterations} iterations)",
+                       violations=[])
+        elif least_violation_on_failure:
+            self._explain(problem, res, guess, q_pose, T_guess)
+        else:
+            res.update(success=False, status=2, message=f"approach not solved: Ipopt {ipopt_status}", violations=[])
+        res.timings["total"] = time.perf_counter() - t0
+        return res
+
+    def _explain(self, problem, res, guess, q_pose, T_guess):
+        """Least-violation re-solve: which constraint group has to give, and by how much.
+
+        First with the contact kept exact (limits and hard guidelines softened): "the horizon is
+        too short for the torque limit" then reads as a torque excess. If even that fails (the
+        target is out of reach, say), the contact conditions are softened too.
+        """
+        ts = time.perf_counter()
+        base = self.form.x.unpack(guess)
+        for mode in ("limits", "all"):
+            solver, form, info = self._lv_solver(problem, mode)
+            x0 = form.x.pack({k: v for k, v in base.items() if k in form.x.shapes})
+            pv = _parameters(form, problem, q_pose, T_guess)
+            lbx, ubx, lbg, ubg = _bounds(form, problem)
+            sol = solver(x0=np.clip(x0, lbx, ubx), p=pv, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+            st = solver.stats()["return_status"]
+            if st in _STATUS_OK:
+                break
+        res.timings["least_violation"] = time.perf_counter() - ts
+        res.least_violation_mode = mode
+        xs = form.x.unpack(np.array(sol["x"]).ravel())
+        viol = _report_violations(form, problem, xs)
+        res.violations = viol
+        res.least_violation_status = st
+        first = res.ipopt_status
+        if viol:
+            parts = "; ".join(_describe(v, problem) for v in viol)
+            res.update(success=False, status=1,
+                       message=f"approach infeasible: {parts} (least-violation solve"
+                               f"{' with the contact kept exact' if mode == 'limits' else ''}, Ipopt {st}; "
+                               f"the exact problem stopped with {first})")
+        else:
+            res.update(success=False, status=2,
+                       message=f"approach not solved (Ipopt {first}), although a least-violation solve "
+                               f"needs no constraint to give (Ipopt {st}): retry with another horizon or guess")
+
+    def _result(self, problem, form, x, pv, stats, fval) -> ApproachResult:
+        mb, robot, st = self.mb, problem.robot, form.st
+        xs = form.x.unpack(x)
+        ps = form.p.unpack(pv)
+        T = float(xs["T"][0, 0]) if st.free_time else float(ps["T"][0, 0])
+        N, d = st.N, st.d
+        t = np.linspace(0.0, T, N + 1)
+        q, v, tau, s = xs["q"], xs["v"], xs["tau"], float(xs["s"][0, 0])
+        r_c, J_c, _ = mb.point(robot.n)(q[:, -1], [s, 0.0])
+        r_c = np.array(r_c).ravel()
+        tg = problem.target
+        tgt_T = np.array(tg.point_at(T))
+        vrel = np.array(J_c @ v[:, -1]).ravel() - np.array(tg.velocity)
+        p0, L0 = (np.array(z).ravel() for z in mb.momentum(q[:, 0], v[:, 0]))
+        pT, LT = (np.array(z).ravel() for z in mb.momentum(q[:, -1], v[:, -1]))
+        wheel = 0.0
+        if 2 in robot.actuated:  # the wheel takes -int tau_w dt of angular momentum
+            wheel = -float(np.sum(tau[robot.actuated.index(2)]) * T / N)
+        q_names = ["x_b", "y_b", "theta_b"] + [f"q_{l.name}" for l in robot.links]
+        gl = _gl.evaluate(problem, q[:, -1], s, mb)
+        gl.pop("_terms", None)
+        return ApproachResult(
+            ipopt_status=stats["return_status"], iterations=int(stats["iter_count"]), t=t, T=T, q=q, v=v, tau=tau,
+            a=xs["a"], t_stage=(t[:-1, None] + form.c[None, :] * T / N).ravel(), s=s, q_names=q_names,
+            tau_names=[_act_name(robot, i) for i in robot.actuated], contact_point=r_c, target_point_T=tgt_T,
+            contact_velocity_rel=vrel, objective=fval, structure=st,
+            momentum={"p0": p0, "L0": float(L0[0]), "pT": pT, "LT": float(LT[0]), "wheel_T": wheel,
+                      "L_total_T": float(LT[0]) + wheel},
+            guidelines=gl, torque_limits=torque_limits(problem))
+
+
+_SOLVERS: dict = {}
+
+
+def plan_approach(mb: Multibody, problem: PlanProblem, pose, **kw) -> ApproachResult:
+    """Stage 2: plan the approach of ``problem`` warm-started from the stage-1 ``pose``.
+
+    Keeps one :class:`ApproachSolver` per (robot, structure) in memory, and the compiled NLP on
+    disk, so repeated calls only solve. ``kw`` goes to :class:`ApproachSolver`.
+    """
+    key = (id(mb), structure_of(problem, d=kw.get("d", 3)), tuple(sorted(kw.items())),
+           repr((problem.robot.base, problem.robot.links)), problem.solver)
+    if key not in _SOLVERS:
+        _SOLVERS[key] = ApproachSolver(mb, problem, **kw)
+    return _SOLVERS[key].solve(problem, pose)

@@ -1,0 +1,162 @@
+"""Independent re-simulation of a planned approach.
+
+The approach OCP (planner/approach.py) imposes the dynamics in implicit form
+(M vdot + h - S^T tau = 0 at collocation stages). Here the optimal
+piecewise-constant torques are applied to the explicit forward dynamics
+(Multibody.fd, an LDL^T solve of M vdot = S^T tau - h) and integrated with
+scipy's ``solve_ivp`` at tight tolerances, interval by interval (the torque
+jumps at the nodes, so each interval is a smooth initial value problem started
+from where the previous one ended, never from the plan's nodes).
+
+What the result reports, each computed from the simulated trajectory alone:
+
+* contact point at T against the target point at T, and the pose (every
+  generalized coordinate, angles in deg) against the plan's terminal pose;
+* contact velocity relative to the target against -approach_speed * normal;
+* linear momentum and angular momentum (robot plus the wheel's share,
+  -int tau_wheel dt) against their initial values, relative to the largest
+  body momentum on the trajectory (the initial momentum may be zero);
+* the largest excess over each limit (joint angle, rate, torque) on a dense
+  time grid (the torques are checked on the plan itself, they are its input);
+* the guidelines (planner/guidelines.evaluate) at the simulated contact state.
+"""
+
+from __future__ import annotations
+
+import time
+
+import casadi as ca
+import numpy as np
+from scipy.integrate import solve_ivp
+from scipy.optimize import OptimizeResult
+
+from dynamics.kinematics import cm_positions
+from dynamics.multibody import Multibody
+
+from . import guidelines as _gl
+from .problem import PlanProblem
+
+
+class ResimResult(OptimizeResult):
+    """Re-simulation of an approach (scipy OptimizeResult).
+
+    Keys: success (solve_ivp succeeded on every interval), message, t (dense grid, s), q, v
+    (nv x len(t)), qT, vT (simulated terminal state), contact_point (m), contact_error (m, norm),
+    pose_error_deg (max over theta_b and the joints, deg), base_position_error (m),
+    contact_velocity_error (m/s), momentum_error (relative, linear), angular_momentum_error
+    (relative, robot + wheel), limit_excess {name: largest excess (SI), <= 0 when respected},
+    guidelines (name -> GuidelineReport at the simulated contact), nfev, timings.
+    """
+
+
+def _body_momentum_scales(mb: Multibody):
+    """Function (q, v) -> (sum_k m_k |v_k|, sum_k |I_k w_k| + m_k |c_k x v_k|): momentum scales."""
+    robot, q, v = mb.robot, mb.q, mb.v
+    masses = [robot.base.mass] + [l.mass for l in robot.links]
+    inertias = [robot.base.inertia] + [l.inertia for l in robot.links]
+    lin, ang = 0, 0
+    rates = [v[2]]
+    for i in range(robot.n):
+        rates.append(rates[-1] + v[3 + i])
+    for k, c in enumerate(cm_positions(robot, q)):
+        vc = ca.jacobian(c, q) @ v
+        lin = lin + masses[k] * ca.norm_2(vc)
+        ang = ang + ca.fabs(inertias[k] * rates[k]) + masses[k] * ca.fabs(c[0] * vc[1] - c[1] * vc[0])
+    return ca.Function("momentum_scales", [q, v], [lin, ang], ["q", "v"], ["linear", "angular"])
+
+
+def resimulate(mb: Multibody, problem: PlanProblem, plan, *, rtol: float = 1e-10, atol: float = 1e-12,
+               method: str = "DOP853", dense: int = 20) -> ResimResult:
+    """Integrate the plan's piecewise-constant torques on the explicit forward dynamics.
+
+    Parameters
+    ----------
+    mb : Multibody
+        Of ``problem.robot``.
+    plan : ApproachResult
+        Gives t (node times, s), tau (n_act x N) and s, the terminal pose and wheel torque.
+    rtol, atol : float
+        solve_ivp tolerances.
+    dense : int
+        Points per interval at which the limits are checked.
+    """
+    t0 = time.perf_counter()
+    robot = problem.robot
+    nv, n = robot.nv, robot.n
+    fd = mb.fd
+    w0 = np.zeros((3, n + 1))
+    tk = np.asarray(plan.t, dtype=float)
+    tau = np.asarray(plan.tau, dtype=float)
+    y = np.concatenate([problem.initial.q, problem.initial.v])
+
+    def rhs(_t, y, u):
+        q, v = y[:nv], y[nv:]
+        return np.concatenate([v, np.asarray(fd(q, v, u, w0)).ravel()])
+
+    ts, ys, nfev, ok, msg = [tk[:1]], [y[:, None]], 0, True, "ok"
+    for k in range(len(tk) - 1):
+        sol = solve_ivp(rhs, (tk[k], tk[k + 1]), y, method=method, rtol=rtol, atol=atol, dense_output=True,
+                        args=(tau[:, k],))
+        nfev += sol.nfev
+        if not sol.success:
+            ok, msg = False, f"solve_ivp failed on interval {k}: {sol.message}"
+            break
+        tt = np.linspace(tk[k], tk[k + 1], dense + 1)[1:]
+        ts.append(tt)
+        ys.append(sol.sol(tt))
+        y = sol.y[:, -1]
+    t = np.concatenate(ts)
+    Y = np.hstack(ys)
+    q, v = Y[:nv], Y[nv:]
+    qT, vT = y[:nv], y[nv:]
+    s = float(plan.s)
+    r_c, J_c, _ = mb.point(n)(qT, [s, 0.0])
+    r_c = np.array(r_c).ravel()
+    T = float(tk[-1])
+    target_T = np.array(problem.target.point_at(T))
+    tg = problem.target
+    vrel = np.array(J_c @ vT).ravel() - np.array(tg.velocity)
+    want = -tg.approach_speed * np.array(tg.normal)
+
+    # Momentum: linear is conserved exactly (no external force); the wheel takes -int tau_w dt of
+    # angular momentum, so robot + wheel is conserved.
+    mom = mb.momentum.map(t.size)
+    p, L = (np.array(z) for z in mom(q, v))
+    wheel = np.zeros_like(t)
+    if 2 in robot.actuated:
+        tw = tau[robot.actuated.index(2)]
+        idx = np.clip(np.searchsorted(tk, t, side="right") - 1, 0, len(tw) - 1)
+        # exact integral of the piecewise-constant wheel torque up to each t
+        cum = np.concatenate([[0.0], np.cumsum(tw * np.diff(tk))])
+        wheel = -(cum[idx] + tw[idx] * (t - tk[idx]))
+    Ltot = L.ravel() + wheel
+    sc_lin, sc_ang = (np.array(z).ravel() for z in _body_momentum_scales(mb).map(t.size)(q, v))
+    lin_scale = max(float(np.max(sc_lin)), 1e-300)
+    ang_scale = max(float(np.max(sc_ang)), 1e-300)
+    p_err = float(np.max(np.linalg.norm(p - p[:, :1], axis=0))) / lin_scale
+    L_err = float(np.max(np.abs(Ltot - Ltot[0]))) / ang_scale
+
+    lim = problem.limits
+    excess = {}
+    for i, link in enumerate(robot.links):
+        qa = q[3 + i]
+        excess[f"joint_angle:{link.name}"] = float(max(np.max(qa - lim.q_max[i]), np.max(lim.q_min[i] - qa)))
+        excess[f"joint_rate:{link.name}"] = float(np.max(np.abs(v[3 + i])) - lim.rate[i])
+    from .approach import _act_name, torque_limits  # noqa: PLC0415 - shared naming of actuators
+    for j, (i, L_) in enumerate(zip(robot.actuated, torque_limits(problem))):
+        excess[f"torque:{_act_name(robot, i)}"] = float(np.max(np.abs(tau[j])) - L_)
+
+    qplan = np.asarray(plan.q)[:, -1]
+    gl = _gl.evaluate(problem, qT, s, mb)
+    gl.pop("_terms", None)
+    return ResimResult(
+        success=ok, message=msg, t=t, q=q, v=v, qT=qT, vT=vT, contact_point=r_c, target_point_T=target_T,
+        contact_error=float(np.linalg.norm(r_c - target_T)),
+        plan_contact_error=float(np.linalg.norm(r_c - np.asarray(plan.contact_point))),
+        pose_error_deg=float(np.max(np.abs(np.degrees(qT[2:] - qplan[2:])))),
+        base_position_error=float(np.linalg.norm(qT[:2] - qplan[:2])),
+        velocity_error=float(np.max(np.abs(vT - np.asarray(plan.v)[:, -1]))),
+        contact_velocity=vrel, contact_velocity_error=float(np.linalg.norm(vrel - want)),
+        momentum_error=p_err, angular_momentum_error=L_err, momentum_scales=(lin_scale, ang_scale),
+        limit_excess=excess, guidelines=gl, nfev=nfev, timings={"simulate": time.perf_counter() - t0},
+        contact_velocity_target=want, T=T)

@@ -1,0 +1,218 @@
+"""Stage 2 (approach OCP) checked by an independent re-simulation.
+
+The OCP imposes the dynamics in implicit form at collocation stages; every check
+below is made on the trajectory that scipy's solve_ivp (rtol 1e-10) integrates on
+the explicit forward dynamics (Multibody.fd) under the plan's piecewise-constant
+torques: contact point within 1 mm of the target and pose within 0.1 deg of the
+plan (both are far tighter in practice, the bounds are the issue's), contact
+velocity, momentum (linear, and robot + wheel angular) to 1e-8 relative, every
+limit to 1e-6, every hard guideline at the simulated contact state.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from dynamics import Multibody
+from planner.approach import ApproachError, ApproachResult, ApproachSolver, plan_approach
+from planner.pose import solve_pose
+from planner.problem import Horizon, problem_from_file, replace
+from planner.resim import resimulate
+
+from conftest import PROBLEMS
+
+TABLE1 = PROBLEMS / "table1_plan.yaml"
+
+
+@pytest.fixture(scope="module")
+def table1_plan():
+    return problem_from_file(TABLE1)
+
+
+def _tight(p):
+    """Torque 0.5 N m (joints and wheel), rate 10 deg/s, 5 s: torque and rate limits become active."""
+    lim = dataclasses.replace(p.limits, torque=(0.5, 0.5), wheel_torque=0.5, rate=(math.radians(10),) * 2)
+    return replace(p, horizon=Horizon(5.0, 5.0, 40), limits=lim)
+
+
+def _moving(p):
+    """The target moves at constant velocity and reaches the problem's point at T = 8 s."""
+    vt = np.array([0.01, -0.005])
+    tg = dataclasses.replace(p.target, point=tuple(np.array(p.target.point) - 8.0 * vt), velocity=tuple(vt))
+    return replace(p, target=tg, horizon=Horizon(8.0, 8.0, 40))
+
+
+def _free_base(p):
+    """No reaction wheel and an initial base rate of 0.1 deg/s: the base drifts while the arm moves."""
+    robot = dataclasses.replace(p.robot, base=dataclasses.replace(p.robot.base, actuation="free"))
+    v0 = list(p.initial.v)
+    v0[2] = math.radians(0.1)
+    return replace(p, robot=robot, horizon=Horizon(8.0, 8.0, 40), initial=dataclasses.replace(p.initial, v=tuple(v0)))
+
+
+CASES = {
+    "fixed_T": lambda p: replace(p, horizon=Horizon(8.0, 8.0, 40)),
+    "free_T": lambda p: p,  # the file's own horizon: t in [5, 20] s, 30 intervals
+    "tight_limits": _tight,
+    "moving_target": _moving,
+    "free_base": _free_base,
+}
+
+
+_SOLVED: dict = {}
+
+
+def solved(name, base):
+    """Stage 1 then stage 2 (interpreted NLP; the compiled one is compared below) and the re-simulation."""
+    if name not in _SOLVED:
+        problem = CASES[name](base)
+        mb = Multibody(problem.robot)
+        pose = solve_pose(problem, mb)
+        assert pose.success, pose.message
+        res = ApproachSolver(mb, problem, compile=False).solve(problem, pose)
+        sim = resimulate(mb, problem, res) if res.success else None
+        _SOLVED[name] = (problem, mb, pose, res, sim)
+    return _SOLVED[name]
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_resimulation_reaches_contact(name, table1_plan):
+    problem, mb, pose, res, sim = solved(name, table1_plan)
+    assert isinstance(res, ApproachResult)
+    assert res.success and res.status == 0, res.message
+    assert sim.success, sim.message
+    # the issue's floors, and the much smaller errors this discretisation actually has
+    assert sim.contact_error < 1e-3 and sim.pose_error_deg < 0.1
+    assert sim.contact_error < 1e-6, sim.contact_error
+    assert sim.pose_error_deg < 1e-4, sim.pose_error_deg
+    assert sim.base_position_error < 1e-6
+    # contact velocity relative to the target: approach speed along -normal, no tangential part
+    tg = problem.target
+    vrel = sim.contact_velocity
+    n = np.array(tg.normal)
+    assert abs(vrel @ n + tg.approach_speed) < 1e-6
+    assert abs(vrel @ np.array([-n[1], n[0]])) < 1e-6
+    assert np.allclose(res.target_point_T, np.array(tg.point) + np.array(tg.velocity) * res.T, atol=1e-15)
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_momentum_is_conserved(name, table1_plan):
+    problem, mb, pose, res, sim = solved(name, table1_plan)
+    assert sim.momentum_error <= 1e-8 and sim.angular_momentum_error <= 1e-8
+    # the plan itself (collocation) keeps it to discretisation accuracy
+    scale_p, scale_L = sim.momentum_scales
+    m = res.momentum
+    assert np.linalg.norm(m["pT"] - m["p0"]) / scale_p < 1e-7
+    assert abs(m["L_total_T"] - m["L0"]) / scale_L < 1e-7
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_limits_and_guidelines_hold(name, table1_plan):
+    problem, mb, pose, res, sim = solved(name, table1_plan)
+    over = {k: v for k, v in sim.limit_excess.items() if v > 1e-6}
+    assert not over, over
+    for gname, rep in sim.guidelines.items():
+        if rep.hard and rep.kind != "design":
+            assert rep.met, (gname, rep.residual, rep.tolerance)
+
+
+def test_tight_limits_are_active(table1_plan):
+    """The limits test above can fail: here torque and rate limits are reached."""
+    problem, mb, pose, res, sim = solved("tight_limits", table1_plan)
+    assert np.max(np.abs(res.tau)) > 0.5 * (1 - 1e-3)
+    assert np.max(np.abs(sim.v[3:])) > math.radians(10) * (1 - 1e-3)
+
+
+def test_free_final_time(table1_plan):
+    problem, mb, pose, res, sim = solved("free_T", table1_plan)
+    hz = problem.horizon
+    assert hz.t_min - 1e-9 <= res.T <= hz.t_max + 1e-9
+    # the time weight drives T down: it is a decision, not the guess (the middle of the range)
+    assert res.T < 0.5 * (hz.t_min + hz.t_max) - 1.0
+    assert res.t[-1] == pytest.approx(res.T) and len(res.t) == hz.intervals + 1
+
+
+def test_free_base_drift_is_compensated(table1_plan):
+    """Without a wheel the base turns with the arm and with its initial spin, which stage 1 cannot
+    know. The terminal pose is re-optimised: the base attitude ends several guideline bands
+    (+-0.01 deg) away from the stage-1 pose and the arm takes the difference up, so that the last
+    link's absolute angle (what normal_impact sees) is where the guidelines want it."""
+    problem, mb, pose, res, sim = solved("free_base", table1_plan)
+    assert "wheel" not in res.tau_names
+    d_base = math.degrees(sim.qT[2] - pose.q[2])
+    d_last = math.degrees(np.sum(sim.qT[2:]) - np.sum(np.asarray(pose.q)[2:]))
+    band = 2 * 0.01  # both poses lie in the normal_impact band, +-0.01 deg wide
+    assert abs(d_base) > 2 * band and abs(d_last) <= band + 1e-6
+    assert sim.guidelines["normal_impact"].met
+    assert abs(res.momentum["L0"]) > 1e-2  # the spin is real angular momentum, kept to the end
+    # kept by the simulation to 1e-8 (test_momentum_is_conserved); by the collocated plan to its
+    # discretisation error
+    assert sim.angular_momentum_error <= 1e-8
+    assert abs(res.momentum["LT"] - res.momentum["L0"]) < 1e-5 * abs(res.momentum["L0"])
+
+
+def test_result_fields(table1_plan):
+    problem, mb, pose, res, sim = solved("fixed_T", table1_plan)
+    N = problem.horizon.intervals
+    nv = problem.robot.nv
+    assert res.q.shape == (nv, N + 1) and res.v.shape == (nv, N + 1) and res.tau.shape == (3, N)
+    assert res.tau_names == ["wheel", "link1", "link2"] and res.q_names[:3] == ["x_b", "y_b", "theta_b"]
+    assert np.allclose(res.q[:, 0], problem.initial.q) and np.allclose(res.v[:, 0], problem.initial.v)
+    assert set(res.timings) >= {"build", "solve"} and res.iterations > 0
+    assert res.ipopt_status == "Solve_Succeeded"
+    assert np.linalg.norm(res.contact_point - res.target_point_T) < 1e-9
+    assert problem.contact.s_min <= res.s <= problem.contact.s_max
+
+
+def test_compiled_solver_is_cached_and_agrees(table1_plan):
+    problem, mb, pose, res, sim = solved("fixed_T", table1_plan)
+    first = ApproachSolver(mb, problem, compile=True)
+    again = ApproachSolver(mb, problem, compile=True)
+    assert again.build_info["cached"] and again.build_info["build"] < 2.0
+    out = again.solve(problem, pose)
+    assert out.success, out.message
+    assert np.max(np.abs(out.q - res.q)) < 1e-6 and np.max(np.abs(out.tau - res.tau)) < 1e-4
+    assert first.build_info["library"] == again.build_info["library"]
+    # plan_approach (what `preimpact plan` calls) keeps the solver in memory
+    a = plan_approach(mb, problem, pose)
+    b = plan_approach(mb, problem, pose)
+    assert a.success and b.timings["build"] == a.timings["build"]
+
+
+def test_infeasible_horizon_names_the_constraint(table1_plan):
+    """2 s is too short for 1 N m torques (rates unlimited): the report names the torque limit."""
+    lim = dataclasses.replace(table1_plan.limits, torque=(1.0, 1.0), wheel_torque=1.0, rate=(100.0, 100.0))
+    problem = replace(table1_plan, horizon=Horizon(2.0, 2.0, 40), limits=lim)
+    mb = Multibody(problem.robot)
+    pose = solve_pose(problem, mb)
+    res = ApproachSolver(mb, problem, compile=False).solve(problem, pose)
+    assert not res.success and res.status == 1
+    assert res.message.startswith("approach infeasible: torque limit of ")
+    assert "N m" in res.message and "Ipopt" in res.message
+    top = res.violations[0]
+    assert top["constraint"].startswith("torque:") and top["amount"] > 1e-3 and top["unit"] == "N m"
+
+
+@pytest.mark.parametrize("pose, match", [
+    (None, "needs a stage-1 pose"),
+    ((np.zeros(4), 0.7), "5 finite values"),
+    ((np.full(5, np.nan), 0.7), "5 finite values"),
+    ((np.zeros(5), float("nan")), "finite s"),
+])
+def test_bad_pose_is_rejected(pose, match, table1_plan):
+    problem = replace(table1_plan, horizon=Horizon(8.0, 8.0, 40))
+    solver = ApproachSolver(Multibody(problem.robot), problem, compile=False)
+    with pytest.raises(ApproachError, match=match):
+        solver.solve(problem, pose)
+
+
+def test_structure_mismatch_is_rejected(table1_plan):
+    problem = replace(table1_plan, horizon=Horizon(8.0, 8.0, 40))
+    solver = ApproachSolver(Multibody(problem.robot), problem, compile=False)
+    other = replace(problem, horizon=Horizon(8.0, 8.0, 20))
+    with pytest.raises(ApproachError, match="another problem structure"):
+        solver.solve(other, (np.zeros(5), 0.7))
