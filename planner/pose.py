@@ -23,6 +23,19 @@ soft) is a parameter or a bound. It is built once with SX, its C code generated
 and compiled (cached on disk by a hash of that code, see
 :func:`dynamics.codegen.cache_dir`), and reused for every start and every
 problem with the same model.
+
+Speed (see the notes' "Stage-1 speed (batched starts)"): Ipopt's own per-iteration and
+per-solve overhead dominates this small NLP, so the exact formulation solves every start
+at once: one NLP made of K independent copies of the pose problem (a ``map`` of the
+single-start function over the starts, block-diagonal derivatives, objectives summed).
+Because one infeasible copy would make Ipopt declare the whole stack infeasible, the
+stacked pass is *elastic*: every hard guideline and the geometric constraints get an
+l1-penalised slack (weight :data:`RELAX_WEIGHT`, an exact penalty), so each copy either
+reaches a pose with zero slacks (a solution of the hard problem) or its least violation.
+Every copy's pose is then re-verified independently exactly as a single-start solve's.
+If the stacked solve does not converge, the per-start solves run as before; the
+least-violation re-solves for infeasible problems stay per start. The ``naive``
+formulation (the benchmark baseline) is always one hard solve per start.
 """
 
 from __future__ import annotations
@@ -58,6 +71,11 @@ IPOPT_OPTIONS = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
                  "ipopt.mu_strategy": "adaptive", "ipopt.bound_relax_factor": 1e-10}
 #: Ipopt return statuses accepted as a converged solve.
 _CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+#: Options of the stacked elastic NLP on top of IPOPT_OPTIONS. No bound relaxation: the opened
+#: slacks carry a weight of RELAX_WEIGHT, and a slack relaxed to -1e-10 below its bound would
+#: lower the objective by ~1e-6 per slack, more than the whole objective of a CoP pose (~1e-7),
+#: and so shift the pose within its tolerance band.
+BATCH_OPTIONS = {"ipopt.bound_relax_factor": 0.0}
 
 
 class Blocks:
@@ -121,6 +139,12 @@ class PoseNLP:
     build_time: float
     compiled: bool
     cache_hit: bool
+    #: The K-start stacked (elastic) NLP, exact formulation only; None for the naive one.
+    batch: ca.Function | None = None
+    #: Number of starts K the stacked NLP holds (its copies are split with :func:`_split_batch`).
+    batch_size: int = 0
+    #: The single-start objective f(x, p) (interpreted SX), to score each stacked copy.
+    objective: ca.Function | None = None
 
 
 _MEMORY: dict = {}
@@ -174,10 +198,12 @@ def build_nlp(problem: PlanProblem, mb: Multibody | None = None, *, compile: boo
     if formulation not in ("exact", "naive"):
         raise PoseError(f"formulation must be exact or naive, got {formulation!r}")
     # Ipopt options are part of the in-memory key; the compiled code (on disk) does not depend on them.
-    key = _structure_key(problem) + (compile, formulation, problem.solver.max_iter, problem.solver.tol)
+    n_starts = _n_starts(problem) if formulation == "exact" else 0
+    key = _structure_key(problem) + (compile, formulation, problem.solver.max_iter, problem.solver.tol, n_starts)
     if key in _MEMORY:
         nlp = _MEMORY[key]
-        return PoseNLP(nlp.solver, nlp.x, nlp.p, nlp.g, 0.0, nlp.compiled, True)
+        return PoseNLP(nlp.solver, nlp.x, nlp.p, nlp.g, 0.0, nlp.compiled, True, nlp.batch, nlp.batch_size,
+                       nlp.objective)
     t0 = time.perf_counter()
     robot = problem.robot
     mb = mb if mb is not None else _mb_for(problem)
@@ -241,30 +267,66 @@ def build_nlp(problem: PlanProblem, mb: Multibody | None = None, *, compile: boo
     nlp = {"x": x.stack(), "p": p.stack(), "f": f, "g": g.stack()}
     opts = dict(IPOPT_OPTIONS, **{"ipopt.max_iter": problem.solver.max_iter, "ipopt.tol": problem.solver.tol})
     solver = ca.nlpsol("pose", "ipopt", nlp, opts)
+    batch_opts = dict(opts, **BATCH_OPTIONS)
+    batch = _batch_nlp(nlp, n_starts, batch_opts) if n_starts else None
     compiled, hit = False, False
     if compile:
         solver, hit = _compiled(solver, opts)
+        if batch is not None:
+            batch, hit_b = _compiled(batch, batch_opts, prefix="pose_batch")
+            hit = hit and hit_b
         compiled = True
-    built = PoseNLP(solver, x, p, g, time.perf_counter() - t0, compiled, hit)
+    objective = ca.Function("pose_objective", [nlp["x"], nlp["p"]], [f], ["x", "p"], ["f"])
+    built = PoseNLP(solver, x, p, g, time.perf_counter() - t0, compiled, hit, batch, n_starts, objective)
     _MEMORY[key] = built
     return built
 
 
-def _compiled(solver: ca.Function, opts: dict) -> tuple[ca.Function, bool]:
+def _n_starts(problem: PlanProblem) -> int:
+    """Number of starting points :func:`starting_points` makes (elbows x base attitude offsets)."""
+    return (2 if problem.robot.n > 1 else 1) * len(problem.solver.base_starts_deg)
+
+
+def _batch_nlp(nlp: dict, k: int, opts: dict) -> ca.Function:
+    """K independent copies of the single-start NLP stacked into one (objectives summed).
+
+    The single-start SX function is mapped over the K columns of an MX matrix of variables
+    (parameters shared), so the generated code holds one copy of the block and its
+    derivatives; the Jacobian and Hessian are block-diagonal.
+    """
+    block = ca.Function("pose_block", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]], ["x", "p"], ["f", "g"])
+    stacked = block.map(k, [False, True], [True, False], {})
+    xs = ca.MX.sym("x", nlp["x"].numel(), k)
+    ps = ca.MX.sym("p", nlp["p"].numel())
+    f, g = stacked(xs, ps)
+    return ca.nlpsol("pose_batch", "ipopt", {"x": ca.vec(xs), "p": ps, "f": f, "g": ca.vec(g)}, opts)
+
+
+def _stack_batch(blocks: list[np.ndarray]) -> np.ndarray:
+    """Numeric vectors of the K copies -> the stacked NLP's vector (copy k = column k)."""
+    return np.concatenate([np.asarray(b, dtype=float).ravel() for b in blocks])
+
+
+def _split_batch(vec, k: int) -> list[np.ndarray]:
+    """The stacked NLP's vector -> the K copies' vectors (inverse of :func:`_stack_batch`)."""
+    return list(np.asarray(vec, dtype=float).reshape(k, -1))
+
+
+def _compiled(solver: ca.Function, opts: dict, prefix: str = "pose_nlp") -> tuple[ca.Function, bool]:
     """Generate the NLP's C code, compile it once per code hash (-O1), load it into Ipopt."""
     cc = compiler()
     if cc is None:
         raise CompileError("no C compiler found (set CC, or install gcc); or set solver.compile: false")
     with tempfile.TemporaryDirectory() as tmp:
-        src = Path(tmp) / "pose_nlp.c"
+        src = Path(tmp) / f"{prefix}.c"
         cwd = os.getcwd()
         try:
             os.chdir(tmp)
-            solver.generate_dependencies("pose_nlp.c")
+            solver.generate_dependencies(f"{prefix}.c")
         finally:
             os.chdir(cwd)
         digest = hashlib.sha256(src.read_bytes()).hexdigest()[:16]
-        lib = cache_dir() / f"pose_nlp_{digest}.so"
+        lib = cache_dir() / f"{prefix}_{digest}.so"
         hit = lib.exists()
         if not hit:
             part = lib.with_suffix(f".{os.getpid()}.part")
@@ -273,14 +335,15 @@ def _compiled(solver: ca.Function, opts: dict) -> tuple[ca.Function, bool]:
             if out.returncode != 0:
                 raise CompileError(f"C compiler failed on the pose NLP: {out.stderr.strip().splitlines()[-1:]}")
             os.replace(part, lib)
-    return ca.nlpsol("pose", "ipopt", str(lib), opts), hit
+    return ca.nlpsol(prefix, "ipopt", str(lib), opts), hit
 
 
 # ---------------------------------------------------------------------- numbers
-def _bounds(problem: PlanProblem, nlp: PoseNLP, relax: frozenset[str] = frozenset()):
+def _bounds(problem: PlanProblem, nlp: PoseNLP, relax: frozenset[str] = frozenset(), cm=None):
     """lbx, ubx, lbg, ubg and the parameter vector for one solve.
 
-    ``relax`` names the hard guidelines (and "reach"/"outside") whose slack is opened.
+    ``relax`` names the hard guidelines (and "reach"/"outside") whose slack is opened;
+    ``cm`` is :func:`cm_target` when the caller has it already (computed here otherwise).
     """
     robot, n = problem.robot, problem.robot.n
     gl = problem.guidelines
@@ -326,7 +389,7 @@ def _bounds(problem: PlanProblem, nlp: PoseNLP, relax: frozenset[str] = frozense
     par = dict(target=problem.target.point_at(contact_time(problem)), normal=problem.target.normal,
                impulse=problem.impact.impulse,
                w_omega=problem.objective.omega_weights, w_base=problem.objective.base_jump_weight,
-               w_centre=CENTRING_WEIGHT, cm_target=cm_target(problem), **weights)
+               w_centre=CENTRING_WEIGHT, cm_target=cm_target(problem) if cm is None else cm, **weights)
     return (nlp.x.pack(lbx), nlp.x.pack(ubx), nlp.g.pack(lbg), nlp.g.pack(ubg), nlp.p.pack(par))
 
 
@@ -377,6 +440,7 @@ def starting_points(problem: PlanProblem, mb: Multibody) -> list[tuple[str, dict
     if problem.base.position == "box":
         xy = np.clip(xy, [b[0] for b in problem.base.box], [b[1] for b in problem.base.box])
     tgt = np.asarray(problem.target.point_at(contact_time(problem)))
+    cmt = cm_target(problem, mb) if problem.base.position == "cm" else None
     out = []
     elbows = (("elbow up", 1.0), ("elbow down", -1.0)) if n > 1 else (("single link", 1.0),)
     for label, sign in elbows:
@@ -387,7 +451,7 @@ def starting_points(problem: PlanProblem, mb: Multibody) -> list[tuple[str, dict
             qj = np.clip(qj, np.asarray(lim.q_min) + 1e-6, np.asarray(lim.q_max) - 1e-6)
             q = np.concatenate([xy, [th], qj])
             if problem.base.position == "cm":
-                q[0:2] += cm_target(problem, mb) - np.array(mb.system_cm(q)).ravel()
+                q[0:2] += cmt - np.array(mb.system_cm(q)).ravel()
             r, _, _ = mb.point(n)(q, [s0, 0.0])
             j1 = np.array(mb.fk(q)[0]).reshape(2, n, order="F")[:, 0]
             r = np.array(r).ravel()
@@ -397,7 +461,7 @@ def starting_points(problem: PlanProblem, mb: Multibody) -> list[tuple[str, dict
             qj[0] = float(np.clip(q1, lim.q_min[0] + 1e-6, lim.q_max[0] - 1e-6))
             if problem.base.position == "cm":  # joint 1's turn moved the CM: put it back
                 q[3:] = qj
-                q[0:2] += cm_target(problem, mb) - np.array(mb.system_cm(q)).ravel()
+                q[0:2] += cmt - np.array(mb.system_cm(q)).ravel()
             out.append((f"{label}, base {off:+g} deg", dict(base_xy=q[0:2].copy(), theta_b=th, qj=qj, s=s0)))
     return out
 
@@ -410,6 +474,46 @@ def _solve_once(problem, nlp, x0, bounds):
     st = nlp.solver.stats()
     return dict(x=nlp.x.split(np.array(sol["x"]).ravel()), f=float(sol["f"]), status=st["return_status"],
                 iterations=int(st["iter_count"]), time=dt)
+
+
+def _elastic_set(problem: PlanProblem) -> frozenset[str]:
+    """Slacks opened in the stacked pass: every hard guideline, reach, outside (and the IC2 limit)."""
+    hard = [k for k, g in problem.guidelines.items() if g.hard and k not in DESIGN_GUIDELINES]
+    return frozenset(hard + ["reach", "outside"] + (["ic2_limit"] if problem.impact_mode.is_ic2 else []))
+
+
+#: A stacked copy whose opened slacks all stay below this is verified as a candidate pose; the
+#: others sit at a least violation (a slack that large can only come from an unmet constraint,
+#: and the independent re-verification, not this screen, decides success).
+ELASTIC_ZERO = 1e-6
+
+
+def _solve_batch(problem, nlp, guesses, hard_bounds, cm):
+    """All starts in one stacked elastic solve; per copy a run dict like :func:`_solve_once`'s.
+
+    Each copy's variables are projected onto the hard problem's bounds (slacks of the
+    hard guidelines back to 0: they are at most Ipopt's bound relaxation there for a copy
+    that met them) and its objective is the hard problem's at that point.
+    """
+    k = nlp.batch_size
+    relax = _elastic_set(problem)
+    lbx, ubx, lbg, ubg, par = _bounds(problem, nlp, relax, cm)
+    x0 = _stack_batch([np.clip(g, lbx, ubx) for g in guesses])
+    t0 = time.perf_counter()
+    sol = nlp.batch(x0=x0, lbx=_stack_batch([lbx] * k), ubx=_stack_batch([ubx] * k), lbg=_stack_batch([lbg] * k),
+                    ubg=_stack_batch([ubg] * k), p=par)
+    dt = time.perf_counter() - t0
+    st = nlp.batch.stats()
+    lbx_h, ubx_h, _, _, par_h = hard_bounds
+    runs = []
+    for xk in _split_batch(sol["x"], k):
+        named = nlp.x.split(xk)
+        opened = [named[f"slack_{name}"] for name in relax]
+        worst = max([float(np.max(v)) for v in opened if v.size] + [0.0])
+        xh = np.clip(xk, lbx_h, ubx_h)
+        runs.append(dict(x=nlp.x.split(xh), f=float(nlp.objective(xh, par_h)), status=st["return_status"],
+                         iterations=int(st["iter_count"]), time=dt, batched=True, candidate=worst <= ELASTIC_ZERO))
+    return runs
 
 
 def _pose_result(problem, mb, run, label, timings) -> PoseResult:
@@ -439,9 +543,50 @@ def _pose_result(problem, mb, run, label, timings) -> PoseResult:
 
 
 def _distinct(a: PoseResult, b: PoseResult, tol: float = 1e-3) -> bool:
-    d = np.asarray(a.q) - np.asarray(b.q)
+    return _distinct_pose(a.q, a.s, b.q, b.s, tol)
+
+
+def _distinct_pose(qa, sa, qb, sb, tol: float = 1e-3) -> bool:
+    d = np.asarray(qa, dtype=float) - np.asarray(qb, dtype=float)
     d[2:] = np.arctan2(np.sin(d[2:]), np.cos(d[2:]))
-    return bool(np.max(np.abs(d)) > tol or abs(a.s - b.s) > tol)
+    return bool(np.max(np.abs(d)) > tol or abs(sa - sb) > tol)
+
+
+def _run_pose(run) -> tuple[np.ndarray, float]:
+    xs = run["x"]
+    return np.concatenate([xs["base_xy"], xs["theta_b"], xs["qj"]]), float(xs["s"][0])
+
+
+def _best_of_batch(problem, mb, runs, timings, start_log):
+    """Best and runner-up of the stacked pass, verifying only the poses that can become either.
+
+    Candidates are taken in order of objective: the first that passes the independent
+    verification is the best; after it, a candidate not distinct from the best cannot be the
+    runner-up and is skipped; the next distinct one that passes is the runner-up. The same
+    choice as verifying every start and sorting the successes.
+    Returns (best or None, number of candidate copies).
+    """
+    order = sorted((i for i, (_, run) in enumerate(runs) if run["candidate"]), key=lambda i: runs[i][1]["f"])
+    best, rest = None, []
+    for pos, i in enumerate(order):
+        label, run = runs[i]
+        r = _pose_result(problem, mb, run, label, timings)
+        if r.success:
+            best, rest = r, order[pos + 1:]
+            break
+    if best is None:
+        return None, len(order)
+    for i in rest:
+        label, run = runs[i]
+        if not _distinct_pose(*_run_pose(run), best.q, best.s):
+            continue
+        r = _pose_result(problem, mb, run, label, timings)
+        if r.success:
+            r.starts = start_log
+            best.runner_up = r
+            break
+    best.starts = start_log
+    return best, len(order)
 
 
 def solve_pose(problem: PlanProblem, mb: Multibody | None = None, *, compile: bool | None = None,
@@ -459,18 +604,36 @@ def solve_pose(problem: PlanProblem, mb: Multibody | None = None, *, compile: bo
     nlp = build_nlp(problem, mb, compile=compile, formulation=formulation)
     timings = {"build": nlp.build_time, "solve": 0.0, "cache_hit": nlp.cache_hit, "compiled": nlp.compiled}
     starts = starting_points(problem, mb)
-    bounds = _bounds(problem, nlp)
+    cm = cm_target(problem, mb)
+    bounds = _bounds(problem, nlp, cm=cm)
     runs, total_iter = [], 0
     t_solve = time.perf_counter()
-    for label, guess in starts:
-        run = _solve_once(problem, nlp, nlp.x.pack(guess), bounds)
-        total_iter += run["iterations"]
-        runs.append((label, run))
+    if nlp.batch is not None and nlp.batch_size == len(starts):
+        batch = _solve_batch(problem, nlp, [nlp.x.pack(g) for _, g in starts], bounds, cm)
+        total_iter = batch[0]["iterations"]
+        if batch[0]["status"] in _CONVERGED:
+            runs = [(label, run) for (label, _), run in zip(starts, batch)]
+    if not runs:  # naive formulation, or the stacked solve failed: one hard solve per start
+        for label, guess in starts:
+            run = _solve_once(problem, nlp, nlp.x.pack(guess), bounds)
+            total_iter += run["iterations"]
+            runs.append((label, run))
     timings["solve"] = time.perf_counter() - t_solve
+    start_log = [dict(start=lbl, ipopt_status=run["status"], iterations=run["iterations"], objective=run["f"],
+                      time=run["time"], batched=run.get("batched", False)) for lbl, run in runs]
+    if runs[0][1].get("batched"):
+        # Copies left at a least violation (an opened slack > ELASTIC_ZERO) are not poses to verify.
+        best, n_cand = _best_of_batch(problem, mb, runs, timings, start_log)
+        design = [] if best is None else [g for g in best.guidelines.values()
+                                          if g.kind == "design" and g.hard and not g.met]
+        if best is not None and not design:
+            best.message = (f"impact pose found: {n_cand} of {len(starts)} starts reached the hard guidelines "
+                            "in one stacked solve (best and runner-up verified)")
+            best.iterations_total = total_iter
+            return best
     results = [_pose_result(problem, mb, run, label, timings) for label, run in runs]
     for r in results:
-        r.starts = [dict(start=lbl, ipopt_status=run["status"], iterations=run["iterations"], objective=run["f"],
-                         time=run["time"]) for lbl, run in runs]
+        r.starts = start_log
     design = [g for g in results[0].guidelines.values() if g.kind == "design" and g.hard and not g.met]
     ok = sorted([r for r in results if r.success], key=lambda r: r.objective)
     if ok and not design:

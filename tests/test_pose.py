@@ -217,8 +217,14 @@ def test_runner_up_is_a_distinct_valid_pose(plan_problem, fresh_mb):
 
 def test_naive_formulation_finds_the_same_pose(plan_problem):
     """The benchmark's baseline (M inverted symbolically, interpreted) agrees with the exact one."""
-    a = P.solve_pose(plan_problem)
-    b = P.solve_pose(plan_problem, compile=False, formulation="naive")
+    # Both solved to 1e-12: near the CoP pose the objective is ~1e-14 over a few microradians, so
+    # at the default 1e-10 each solve stops ~5e-6 rad from the optimum along a path of its own
+    # (the stacked exact solve and the per-start naive one differ by 4.5e-6, and the naive one
+    # re-solved to 1e-12 moves 4.3e-6 while the exact one moves 2e-7). At 1e-12 the comparison
+    # is between the formulations, not between two stopping points.
+    tight = replace(plan_problem, solver=replace(plan_problem.solver, tol=1e-12))
+    a = P.solve_pose(tight)
+    b = P.solve_pose(tight, compile=False, formulation="naive")
     assert b.success and np.allclose(a.q, b.q, atol=1e-6) and a.s == pytest.approx(b.s, abs=1e-7)
 
 
