@@ -89,6 +89,7 @@ class Blocks:
     def __init__(self, kind: str = "x"):
         self.kind = kind
         self._items: list[tuple[str, object]] = []
+        self._sizes: list[tuple[str, int]] = []  # sizes kept apart: numel() on SX is slow in a solve loop
 
     def add(self, name: str, size_or_expr) -> ca.SX:
         if isinstance(size_or_expr, int):
@@ -96,13 +97,14 @@ class Blocks:
         else:
             expr = ca.reshape(ca.SX(size_or_expr), -1, 1)
         self._items.append((name, expr))
+        self._sizes.append((name, int(expr.numel())))
         return expr
 
     def names(self) -> list[str]:
         return [n for n, _ in self._items]
 
     def size(self, name: str) -> int:
-        return dict(self._items)[name].numel()
+        return dict(self._sizes)[name]
 
     def stack(self) -> ca.SX:
         return ca.vertcat(*[e for _, e in self._items])
@@ -110,16 +112,16 @@ class Blocks:
     def split(self, vec) -> dict[str, np.ndarray]:
         vec = np.asarray(vec, dtype=float).ravel()
         out, k = {}, 0
-        for name, e in self._items:
-            out[name] = vec[k:k + e.numel()]
-            k += e.numel()
+        for name, m in self._sizes:
+            out[name] = vec[k:k + m]
+            k += m
         return out
 
     def pack(self, values: dict, default: float = 0.0) -> np.ndarray:
         parts = []
-        for name, e in self._items:
-            v = values.get(name, default)
-            parts.append(np.broadcast_to(np.asarray(v, dtype=float).ravel(), (e.numel(),)))
+        for name, m in self._sizes:
+            v = np.asarray(values.get(name, default), dtype=float).ravel()
+            parts.append(v if v.size == m else np.full(m, v[0]) if v.size == 1 else np.broadcast_to(v, (m,)))
         return np.concatenate(parts) if parts else np.zeros(0)
 
 
