@@ -30,7 +30,7 @@ at once: one NLP made of K independent copies of the pose problem (a ``map`` of 
 single-start function over the starts, block-diagonal derivatives, objectives summed).
 Because one infeasible copy would make Ipopt declare the whole stack infeasible, the
 stacked pass is *elastic*: every hard guideline and the geometric constraints get an
-l1-penalised slack (weight :data:`RELAX_WEIGHT`, an exact penalty), so each copy either
+l1-penalised slack (weight :data:`ELASTIC_WEIGHT`, an exact penalty), so each copy either
 reaches a pose with zero slacks (a solution of the hard problem) or its least violation.
 Every copy's pose is then re-verified independently exactly as a single-start solve's.
 If the stacked solve does not converge, the per-start solves run as before; the
@@ -65,6 +65,11 @@ from .result import STATUS_FAILED, STATUS_INFEASIBLE, STATUS_OK, PoseResult
 CENTRING_WEIGHT = 1e-4
 #: Penalty on the slacks of the hard guidelines when they are relaxed to find the least violation.
 RELAX_WEIGHT = 1e4
+#: Penalty on the hard guidelines' slacks in the stacked elastic pass. Larger than RELAX_WEIGHT:
+#: with 1e4 some copies stopped at a local minimum of objective + penalty with a slack open where
+#: the hard solve from the same start met every guideline (and the free-base copies needed up to
+#: 200 iterations); 1e5 matched the per-start outcome on the random targets tried (notes).
+ELASTIC_WEIGHT = 1e5
 #: Ipopt options of the pose NLP (max_iter and tol come from the problem's solver section).
 #: The adaptive barrier update took fewer iterations than the monotone one on the Table 1 problems.
 IPOPT_OPTIONS = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.acceptable_tol": 1e-8,
@@ -72,7 +77,7 @@ IPOPT_OPTIONS = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
 #: Ipopt return statuses accepted as a converged solve.
 _CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 #: Options of the stacked elastic NLP on top of IPOPT_OPTIONS. No bound relaxation: the opened
-#: slacks carry a weight of RELAX_WEIGHT, and a slack relaxed to -1e-10 below its bound would
+#: slacks carry a weight of ELASTIC_WEIGHT, and a slack relaxed to -1e-10 below its bound would
 #: lower the objective by ~1e-6 per slack, more than the whole objective of a CoP pose (~1e-7),
 #: and so shift the pose within its tolerance band.
 BATCH_OPTIONS = {"ipopt.bound_relax_factor": 0.0}
@@ -145,7 +150,7 @@ class PoseNLP:
     batch: ca.Function | None = None
     #: Number of starts K the stacked NLP holds (its copies are split with :func:`_split_batch`).
     batch_size: int = 0
-    #: The single-start objective f(x, p) (interpreted SX), to score each stacked copy.
+    #: The single-start objective f(x, p) mapped over the K copies (x: nx x K, f: 1 x K), to score them.
     objective: ca.Function | None = None
 
 
@@ -278,7 +283,10 @@ def build_nlp(problem: PlanProblem, mb: Multibody | None = None, *, compile: boo
             batch, hit_b = _compiled(batch, batch_opts, prefix="pose_batch")
             hit = hit and hit_b
         compiled = True
-    objective = ca.Function("pose_objective", [nlp["x"], nlp["p"]], [f], ["x", "p"], ["f"])
+    objective = None
+    if n_starts:
+        objective = ca.Function("pose_objective", [nlp["x"], nlp["p"]], [f], ["x", "p"], ["f"]).map(
+            n_starts, [False, True], [False], {})
     built = PoseNLP(solver, x, p, g, time.perf_counter() - t0, compiled, hit, batch, n_starts, objective)
     _MEMORY[key] = built
     return built
@@ -341,11 +349,13 @@ def _compiled(solver: ca.Function, opts: dict, prefix: str = "pose_nlp") -> tupl
 
 
 # ---------------------------------------------------------------------- numbers
-def _bounds(problem: PlanProblem, nlp: PoseNLP, relax: frozenset[str] = frozenset(), cm=None):
+def _bounds(problem: PlanProblem, nlp: PoseNLP, relax: frozenset[str] = frozenset(), cm=None,
+            weight: float = RELAX_WEIGHT):
     """lbx, ubx, lbg, ubg and the parameter vector for one solve.
 
     ``relax`` names the hard guidelines (and "reach"/"outside") whose slack is opened;
-    ``cm`` is :func:`cm_target` when the caller has it already (computed here otherwise).
+    ``cm`` is :func:`cm_target` when the caller has it already (computed here otherwise);
+    ``weight`` is the penalty on the opened slacks.
     """
     robot, n = problem.robot, problem.robot.n
     gl = problem.guidelines
@@ -368,7 +378,7 @@ def _bounds(problem: PlanProblem, nlp: PoseNLP, relax: frozenset[str] = frozense
         # An absent guideline's slack is pinned at 0; its constraint rows get infinite bounds below.
         ubx[f"slack_{name}"] = np.inf if (present and soft) else 0.0
         if name in relax:
-            weights[f"w_{name}"] = RELAX_WEIGHT
+            weights[f"w_{name}"] = weight
         else:
             weights[f"w_{name}"] = gl[name].weight if name in gl else 0.0
 
@@ -499,7 +509,7 @@ def _solve_batch(problem, nlp, guesses, hard_bounds, cm):
     """
     k = nlp.batch_size
     relax = _elastic_set(problem)
-    lbx, ubx, lbg, ubg, par = _bounds(problem, nlp, relax, cm)
+    lbx, ubx, lbg, ubg, par = _bounds(problem, nlp, relax, cm, ELASTIC_WEIGHT)
     x0 = _stack_batch([np.clip(g, lbx, ubx) for g in guesses])
     t0 = time.perf_counter()
     sol = nlp.batch(x0=x0, lbx=_stack_batch([lbx] * k), ubx=_stack_batch([ubx] * k), lbg=_stack_batch([lbg] * k),
@@ -507,13 +517,14 @@ def _solve_batch(problem, nlp, guesses, hard_bounds, cm):
     dt = time.perf_counter() - t0
     st = nlp.batch.stats()
     lbx_h, ubx_h, _, _, par_h = hard_bounds
+    copies = [np.clip(xk, lbx_h, ubx_h) for xk in _split_batch(sol["x"], k)]
+    f_hard = np.array(nlp.objective(np.column_stack(copies), par_h)).ravel()
     runs = []
-    for xk in _split_batch(sol["x"], k):
+    for xk, xh, fk in zip(_split_batch(sol["x"], k), copies, f_hard):
         named = nlp.x.split(xk)
         opened = [named[f"slack_{name}"] for name in relax]
         worst = max([float(np.max(v)) for v in opened if v.size] + [0.0])
-        xh = np.clip(xk, lbx_h, ubx_h)
-        runs.append(dict(x=nlp.x.split(xh), f=float(nlp.objective(xh, par_h)), status=st["return_status"],
+        runs.append(dict(x=nlp.x.split(xh), f=float(fk), status=st["return_status"],
                          iterations=int(st["iter_count"]), time=dt, batched=True, candidate=worst <= ELASTIC_ZERO))
     return runs
 
