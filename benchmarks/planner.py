@@ -13,9 +13,13 @@ start (the stage-1 pose), in this process:
 * ``compiled exact``   the shipped formulation: implicit dynamics (id_residual,
   stage accelerations as variables), Radau IIA d = 3, MX graph over a mapped SX
   stage Function, NLP C code compiled once and loaded from the disk cache,
-  exact Hessian;
+  exact Hessian, Ipopt's monotone barrier from mu = 1e-4 without gradient
+  scaling (planner.approach.FAST_OPTIONS; the adaptive barrier is the fallback);
+* ``adaptive mu``      the same with Ipopt's adaptive barrier and gradient scaling;
 * ``compiled L-BFGS``  the same with Ipopt's limited-memory Hessian;
-* ``compiled d=2``     Radau IIA with 2 stages (order 3);
+* ``compiled d=2``     Radau IIA with 2 stages (order 3: ~1e-5 m instead of ~1e-8 m
+  against solve_ivp, tests/test_approach.py);
+* ``interpreted``      the shipped formulation without code generation;
 * ``naive``            the baseline: explicit forward dynamics vdot = inv(M) (S^T tau - h)
   with M inverted symbolically (ca.inv on SX), one flat SX graph, interpreted (no
   code generation), exact Hessian.
@@ -133,8 +137,9 @@ def main(argv=None) -> int:
         start = starting_points(problem, mb)[0][1]
         pose = (np.concatenate([start["base_xy"], [start["theta_b"]], start["qj"]]), start["s"])
 
-    variants = [("stage 2 compiled exact", {}), ("stage 2 compiled L-BFGS", {"hessian": "limited-memory"}),
-                ("stage 2 compiled d=2", {"d": 2})]
+    variants = [("stage 2 compiled exact", {}), ("stage 2 compiled exact, adaptive mu", {"fast": False}),
+                ("stage 2 compiled L-BFGS", {"hessian": "limited-memory"}), ("stage 2 compiled d=2", {"d": 2}),
+                ("stage 2 interpreted exact (no codegen)", {"compile": False})]
     if not args.skip_naive:
         variants.append(("stage 2 naive (inv(M), SX, interpreted)",
                          {"compile": False, "dynamics": "explicit_inv", "graph": "sx"}))

@@ -67,6 +67,10 @@ IPOPT_OPTIONS = {"ipopt.mu_strategy": "adaptive", "ipopt.print_level": 0, "ipopt
                  # Ipopt relaxes bounds by 1e-8 (relative) by default: a guideline at its tolerance
                  # would then miss it by 1e-8; keep the relaxation far below the tolerances.
                  "ipopt.bound_relax_factor": 1e-12}
+#: Tried first: the warm start from stage 1 is close, so a small fixed barrier start and no
+#: gradient scaling save iterations and the adaptive barrier's extra solves (benchmarks/planner.py
+#: measures both). When these fail, the solve is repeated with IPOPT_OPTIONS alone.
+FAST_OPTIONS = {"ipopt.mu_strategy": "monotone", "ipopt.mu_init": 1e-4, "ipopt.nlp_scaling_method": "none"}
 
 #: The NLP bounds joint rates at check points inside each interval (stages and midpoints); the
 #: polynomial can bulge between them by a small fraction of the limit when the limit is active,
@@ -230,8 +234,13 @@ class Formulation:
         nv, nu, n, N, d = robot.nv, len(robot.actuated), robot.n, st.N, st.d
         self.nv, self.nu, self.n = nv, nu, n
         self.c, self.A = radau(d)
-        self.rate_taus = rate_check_points(self.c)
-        R = len(self.rate_taus)
+        # Joint angle and rate limits: at the interval's end through bounds on the node variables,
+        # inside it through constraint rows at check points (the least-violation NLP softens them
+        # all, so there the end point is a row too).
+        end = [] if st.least_violation else [1.0]
+        self.angle_taus = np.array([t for t in self.c if t not in end])
+        self.rate_taus = np.array([t for t in rate_check_points(self.c) if t not in end])
+        R, Ra = len(self.rate_taus), len(self.angle_taus)
         sizes = _guideline_sizes(robot)
         xs = {"q": (nv, N + 1), "v": (nv, N + 1), "a": (nv, d * N), "tau": (nu, N), "s": (1, 1)}
         if st.free_time:
@@ -257,7 +266,7 @@ class Formulation:
         if st.least_violation:
             for side in ("hi", "lo"):
                 gs[f"torque_{side}"] = (nu, N)
-                gs[f"joint_angle_{side}"] = (n, d * N)
+                gs[f"joint_angle_{side}"] = (n, Ra * N)
                 gs[f"joint_rate_{side}"] = (n, R * N)
                 if soft_contact:
                     gs[f"contact_position_{side}"] = (2, 1)
@@ -267,7 +276,7 @@ class Formulation:
             if not soft_contact:
                 gs.update({"contact_position": (2, 1), "contact_velocity": (2, 1)})
         else:
-            gs.update({"joint_angle": (n, d * N), "joint_rate": (n, R * N), "contact_position": (2, 1),
+            gs.update({"joint_angle": (n, Ra * N), "joint_rate": (n, R * N), "contact_position": (2, 1),
                        "contact_velocity": (2, 1)})
             for g in st.hard:
                 gs[f"guideline:{g}"] = (sizes[g], 1)
@@ -337,10 +346,13 @@ class Formulation:
                                         normal=p["normal"], speed=p["speed"], impulse=p["impulse"])
         pos, vel = term["position"], term["velocity"]
         gres = {f"{k}_sq" if k in BOUND_GUIDELINES else k: term[k] for k in list(st.hard) + list(st.soft)}
-        R = len(self.rate_taus)
+        R, Ra = len(self.rate_taus), len(self.angle_taus)
         Br = interpolation(c, self.rate_taus)
         Vr = vk @ _sparse(np.kron(eye, np.ones((1, R)))) + h * x["a"] @ _sparse(np.kron(eye, Br.T))
-        angles, rates = Qs[3:, :], Vr[3:, :]
+        Ba = interpolation(c, self.angle_taus) @ A  # the RK stage positions: B(tau) a, = a a at the stages
+        Qa = (qk @ _sparse(np.kron(eye, np.ones((1, Ra)))) + h * vk @ _sparse(np.kron(eye, self.angle_taus[None, :]))
+              + h**2 * x["a"] @ _sparse(np.kron(eye, Ba.T)))
+        angles, rates = Qa[3:, :], Vr[3:, :]
         # Effort: piecewise-constant torques, so the integral is exact: h sum_k tau_k' W tau_k.
         f = h * ca.sum2(ca.sum1(ca.diag(p["w_tau"]) @ x["tau"] ** 2))
         f += p["w_time"] * T
@@ -367,7 +379,7 @@ class Formulation:
             e_rate = ca.vertcat(*[lv[f"joint_rate:{j}"] for j in joints])
             for side, sgn in (("hi", -1.0), ("lo", 1.0)):
                 g[f"torque_{side}"] = x["tau"] + sgn * ca.repmat(e_tau, 1, N)
-                g[f"joint_angle_{side}"] = angles + sgn * ca.repmat(e_ang, 1, d * N)
+                g[f"joint_angle_{side}"] = angles + sgn * ca.repmat(e_ang, 1, Ra * N)
                 g[f"joint_rate_{side}"] = rates + sgn * ca.repmat(e_rate, 1, R * N)
                 if "contact_position" in lv:
                     g[f"contact_position_{side}"] = pos + sgn * lv["contact_position"]
@@ -413,7 +425,8 @@ def build_solver(mb: Multibody, problem: PlanProblem, st: Structure, *, compile:
     o.update(opts or {})
     info = {"cached": False, "compiled": False, "library": None}
     if not compile:
-        solver = ca.nlpsol("approach", "ipopt", form.nlp(), o)
+        info["source"] = form.nlp()
+        solver = ca.nlpsol("approach", "ipopt", info["source"], o)
         info["build"] = time.perf_counter() - t0
         return solver, form, info
     cc = compiler()
@@ -441,7 +454,7 @@ def build_solver(mb: Multibody, problem: PlanProblem, st: Structure, *, compile:
             os.replace(part, lib)
         info["compiled"] = True
     solver = ca.nlpsol("approach", "ipopt", str(lib), o)
-    info["library"] = str(lib)
+    info["library"] = info["source"] = str(lib)
     info["build"] = time.perf_counter() - t0
     return solver, form, info
 
@@ -515,7 +528,7 @@ def _lv_scales(form: Formulation, problem: PlanProblem) -> np.ndarray:
 def _bounds(form: Formulation, problem: PlanProblem) -> tuple[np.ndarray, ...]:
     st, robot, lim, init = form.st, problem.robot, problem.limits, problem.initial
     nv, N, n, d = form.nv, st.N, form.n, st.d
-    R = len(form.rate_taus)
+    R, Ra = len(form.rate_taus), len(form.angle_taus)
     inf = np.inf
     lq, uq = np.full((nv, N + 1), -inf), np.full((nv, N + 1), inf)
     lq[:, 0] = uq[:, 0] = init.q
@@ -550,7 +563,9 @@ def _bounds(form: Formulation, problem: PlanProblem) -> tuple[np.ndarray, ...]:
         return -k * g.tolerance, k * g.tolerance
 
     if not st.least_violation:
-        lg["joint_angle"], ug["joint_angle"] = np.tile(qlo, (1, d * N)), np.tile(qhi, (1, d * N))
+        lg["joint_angle"], ug["joint_angle"] = np.tile(qlo, (1, Ra * N)), np.tile(qhi, (1, Ra * N))
+        lq[3:, 1:], uq[3:, 1:] = np.tile(qlo, (1, N)), np.tile(qhi, (1, N))
+        lv[3:, 1:], uv[3:, 1:] = np.tile(-rate, (1, N)), np.tile(rate, (1, N))
         lg["joint_rate"], ug["joint_rate"] = np.tile(-rate, (1, R * N)), np.tile(rate, (1, R * N))
         lg["contact_position"] = ug["contact_position"] = 0.0
         lg["contact_velocity"] = ug["contact_velocity"] = 0.0
@@ -560,7 +575,7 @@ def _bounds(form: Formulation, problem: PlanProblem) -> tuple[np.ndarray, ...]:
     else:
         tlf = np.where(np.isfinite(tl), tl, inf)[:, None]
         pairs = {"torque": (np.tile(-tlf, (1, N)), np.tile(tlf, (1, N))),
-                 "joint_angle": (np.tile(qlo, (1, d * N)), np.tile(qhi, (1, d * N))),
+                 "joint_angle": (np.tile(qlo, (1, Ra * N)), np.tile(qhi, (1, Ra * N))),
                  "joint_rate": (np.tile(-rate, (1, R * N)), np.tile(rate, (1, R * N)))}
         if "contact_position_hi" in form.g.shapes:
             pairs.update({"contact_position": (0.0, 0.0), "contact_velocity": (0.0, 0.0)})
@@ -688,16 +703,28 @@ class ApproachSolver:
     """
 
     def __init__(self, mb: Multibody, problem: PlanProblem, *, compile: bool | None = None, hessian: str = "exact",
-                 d: int = 3, flags: str = "-O1", **structure):
+                 d: int = 3, flags: str = "-O1", fast: bool = True, **structure):
         self.mb, self.compile, self.hessian, self.flags, self.d = mb, compile, hessian, flags, d
         if compile is None:
             self.compile = problem.solver.compile
+        self._structure_kw = structure
         self.st = structure_of(problem, d=d, **structure)
         s = problem.solver
         self._opts = {"ipopt.max_iter": s.stage2_max_iter, "ipopt.tol": max(s.tol, 1e-8)}
+        first = dict(self._opts, **FAST_OPTIONS) if fast else self._opts
         self.solver, self.form, self.build_info = build_solver(mb, problem, self.st, compile=self.compile,
-                                                               flags=flags, hessian=hessian, opts=self._opts)
+                                                               flags=flags, hessian=hessian, opts=first)
+        self._robust = None if fast else self.solver
         self._lv: dict = {}
+
+    def _robust_solver(self) -> ca.Function:
+        """The same NLP with Ipopt's adaptive barrier and gradient scaling (IPOPT_OPTIONS)."""
+        if self._robust is None:
+            o = dict(IPOPT_OPTIONS, **self._opts)
+            if self.hessian != "exact":
+                o["ipopt.hessian_approximation"] = "limited-memory"
+            self._robust = ca.nlpsol("approach", "ipopt", self.build_info["source"], o)
+        return self._robust
 
     def _lv_solver(self, problem, mode: str):
         if mode not in self._lv:
@@ -710,7 +737,7 @@ class ApproachSolver:
               least_violation_on_failure: bool = True) -> ApproachResult:
         """Solve the approach OCP of ``problem`` warm-started from the stage-1 ``pose`` (.q, .s or (q, s))."""
         t0 = time.perf_counter()
-        if structure_of(problem, d=self.d) != self.st:
+        if structure_of(problem, d=self.d, **self._structure_kw) != self.st:
             raise ApproachError("this solver was built for another problem structure (N, horizon type, guidelines)")
         q_pose, s_pose = _pose_of(pose, problem)
         hz = problem.horizon
@@ -721,14 +748,20 @@ class ApproachSolver:
         lbx, ubx, lbg, ubg = _bounds(form, problem)
         guess = np.clip(guess, lbx, ubx)
         ts = time.perf_counter()
-        sol = self.solver(x0=guess, p=pv, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        solver = self.solver
+        sol = solver(x0=guess, p=pv, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        retried = solver.stats()["return_status"] not in _STATUS_OK and self._robust is not self.solver
+        if retried:
+            solver = self._robust_solver()
+            sol = solver(x0=guess, p=pv, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         t_solve = time.perf_counter() - ts
-        stats = self.solver.stats()
+        stats = solver.stats()
         ipopt_status = stats["return_status"]
         x = np.array(sol["x"]).ravel()
         res = self._result(problem, form, x, pv, stats, float(sol["f"]))
         res.timings = {"build": self.build_info["build"], "cached": self.build_info["cached"],
                        "solve": t_solve, "prepare": ts - t0}
+        res.retried_with_adaptive_barrier = retried
         ok = ipopt_status in _STATUS_OK
         if ok:
             res.update(success=True, status=0, message=f"approach solved ({ipopt_status}, {res.iterations} iterations)",
