@@ -442,7 +442,8 @@ def starting_points(problem: PlanProblem, mb: Multibody) -> list[tuple[str, dict
     """Elbow up / elbow down (q_2..q_n = +-90 deg) x the base attitude offsets of ``solver.base_starts_deg``.
 
     Joint 1 is turned so that the contact point points from joint 1 towards the target,
-    with s at the CoP clipped into the contact segment.
+    with s at the CoP clipped into the contact segment. All starts are computed at once
+    (kinematics Functions mapped over the starts: one call per step instead of one per start).
     """
     robot, n = problem.robot, problem.robot.n
     q0 = np.asarray(problem.initial.q, dtype=float)
@@ -452,30 +453,44 @@ def starting_points(problem: PlanProblem, mb: Multibody) -> list[tuple[str, dict
     if problem.base.position == "box":
         xy = np.clip(xy, [b[0] for b in problem.base.box], [b[1] for b in problem.base.box])
     tgt = np.asarray(problem.target.point_at(contact_time(problem)))
-    cmt = cm_target(problem, mb) if problem.base.position == "cm" else None
-    out = []
+    on_cm = problem.base.position == "cm"
+    cmt = cm_target(problem, mb).reshape(2, 1) if on_cm else None
     elbows = (("elbow up", 1.0), ("elbow down", -1.0)) if n > 1 else (("single link", 1.0),)
+    labels, cols = [], []
     for label, sign in elbows:
         for off in problem.solver.base_starts_deg:
-            th = q0[2] + math.radians(off)
             qj = np.zeros(n)
             qj[1:] = sign * math.pi / 2
             qj = np.clip(qj, np.asarray(lim.q_min) + 1e-6, np.asarray(lim.q_max) - 1e-6)
-            q = np.concatenate([xy, [th], qj])
-            if problem.base.position == "cm":
-                q[0:2] += cmt - np.array(mb.system_cm(q)).ravel()
-            r, _, _ = mb.point(n)(q, [s0, 0.0])
-            j1 = np.array(mb.fk(q)[0]).reshape(2, n, order="F")[:, 0]
-            r = np.array(r).ravel()
-            want = math.atan2(*(tgt - j1)[::-1])
-            have = math.atan2(*(r - j1)[::-1])
-            q1 = math.atan2(math.sin(qj[0] + want - have), math.cos(qj[0] + want - have))
-            qj[0] = float(np.clip(q1, lim.q_min[0] + 1e-6, lim.q_max[0] - 1e-6))
-            if problem.base.position == "cm":  # joint 1's turn moved the CM: put it back
-                q[3:] = qj
-                q[0:2] += cmt - np.array(mb.system_cm(q)).ravel()
-            out.append((f"{label}, base {off:+g} deg", dict(base_xy=q[0:2].copy(), theta_b=th, qj=qj, s=s0)))
-    return out
+            labels.append(f"{label}, base {off:+g} deg")
+            cols.append(np.concatenate([xy, [q0[2] + math.radians(off)], qj]))
+    Q = np.column_stack(cols)  # one start per column, README q ordering down the rows
+    cm_fn, tip_fn, j1_fn = _start_functions(mb, n, Q.shape[1])
+    if on_cm:
+        Q[0:2] += cmt - np.array(cm_fn(Q))
+    r = np.array(tip_fn(Q, [s0, 0.0])[0])
+    j1 = np.array(j1_fn(Q, list(robot.base.mount))[0])  # joint 1: the base point at the mount
+    want = np.arctan2(tgt[1] - j1[1], tgt[0] - j1[0])
+    have = np.arctan2(r[1] - j1[1], r[0] - j1[0])
+    turn = Q[3] + want - have
+    Q[3] = np.clip(np.arctan2(np.sin(turn), np.cos(turn)), lim.q_min[0] + 1e-6, lim.q_max[0] - 1e-6)
+    if on_cm:  # joint 1's turn moved the CM: put it back
+        Q[0:2] += cmt - np.array(cm_fn(Q))
+    return [(label, dict(base_xy=Q[0:2, k].copy(), theta_b=float(Q[2, k]), qj=Q[3:, k].copy(), s=s0))
+            for k, label in enumerate(labels)]
+
+
+_START_FNS: dict = {}
+
+
+def _start_functions(mb: Multibody, n: int, k: int) -> tuple[ca.Function, ca.Function, ca.Function]:
+    """system_cm, point(n) and point(0) of ``mb`` mapped over k configurations (cached)."""
+    key = (id(mb), k)
+    if key not in _START_FNS:
+        _START_FNS[key] = (mb, mb.system_cm.map(k),
+                           mb.point(n).map(k, [False, True], [False, False, False], {}),
+                           mb.point(0).map(k, [False, True], [False, False, False], {}))
+    return _START_FNS[key][1:]
 
 
 def _solve_once(problem, nlp, x0, bounds):
