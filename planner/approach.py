@@ -75,7 +75,7 @@ FAST_OPTIONS = {"ipopt.mu_strategy": "monotone", "ipopt.mu_init": 1e-4, "ipopt.n
 #: The NLP bounds joint rates at check points inside each interval (stages and midpoints); the
 #: polynomial can bulge between them by a small fraction of the limit when the limit is active,
 #: so the NLP holds the rates this fraction below the limit (re-simulation verifies the result).
-RATE_MARGIN = 1e-4
+RATE_MARGIN = 1e-3
 #: Hard guidelines are imposed this fraction inside their tolerance band, so that the independent
 #: check (re-simulated state, fresh Functions) meets the tolerance itself, not tolerance + round-off.
 GUIDELINE_MARGIN = 1e-3
@@ -221,7 +221,9 @@ def _limit_groups(robot, contact: bool) -> list[str]:
 
 
 def _act_name(robot, i: int) -> str:
-    return ["x_b", "y_b", "wheel"][i] if i < 3 else robot.links[i - 3].name
+    if i < 3:
+        return ["thrust_x", "thrust_y", "base_torque" if robot.base.actuation == "thrusters" else "wheel"][i]
+    return robot.links[i - 3].name
 
 
 class Formulation:
@@ -825,7 +827,7 @@ class ApproachSolver:
         p0, L0 = (np.array(z).ravel() for z in mb.momentum(q[:, 0], v[:, 0]))
         pT, LT = (np.array(z).ravel() for z in mb.momentum(q[:, -1], v[:, -1]))
         wheel = 0.0
-        if 2 in robot.actuated:  # the wheel takes -int tau_w dt of angular momentum
+        if robot.base.actuation == "reaction_wheel":  # the wheel takes -int tau_w dt of angular momentum
             wheel = -float(np.sum(tau[robot.actuated.index(2)]) * T / N)
         q_names = ["x_b", "y_b", "theta_b"] + [f"q_{l.name}" for l in robot.links]
         gl = _gl.evaluate(problem, q[:, -1], s, mb)

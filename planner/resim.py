@@ -44,7 +44,7 @@ class ResimResult(OptimizeResult):
     (nv x len(t)), qT, vT (simulated terminal state), contact_point (m), contact_error (m, norm),
     pose_error_deg (max over theta_b and the joints, deg), base_position_error (m),
     contact_velocity_error (m/s), momentum_error (relative, linear), angular_momentum_error
-    (relative, robot + wheel), limit_excess {name: largest excess (SI), <= 0 when respected},
+    (relative, robot + wheel; NaN with thrusters), limit_excess {name: largest excess (SI), <= 0 when respected},
     guidelines (name -> GuidelineReport at the simulated contact), nfev, timings.
     """
 
@@ -119,22 +119,29 @@ def resimulate(mb: Multibody, problem: PlanProblem, plan, *, rtol: float = 1e-10
     want = -tg.approach_speed * np.array(tg.normal)
 
     # Momentum: linear is conserved exactly (no external force); the wheel takes -int tau_w dt of
-    # angular momentum, so robot + wheel is conserved.
+    # angular momentum, so robot + wheel is conserved. Thrusters change the linear momentum by
+    # int F dt (exactly, F piecewise constant); their angular momentum is not checked (NaN).
     mom = mb.momentum.map(t.size)
     p, L = (np.array(z) for z in mom(q, v))
+    idx = np.clip(np.searchsorted(tk, t, side="right") - 1, 0, tau.shape[1] - 1)
+
+    def integral(u):  # exact integral of a piecewise-constant input from 0 to each t
+        cum = np.concatenate([[0.0], np.cumsum(u * np.diff(tk))])
+        return cum[idx] + u[idx] * (t - tk[idx])
+
     wheel = np.zeros_like(t)
-    if 2 in robot.actuated:
-        tw = tau[robot.actuated.index(2)]
-        idx = np.clip(np.searchsorted(tk, t, side="right") - 1, 0, len(tw) - 1)
-        # exact integral of the piecewise-constant wheel torque up to each t
-        cum = np.concatenate([[0.0], np.cumsum(tw * np.diff(tk))])
-        wheel = -(cum[idx] + tw[idx] * (t - tk[idx]))
+    if robot.base.actuation == "reaction_wheel":
+        wheel = -integral(tau[robot.actuated.index(2)])
+    elif robot.base.actuation == "thrusters":
+        p = p - np.vstack([integral(tau[0]), integral(tau[1])])
     Ltot = L.ravel() + wheel
     sc_lin, sc_ang = (np.array(z).ravel() for z in _body_momentum_scales(mb).map(t.size)(q, v))
     lin_scale = max(float(np.max(sc_lin)), 1e-300)
     ang_scale = max(float(np.max(sc_ang)), 1e-300)
     p_err = float(np.max(np.linalg.norm(p - p[:, :1], axis=0))) / lin_scale
     L_err = float(np.max(np.abs(Ltot - Ltot[0]))) / ang_scale
+    if robot.base.actuation == "thrusters":
+        L_err = float("nan")
 
     lim = problem.limits
     excess = {}

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from dynamics import Multibody
-from planner.approach import ApproachError, ApproachResult, ApproachSolver, plan_approach
+from planner.approach import RATE_MARGIN, ApproachError, ApproachResult, ApproachSolver, plan_approach
 from planner.pose import solve_pose
 from planner.problem import Horizon, problem_from_file, replace
 from planner.resim import resimulate
@@ -124,7 +124,7 @@ def test_tight_limits_are_active(table1_plan):
     """The limits test above can fail: here torque and rate limits are reached."""
     problem, mb, pose, res, sim = solved("tight_limits", table1_plan)
     assert np.max(np.abs(res.tau)) > 0.5 * (1 - 1e-3)
-    assert np.max(np.abs(sim.v[3:])) > math.radians(10) * (1 - 1e-3)
+    assert np.max(np.abs(sim.v[3:])) > math.radians(10) * (1 - 2 * RATE_MARGIN)
 
 
 def test_free_final_time(table1_plan):
@@ -216,3 +216,61 @@ def test_structure_mismatch_is_rejected(table1_plan):
     other = replace(problem, horizon=Horizon(8.0, 8.0, 20))
     with pytest.raises(ApproachError, match="another problem structure"):
         solver.solve(other, (np.zeros(5), 0.7))
+
+
+# ---------------------------------------------------------------------- other robots
+_LINKS = [dict(mass=30, inertia=3.33, cm=0.3, joint_distance=1.0, length=1.0, torque_limit=50, rate_limit_deg=30),
+          dict(mass=20, inertia=2.5, cm=0.3, joint_distance=0.8, length=0.8, torque_limit=50, rate_limit_deg=30),
+          dict(mass=10, inertia=0.8, cm=0.25, joint_distance=0.6, length=0.6, torque_limit=20, rate_limit_deg=30)]
+ROBOTS = {
+    # name: (links, base actuation extras, initial joint angles (deg), impact pose joint angles (deg))
+    "one_link_wheel": ([_LINKS[1]], {"actuation": "reaction_wheel"}, [30.0], [80.0]),
+    "three_links_free_base": (_LINKS, {"actuation": "free"}, [30.0, 40.0, 30.0], [20.0, 90.0, -90.0]),
+    "one_link_thrusters": ([_LINKS[1]], {"actuation": "thrusters", "thrust_limit": 5.0}, [30.0], [80.0]),
+}
+
+
+def _robot_problem(tmp_path, name):
+    """A problem whose target is where the chosen pose puts the last link's CoP (CM where momentum
+    conservation keeps it), with a normal impact; the pose is the warm start."""
+    import yaml  # noqa: PLC0415
+
+    links, base, q0, qp = ROBOTS[name]
+    n = len(links)
+    doc = {"robot": {"name": name, "base": {"mass": 300, "inertia": 50, "mount": [0.5, 0.0], **base},
+                     "links": links},
+           "initial": {"q_deg": q0},
+           "target": {"point": [0.0, 0.0], "normal": [1.0, 0.0], "approach_speed": 0.05},
+           "impact": {"impulse": 1.0},
+           "guidelines": {"normal_impact": {"tolerance_deg": 0.01, "hard": True},
+                          "cop": {"tolerance": 1e-3, "hard": False}},
+           "horizon": {"time": 8.0, "intervals": 40}}
+    if n > 1:
+        doc["guidelines"]["normal_links"] = {"tolerance_deg": 0.01, "hard": True}
+    path = tmp_path / f"{name}.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    problem = problem_from_file(path)
+    mb = Multibody(problem.robot)
+    c0 = np.array(mb.system_cm(problem.initial.q)).ravel()
+    q = np.concatenate([[0.0, 0.0, 0.0], np.radians(qp)])
+    q[:2] += c0 - np.array(mb.system_cm(q)).ravel()
+    s = problem.robot.links[-1].l_cop
+    r = np.array(mb.point(n)(q, [s, 0.0])[0]).ravel()
+    th = float(np.sum(q[2:]))
+    tg = dataclasses.replace(problem.target, point=tuple(r), normal=(math.sin(th), -math.cos(th)))
+    return replace(problem, target=tg), mb, (q, s)
+
+
+@pytest.mark.parametrize("name", list(ROBOTS))
+def test_other_robots(name, tmp_path):
+    problem, mb, pose = _robot_problem(tmp_path, name)
+    res = ApproachSolver(mb, problem, compile=False).solve(problem, pose)
+    assert res.success, res.message
+    sim = resimulate(mb, problem, res)
+    assert sim.contact_error < 1e-6 and sim.pose_error_deg < 1e-4
+    assert sim.momentum_error <= 1e-8  # with thrusters: p(t) - p0 = int F dt
+    if problem.robot.base.actuation != "thrusters":
+        assert sim.angular_momentum_error <= 1e-8
+    assert all(v <= 1e-6 for v in sim.limit_excess.values()), sim.limit_excess
+    assert all(g.met for g in sim.guidelines.values() if g.hard)
+    assert len(res.tau_names) == len(problem.robot.actuated)
