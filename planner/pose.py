@@ -190,7 +190,7 @@ def naive_impact_terms(problem: PlanProblem, q, s, P) -> dict:
 
 
 def build_nlp(problem: PlanProblem, mb: Multibody | None = None, *, compile: bool | None = None,
-              formulation: str = "exact") -> PoseNLP:
+              formulation: str = "exact", stacked: bool = True) -> PoseNLP:
     """The stage-1 NLP for ``problem``'s robot and joint modes (in-memory and on-disk cached).
 
     Parameters
@@ -200,12 +200,16 @@ def build_nlp(problem: PlanProblem, mb: Multibody | None = None, *, compile: boo
     formulation : {"exact", "naive"}
         ``exact``: Multibody.impact (LDL^T solve) called on the symbols. ``naive``: the
         benchmark baseline, :func:`naive_impact_terms` (M inverted symbolically).
+    stacked : bool
+        Exact formulation only: also build the K-start stacked elastic NLP (``batch``) that
+        :func:`solve_pose` solves first. False: single-start NLP only (one solve per start,
+        as the naive formulation always does; kept for benchmarks and comparisons).
     """
     compile = problem.solver.compile if compile is None else compile
     if formulation not in ("exact", "naive"):
         raise PoseError(f"formulation must be exact or naive, got {formulation!r}")
     # Ipopt options are part of the in-memory key; the compiled code (on disk) does not depend on them.
-    n_starts = _n_starts(problem) if formulation == "exact" else 0
+    n_starts = _n_starts(problem) if formulation == "exact" and stacked else 0
     key = _structure_key(problem) + (compile, formulation, problem.solver.max_iter, problem.solver.tol, n_starts)
     if key in _MEMORY:
         nlp = _MEMORY[key]
@@ -618,8 +622,11 @@ def _best_of_batch(problem, mb, runs, timings, start_log):
 
 
 def solve_pose(problem: PlanProblem, mb: Multibody | None = None, *, compile: bool | None = None,
-               formulation: str = "exact") -> PoseResult:
+               formulation: str = "exact", stacked: bool = True) -> PoseResult:
     """Solve stage 1 from every starting point; the best pose, with the runner-up attached.
+
+    The exact formulation solves all starts in one stacked elastic NLP (module docstring),
+    unless ``stacked`` is False; the naive one always solves one start at a time.
 
     Returns
     -------
@@ -629,7 +636,7 @@ def solve_pose(problem: PlanProblem, mb: Multibody | None = None, *, compile: bo
         their slacks opened), 2 when the solver failed everywhere.
     """
     mb = mb if mb is not None else _mb_for(problem)
-    nlp = build_nlp(problem, mb, compile=compile, formulation=formulation)
+    nlp = build_nlp(problem, mb, compile=compile, formulation=formulation, stacked=stacked)
     timings = {"build": nlp.build_time, "solve": 0.0, "cache_hit": nlp.cache_hit, "compiled": nlp.compiled}
     starts = starting_points(problem, mb)
     cm = cm_target(problem, mb)
