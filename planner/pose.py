@@ -32,7 +32,8 @@ Because one infeasible copy would make Ipopt declare the whole stack infeasible,
 stacked pass is *elastic*: every hard guideline and the geometric constraints get an
 l1-penalised slack (weight :data:`ELASTIC_WEIGHT`, an exact penalty), so each copy either
 reaches a pose with zero slacks (a solution of the hard problem) or its least violation.
-Every copy's pose is then re-verified independently exactly as a single-start solve's.
+The candidate copies are then re-verified independently exactly as a single-start
+solve's, in order of objective, until the best and the runner-up are found.
 If the stacked solve does not converge, the per-start solves run as before; the
 least-violation re-solves for infeasible problems stay per start. The ``naive``
 formulation (the benchmark baseline) is always one hard solve per start.
