@@ -54,6 +54,7 @@ from planner.approach import ApproachSolver  # noqa: E402
 from planner.problem import Horizon, problem_from_file, replace  # noqa: E402
 
 try:  # stage 1 belongs to the other half of the planner
+    from planner import pose as pose_mod  # noqa: E402
     from planner.pose import build_nlp, solve_pose  # noqa: E402
 except ImportError as exc:  # pragma: no cover - reported in the table
     solve_pose, build_nlp, STAGE1_MISSING = None, None, str(exc)
@@ -122,12 +123,28 @@ def main(argv=None) -> int:
           f"{' '.join(f'{x:.2f}' for x in os.getloadavg())}, python {platform.python_version()}")
 
     rows = []
+    stage1_naive = None
     if solve_pose is not None:
-        cold1, cached1 = _cold_and_cached(lambda: build_nlp(problem, mb, compile=True))
+        def stage1_build(**kw):  # planner.pose also keeps built NLPs in memory: time the disk path
+            getattr(pose_mod, "_MEMORY", {}).clear()
+            return build_nlp(problem, mb, **kw)
+
+        cold1, cached1 = _cold_and_cached(lambda: stage1_build(compile=True))
         solve_pose(problem, mb)
         w, c, pose = _timed(lambda: solve_pose(problem, mb), args.repeat)
         rows.append(("stage 1 pose (all starts)", w, c, pose.timings.get("solve", float("nan")),
                      pose.get("iterations_total", pose.iterations), pose.ipopt_status, cold1, cached1))
+        try:  # stage 1's own naive baseline (planner.pose's formulation="naive"), when it has one
+            solve_pose(problem, mb, compile=False, formulation="naive")
+            wn, cn, pn = _timed(lambda: solve_pose(problem, mb, compile=False, formulation="naive"), args.repeat)
+            t0 = time.perf_counter()
+            stage1_build(compile=False, formulation="naive")
+            bn = time.perf_counter() - t0
+            rows.append(("stage 1 naive (inv(M), interpreted)", wn, cn, pn.timings.get("solve", float("nan")),
+                         pn.get("iterations_total", pn.iterations), pn.ipopt_status, bn, float("nan")))
+            stage1_naive = wn
+        except (TypeError, ValueError) as exc:  # reported; the stage-2 rows still run
+            print(f"  stage 1 naive baseline unavailable: {exc}")
         print(f"  stage 1: {pose.message}")
     else:
         pose = None
@@ -160,7 +177,12 @@ def main(argv=None) -> int:
     print(head)
     print("  " + "-" * (len(head) - 2))
     for label, w, c, ip, it, stt, cold, cached in rows:
-        ratio = f"{naive['wall'] / w:9.1f}" if naive and label.startswith("stage 2") else f"{'':>9}"
+        if label.startswith("stage 2") and naive:
+            ratio = f"{naive['wall'] / w:9.1f}"
+        elif label.startswith("stage 1") and stage1_naive:
+            ratio = f"{stage1_naive / w:9.1f}"
+        else:
+            ratio = f"{'':>9}"
         print(f"  {label:<42}{1e3 * w:>15.1f}{1e3 * c:>14.1f}{1e3 * ip:>10.1f}{it:>6d}{ratio}"
               f"{cold:>13.2f}{cached:>10.3f}  {stt}")
     print()
@@ -174,7 +196,10 @@ def main(argv=None) -> int:
     print(f"; cold build < 10 s: {'met' if cold_ex < 10 else 'NOT met'} ({cold_ex:.1f} s)")
     if solve_pose is not None:
         s1 = rows[0]
-        print(f"  stage 1 median < 20 ms: {'met' if s1[1] < 0.02 else 'NOT met'} ({1e3 * s1[1]:.1f} ms wall)")
+        print(f"  stage 1 median < 20 ms: {'met' if s1[1] < 0.02 else 'NOT met'} ({1e3 * s1[1]:.1f} ms wall)"
+              + (f", {stage1_naive / s1[1]:.1f}x its naive baseline" if stage1_naive else ""))
+    print("  (x naive: the naive row of the same stage divided by the row; cold build: empty cache directory;\n"
+          "   the naive rows build an interpreted graph, their build time is in the cold column)")
     return 0
 
 

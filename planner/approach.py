@@ -27,8 +27,10 @@ and the next node is the last stage (c_d = 1). A re-simulation of the
 piecewise-constant torques with scipy's solve_ivp on the explicit forward
 dynamics (planner/resim.py) checks the result independently.
 
-The NLP is an MX graph over one SX interval Function mapped N times, so the
-generated C code stays small whatever N; it is compiled once and cached on disk
+The NLP is an MX graph over one SX stage Function (the implicit dynamics residual)
+mapped N d times, the stage states being sparse linear maps of the node states and
+stage accelerations, so the generated C code stays small whatever N (a flat SX graph
+of the same NLP generates 40 MB of C for N = 30); it is compiled once and cached on disk
 by a hash of the model (robot, structure, and the source of the modules that
 build the graph). Every number of the problem (initial state, target, speed,
 horizon, limits, weights, tolerances) is a parameter or a bound, so one compiled
