@@ -611,6 +611,8 @@ def initial_guess(mb: Multibody, problem: PlanProblem, form: Formulation, q_pose
     p0 = np.array(mb.momentum(q0, v0)[0]).ravel()
     c0 = np.array(mb.system_cm(q0)).ravel()
     qf = q_pose.copy()
+    # The base attitude has no limits: turn the short way to the stage-1 attitude.
+    qf[2] = q0[2] + math.remainder(qf[2] - q0[2], 2.0 * math.pi)
 
     def q_at(t):
         u = np.clip(t / T, 0.0, 1.0)
