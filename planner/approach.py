@@ -557,8 +557,6 @@ def _bounds(form: Formulation, problem: PlanProblem) -> tuple[np.ndarray, ...]:
     lg, ug = {}, {}
     for k in ("dynamics", "continuity_q", "continuity_v"):
         lg[k], ug[k] = 0.0, 0.0
-    sizes = _guideline_sizes(robot)
-
     def gl_bounds(name):
         g = problem.guidelines[name]
         k = 1.0 - GUIDELINE_MARGIN if g.hard else 1.0
