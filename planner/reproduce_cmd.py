@@ -16,7 +16,17 @@ from dynamics.errors import ConfigError
 
 from .config import ProblemFile
 
-DEFAULT_PROBLEMS = Path(__file__).resolve().parents[1] / "problems" / "paper"
+#: Where the figure files live: ./problems/paper when run from a checkout (the
+#: usual case, and the only one after a non-editable install), else beside the source.
+_SOURCE_PROBLEMS = Path(__file__).resolve().parents[1] / "problems" / "paper"
+
+
+def default_problems() -> Path:
+    here = Path("problems") / "paper"
+    return here if here.is_dir() else _SOURCE_PROBLEMS
+
+
+DEFAULT_PROBLEMS = _SOURCE_PROBLEMS
 
 
 def add_arguments(p) -> None:
@@ -24,7 +34,7 @@ def add_arguments(p) -> None:
     p.add_argument("--only", default=None,
                    help="comma-separated figure ids to make (table1, fig4, fig5, fig6, fig10a, fig10b, fig10c, "
                         "fig11, fig12); default all")
-    p.add_argument("--problems", default=None, help=f"directory of figure problem files (default {DEFAULT_PROBLEMS})")
+    p.add_argument("--problems", default=None, help=f"directory of figure problem files (default problems/paper/ of the current directory, else of the source tree)")
     p.add_argument("--values", default=None, metavar="FILE",
                    help="also write every key number (SI) to FILE as CSV: figure, key, value")
 
@@ -47,7 +57,7 @@ def _problem_files(directory: Path) -> dict[str, ProblemFile]:
 def run(args) -> int:
     from .paper import FIGURE_IDS, generate
 
-    directory = Path(args.problems) if args.problems else DEFAULT_PROBLEMS
+    directory = Path(args.problems) if args.problems else default_problems()
     wanted = list(FIGURE_IDS)
     if args.only is not None:
         wanted = [w.strip() for w in args.only.split(",") if w.strip()]
