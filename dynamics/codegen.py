@@ -61,13 +61,36 @@ def compile_functions(functions: list[ca.Function], tag: str, *, flags: str = "-
         digest = hashlib.sha256(src.read_bytes() + flags.encode()).hexdigest()[:16]
         lib = cache_dir() / f"{tag}_{digest}.so"
         if not lib.exists():
-            part = lib.with_suffix(f".{os.getpid()}.part")
-            cmd = [cc, "-shared", "-fPIC", *flags.split(), str(src), "-o", str(part), "-lm"]
-            res = subprocess.run(cmd, capture_output=True, text=True)
-            if res.returncode != 0:
-                raise CompileError(f"C compiler failed on {src.name}: {res.stderr.strip().splitlines()[-1:]}")
-            os.replace(part, lib)
+            build_library(src, lib, flags=flags)
     return {f.name(): ca.external(f.name(), str(lib)) for f in functions}
+
+
+def build_library(src: Path, lib: Path, *, flags: str = "-O2") -> None:
+    """Compile the C file ``src`` into the shared library ``lib``.
+
+    The library is written under a temporary name and moved into place, so a
+    concurrent run never loads a half-written file.
+    """
+    cc = compiler()
+    if cc is None:
+        raise CompileError("no C compiler found (set CC, or install gcc) to compile CasADi functions")
+    part = lib.with_suffix(f".{os.getpid()}.part")
+    cmd = [cc, "-shared", "-fPIC", *flags.split(), str(src), "-o", str(part), "-lm"]
+    res = subprocess.run(cmd, capture_output=True, text=True)
+    if res.returncode != 0:
+        raise CompileError(f"C compiler failed on {src.name}: {res.stderr.strip().splitlines()[-1:]}")
+    os.replace(part, lib)
+
+
+def generate_nlp_source(solver: ca.Function, directory: Path, name: str) -> Path:
+    """Write the C code of an nlpsol's NLP functions into ``directory``; returns the file."""
+    cwd = os.getcwd()
+    try:
+        os.chdir(directory)  # generate_dependencies writes into the working directory
+        solver.generate_dependencies(f"{name}.c")
+    finally:
+        os.chdir(cwd)
+    return Path(directory) / f"{name}.c"
 
 
 def compile_function(f: ca.Function, tag: str | None = None, *, flags: str = "-O2") -> ca.Function:

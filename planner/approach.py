@@ -45,8 +45,6 @@ from __future__ import annotations
 
 import hashlib
 import math
-import os
-import subprocess
 import tempfile
 import time
 from dataclasses import dataclass
@@ -56,7 +54,7 @@ import casadi as ca
 import numpy as np
 from scipy.optimize import OptimizeResult
 
-from dynamics.codegen import CompileError, cache_dir, compiler
+from dynamics.codegen import CompileError, build_library, cache_dir, compiler, generate_nlp_source
 from dynamics.errors import PreimpactError
 from dynamics.multibody import Multibody
 
@@ -443,19 +441,8 @@ def build_solver(mb: Multibody, problem: PlanProblem, st: Structure, *, compile:
     else:
         raw = ca.nlpsol("approach", "ipopt", form.nlp(), o)
         with tempfile.TemporaryDirectory() as tmp:
-            src = Path(tmp) / f"approach_{key}.c"
-            cwd = os.getcwd()
-            try:
-                os.chdir(tmp)  # generate_dependencies writes into the working directory
-                raw.generate_dependencies(src.name)
-            finally:
-                os.chdir(cwd)
-            part = lib.with_suffix(f".{os.getpid()}.part")
-            cmd = [cc, "-shared", "-fPIC", *flags.split(), str(src), "-o", str(part), "-lm"]
-            out = subprocess.run(cmd, capture_output=True, text=True)
-            if out.returncode != 0:
-                raise CompileError(f"C compiler failed on {src.name}: {out.stderr.strip().splitlines()[-1:]}")
-            os.replace(part, lib)
+            src = generate_nlp_source(raw, Path(tmp), f"approach_{key}")
+            build_library(src, lib, flags=flags)
         info["compiled"] = True
     solver = ca.nlpsol("approach", "ipopt", str(lib), o)
     info["library"] = info["source"] = str(lib)

@@ -43,8 +43,6 @@ from __future__ import annotations
 
 import hashlib
 import math
-import os
-import subprocess
 import tempfile
 import time
 from dataclasses import dataclass
@@ -53,7 +51,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from dynamics.codegen import CompileError, cache_dir, compiler
+from dynamics.codegen import CompileError, build_library, cache_dir, compiler, generate_nlp_source
 from dynamics.errors import PreimpactError
 from dynamics.kinematics import body_origins, body_point
 from dynamics.multibody import Multibody
@@ -333,23 +331,12 @@ def _compiled(solver: ca.Function, opts: dict, prefix: str = "pose_nlp") -> tupl
     if cc is None:
         raise CompileError("no C compiler found (set CC, or install gcc); or set solver.compile: false")
     with tempfile.TemporaryDirectory() as tmp:
-        src = Path(tmp) / f"{prefix}.c"
-        cwd = os.getcwd()
-        try:
-            os.chdir(tmp)
-            solver.generate_dependencies(f"{prefix}.c")
-        finally:
-            os.chdir(cwd)
+        src = generate_nlp_source(solver, Path(tmp), prefix)
         digest = hashlib.sha256(src.read_bytes()).hexdigest()[:16]
         lib = cache_dir() / f"{prefix}_{digest}.so"
         hit = lib.exists()
         if not hit:
-            part = lib.with_suffix(f".{os.getpid()}.part")
-            cmd = [cc, "-shared", "-fPIC", "-O1", str(src), "-o", str(part), "-lm"]
-            out = subprocess.run(cmd, capture_output=True, text=True)
-            if out.returncode != 0:
-                raise CompileError(f"C compiler failed on the pose NLP: {out.stderr.strip().splitlines()[-1:]}")
-            os.replace(part, lib)
+            build_library(src, lib, flags="-O1")
     return ca.nlpsol(prefix, "ipopt", str(lib), opts), hit
 
 

@@ -19,14 +19,14 @@ from scipy.optimize import OptimizeResult
 STATUS_OK, STATUS_INFEASIBLE, STATUS_FAILED = 0, 1, 2
 
 
-def _jsonable(x):
+def jsonable(x):
     """Numbers, arrays and nested containers as plain JSON types (inf/nan as strings)."""
     if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
+        return {str(k): jsonable(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
+        return [jsonable(v) for v in x]
     if isinstance(x, np.ndarray):
-        return _jsonable(x.tolist())
+        return jsonable(x.tolist())
     if isinstance(x, (np.floating, float)):
         x = float(x)
         return x if math.isfinite(x) else str(x)
@@ -105,7 +105,7 @@ class PoseResult(OptimizeResult):
             alternatives=list(self.get("alternatives", [])),
             starts=list(self.get("starts", [])),
         )
-        return _jsonable(d)
+        return jsonable(d)
 
 
 class PlanResult(OptimizeResult):
@@ -138,7 +138,7 @@ class PlanResult(OptimizeResult):
                  stage1_runner_up=self.pose.runner_up.summary_dict() if self.pose.get("runner_up") else None)
         d["stage2"] = approach_dict(self.approach) if self.approach is not None else None
         d["verification"] = self.get("verification")
-        return _jsonable(d)
+        return jsonable(d)
 
     def to_json(self) -> str:
         return json.dumps(self.to_dict(), indent=2)
@@ -168,7 +168,7 @@ def approach_dict(res) -> dict:
     for k in ("t", "q", "v", "tau"):
         if res.get(k) is not None:
             d[k] = np.asarray(res[k]).tolist()
-    return _jsonable(d)
+    return jsonable(d)
 
 
 def write_trajectory_csv(res, path: Path, names=None) -> None:

@@ -19,6 +19,7 @@ from dynamics.errors import ConfigError
 
 from .config import ProblemFile
 from .controllers import CONTROLLERS, controllers_from_node
+from .result import jsonable
 from .simulation import scenario_from_node, simulate, validate
 
 ALL = ("free", "locked", "ctc", "ic2", "ic2-hold")
@@ -176,7 +177,7 @@ def run(args) -> int:
         out = {"file": str(pf.path), "robot": robot.name, "scenario": _describe(robot, sc),
                "plan": args.plan, "controllers": {}}
         for name, res in runs.items():
-            out["controllers"][name] = {"metrics": _jsonable(res.metrics), "impact_window": res.impact_window,
+            out["controllers"][name] = {"metrics": jsonable(res.metrics), "impact_window": res.impact_window,
                                         "timings": res.timings, "message": res.message}
         print(json.dumps(out, indent=2))
     else:
@@ -203,18 +204,3 @@ def run(args) -> int:
 
 def _pct(xs) -> str:
     return "[" + ", ".join(f"{100 * x:.1f} %" for x in xs) + "]"
-
-
-def _jsonable(x):
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _jsonable(x.tolist())
-    if isinstance(x, (float, np.floating)):
-        x = float(x)
-        return x if math.isfinite(x) else str(x)
-    if isinstance(x, np.integer):
-        return int(x)
-    return x
