@@ -15,10 +15,9 @@ joint along the axis.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
-from .errors import ConfigError
 from .schema import Node, load_yaml
 
 BASE_ACTUATION = ("free", "reaction_wheel", "thrusters")

@@ -518,7 +518,7 @@ def _lv_scales(form: Formulation, problem: PlanProblem) -> np.ndarray:
 
 def _bounds(form: Formulation, problem: PlanProblem) -> tuple[np.ndarray, ...]:
     st, robot, lim, init = form.st, problem.robot, problem.limits, problem.initial
-    nv, N, n, d = form.nv, st.N, form.n, st.d
+    nv, N = form.nv, st.N
     R, Ra = len(form.rate_taus), len(form.angle_taus)
     inf = np.inf
     lq, uq = np.full((nv, N + 1), -inf), np.full((nv, N + 1), inf)
@@ -590,7 +590,7 @@ def initial_guess(mb: Multibody, problem: PlanProblem, form: Formulation, q_pose
     the base placed so that the system CM drifts with the initial momentum (exact for linear
     momentum), stage accelerations by differences, torques by inverse dynamics, clipped."""
     robot, st = problem.robot, form.st
-    nv, N, d = form.nv, st.N, st.d
+    N, d = st.N, st.d
     q0, v0 = np.array(problem.initial.q), np.array(problem.initial.v)
     m_tot = robot.total_mass
     p0 = np.array(mb.momentum(q0, v0)[0]).ravel()
@@ -805,7 +805,7 @@ class ApproachSolver:
         xs = form.x.unpack(x)
         ps = form.p.unpack(pv)
         T = float(xs["T"][0, 0]) if st.free_time else float(ps["T"][0, 0])
-        N, d = st.N, st.d
+        N = st.N
         t = np.linspace(0.0, T, N + 1)
         q, v, tau, s = xs["q"], xs["v"], xs["tau"], float(xs["s"][0, 0])
         r_c, J_c, _ = mb.point(robot.n)(q[:, -1], [s, 0.0])

@@ -349,7 +349,6 @@ def _bounds(problem: PlanProblem, nlp: PoseNLP, relax: frozenset[str] = frozense
     ``cm`` is :func:`cm_target` when the caller has it already (computed here otherwise);
     ``weight`` is the penalty on the opened slacks.
     """
-    robot, n = problem.robot, problem.robot.n
     gl = problem.guidelines
     lim = problem.limits
     x0b = np.asarray(problem.initial.q[0:2], dtype=float)

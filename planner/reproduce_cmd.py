@@ -34,7 +34,7 @@ def add_arguments(p) -> None:
     p.add_argument("--only", default=None,
                    help="comma-separated figure ids to make (table1, fig4, fig5, fig6, fig10a, fig10b, fig10c, "
                         "fig11, fig12); default all")
-    p.add_argument("--problems", default=None, help=f"directory of figure problem files (default problems/paper/ of the current directory, else of the source tree)")
+    p.add_argument("--problems", default=None, help="directory of figure problem files (default problems/paper/ of the current directory, else of the source tree)")
     p.add_argument("--values", default=None, metavar="FILE",
                    help="also write every key number (SI) to FILE as CSV: figure, key, value")
 

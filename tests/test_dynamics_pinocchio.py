@@ -37,7 +37,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from dynamics import Multibody, planar_chain
+from dynamics import Multibody
+
+from dynamics_strategies import fin, robots
 
 TOL = 1e-9
 
@@ -176,23 +178,6 @@ def pair_for(robot, revolute="RZ") -> Pair:
 
 
 # ----------------------------------------------------------- strategies
-fin = dict(allow_nan=False, allow_infinity=False)
-
-
-@st.composite
-def robots(draw, n_min=2, n_max=6):
-    n = draw(st.integers(n_min, n_max))
-    flt = lambda lo, hi: st.floats(lo, hi, **fin)  # noqa: E731
-    return planar_chain(
-        masses=draw(st.lists(flt(0.5, 60.0), min_size=n, max_size=n)),
-        inertias=draw(st.lists(flt(0.01, 8.0), min_size=n, max_size=n)),
-        cms=draw(st.lists(flt(0.05, 1.5), min_size=n, max_size=n)),
-        joint_distances=draw(st.lists(flt(0.1, 2.0), min_size=n, max_size=n)),
-        cm_offsets=draw(st.lists(flt(-0.4, 0.4), min_size=n, max_size=n)),
-        base_mass=draw(flt(20.0, 600.0)), base_inertia=draw(flt(2.0, 150.0)),
-        mount=(draw(flt(-1.0, 1.0)), draw(flt(-1.0, 1.0))),
-        actuation=draw(st.sampled_from(["free", "reaction_wheel", "thrusters"])),
-        name="random")
 
 
 def vec(n, lo, hi):

@@ -21,31 +21,14 @@ from scipy.integrate import solve_ivp
 
 from dynamics import Multibody, planar_chain
 
+from dynamics_strategies import robots
+
 RTOL_SIM = 1e-11
 ATOL_SIM = 1e-12
 DRIFT = 1e-8
-fin = dict(allow_nan=False, allow_infinity=False)
 
 
 # ----------------------------------------------------------------- helpers
-def flt(lo, hi):
-    return st.floats(lo, hi, **fin)
-
-
-@st.composite
-def robots(draw, actuation=None):
-    n = draw(st.integers(2, 6))
-    return planar_chain(
-        masses=draw(st.lists(flt(0.5, 60.0), min_size=n, max_size=n)),
-        inertias=draw(st.lists(flt(0.01, 8.0), min_size=n, max_size=n)),
-        cms=draw(st.lists(flt(0.05, 1.5), min_size=n, max_size=n)),
-        joint_distances=draw(st.lists(flt(0.1, 2.0), min_size=n, max_size=n)),
-        cm_offsets=draw(st.lists(flt(-0.4, 0.4), min_size=n, max_size=n)),
-        base_mass=draw(flt(20.0, 600.0)), base_inertia=draw(flt(2.0, 150.0)),
-        mount=(draw(flt(-1.0, 1.0)), draw(flt(-1.0, 1.0))),
-        actuation=actuation or draw(st.sampled_from(["free", "reaction_wheel", "thrusters"])))
-
-
 def rand_state(rng, robot):
     q = np.r_[rng.uniform(-3, 3, 2), rng.uniform(-np.pi, np.pi, robot.nv - 2)]
     v = np.r_[rng.uniform(-1, 1, 2), rng.uniform(-2, 2, robot.nv - 2)]

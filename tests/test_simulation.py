@@ -200,7 +200,9 @@ def test_short_pulse_converges_linearly(table1, table1_mb):
         res = simulate(table1, Scenario(q0=tuple(q0), v0=REST, t_end=d, impact=pulse), "free")
         gaps.append(np.abs(np.array(res.metrics["reaction_impulse_vec"]).T - N_ref).max())
     assert gaps[2] < 0.01 * 10.0
-    assert 1.7 < gaps[0] / gaps[1] < 2.3 and 1.7 < gaps[1] / gaps[2] < 2.3
+    # first-order convergence: halving the pulse halves the gap
+    ratios = [gaps[0] / gaps[1], gaps[1] / gaps[2]]
+    assert all(1.7 < r < 2.3 for r in ratios), ratios
 
 
 # ---------------------------------------------------------------------- Fig. 11
