@@ -62,8 +62,16 @@ def normal_impact(robot, q, normal):
 
 
 def cop(robot, s):
-    """Contact distance minus the last link's CoP distance l_cop (eq. 12), m."""
-    return s - robot.links[-1].l_cop
+    """Distance of the impact line from the last link's CoP along its joint-CM line, m (eq. 12).
+
+    The contact point [s, 0] lies on the link axis. An impulse normal to the
+    joint-CM line acts along a line that crosses the joint-CM line at
+    s cos(cm_angle), so that crossing, not s itself, must sit at l_cop
+    (physics notes, "A CM off the link axis"). For a CM on the axis this is
+    s - l_cop.
+    """
+    last = robot.links[-1]
+    return s * math.cos(last.cm_angle) - last.l_cop
 
 
 def joint_at_cop(robot) -> np.ndarray:

@@ -439,7 +439,7 @@ def starting_points(problem: PlanProblem, mb: Multibody) -> list[tuple[str, dict
     robot, n = problem.robot, problem.robot.n
     q0 = np.asarray(problem.initial.q, dtype=float)
     lim = problem.limits
-    s0 = float(np.clip(robot.links[-1].l_cop, problem.contact.s_min, problem.contact.s_max))
+    s0 = float(np.clip(robot.links[-1].l_cop / math.cos(robot.links[-1].cm_angle), problem.contact.s_min, problem.contact.s_max))
     xy = q0[0:2].copy()
     if problem.base.position == "box":
         xy = np.clip(xy, [b[0] for b in problem.base.box], [b[1] for b in problem.base.box])
@@ -556,7 +556,7 @@ def _pose_result(problem, mb, run, label, timings) -> PoseResult:
         success=bool(converged and geometric_ok and hard_ok), status=STATUS_OK, message="",
         ipopt_status=run["status"], iterations=run["iterations"], timings=dict(timings), q=q, s=s, start=label,
         objective=run["f"], contact_point=contact, reach_error=reach, outside_margin=min(side),
-        ic2_excess=ic2_excess, cop_distance=s - problem.robot.links[-1].l_cop, guidelines=rep,
+        ic2_excess=ic2_excess, cop_distance=float(G.cop(problem.robot, s)), guidelines=rep,
         omega=terms["omega"].ravel(), omega_eq7=terms["omega_eq7"].ravel(), dv=terms["dv"].ravel(),
         dtau=terms["dtau"].ravel(), N=terms["N"], runner_up=None, violations=[], starts=[])
 

@@ -250,10 +250,11 @@ def _opt_bool(node: Node, name: str, default: bool) -> bool:
     return sub.boolean() if sub is not None else default
 
 
-def _initial(node: Node | None, robot: Robot) -> InitialState:
+def _initial(node: Node | None, robot: Robot, source: str) -> InitialState:
     n = robot.n
     if node is None:
-        return InitialState(q=(0.0,) * robot.nv, v=(0.0,) * robot.nv)
+        raise ConfigError(source, "initial", "an initial section (at least q_deg)",
+                          raw="expected an initial section (at least q_deg), got nothing (missing required section)")
     node.mapping()
     pos = node.child("base_position", [0.0, 0.0]).vector(2, unit="m")
     th = math.radians(_opt_number(node, "base_angle_deg", 0.0, unit="deg"))
@@ -533,7 +534,7 @@ def problem_from_file(path: str | Path) -> PlanProblem:
                               raw=f"expected {exc.expected}, got nothing (missing required section)") from None
         raise
     problem = PlanProblem(
-        robot=robot, source=src, initial=_initial(sec("initial"), robot), target=target,
+        robot=robot, source=src, initial=_initial(sec("initial"), robot, src), target=target,
         contact=_contact(sec("contact"), robot), impact=impact, guidelines=_guidelines(sec("guidelines"), robot),
         impact_mode=_impact_mode(sec("impact_mode"), robot, impact), limits=_limits(sec("limits"), robot),
         base=placement, horizon=_horizon(sec("horizon")), objective=_objective(sec("objective"), robot),

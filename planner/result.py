@@ -63,7 +63,7 @@ class PoseResult(OptimizeResult):
     contact_point : ndarray
         Inertial contact point, m.
     cop_distance : float
-        s - l_cop, m.
+        Distance of the impact line from the CoP along the last link's joint-CM line (s - l_cop for a CM on the axis), m.
     guidelines : dict
         name -> GuidelineReport (residuals evaluated with fresh Multibody Functions).
     omega, omega_eq7 : ndarray

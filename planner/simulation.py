@@ -878,19 +878,24 @@ def scenario_from_node(node, robot: Robot) -> Scenario:
     kind = imp.child("type", "pulse").string(("pulse", "contact"))
     link = imp.child("link", n).integer(lo=1, hi=n)
     pnode = imp.child("point")
+    hit = robot.links[link - 1]
+    off = imp.optional("offset")
     if pnode.value == "cop":
-        s = robot.links[link - 1].l_cop
+        # The CoP lies on the joint-CM line, off the axis when the CM is (physics notes).
+        if off is not None:
+            raise off.error("no offset with point: cop (the CoP fixes the lateral position)")
+        s, offset = hit.l_cop * math.cos(hit.cm_angle), hit.l_cop * math.sin(hit.cm_angle)
     else:
         s = pnode.number(unit="m (or cop)")
-    off = imp.optional("offset")
-    offset = off.number(unit="m") if off else 0.0
+        offset = off.number(unit="m") if off else 0.0
     if kind == "pulse":
         dn = imp.optional("direction")
         direction = dn.vector(2, unit="(any length)") if dn else None
         if direction is not None and math.hypot(*direction) == 0:
             raise dn.error("a non-zero 2-vector")
         an = imp.optional("angle_deg")
-        angle = math.radians(an.number(unit="deg")) if an else math.pi / 2
+        # The file's angle is from the joint-CM line (as in analyze); ForcePulse takes it from the axis.
+        angle = (math.radians(an.number(unit="deg")) if an else math.pi / 2) + hit.cm_angle
         impact = ForcePulse(link=link, s=s, offset=offset,
                             magnitude=imp.child("force").number(unit="N", nonneg=True),
                             duration=imp.child("duration").number(unit="s", positive=True),

@@ -301,3 +301,26 @@ def test_random_targets_plan_or_report(plan_problem, fresh_mb, th_b, q1, sign, s
         # (and lies within the joint limits), the planner had no reason to fail.
         om_gen, _ = independent_reactions(fresh_mb, pb.robot, q_gen, s, Pvec)
         assert tilt != 0.0 or np.any(om_gen > bound - 5e-3)
+
+
+def test_cm_off_the_axis_puts_the_impact_line_through_the_true_cop(plan_problem):
+    """Last link with a lateral CM offset: the CoP lies on the joint-CM line, off the axis the
+    contact point lives on. The pose must put the impact line (normal to the joint-CM line)
+    through it, which zeroes every reaction (physics notes, "A CM off the link axis")."""
+    import dataclasses
+
+    rob = plan_problem.robot
+    last = dataclasses.replace(rob.links[-1], cm_offset=0.08)
+    robot = dataclasses.replace(rob, links=rob.links[:-1] + (last,))
+    pb = replace(plan_problem, robot=robot, base=BasePlacement("free"))
+    res = P.solve_pose(pb)
+    assert res.success, res.message
+    mb = Multibody(robot)
+    alpha = math.atan2(0.08, last.cm)
+    # The impact line crosses the joint-CM line at s cos(alpha), which must be l_cop (eq. 12 with rho).
+    rho = math.hypot(last.cm, 0.08)
+    l_cop = rho + last.inertia / (last.mass * rho)
+    assert abs(res.s * math.cos(alpha) - l_cop) < 1e-4
+    assert abs(res.s - last.l_cop) > 1e-3          # not at l_cop along the axis
+    om, _ = independent_reactions(mb, robot, res.q, res.s, np.asarray(pb.impulse_vector))
+    assert np.all(om < 1e-6), om

@@ -99,6 +99,7 @@ DELETE = object()
 ERRORS = [
     ("target", DELETE, r"target: expected a target section .*got nothing"),
     ("impact", DELETE, r"impact: expected an impact section .*got nothing"),
+    ("initial", DELETE, r"p.yaml: initial: expected an initial section \(at least q_deg\), got nothing"),
     ("bogus", {"a": 1}, r"bogus: expected a known section"),
     ("initial.q_deg", [30.0], r"initial.q_deg: expected a list of 2 finite numbers in deg"),
     ("initial.q_deg", [30.0, 175.0], r"initial.q_deg\[1\]: expected an angle within joint 2's limits"),

@@ -12,8 +12,8 @@ from hypothesis import strategies as st
 
 from dynamics import ConfigError, planar_chain
 from planner.friction import Friction
-from planner.simulation import (ContactTarget, ForcePulse, Scenario, multibody, simulate, simulate_many,
-                                verify_impact)
+from planner.simulation import (ContactTarget, ForcePulse, Scenario, multibody, scenario_from_node, simulate,
+                                simulate_many, verify_impact)
 
 Q_FIG11 = (0.0, 0.0, 0.0, -math.pi / 2, math.pi / 2)
 REST = (0.0,) * 5
@@ -432,3 +432,22 @@ def test_bad_verify_impact_input(table1, kw, match):
     args.update(kw)
     with pytest.raises(ConfigError, match=match):
         verify_impact(table1, **args)
+
+
+def test_point_cop_and_angle_follow_the_joint_cm_line_of_an_offset_link():
+    """`point: cop` on a link whose CM is off its axis is the true CoP (on the joint-CM line), and
+    `angle_deg: 90` is normal to that line: a short pulse there leaves the joints unloaded, while
+    the axis point at l_cop with a force normal to the axis does not."""
+    from dynamics.schema import Node
+
+    robot = planar_chain([30.0, 20.0], [3.33, 2.5], [0.3, 0.3], [1.0, 1.0], cm_offsets=[0.0, 0.1])
+    base = {"q_deg": [-90, 90], "t_end": 0.002,
+            "impact": {"link": 2, "point": "cop", "angle_deg": 90, "force": 1000.0, "duration": 0.002}}
+    sc = scenario_from_node(Node(base, "<test>", "simulation"), robot)
+    last = robot.links[1]
+    assert sc.impact.s == pytest.approx(last.l_cop * math.cos(last.cm_angle))
+    assert sc.impact.offset == pytest.approx(last.l_cop * math.sin(last.cm_angle))
+    at_cop = simulate(robot, sc, "free").metrics["omega"]
+    axis = dict(base, impact=dict(base["impact"], point=last.l_cop, angle_deg=90 - math.degrees(last.cm_angle)))
+    off_cop = simulate(robot, scenario_from_node(Node(axis, "<test>", "simulation"), robot), "free").metrics["omega"]
+    assert max(at_cop) < 0.01 and max(off_cop) > 0.05, (at_cop, off_cop)
