@@ -17,10 +17,10 @@ from pathlib import Path
 
 import casadi as ca
 
-from .errors import PreimpactError
+from .errors import SolverError
 
 
-class CompileError(PreimpactError):
+class CompileError(SolverError):
     """The C compiler is missing or failed."""
 
 

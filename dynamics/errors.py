@@ -39,5 +39,9 @@ class ConfigError(PreimpactError):
         super().__init__(msg)
 
 
+class SolverError(PreimpactError):
+    """A computation that could not be completed (integrator, C compiler...): exit code 1, not 2."""
+
+
 class ModelError(PreimpactError):
     """A request that the model cannot answer (bad link index, point off a link...)."""

@@ -1,8 +1,9 @@
 """The ``preimpact`` command line.
 
 Exit codes: 0 success, 2 bad input (one line on stderr naming file, key,
-expected and got), 3 a plan that cannot meet its guidelines, 1 an internal
-error (reported in one line, never a traceback).
+expected and got), 3 a plan that cannot meet its guidelines, 1 a computation
+that failed (integrator, compiler) or an internal error (one line, never a
+traceback).
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ import importlib.util
 import os
 import sys
 
-from dynamics.errors import PreimpactError
+from dynamics.errors import PreimpactError, SolverError
 
 #: sub-command -> (module, help). Modules define add_arguments(parser) and run(args) -> int.
 COMMANDS = {
@@ -47,6 +48,9 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return int(importlib.import_module(args._module).run(args))
+    except SolverError as exc:
+        print(f"preimpact: failed: {exc}", file=sys.stderr)
+        return 1
     except PreimpactError as exc:
         print(f"preimpact: error: {exc}", file=sys.stderr)
         return 2

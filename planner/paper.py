@@ -30,7 +30,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from dynamics import percussion as pc  # noqa: E402
-from dynamics.errors import PreimpactError  # noqa: E402
+from dynamics.errors import SolverError  # noqa: E402
 from dynamics.multibody import Multibody  # noqa: E402
 from dynamics.robot import Robot  # noqa: E402
 from dynamics.schema import Node  # noqa: E402
@@ -43,7 +43,7 @@ CONTROLLERS = ("free", "ic2", "ic2-eq51", "ic2-ref")
 """Controllers a figure may name: planner.simulation names (ic2 = the ``cop`` law of eq. 52-53)."""
 
 
-class FigureError(PreimpactError):
+class FigureError(SolverError):
     """A figure that cannot be produced from its problem file (beyond a schema error)."""
 
 

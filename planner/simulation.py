@@ -32,7 +32,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.optimize import OptimizeResult
 
-from dynamics.errors import ConfigError, PreimpactError
+from dynamics.errors import ConfigError, SolverError
 from dynamics.impulse import contact_wrench
 from dynamics.kinematics import body_angles, rot
 from dynamics.multibody import Multibody
@@ -48,7 +48,7 @@ CONTACT_LAWS = ("hunt_crossley", "spring_damper")
 INTEGRATORS = ("auto", "cvodes", "scipy")
 
 
-class SimulationError(PreimpactError):
+class SimulationError(SolverError):
     """The integrator failed."""
 
 

@@ -211,3 +211,17 @@ def test_apply_plan_api_errors(tmp_path, kind, match):
         plan = plan_json(tmp_path, q, s="tip")
     with pytest.raises(ConfigError, match=match):
         apply_plan(plan, pf.robot, sc)
+
+
+def test_failed_integration_is_exit_1_not_bad_input(capsys, monkeypatch):
+    """A computation that fails (here the integrator) is exit 1 with one line, not the bad-input code 2."""
+    import planner.simulate_cmd as cmd
+    from planner.simulation import SimulationError
+
+    def failing(*args, **kwargs):
+        raise SimulationError("integrator failed at t = 0.5 s: step size too small")
+
+    monkeypatch.setattr(cmd, "simulate", failing)
+    code, out, err = run(["simulate", FILE, "--controller", "free"], capsys)
+    assert code == 1 and out == ""
+    assert err.strip().splitlines() == ["preimpact: failed: integrator failed at t = 0.5 s: step size too small"]
