@@ -129,6 +129,13 @@ class Robot:
         joints = tuple(range(3, 3 + self.n))
         return {"free": (), "reaction_wheel": (2,), "thrusters": (0, 1, 2)}[self.base.actuation] + joints
 
+    def fingerprint(self) -> str:
+        """Short hash of every physical parameter (not the name or the file): equal for the same robot."""
+        import dataclasses
+        import hashlib
+
+        return hashlib.sha256(repr(dataclasses.replace(self, name="", source="")).encode()).hexdigest()[:16]
+
     def summary(self) -> str:
         """Human-readable table: masses, CoP and C_MD of each link."""
         lines = [f"robot {self.name!r} ({self.kind}, {self.n} links, base actuation: {self.base.actuation})",

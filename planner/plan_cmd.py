@@ -91,7 +91,7 @@ def plan(problem: PlanProblem, *, stage1_only: bool = False, verify: bool = True
     timings["total"] = time.perf_counter() - t0
     return PlanResult(status=status, success=status == STATUS_OK, message=message, problem=problem.source,
                       pose=pose, approach=approach, notes=notes, timings=timings, verification=verification,
-                      q_names=_q_names(problem))
+                      q_names=_q_names(problem), robot=problem.robot)
 
 
 def _q_names(problem: PlanProblem) -> list[str]:

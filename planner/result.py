@@ -119,6 +119,8 @@ class PlanResult(OptimizeResult):
     message : str
     problem : str
         Problem file.
+    robot : dynamics.Robot
+        The planned robot (JSON: its name and :meth:`~dynamics.Robot.fingerprint`).
     pose : PoseResult
         Stage 1 (best pose; ``pose.runner_up`` the second).
     approach : OptimizeResult or None
@@ -134,6 +136,7 @@ class PlanResult(OptimizeResult):
     def to_dict(self) -> dict:
         d = dict(status=int(self.status), success=bool(self.success), message=self.message,
                  problem=self.problem, notes=list(self.notes), timings=self.timings,
+                 robot=dict(name=self.robot.name, fingerprint=self.robot.fingerprint()) if self.get("robot") else None,
                  stage1=self.pose.summary_dict(),
                  stage1_runner_up=self.pose.runner_up.summary_dict() if self.pose.get("runner_up") else None)
         d["stage2"] = approach_dict(self.approach) if self.approach is not None else None

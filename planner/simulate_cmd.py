@@ -70,8 +70,13 @@ def apply_plan(path: str, robot, sc):
         raise ConfigError(src, "<file>", "a plan result (JSON)", raw=f"invalid JSON at line {exc.lineno}") from None
     if not isinstance(data, dict) or not isinstance(data.get("stage1"), dict):
         raise ConfigError(src, "stage1", "a preimpact plan result with a stage1 section", type(data).__name__)
+    planned = data.get("robot")
     prob = data.get("problem")
-    if isinstance(prob, str) and Path(prob).is_file():
+    if isinstance(planned, dict) and isinstance(planned.get("fingerprint"), str):
+        if planned["fingerprint"] != robot.fingerprint():
+            raise ConfigError(src, "robot", f"a plan for robot {robot.name!r} ({robot.source})",
+                              f"a plan for robot {planned.get('name')!r} with other parameters")
+    elif isinstance(prob, str) and Path(prob).is_file():
         try:
             other = ProblemFile(prob).robot
         except ConfigError:

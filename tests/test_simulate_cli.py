@@ -90,9 +90,11 @@ def test_compliant_contact_from_the_file(tmp_path, capsys):
     assert abs(w[0] - 0.1) < 1e-6
 
 
-def plan_json(tmp_path, q_rad, s=0.7167, problem=None, stage2=None, name="result.json"):
+def plan_json(tmp_path, q_rad, s=0.7167, problem=None, stage2=None, name="result.json", robot=None):
     d = {"status": 0, "problem": str(problem or FILE),
          "stage1": {"pose": {"q_rad": q_rad}, "contact": {"s_m": s}}, "stage2": stage2}
+    if robot is not None:
+        d["robot"] = robot
     p = tmp_path / name
     p.write_text(json.dumps(d))
     return p
@@ -160,6 +162,10 @@ def test_bad_problem_file_one_line_exit_2(tmp_path, capsys, case, match):
     (lambda d: plan_json(d, [0.0, 0.0, 0.0, -1.0, 1.0], problem=other_robot_problem(d)),
      "problem: expected a plan for robot 'table1_planar'"),
     (lambda d: plan_json(d, [0.0, 0.0, 0.0, -1.0, 1.0], s=1.4), "simulation.impact.point"),
+    # The plan records its robot's fingerprint: caught even when its problem file is gone.
+    (lambda d: plan_json(d, [0.0, 0.0, 0.0, -1.0, 1.0], problem=d / "gone.yaml",
+                         robot={"name": "table1_planar", "fingerprint": "0123456789abcdef"}),
+     "robot: expected a plan for robot 'table1_planar'.*with other parameters"),
 ])
 def test_bad_plan_file(tmp_path, capsys, make, match):
     plan = make(tmp_path)
@@ -225,3 +231,15 @@ def test_failed_integration_is_exit_1_not_bad_input(capsys, monkeypatch):
     code, out, err = run(["simulate", FILE, "--controller", "free"], capsys)
     assert code == 1 and out == ""
     assert err.strip().splitlines() == ["preimpact: failed: integrator failed at t = 0.5 s: step size too small"]
+
+
+def test_a_real_plan_result_is_accepted(tmp_path, capsys):
+    """`plan --out` writes the robot's fingerprint; simulate --plan accepts it for the same robot."""
+    out = tmp_path / "plan"
+    assert main(["plan", str(ROOT / "problems" / "table1_plan.yaml"), "--stage1-only", "--out", str(out)]) == 0
+    capsys.readouterr()
+    data = json.loads((out / "result.json").read_text())
+    from dynamics import load_robot
+    assert data["robot"]["fingerprint"] == load_robot(ROOT / "problems" / "table1_planar.yaml").fingerprint()
+    code, _, err = run(["simulate", FILE, "--plan", out / "result.json", "--controller", "free"], capsys)
+    assert code == 0, err
