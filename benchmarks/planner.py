@@ -37,7 +37,6 @@ import os
 import platform
 import statistics
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -50,6 +49,7 @@ if not __package__:  # run as a file: benchmarks/ on sys.path would shadow the p
 import numpy as np  # noqa: E402
 
 from dynamics import Multibody  # noqa: E402
+from dynamics.codegen import empty_cache_dir  # noqa: E402
 from planner.approach import ApproachSolver  # noqa: E402
 from planner.problem import Horizon, problem_from_file, replace  # noqa: E402
 
@@ -86,21 +86,13 @@ def _stage2(mb, problem, pose, repeat, **kw):
 
 def _cold_and_cached(fn):
     """Build time into an empty cache directory, then again (the library is found on disk)."""
-    old = os.environ.get("PREIMPACT_CACHE")
-    with tempfile.TemporaryDirectory() as tmp:
-        os.environ["PREIMPACT_CACHE"] = tmp
-        try:
-            t0 = time.perf_counter()
-            fn()
-            cold = time.perf_counter() - t0
-            t0 = time.perf_counter()
-            fn()
-            cached = time.perf_counter() - t0
-        finally:
-            if old is None:
-                os.environ.pop("PREIMPACT_CACHE", None)
-            else:
-                os.environ["PREIMPACT_CACHE"] = old
+    with empty_cache_dir():
+        t0 = time.perf_counter()
+        fn()
+        cold = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        fn()
+        cached = time.perf_counter() - t0
     return cold, cached
 
 

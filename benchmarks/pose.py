@@ -30,7 +30,6 @@ import os
 import platform
 import statistics
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -41,6 +40,7 @@ if not __package__:  # run as a file: benchmarks/ on sys.path would shadow the p
     sys.path.insert(0, str(ROOT))
 
 from dynamics import Multibody  # noqa: E402
+from dynamics.codegen import empty_cache_dir  # noqa: E402
 from planner import pose as P  # noqa: E402
 from planner.problem import problem_from_file  # noqa: E402
 
@@ -54,24 +54,18 @@ VARIANTS = {
 
 def _builds(problem, mb, kw):
     """Cold build into an empty cache directory, then a rebuild that loads from disk (s)."""
-    old = os.environ.get("PREIMPACT_CACHE")
     saved = dict(P._MEMORY)
-    with tempfile.TemporaryDirectory() as tmp:
-        os.environ["PREIMPACT_CACHE"] = tmp
+    with empty_cache_dir():
         try:
             P._MEMORY.clear()
             t0 = time.perf_counter()
-            P.build_nlp(problem, mb, **{k: v for k, v in kw.items()})
+            P.build_nlp(problem, mb, **kw)
             cold = time.perf_counter() - t0
             P._MEMORY.clear()
             t0 = time.perf_counter()
-            P.build_nlp(problem, mb, **{k: v for k, v in kw.items()})
+            P.build_nlp(problem, mb, **kw)
             disk = time.perf_counter() - t0
         finally:
-            if old is None:
-                os.environ.pop("PREIMPACT_CACHE", None)
-            else:
-                os.environ["PREIMPACT_CACHE"] = old
             P._MEMORY.clear()
             P._MEMORY.update(saved)
     return cold, disk

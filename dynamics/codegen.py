@@ -8,6 +8,7 @@ the compiler.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import shutil
@@ -28,6 +29,21 @@ def cache_dir() -> Path:
     d = Path(os.environ.get("PREIMPACT_CACHE", Path.home() / ".cache" / "preimpact"))
     d.mkdir(parents=True, exist_ok=True)
     return d
+
+
+@contextlib.contextmanager
+def empty_cache_dir():
+    """Point the cache at a fresh temporary directory for the duration (cold-build timings)."""
+    old = os.environ.get("PREIMPACT_CACHE")
+    with tempfile.TemporaryDirectory() as tmp:
+        os.environ["PREIMPACT_CACHE"] = tmp
+        try:
+            yield Path(tmp)
+        finally:
+            if old is None:
+                os.environ.pop("PREIMPACT_CACHE", None)
+            else:
+                os.environ["PREIMPACT_CACHE"] = old
 
 
 def compiler() -> str | None:
