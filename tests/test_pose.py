@@ -239,14 +239,26 @@ def test_solver_options_reach_ipopt(plan_problem):
 
 
 def test_compiled_nlp_is_cached_on_disk(plan_problem, tmp_path, monkeypatch):
+    """A second build with an empty in-memory cache loads the library from disk without compiling.
+
+    Proven by the compiler being unavailable for the second build (not by timing it): any call to
+    build_library raises, and the libraries on disk are the same files, untouched.
+    """
     monkeypatch.setenv("PREIMPACT_CACHE", str(tmp_path))
     monkeypatch.setattr(P, "_MEMORY", {})
     first = P.build_nlp(plan_problem)
     assert first.compiled and not first.cache_hit
     assert len(list(tmp_path.glob("pose_nlp_*.so"))) == 1
+    libs = {f: f.stat().st_mtime_ns for f in tmp_path.glob("*.so")}
+
+    def no_compiler(*args, **kwargs):
+        raise AssertionError("build_library called although the compiled NLP is cached on disk")
+
+    monkeypatch.setattr(P, "build_library", no_compiler)
     monkeypatch.setattr(P, "_MEMORY", {})
     second = P.build_nlp(plan_problem)
-    assert second.cache_hit and second.build_time < first.build_time
+    assert second.compiled and second.cache_hit
+    assert {f: f.stat().st_mtime_ns for f in tmp_path.glob("*.so")} == libs
 
 
 # ---------------------------------------------------------------- random targets
