@@ -116,8 +116,10 @@ def test_stage2_infeasible_exits_3(capsys, monkeypatch):
     import planner.approach as approach
     from scipy.optimize import OptimizeResult
 
+    seen = []
+
     def fake(mb, problem, pose, **kw):
-        assert np.allclose(pose.q, pose.q) and 0.1 <= pose.s <= 1.0      # gets the stage-1 pose
+        seen.append(pose)
         return OptimizeResult(status=1, success=False, message="joint 2 rate limit: least violation 0.1 rad/s",
                               ipopt_status="Infeasible_Problem_Detected", iterations=7, timings={})
 
@@ -125,3 +127,7 @@ def test_stage2_infeasible_exits_3(capsys, monkeypatch):
     rc, out, err = run(capsys, PLAN)
     assert rc == 3
     assert "stage 2 (approach): joint 2 rate limit: least violation 0.1 rad/s" in err
+    # Stage 2 was handed the stage-1 pose: the CoP of link 2 (eq. 12) with the links normal.
+    assert len(seen) == 1 and seen[0].success
+    assert seen[0].s == pytest.approx(0.3 + 2.5 / (20 * 0.3), abs=1e-3)
+    assert abs(abs(math.degrees(seen[0].q[4])) - 90.0) < 0.1
