@@ -192,6 +192,16 @@ YAML_CASES = [
     ({"q_deg": None}, r"impact\.q_deg: missing required key"),
     ({"spin": 3}, r"impact\.spin: .*unknown key"),
     ({"base_impulse": [1, 2]}, r"impact\.base_impulse: expected a list of 1 finite numbers in N m s"),
+    ({"joints": "ic2", "base_impulse": 0.1}, r"impact\.base_impulse: expected no base_impulse with joints: ic2"),
+    ({"joints": 3}, r"impact\.joints: expected one of free, locked, ic2, or a list of 2 entries"),
+    ({"joints": ["free", "lots"]}, r"impact\.joints\[1\]: expected one of free, locked, got 'lots'"),
+    ({"link": True}, r"impact\.link: expected a link number in 1\.\.2, got True"),
+    ({"at": [1.2, 0.0]}, r"impact\.at: expected a point on link 2 \(0\.\.1 m"),
+    ({"at": [0.5]}, r"impact\.at: expected a list of 2 finite numbers in m"),
+    ({"impulse": None}, r"impact\.impulse: missing required key"),
+    ({"duration": -0.01}, r"impact\.duration: expected a positive number in s, got -0\.01"),
+    ({"rates_deg": [1.0]}, r"impact\.rates_deg: expected a list of 2 finite numbers in deg/s"),
+    ({"theta_b_deg": "x"}, r"impact\.theta_b_deg: expected a bare number in deg"),
 ]
 
 
@@ -234,6 +244,42 @@ def test_ic2_needs_base_actuators(tmp_path, capsys):
     path = _mutated(tmp_path, {"base_impulse": 1.0}, robot=FREE_BASE_ROBOT)
     with pytest.raises(ConfigError, match=r"impact\.base_impulse: expected no base_impulse: the robot's base has no"):
         impact_input(ProblemFile(path))
+
+
+ANALYSIS_CASES = [
+    ({"grid": [4, 9]}, r"analysis\.grid: expected \[n_s, n_phi\]: two integers in 5\.\.1001, got \[4, 9\]"),
+    ({"grid": [10]}, r"analysis\.grid: expected \[n_s, n_phi\]: two integers in 5\.\.1001"),
+    ({"omega_bound": 1.5}, r"analysis\.omega_bound: expected a number <= 1"),
+    ({"omega_bound": 0}, r"analysis\.omega_bound: expected a positive number"),
+    ({"colour": 1}, r"analysis\.colour: expected one of the known keys here \(grid, omega_bound\)"),
+]
+
+
+@pytest.mark.parametrize("changes,match", ANALYSIS_CASES)
+def test_bad_analysis_section(tmp_path, changes, match):
+    doc = base_doc()
+    doc["analysis"].update(changes)
+    with pytest.raises(ConfigError, match=match):
+        impact_input(ProblemFile(write(tmp_path, doc)))
+
+
+def test_cop_beyond_the_link_and_missing_impact_section(tmp_path, capsys):
+    """at: cop on a link whose CoP lies past its end (eq. 12: 0.3 + 10 / 6 = 1.967 m > 1 m) is refused;
+    a file without an impact section needs the impact on the command line."""
+    doc = base_doc()
+    robot = yaml.safe_load(open(ROBOT))["robot"]
+    robot["links"][1]["inertia"] = 10.0
+    doc["robot"], doc["impact"]["at"] = robot, "cop"
+    with pytest.raises(ConfigError, match=r"impact\.at: expected a point on link 2 .*; its CoP is beyond the link, "
+                                          r"at 1\.967 m, got 'cop'"):
+        impact_input(ProblemFile(write(tmp_path, doc)))
+    doc = base_doc()
+    del doc["impact"]
+    path = write(tmp_path, doc, "no_impact.yaml")
+    with pytest.raises(ConfigError, match=r"no_impact\.yaml: impact: "):
+        impact_input(ProblemFile(path))
+    rc, out, err = run_cli(capsys, path)
+    assert rc == 2 and out == "" and err.count("\n") == 1 and "no_impact.yaml: impact: " in err
 
 
 CLI_CASES = [
