@@ -143,15 +143,18 @@ def test_fig6_points_b_c_at_eq7_not_the_misprint(closed_form):
 
 
 # ----------------------------------------------------------------------------- bad input
-def _fig10a_with(tmp_path: Path, edit) -> Path:
-    """A problem directory holding one edited copy of fig10a.yaml (robot file alongside)."""
+def _figure_with(tmp_path: Path, edit, fid: str = "fig10a") -> Path:
+    """A problem directory holding one edited copy of problems/paper/<fid>.yaml (robot file alongside)."""
     d = tmp_path / "paper"
     d.mkdir()
     shutil.copy(ROOT / "problems" / "table1_planar.yaml", tmp_path / "table1_planar.yaml")
-    data = yaml.safe_load((PAPER / "fig10a.yaml").read_text())
+    data = yaml.safe_load((PAPER / f"{fid}.yaml").read_text())
     edit(data)
-    (d / "fig10a.yaml").write_text(yaml.safe_dump(data))
+    (d / f"{fid}.yaml").write_text(yaml.safe_dump(data))
     return d
+
+
+_fig10a_with = _figure_with
 
 
 def _set(path, value):
@@ -196,6 +199,41 @@ def test_bad_problem_file_is_one_line_exit_2(tmp_path, capsys, edit, match):
     assert code == 2
     assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
     assert "fig10a.yaml" in err
+    assert __import__("re").search(match, err), err
+
+
+def _offset_robot(data):
+    """The figure's robot given inline, with link 2's CM 5 cm off its axis."""
+    robot = yaml.safe_load((ROOT / "problems" / "table1_planar.yaml").read_text())["robot"]
+    robot["links"][1]["cm_offset"] = 0.05
+    data["robot"] = robot
+
+
+@pytest.mark.parametrize("fid, edit, match", [
+    ("fig10a", _set(["figure", "impact", "point"], []), r"figure\.impact\.point: expected a number in m, cop, or a non-empty"),
+    ("fig10a", _set(["figure", "impact", "point"], [0.5, "end"]),
+     r"figure\.impact\.point\[1\]: expected a distance in m from the link's joint, or cop"),
+    ("fig10a", _set(["figure", "impact", "point"], [0.0, 0.5]), r"figure\.impact\.point\[0\]: expected a positive number"),
+    ("fig10a", _set(["figure", "impact", "angle_deg"], []), r"figure\.impact\.angle_deg: expected a number in deg or a non-empty"),
+    ("fig10a", _set(["figure", "impact", "start"], -1), r"figure\.impact\.start: expected a non-negative number in s"),
+    ("fig10a", _offset_robot, r"figure\.impact\.link: expected a link whose CM is on its axis"),
+    ("fig10a", _set(["figure", "controllers"], []), r"figure\.controllers: expected a non-empty list of distinct controllers"),
+    ("fig10a", _set(["figure", "controllers"], ["free", "free"]), r"figure\.controllers: expected a non-empty list of distinct"),
+    ("fig10a", _set(["figure", "reaction_joints"], []), r"figure\.reaction_joints: expected a non-empty list of joint numbers"),
+    ("fig12", _set(["figure", "controllers"], ["free"]), r"figure\.controllers: expected a list naming an IC2 controller"),
+    ("fig5", _set(["figure", "omega_bound"], 1.5), r"figure\.omega_bound: expected a number <= 1"),
+    ("fig5", _set(["figure", "samples"], 5), r"figure\.samples: expected an integer >= 11"),
+    ("fig6", _set(["figure", "example_phi_deg"], 60),
+     r"figure\.example_phi_deg: expected an angle of at least phi_min = 66\.42 deg for Omega~ = 0\.4"),  # eq. 37
+    ("fig6", _set(["figure", "phi_deg"], []), r"figure\.phi_deg: expected a non-empty list of numbers in deg"),
+    ("fig6", _set(["figure", "link"], 3), r"figure\.link: expected an integer <= 2"),
+])
+def test_bad_figure_rules_are_one_line_exit_2(tmp_path, capsys, fid, edit, match):
+    d = _figure_with(tmp_path, edit, fid)
+    code = main(["reproduce", "--out", str(tmp_path / "out"), "--problems", str(d), "--only", fid])
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert f"{fid}.yaml: " in err
     assert __import__("re").search(match, err), err
 
 
