@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import yaml
 
-from dynamics import Multibody, percussion
+from dynamics import Multibody
 from dynamics.errors import ConfigError
 from planner.analysis import analyze, analyze_file, impact_input
 from planner.analysis_plots import omega_grid
@@ -21,6 +21,11 @@ from conftest import PROBLEMS
 
 FILE = PROBLEMS / "table1_analyze.yaml"
 ROBOT = str(PROBLEMS / "table1_planar.yaml")
+
+
+def eq7(c_id, phi):
+    """Eq. (7) written out here (not dynamics.percussion): Omega~^2 = 1 + (C_ID^2 - 2 C_ID) sin^2 phi."""
+    return math.sqrt(max(1.0 + (c_id * c_id - 2.0 * c_id) * math.sin(phi) ** 2, 0.0))
 
 
 def base_doc() -> dict:
@@ -73,7 +78,7 @@ def test_json_holds_the_same_data(capsys):
     assert data["impact"]["point_local_m"] == [0.5, 0.0]
     c_id = 0.5 * 0.3 * 20 / 4.3
     assert data["impact"]["c_id"] == pytest.approx(c_id, rel=1e-12)
-    assert data["impact"]["omega_tilde_eq7_single"] == pytest.approx(percussion.omega_tilde(c_id, math.radians(70)))
+    assert data["impact"]["omega_tilde_eq7_single"] == pytest.approx(eq7(c_id, math.radians(70)), abs=1e-12)
     for i, j in enumerate(data["joints"]):
         assert j["joint"] == i + 1 and j["mode"] == "free"
         assert j["reaction_local_Ns"] == pytest.approx(res.N_local[:, i].tolist(), abs=1e-15)
@@ -89,7 +94,8 @@ def test_json_holds_the_same_data(capsys):
 def test_overrides_change_what_they_say(capsys):
     ref = analyze_file(FILE)
     double = analyze_file(FILE, {"impulse": "2"})
-    assert np.allclose(double.N, 2 * ref.N, atol=1e-15) and np.allclose(double.omega, ref.omega)
+    assert np.allclose(double.N, 2 * ref.N, rtol=1e-14, atol=1e-15)              # the model is linear in P
+    assert np.allclose(double.omega, ref.omega, rtol=1e-14, atol=1e-15)
     cop = analyze_file(FILE, {"at": "cop"})
     assert np.abs(cop.N).max() <= 1e-12 and cop.input.point[0] == pytest.approx(20 * 0.09 / 6 + 0.3 + 2.5 / 6 - 0.3)
     locked = analyze_file(FILE, {"joints": "locked"})
@@ -153,14 +159,14 @@ def test_heat_map_grid_is_the_exact_model_point_by_point(tmp_path):
     doc["analysis"]["grid"] = [8, 7]
     pf = ProblemFile(write(tmp_path, doc))
     res = analyze(pf.robot, impact_input(pf))
-    s, phi, exact, eq7 = omega_grid(res)
+    s, phi, exact, single = omega_grid(res)
     link = pf.robot.links[1]
     for i_phi in (0, 3, 6):
         for i_s in (0, 4, 7):
             direct = analyze_file(pf.path, {"at": repr(float(s[i_s])), "angle_deg": repr(math.degrees(phi[i_phi]))})
             assert exact[:, i_phi, i_s] == pytest.approx(direct.omega, abs=1e-12)
             c = s[i_s] * link.mass * link.cm / (link.inertia + link.mass * link.cm**2)
-            assert eq7[i_phi, i_s] == pytest.approx(percussion.omega_tilde(c, phi[i_phi]), abs=1e-12)
+            assert single[i_phi, i_s] == pytest.approx(eq7(c, phi[i_phi]), abs=1e-12)
     assert np.all(exact >= 0.0)
 
 

@@ -17,11 +17,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from dynamics import Multibody, planar_chain
-from dynamics import percussion
 from dynamics.robot import Base, Link, Robot
 from impact_strategies import cm_line, cross2, finite, robots, rot, states
 
 HYP = settings(max_examples=20, deadline=None)
+
+
+def eq7(c_id, phi):
+    """Eq. (7) written out here (not dynamics.percussion): Omega~^2 = 1 + (C_ID^2 - 2 C_ID) sin^2 phi."""
+    return math.sqrt(max(1.0 + (c_id * c_id - 2.0 * c_id) * math.sin(phi) ** 2, 0.0))
 
 
 def run(mb: Multibody, q, v, k, p, P, joints="free", dtau=None):
@@ -210,11 +214,11 @@ def test_single_link_on_a_massive_base_reproduces_eq7(mass, gyr, r_cm, c_id, phi
     inertia = mass * gyr**2
     robot = one_link(mass, inertia, r_cm, 1e9)
     mb = Multibody(robot)
-    l = c_id * percussion.polar_inertia(mass, inertia, r_cm) / (mass * r_cm)       # eq. (8) solved for l
+    l = c_id * (inertia + mass * r_cm**2) / (mass * r_cm)       # eq. (8) solved for l, I_o by eq. (4)
     q = np.array([0.3, -0.4, theta, 0.7])
     u = rot(theta + 0.7 + phi) @ np.array([1.0, 0.0])
     out = run(mb, q, np.zeros(4), 1, np.array([l, 0.0]), 3.0 * u)
-    expected = percussion.omega_tilde(c_id, phi)
+    expected = eq7(c_id, phi)
     assert out["omega"][0] == pytest.approx(expected, abs=1e-6)
     # The paper's decomposition: -cos(phi) along the link, (C_ID - 1) sin(phi) across it.
     assert np.allclose(out["N_local"][:, 0] / 3.0, [-math.cos(phi), (c_id - 1) * math.sin(phi)], atol=1e-6)

@@ -14,7 +14,6 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from dynamics import Multibody
-from dynamics.percussion import c_id, omega_tilde
 from planner import pose as P
 from planner.problem import BasePlacement, ImpactMode, Target, problem_from_file, replace
 
@@ -120,7 +119,8 @@ def test_tip_only_pose(tip_problem, fresh_mb):
     assert np.all(om > 0.3)                                 # away from the CoP the reactions cannot vanish
     # eq. (7) beside it: single link 2 on a fixed pivot, hit at l = 1.0 m.
     link = pb.robot.links[1]
-    w7 = omega_tilde(c_id(link.mass, link.inertia, link.cm, 1.0), phi)
+    c = 1.0 * link.cm * link.mass / (link.inertia + link.mass * link.cm**2)       # eq. (8) at l = 1 m
+    w7 = math.sqrt(1.0 + (c * c - 2.0 * c) * math.sin(phi) ** 2)                  # eq. (7) written out
     assert res.omega_eq7[1] == pytest.approx(w7, rel=1e-9)
     # With normal links the joint-2 reaction is along link 1: joint 1 sees it as an axial load
     # (eq. 7 fixed-pivot chain gives the same value at both joints).
