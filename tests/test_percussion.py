@@ -119,6 +119,7 @@ quaternions = st.lists(st.floats(-1.0, 1.0), min_size=4, max_size=4).filter(lamb
 def test_table1_link1():
     assert abs(pc.l_cop(30.0, 3.33, 0.3) - 0.67) <= 1e-12
     assert round(pc.c_md(30.0, 3.33, 0.3), 4) == 0.5522
+    assert abs(pc.c_md(30.0, 3.33, 0.3) - 3.33 / (3.33 + 30.0 * 0.09)) <= 1e-15   # eq. (41) by hand
     assert abs(pc.r_cop(30.0, 3.33, 0.3) - 0.37) <= 1e-12
     assert abs(pc.polar_inertia(30.0, 3.33, 0.3) - 6.03) <= 1e-12
 
@@ -127,6 +128,7 @@ def test_table1_link2():
     assert abs(pc.l_cop(20.0, 2.5, 0.3) - (0.3 + 2.5 / 6.0)) <= 1e-12
     assert abs(pc.l_cop(20.0, 2.5, 0.3) - 0.7166666666666667) <= 1e-12
     assert round(pc.c_md(20.0, 2.5, 0.3), 4) == 0.5814
+    assert abs(pc.c_md(20.0, 2.5, 0.3) - 2.5 / (2.5 + 20.0 * 0.09)) <= 1e-15
 
 
 def test_phi_min_and_c_id_max_at_bound_0_4():

@@ -129,7 +129,8 @@ def test_fig6_points_b_c_at_eq7_not_the_misprint(closed_form):
     # The text of Section 3.3 reads 0.68 / 1.32: that belongs to phi = 75.3 deg, not 70.
     assert abs(b - 0.68) > 0.09 and abs(c - 1.32) > 0.09
     assert eq7(0.68, math.radians(75.3)) == pytest.approx(0.4, abs=2e-3)
-    assert float(pts["A"]["c_id [-]"]) == pytest.approx(0.6) and float(pts["D"]["c_id [-]"]) == pytest.approx(1.4)
+    assert float(pts["A"]["c_id [-]"]) == pytest.approx(0.6, abs=1e-12)     # eq. (38): 1 -/+ 0.4
+    assert float(pts["D"]["c_id [-]"]) == pytest.approx(1.4, abs=1e-12)
     # eq. (40) turns C_ID into an impact point on link 2: l = l_cop + r_cop (C_ID - 1) / C_MD.
     cmd2, rcop2 = 2.5 / (2.5 + 1.8), 2.5 / 6.0
     assert float(pts["B"]["l_link2 [m]"]) == pytest.approx(L_COP_2 + rcop2 * (b - 1) / cmd2, abs=1e-12)
@@ -284,7 +285,8 @@ def test_fig10a_joint2_reaction_smallest_at_the_cop(timed):
     pts = np.array([float(r["point [m]"]) for r in s.values()])
     peak = np.array([float(r["N2_peak_impact [N]"]) for r in s.values()])
     grid_step = 0.1
-    assert abs(pts[np.argmin(peak)] - L_COP_2) <= grid_step + 1e-12
+    # The extra case at the CoP itself has the smallest peak of all (not merely one near it).
+    assert abs(pts[np.argmin(peak)] - L_COP_2) <= 1e-12
     # Among the 0.1 m grid alone (without the extra CoP case) the minimum is the neighbour of the CoP.
     on_grid = np.abs(pts - L_COP_2) > 1e-9
     assert abs(pts[on_grid][np.argmin(peak[on_grid])] - L_COP_2) <= grid_step

@@ -129,7 +129,7 @@ def test_force_frames(table1):
             assert np.allclose(rel, 1.2, atol=1e-12)
         else:
             assert np.allclose(absolute, th[sel][0] + 1.2, atol=1e-12)
-        assert np.allclose(np.linalg.norm(res.F[:, sel], axis=0), 100.0)
+        assert np.allclose(np.linalg.norm(res.F[:, sel], axis=0), 100.0, rtol=1e-13, atol=0)
     # an inertial direction overrides the angle
     pulse = ForcePulse(link=2, s=1.0, magnitude=10.0, duration=0.1, t0=0.0, direction=(3.0, 4.0))
     res = simulate(table1, Scenario(q0=Q_FIG11, v0=REST, t_end=0.1, impact=pulse), "free")
