@@ -13,8 +13,9 @@ start (the stage-1 pose), in this process:
 * ``compiled exact``   the shipped formulation: implicit dynamics (id_residual,
   stage accelerations as variables), Radau IIA d = 3, MX graph over a mapped SX
   stage Function, NLP C code compiled once and loaded from the disk cache,
-  exact Hessian, Ipopt's monotone barrier from mu = 1e-4 without gradient
-  scaling (planner.approach.FAST_OPTIONS; the adaptive barrier is the fallback);
+  exact Hessian, Ipopt's monotone barrier from mu = 1e-6 without gradient
+  scaling, the warm start kept (bound push 1e-8, mu-based bound multipliers;
+  planner.approach.FAST_OPTIONS; the adaptive barrier is the fallback);
 * ``adaptive mu``      the same with Ipopt's adaptive barrier and gradient scaling;
 * ``compiled L-BFGS``  the same with Ipopt's limited-memory Hessian;
 * ``compiled d=2``     Radau IIA with 2 stages (order 3: ~1e-5 m instead of ~1e-8 m
