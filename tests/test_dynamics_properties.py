@@ -105,7 +105,9 @@ def test_mass_matrix_matches_finite_differences_of_energy(table1_mb):
     """M_ij from central second differences of the numeric energy (no symbolic differentiation)."""
     rng = np.random.default_rng(3)
     q, v = rand_state(rng, table1_mb.robot)
-    nv, eps = len(v), 1e-3  # T is exactly quadratic in v, so the differences are exact up to round-off
+    # T is exactly quadratic in v, so the second differences are exact for any step: a large step keeps
+    # the round-off (~1e-16 T / eps^2) at ~1e-15 of M, where eps = 1e-3 left it at ~3e-11.
+    nv, eps = len(v), 0.1
     E = lambda vv: float(table1_mb.energy(q, vv))  # noqa: E731
     H = np.zeros((nv, nv))
     for i in range(nv):
@@ -113,7 +115,7 @@ def test_mass_matrix_matches_finite_differences_of_energy(table1_mb):
             ei, ej = np.eye(nv)[i] * eps, np.eye(nv)[j] * eps
             H[i, j] = (E(v + ei + ej) - E(v + ei - ej) - E(v - ei + ej) + E(v - ei - ej)) / (4 * eps**2)
     M = np.array(table1_mb.M(q))
-    assert np.abs(H - M).max() <= 1e-6 * np.abs(M).max()
+    assert np.abs(H - M).max() <= 1e-12 * np.abs(M).max()
 
 
 @settings(max_examples=30, deadline=None)

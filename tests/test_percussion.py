@@ -538,7 +538,7 @@ def test_3d_eq40_identity(principal, psi, rho, alpha, m, l):
 
 
 def test_parallel_axis_against_pinocchio():
-    pin = pytest.importorskip("pinocchio")
+    import pinocchio as pin  # a hard dependency: a missing Pinocchio must fail here, not skip silently
     rng = np.random.default_rng(7)
     for _ in range(20):
         a = rng.normal(size=(3, 3))
