@@ -85,6 +85,7 @@ def test_fig4_sensitivities_match_finite_differences(closed_form):
         c = float(name.split("c_id=")[1].split()[0])
         fd = (eq7(c, phi + h) - eq7(c, phi - h)) / (2 * h)
         ok = ~np.isnan(data[:, j]) & (np.abs(phi - math.pi / 2) > 1e-3)  # the cone point has no derivative
+        assert ok.sum() >= phi.size - 1, name          # NaNs only at the cone point, so the check below bites
         np.testing.assert_allclose(data[ok, j], fd[ok], atol=1e-6)
         peaks[c] = np.nanmax(np.abs(data[:, j]))
     # Section 3.1: the angle sensitivity is largest for an impact at the CoP.
