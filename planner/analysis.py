@@ -175,7 +175,9 @@ def impact_input(pf: ProblemFile, overrides: dict | None = None) -> ImpactInput:
         sec = Node({}, str(pf.path), "impact", pf.root.base_dir)
         if "q_deg" not in overrides or "at" not in overrides:
             raise ConfigError(str(pf.path), "impact", "an impact section (or --q-deg, --at, --angle-deg and "
-                              "--impulse on the command line)", raw="missing required section")
+                              "--impulse on the command line)",
+                              raw="expected an impact section (or --q-deg, --at, --angle-deg and --impulse on the "
+                                  "command line), got nothing (missing required section)")
     sec.mapping()
 
     def pick(name: str, default: Any = None, *, required: bool = False) -> Node | None:
@@ -187,7 +189,8 @@ def impact_input(pf: ProblemFile, overrides: dict | None = None) -> ImpactInput:
         if node is not None:
             return node
         if required:
-            raise ConfigError(sec.source, sec._child_key(name), "this key", raw="missing required key")  # noqa: SLF001
+            raise ConfigError(sec.source, sec._child_key(name), "this key",  # noqa: SLF001
+                              raw="expected this required key, got nothing (missing required key)")
         return None if default is None else Node(default, sec.source, sec._child_key(name))  # noqa: SLF001
 
     # configuration
@@ -231,7 +234,9 @@ def impact_input(pf: ProblemFile, overrides: dict | None = None) -> ImpactInput:
         ang_node, dir_node = ang_file, dir_file
     if ang_node is None and dir_node is None:
         raise ConfigError(sec.source, sec._child_key("angle_deg"),  # noqa: SLF001
-                          "angle_deg (deg from the joint-to-CM line) or direction ([dx, dy])", raw="missing required key")
+                          "angle_deg (deg from the joint-to-CM line) or direction ([dx, dy])",
+                          raw="expected angle_deg (deg from the joint-to-CM line) or direction ([dx, dy]), "
+                              "got nothing (missing required key)")
     theta_k = theta_b + math.radians(sum(q_joints[:k]))
     if ang_node is not None:
         phi = math.radians(ang_node.number(unit="deg"))
@@ -259,11 +264,13 @@ def impact_input(pf: ProblemFile, overrides: dict | None = None) -> ImpactInput:
         f = force_node.number(unit="N", positive=True)
         if dur_node is None:
             raise ConfigError(sec.source, sec._child_key("duration"), "duration (s) together with force",  # noqa: SLF001
-                              raw="missing required key (the impulse is force x duration)")
+                              raw="expected duration (s) together with force, got nothing (missing required key: "
+                                  "the impulse is force x duration)")
         magnitude = f * duration
     else:
         raise ConfigError(sec.source, sec._child_key("impulse"),  # noqa: SLF001
-                          "impulse (N s) or force (N) with duration (s)", raw="missing required key")
+                          "impulse (N s) or force (N) with duration (s)",
+                          raw="expected impulse (N s) or force (N) with duration (s), got nothing (missing required key)")
     P = (magnitude * u[0], magnitude * u[1])
 
     # joint modes and actuator impulses

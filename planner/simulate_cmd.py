@@ -89,7 +89,8 @@ def apply_plan(path: str, robot, sc):
         s = data["stage1"]["contact"]["s_m"]
     except (KeyError, TypeError):
         raise ConfigError(src, "stage1.pose.q_rad", "the plan's impact pose and contact point",
-                          raw="missing stage1.pose.q_rad or stage1.contact.s_m") from None
+                          raw="expected the plan's impact pose and contact point, "
+                              "got nothing (missing stage1.pose.q_rad or stage1.contact.s_m)") from None
     if not isinstance(q_rad, list) or len(q_rad) != robot.nv:
         raise ConfigError(src, "stage1.pose.q_rad", f"{robot.nv} coordinates (a plan for robot {robot.name!r})",
                           f"{len(q_rad) if isinstance(q_rad, list) else q_rad!r} coordinates")
@@ -167,7 +168,8 @@ def run(args) -> int:
     node = pf.section("simulation")
     if node is None:
         raise ConfigError(str(pf.path), "simulation", "a simulation section (initial state, impact, t_end)",
-                          raw="missing required section")
+                          raw="expected a simulation section (initial state, impact, t_end), "
+                              "got nothing (missing required section)")
     sc = scenario_from_node(node, robot)
     ctrls = controllers_from_node(pf.section("controllers"), _controller_names(args.controller))
     if args.plan:

@@ -181,10 +181,11 @@ YAML_CASES = [
     ({"at": "middle"}, r"impact\.at: expected a distance in m along the link axis, cop, tip"),
     ({"angle_deg": None, "direction": [0, 0]}, r"impact\.direction: expected a non-zero direction"),
     ({"angle_deg": 90, "direction": [0, 1]}, r"impact\.direction: expected either angle_deg or direction"),
-    ({"angle_deg": None}, r"impact\.angle_deg: missing required key"),
+    ({"angle_deg": None}, r"impact\.angle_deg: expected angle_deg .* or direction .*, got nothing \(missing required key\)"),
     ({"impulse": 0}, r"impact\.impulse: expected a positive number in N s, got 0"),
     ({"impulse": -2.0}, r"impact\.impulse: expected a positive number in N s, got -2\.0"),
-    ({"impulse": None, "force": 100, "duration": None}, r"impact\.duration: missing required key \(the impulse is force x duration\)"),
+    ({"impulse": None, "force": 100, "duration": None}, r"impact\.duration: expected duration \(s\) together with force, got nothing \(missing required key: "
+     r"the impulse is force x duration\)"),
     ({"force": 100}, r"impact\.force: expected either impulse or force"),
     ({"joints": "stiff"}, r"impact\.joints: expected one of free, locked, ic2, got 'stiff'"),
     ({"joints": ["free"]}, r"impact\.joints: expected a list of 2 joint modes"),
@@ -195,7 +196,7 @@ YAML_CASES = [
     ({"q_deg": [10.0]}, r"impact\.q_deg: expected a list of 2 finite numbers in deg"),
     ({"q_deg": [10.0, 20.0, 30.0]}, r"impact\.q_deg: expected a list of 2 finite numbers in deg"),
     ({"q_deg": [0.0, 175.0]}, r"impact\.q_deg: expected joint 2 within its limits \[-170, 170\] deg, got 175"),
-    ({"q_deg": None}, r"impact\.q_deg: missing required key"),
+    ({"q_deg": None}, r"impact\.q_deg: expected this required key, got nothing \(missing required key\)"),
     ({"spin": 3}, r"impact\.spin: .*unknown key"),
     ({"base_impulse": [1, 2]}, r"impact\.base_impulse: expected a list of 1 finite numbers in N m s"),
     ({"joints": "ic2", "base_impulse": 0.1}, r"impact\.base_impulse: expected no base_impulse with joints: ic2"),
@@ -204,7 +205,7 @@ YAML_CASES = [
     ({"link": True}, r"impact\.link: expected a link number in 1\.\.2, got True"),
     ({"at": [1.2, 0.0]}, r"impact\.at: expected a point on link 2 \(0\.\.1 m"),
     ({"at": [0.5]}, r"impact\.at: expected a list of 2 finite numbers in m"),
-    ({"impulse": None}, r"impact\.impulse: missing required key"),
+    ({"impulse": None}, r"impact\.impulse: expected impulse \(N s\) or force \(N\) with duration \(s\), got nothing"),
     ({"duration": -0.01}, r"impact\.duration: expected a positive number in s, got -0\.01"),
     ({"rates_deg": [1.0]}, r"impact\.rates_deg: expected a list of 2 finite numbers in deg/s"),
     ({"theta_b_deg": "x"}, r"impact\.theta_b_deg: expected a bare number in deg"),
@@ -282,7 +283,7 @@ def test_cop_beyond_the_link_and_missing_impact_section(tmp_path, capsys):
     doc = base_doc()
     del doc["impact"]
     path = write(tmp_path, doc, "no_impact.yaml")
-    with pytest.raises(ConfigError, match=r"no_impact\.yaml: impact: "):
+    with pytest.raises(ConfigError, match=r"no_impact\.yaml: impact: expected an impact section .*, got nothing"):
         impact_input(ProblemFile(path))
     rc, out, err = run_cli(capsys, path)
     assert rc == 2 and out == "" and err.count("\n") == 1 and "no_impact.yaml: impact: " in err

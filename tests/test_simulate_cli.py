@@ -181,10 +181,20 @@ def test_bad_problem_file_one_line_exit_2(tmp_path, capsys, case, match):
     assert re.search(match, err), err
 
 
+def test_missing_simulation_section(tmp_path, capsys):
+    p = write_problem(tmp_path, drop=["simulation"])
+    code, out, err = run(["simulate", p], capsys)
+    assert code == 2 and out == "" and err.count("\n") == 1
+    assert f"{p}: simulation: expected a simulation section (initial state, impact, t_end), got nothing" in err
+
+
 @pytest.mark.parametrize("make,match", [
     (lambda d: d / "missing.json", "missing.json: <file>: cannot read file"),
     (lambda d: (d / "bad.json").write_text("{not json") and d / "bad.json", "bad.json: <file>: invalid JSON"),
     (lambda d: plan_json(d, [0.0, 0.0, 0.0, 1.0]), "stage1.pose.q_rad: expected 5 coordinates"),
+    (lambda d: (d / "nopose.json").write_text(json.dumps({"status": 0, "stage1": {"contact": {"s_m": 0.7}}}))
+     and d / "nopose.json",
+     r"stage1.pose.q_rad: expected the plan's impact pose and contact point, got nothing \(missing stage1.pose.q_rad"),
     (lambda d: plan_json(d, [0.0, 0.0, 0.0, -1.0, 1.0], problem=other_robot_problem(d)),
      "problem: expected a plan for robot 'table1_planar'"),
     (lambda d: plan_json(d, [0.0, 0.0, 0.0, -1.0, 1.0], s=1.4), "simulation.impact.point"),
