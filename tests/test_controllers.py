@@ -168,7 +168,7 @@ def test_saturation_limits_torques(table1):
 def test_estimate_robot_scales_masses(table1):
     est = estimate_robot(table1, 0.2)
     assert est.links[1].mass == pytest.approx(24.0) and est.base.inertia == pytest.approx(60.0)
-    assert est.links[1].l_cop == pytest.approx(table1.links[1].l_cop)     # CoP depends on ratios only
+    assert est.links[1].l_cop == pytest.approx(table1.links[1].l_cop, rel=1e-14)     # CoP depends on ratios only
     assert estimate_robot(table1, 0.0) is table1
 
 

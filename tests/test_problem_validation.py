@@ -46,19 +46,19 @@ def write(tmp_path, data, name="p.yaml"):
 
 def test_valid_file_reads_with_units_converted(tmp_path):
     pb = problem_from_file(write(tmp_path, base_problem()))
-    assert pb.initial.q == pytest.approx((0.0, 0.0, math.radians(10), math.radians(30), math.radians(60)))
-    assert pb.initial.v == pytest.approx((0.01, 0.0, math.radians(1), math.radians(2), math.radians(-3)))
-    assert pb.target.normal == pytest.approx((-0.6, -0.8))           # normalised
-    assert pb.impact.impulse == pytest.approx(1.0)                   # force x duration
-    assert pb.impulse_vector == pytest.approx((-0.6, -0.8))
+    assert pb.initial.q == pytest.approx((0.0, 0.0, math.radians(10), math.radians(30), math.radians(60)), rel=1e-14, abs=1e-15)
+    assert pb.initial.v == pytest.approx((0.01, 0.0, math.radians(1), math.radians(2), math.radians(-3)), rel=1e-14, abs=1e-15)
+    assert pb.target.normal == pytest.approx((-0.6, -0.8), rel=1e-14, abs=1e-15)           # normalised
+    assert pb.impact.impulse == pytest.approx(1.0, rel=1e-14, abs=1e-15)                   # force x duration
+    assert pb.impulse_vector == pytest.approx((-0.6, -0.8), rel=1e-14, abs=1e-15)
     g = pb.guidelines
-    assert g["normal_links"].tolerance == pytest.approx(math.sin(math.radians(0.5)))  # cosine residual
+    assert g["normal_links"].tolerance == pytest.approx(math.sin(math.radians(0.5)), rel=1e-14, abs=1e-15)  # cosine residual
     assert g["normal_links"].hard and not g["normal_impact"].hard and g["normal_impact"].weight == 10.0
     assert g["omega_bound"].bound == (0.1, 0.2) and g["base_jump"].bound == (0.01,)
     assert pb.impact_mode.is_ic2 and pb.impact_mode.joint_modes(2) == ("actuated", "actuated")
-    assert pb.ic2_impulse_limit == pytest.approx(0.4)                # 40 N m x 0.01 s
-    assert pb.limits.q_max == pytest.approx((math.radians(170), math.radians(150)))
-    assert pb.limits.rate == pytest.approx((math.radians(20), math.radians(25)))
+    assert pb.ic2_impulse_limit == pytest.approx(0.4, rel=1e-14, abs=1e-15)                # 40 N m x 0.01 s
+    assert pb.limits.q_max == pytest.approx((math.radians(170), math.radians(150)), rel=1e-14, abs=1e-15)
+    assert pb.limits.rate == pytest.approx((math.radians(20), math.radians(25)), rel=1e-14, abs=1e-15)
     assert pb.limits.torque == (30, 35) and pb.limits.wheel_torque == 45
     assert pb.base.position == "box" and pb.base.box == ((-0.1, 0.1), (-0.2, 0.2))
     assert (pb.horizon.t_min, pb.horizon.t_max, pb.horizon.intervals, pb.horizon.fixed) == (4.0, 12.0, 25, False)

@@ -445,8 +445,8 @@ def test_point_cop_and_angle_follow_the_joint_cm_line_of_an_offset_link():
             "impact": {"link": 2, "point": "cop", "angle_deg": 90, "force": 1000.0, "duration": 0.002}}
     sc = scenario_from_node(Node(base, "<test>", "simulation"), robot)
     last = robot.links[1]
-    assert sc.impact.s == pytest.approx(last.l_cop * math.cos(last.cm_angle))
-    assert sc.impact.offset == pytest.approx(last.l_cop * math.sin(last.cm_angle))
+    assert sc.impact.s == pytest.approx(last.l_cop * math.cos(last.cm_angle), abs=1e-15)
+    assert sc.impact.offset == pytest.approx(last.l_cop * math.sin(last.cm_angle), abs=1e-15)
     at_cop = simulate(robot, sc, "free").metrics["omega"]
     axis = dict(base, impact=dict(base["impact"], point=last.l_cop, angle_deg=90 - math.degrees(last.cm_angle)))
     off_cop = simulate(robot, scenario_from_node(Node(axis, "<test>", "simulation"), robot), "free").metrics["omega"]
