@@ -24,8 +24,9 @@ ROBOT = str(PROBLEMS / "table1_planar.yaml")
 
 
 def eq7(c_id, phi):
-    """Eq. (7) written out here (not dynamics.percussion): Omega~^2 = 1 + (C_ID^2 - 2 C_ID) sin^2 phi."""
-    return math.sqrt(max(1.0 + (c_id * c_id - 2.0 * c_id) * math.sin(phi) ** 2, 0.0))
+    """Eq. (7) written out here (not dynamics.percussion): Omega~^2 = 1 + (C_ID^2 - 2 C_ID) sin^2 phi,
+    evaluated as the equal sum cos^2 phi + (1 - C_ID)^2 sin^2 phi, which keeps full precision near zero."""
+    return math.hypot(math.cos(phi), (1.0 - c_id) * math.sin(phi))
 
 
 def base_doc() -> dict:
