@@ -229,6 +229,9 @@ def _offset_robot(data):
      r"figure\.example_phi_deg: expected an angle of at least phi_min = 66\.42 deg for Omega~ = 0\.4"),  # eq. 37
     ("fig6", _set(["figure", "phi_deg"], []), r"figure\.phi_deg: expected a non-empty list of numbers in deg"),
     ("fig6", _set(["figure", "link"], 3), r"figure\.link: expected an integer <= 2"),
+    ("fig4", _set(["figure", "c_id"], []), r"figure\.c_id: expected a non-empty list of numbers"),
+    ("fig4", _set(["figure", "samples"], 200000), r"figure\.samples: expected an integer <= 100001"),
+    ("table1", _set(["figure", "printed_cop"], [0.67]), r"figure\.printed_cop: expected a list of 2 finite numbers in m"),
 ])
 def test_bad_figure_rules_are_one_line_exit_2(tmp_path, capsys, fid, edit, match):
     d = _figure_with(tmp_path, edit, fid)
