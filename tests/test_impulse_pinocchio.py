@@ -102,10 +102,14 @@ def compare(robot, q, v, k, p, P, joints, dtau):
     N = np.array(out["N"])
     for i in range(robot.n):
         assert np.allclose(N[:, i], rot(q[2] + sum(q[3:4 + i])) @ N_local[:, i], atol=1e-9 * scale, rtol=0)
-    # Joints that are free carry no moment; Pinocchio's tau is exactly the actuator (and brake) impulses.
+    # Joints that are free carry no moment; Pinocchio's tau is exactly the actuator (and brake) impulses:
+    # an actuated joint's torque impulse, a locked joint's brake impulse (our lam), nothing at a free one.
+    lam = np.array(out["lam"]).ravel()
+    applied_at = dict(zip(robot.actuated, applied))
     for i, m in enumerate(modes):
-        if m == "free":
-            assert abs(T[i]) <= 1e-9 * scale and abs(tau[3 + i]) <= 1e-9 * scale
+        want = {"free": 0.0, "actuated": applied_at.get(3 + i, 0.0), "locked": lam[i]}[m]
+        assert abs(tau[3 + i] - want) <= 1e-9 * (scale + abs(want)), (i, m, tau[3 + i], want)
+        assert abs(T[i] - want) <= 1e-9 * (scale + abs(want)), (i, m, T[i], want)
     # The planar root transmits nothing beyond the base actuators: the whole robot's momentum jump is the impulse.
     if robot.base.actuation == "free":
         assert np.abs(np.r_[f_lin, f_ang]).max() <= 1e-9 * scale
