@@ -34,7 +34,11 @@ of the same NLP generates 40 MB of C for N = 30); it is compiled once and cached
 by a hash of the model (robot, structure, and the source of the modules that
 build the graph). Every number of the problem (initial state, target, speed,
 horizon, limits, weights, tolerances) is a parameter or a bound, so one compiled
-solver serves every problem with the same structure.
+solver serves every problem with the same structure. The constraint Jacobian and the
+Hessian of the Lagrangian handed to Ipopt chain per-stage symbolic (SX) derivatives of the
+dynamics residual through the stage-input map (Formulation.hessian_function /
+jacobian_function; CasADi's AD for the rest), about 10x fewer operations than CasADi's
+forward-over-reverse sweeps through the mapped stage, same values.
 
 When the problem is infeasible, a least-violation NLP (every limit, terminal
 and guideline constraint with one slack per group, the dynamics kept exact) is
@@ -348,7 +352,10 @@ class Formulation:
         v_next = vk + h * x["a"] @ _sparse(np.kron(eye, A[-1, :][:, None]))
         Fs = self.stage_function()
         Fm = Fs.map(N * d, "serial") if st.graph == "map" else Fs.map(N * d)
-        res = Fm(Qs, Vs, x["a"], x["tau"] @ spread)
+        Us = x["tau"] @ spread
+        res = Fm(Qs, Vs, x["a"], Us)
+        # kept for hessian_function / jacobian_function: the stage inputs as expressions of the decision variables
+        self._graph = {"X": X, "P": P, "Z": ca.vertcat(Qs, Vs, x["a"], Us), "stage": Fs}
         g = {"dynamics": res, "continuity_q": x["q"][:, 1:] - q_next, "continuity_v": x["v"][:, 1:] - v_next}
         qT, vT, s = x["q"][:, N], x["v"][:, N], x["s"]
         term = self.terminal_function()(q=qT, v=vT, s=s, T=T, target=p["target"], target_vel=p["target_vel"],
@@ -399,7 +406,70 @@ class Formulation:
                     g[f"guideline:{name}_{side}"] = _guideline_expr(gres, name) + sgn * lv[f"guideline:{name}"]
             lvv = ca.vertcat(*[lv[k] for k in self.lv_groups])
             f = ca.dot(lvv, 1.0 / p["lv_scale"]) + 1e-6 * f
+        self._graph.update(f=f, g=g)
         return {"x": X, "p": P, "f": f, "g": self.g.flatten(g)}
+
+    def hessian_function(self) -> ca.Function:
+        """Hessian of the Lagrangian with the dynamics part assembled from per-stage SX Hessians.
+
+        CasADi's own ``nlp_hess_l`` differentiates the mapped stage Function forward-over-reverse
+        in 17 directions (15 000 instructions per stage for the Table 1 robot); the symbolic Hessian of
+        lam' r(z) in the stage inputs z = (Q, V, A, tau) is 10x cheaper and has 36 nonzeros. With
+        z(x) the (nearly linear) map from the decision variables to the stage inputs,
+
+            d2/dx2 sum_j lam_j' r(z_j(x)) = Jz' blockdiag(H_j) Jz + d2/dx2 [nu' z(x)],  nu_j = dr/dz' lam_j,
+
+        (the second term is non-zero only through h = T / N when T is free); everything else in the
+        Lagrangian (objective, terminal, limit and guideline rows) keeps CasADi's AD. Same value as
+        ``nlp_hess_l`` (tests/test_approach.py compares them); called after :meth:`nlp`.
+        """
+        gr, st = self._graph, self.st
+        X, P, Z, Fs = gr["X"], gr["P"], gr["Z"], gr["stage"]
+        nz = Z.shape[0]
+        # per-stage exact Hessian and input gradient of lam' r, in SX
+        zs = [ca.SX.sym(n, Fs.sparsity_in(i).nnz()) for i, n in enumerate(Fs.name_in())]
+        lam = ca.SX.sym("lam", Fs.nnz_out(0))
+        zv = ca.vertcat(*zs)
+        Hz, gz = ca.hessian(ca.dot(lam, Fs(*zs)), zv)
+        Hs = ca.Function("approach_stage_hess", zs + [lam], [Hz, gz], Fs.name_in() + ["lam"], ["hess", "grad"],
+                         {"cse": True})
+        lam_f = ca.MX.sym("lam_f")
+        lam_g, lg = self.g.symbols(ca.MX, "lam_g")
+        nv = self.nv
+        Hm, Gm = Hs.map(st.N * st.d, "serial")(Z[:nv, :], Z[nv:2 * nv, :], Z[2 * nv:3 * nv, :], Z[3 * nv:, :],
+                                               lg["dynamics"])
+        D = ca.diagcat(*ca.horzsplit(Hm, nz))
+        zflat = ca.vec(Z)
+        Jz = ca.jacobian(zflat, X)
+        nu = ca.MX.sym("nu", zflat.shape[0])
+        H2 = ca.Function("h2", [X, P, nu], [ca.hessian(ca.dot(nu, zflat), X)[0]])(X, P, ca.vec(Gm))
+        rest = lam_f * gr["f"]
+        for k, e in gr["g"].items():
+            if k != "dynamics":
+                rest += ca.dot(ca.vec(lg[k]), ca.vec(e))
+        H = ca.mtimes([Jz.T, D, Jz]) + H2 + ca.hessian(rest, X)[0]
+        return ca.Function("nlp_hess_l", [X, P, lam_f, lam_g], [ca.triu(H)], ["x", "p", "lam_f", "lam_g"],
+                           ["triu_hess_gamma_x_x"])
+
+    def jacobian_function(self) -> ca.Function:
+        """Constraint Jacobian with the dynamics rows as blockdiag(dr/dz_j) Jz (per-stage SX Jacobians,
+        9x cheaper than CasADi's 17 forward directions through the map); the other rows keep CasADi's
+        AD. Same value and sparsity as ``nlp_jac_g``; called after :meth:`nlp`."""
+        gr, st = self._graph, self.st
+        X, P, Z, Fs = gr["X"], gr["P"], gr["Z"], gr["stage"]
+        if next(iter(self.g.shapes)) != "dynamics":
+            raise ApproachError("the dynamics rows must come first in the constraint layout")
+        zs = [ca.SX.sym(n, Fs.sparsity_in(i).nnz()) for i, n in enumerate(Fs.name_in())]
+        r = Fs(*zs)
+        Js = ca.Function("approach_stage_jac", zs, [r, ca.jacobian(r, ca.vertcat(*zs))], Fs.name_in(),
+                         ["residual", "jac"], {"cse": True})
+        nv, nz = self.nv, Z.shape[0]
+        Rm, Jm = Js.map(st.N * st.d, "serial")(Z[:nv, :], Z[nv:2 * nv, :], Z[2 * nv:3 * nv, :], Z[3 * nv:, :])
+        J_dyn = ca.diagcat(*ca.horzsplit(Jm, nz)) @ ca.jacobian(ca.vec(Z), X)
+        rest = ca.vertcat(*[ca.vec(gr["g"][k]) for k in self.g.shapes if k != "dynamics"])
+        g = ca.vertcat(ca.vec(Rm), rest)
+        return ca.Function("nlp_jac_g", [X, P], [g, ca.vertcat(J_dyn, ca.jacobian(rest, X))], ["x", "p"],
+                           ["g", "jac_g_x"])
 
 
 # ---------------------------------------------------------------------- compiled solvers
@@ -433,9 +503,19 @@ def build_solver(mb: Multibody, problem: PlanProblem, st: Structure, *, compile:
         o["ipopt.hessian_approximation"] = "limited-memory"
     o.update(opts or {})
     info = {"cached": False, "compiled": False, "library": None}
+
+    def nlp_and_options():
+        nlp, oo = form.nlp(), dict(o)
+        if hessian == "exact" and st.dynamics == "implicit" and st.graph == "map":
+            oo["hess_lag"] = form.hessian_function()
+            oo["jac_g"] = form.jacobian_function()
+        return nlp, oo
+
     if not compile:
-        info["source"] = form.nlp()
-        solver = ca.nlpsol("approach", "ipopt", info["source"], o)
+        nlp, oo = nlp_and_options()
+        info["source"] = nlp
+        info["options"] = oo
+        solver = ca.nlpsol("approach", "ipopt", nlp, oo)
         info["build"] = time.perf_counter() - t0
         return solver, form, info
     cc = compiler()
@@ -446,9 +526,17 @@ def build_solver(mb: Multibody, problem: PlanProblem, st: Structure, *, compile:
     if lib.exists():
         info["cached"] = True
     else:
-        raw = ca.nlpsol("approach", "ipopt", form.nlp(), o)
+        nlp, oo = nlp_and_options()
+        raw = ca.nlpsol("approach", "ipopt", nlp, oo)
         with tempfile.TemporaryDirectory() as tmp:
-            src = generate_nlp_source(raw, Path(tmp), f"approach_{key}")
+            if "hess_lag" in oo:  # generate_dependencies leaves a user-given Hessian out: list them all
+                cg = ca.CodeGenerator(f"approach_{key}")
+                cg.add(raw.oracle())
+                for name in ("nlp_f", "nlp_g", "nlp_grad", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l"):
+                    cg.add(raw.get_function(name))
+                src = Path(cg.generate(str(Path(tmp)) + "/"))
+            else:
+                src = generate_nlp_source(raw, Path(tmp), f"approach_{key}")
             build_library(src, lib, flags=flags)
         info["compiled"] = True
     solver = ca.nlpsol("approach", "ipopt", str(lib), o)
@@ -721,6 +809,9 @@ class ApproachSolver:
             o = dict(IPOPT_OPTIONS, **self._opts)
             if self.hessian != "exact":
                 o["ipopt.hessian_approximation"] = "limited-memory"
+            for k in ("hess_lag", "jac_g"):  # interpreted: the same structured derivatives
+                if k in self.build_info.get("options", {}):
+                    o[k] = self.build_info["options"][k]
             self._robust = ca.nlpsol("approach", "ipopt", self.build_info["source"], o)
         return self._robust
 

@@ -274,3 +274,33 @@ def test_other_robots(name, tmp_path):
     assert all(v <= 1e-6 for v in sim.limit_excess.values()), sim.limit_excess
     assert all(g.met for g in sim.guidelines.values() if g.hard)
     assert len(res.tau_names) == len(problem.robot.actuated)
+
+
+@pytest.mark.parametrize("name", ["free_T", "fixed_T", "free_base"])
+def test_structured_derivatives_equal_casadi_ad(name, table1_plan):
+    """The NLP's hand-assembled Hessian of the Lagrangian and constraint Jacobian (per-stage SX
+    derivatives chained through the stage-input map) have CasADi's own AD sparsity and values."""
+    import casadi as ca  # noqa: PLC0415
+
+    from planner.approach import Formulation, structure_of  # noqa: PLC0415
+
+    problem = CASES[name](table1_plan)
+    problem = replace(problem, horizon=Horizon(problem.horizon.t_min, problem.horizon.t_max, 6))
+    mb = Multibody(problem.robot)
+    form = Formulation(mb, problem, structure_of(problem))
+    raw = ca.nlpsol("ad", "ipopt", form.nlp(), {"ipopt.print_level": 0, "print_time": False})
+    H_ad, J_ad = raw.get_function("nlp_hess_l"), raw.get_function("nlp_jac_g")
+    H, J = form.hessian_function(), form.jacobian_function()
+    assert H.sparsity_out(0) == H_ad.sparsity_out(0) and J.sparsity_out(1) == J_ad.sparsity_out(1)
+    rng = np.random.default_rng(7)
+    for _ in range(3):
+        x = form.x.pack({k: rng.normal(size=sh) for k, sh in form.x.shapes.items()})
+        if "T" in form.x.shapes:  # a positive horizon, away from 1 so that h = T / N matters
+            x = form.x.pack(dict(form.x.unpack(x), T=rng.uniform(5.0, 20.0)))
+        p = rng.normal(size=form.p.size)
+        lam_f, lam_g = rng.uniform(0.1, 2.0), rng.normal(size=form.g.size)
+        h_ad, h = (np.array(f(x, p, lam_f, lam_g).nonzeros()) for f in (H_ad, H))
+        assert np.max(np.abs(h - h_ad)) <= 1e-12 * max(1.0, np.max(np.abs(h_ad)))
+        (g_ad, j_ad), (g, j) = J_ad(x, p), J(x, p)
+        assert np.max(np.abs(np.array(j.nonzeros()) - j_ad.nonzeros())) <= 1e-12 * max(1.0, float(ca.norm_inf(j_ad)))
+        np.testing.assert_allclose(np.array(g).ravel(), np.array(g_ad).ravel(), rtol=0, atol=1e-12 * max(1.0, float(ca.norm_inf(g_ad))))
