@@ -14,7 +14,7 @@ start (the stage-1 pose), in this process:
   stage accelerations as variables), Radau IIA d = 3, MX graph over a mapped SX
   stage Function, NLP C code compiled once and loaded from the disk cache,
   exact Hessian, Ipopt's monotone barrier from mu = 1e-6 without gradient
-  scaling, the warm start kept (bound push 1e-8, mu-based bound multipliers;
+  scaling, the warm start kept (variables pushed 1e-8 into their bounds, mu-based bound multipliers;
   planner.approach.FAST_OPTIONS; the adaptive barrier is the fallback);
 * ``adaptive mu``      the same with Ipopt's adaptive barrier and gradient scaling;
 * ``compiled L-BFGS``  the same with Ipopt's limited-memory Hessian;

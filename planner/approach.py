@@ -76,12 +76,14 @@ IPOPT_OPTIONS = {"ipopt.mu_strategy": "adaptive", "ipopt.print_level": 0, "ipopt
 #: measures both). Ipopt's defaults push every variable 1e-2 into its bounds and start each bound
 #: multiplier at 1: far from a warm start with mu = 1e-6 (the soft-guideline slacks alone then
 #: start at 0.01 x their weight, and the first steps are cut short by the fraction-to-boundary
-#: rule). Pushing by 1e-8 and starting the multipliers at mu / slack keeps the guess and takes
-#: 7 instead of 13 iterations on problems/table1_plan.yaml at N = 50 (same optimum; notes in
+#: rule). Pushing the variables by 1e-8 (the inequality slacks keep Ipopt's 1e-2: 1e-8 there
+#: doubles the iterations of the ill-conditioned free-base case) and starting the multipliers at
+#: mu / slack keeps the guess and takes 7 instead of 13 iterations on problems/table1_plan.yaml at N = 50 (same optimum; notes in
 #: readme-approach "Stage-2 speed"). When these fail, the solve is repeated with IPOPT_OPTIONS alone.
 FAST_OPTIONS = {"ipopt.mu_strategy": "monotone", "ipopt.mu_init": 1e-6, "ipopt.nlp_scaling_method": "none",
                 "ipopt.bound_mult_init_method": "mu-based", "ipopt.bound_push": 1e-8, "ipopt.bound_frac": 1e-8,
-                "ipopt.slack_bound_push": 1e-8, "ipopt.slack_bound_frac": 1e-8}
+                # unset, these follow bound_push / bound_frac
+                "ipopt.slack_bound_push": 1e-2, "ipopt.slack_bound_frac": 1e-2}
 
 #: The NLP bounds joint rates at check points inside each interval (stages and midpoints); the
 #: polynomial can bulge between them by a small fraction of the limit when the limit is active,
