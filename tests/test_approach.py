@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 from dynamics import Multibody
+from planner import approach as approach_module
 from planner.approach import RATE_MARGIN, ApproachError, ApproachResult, ApproachSolver, plan_approach
 from planner.pose import solve_pose
 from planner.problem import Horizon, problem_from_file, replace
@@ -168,19 +169,27 @@ def test_result_fields(table1_plan):
     assert problem.contact.s_min <= res.s <= problem.contact.s_max
 
 
-def test_compiled_solver_is_cached_and_agrees(table1_plan):
+def test_compiled_solver_is_cached_and_agrees(table1_plan, monkeypatch):
     problem, mb, pose, res, sim = solved("fixed_T", table1_plan)
     first = ApproachSolver(mb, problem, compile=True)
+
+    def no_compiler(*args, **kwargs):
+        raise AssertionError("build_library called although the compiled NLP is cached on disk")
+
+    # The second build must load the library from disk, never reach the C compiler.
+    monkeypatch.setattr(approach_module, "build_library", no_compiler)
     again = ApproachSolver(mb, problem, compile=True)
-    assert again.build_info["cached"] and again.build_info["build"] < 2.0
+    assert again.build_info["cached"]
     out = again.solve(problem, pose)
     assert out.success, out.message
     assert np.max(np.abs(out.q - res.q)) < 1e-6 and np.max(np.abs(out.tau - res.tau)) < 1e-4
     assert first.build_info["library"] == again.build_info["library"]
     # plan_approach (what `preimpact plan` calls) keeps the solver in memory
     a = plan_approach(mb, problem, pose)
+    n_solvers = len(approach_module._SOLVERS)
     b = plan_approach(mb, problem, pose)
-    assert a.success and b.timings["build"] == a.timings["build"]
+    assert a.success and b.success and len(approach_module._SOLVERS) == n_solvers
+    assert np.array_equal(a.q, b.q)     # the same solver object, the same warm start: the same answer
 
 
 def test_infeasible_horizon_names_the_constraint(table1_plan):
