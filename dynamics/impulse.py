@@ -22,6 +22,7 @@ import math
 import casadi as ca
 
 from .kinematics import angular_jacobian, body_angles, body_origins, body_point, cm_local, cm_positions, cross2, rot
+from .errors import ModelError
 from .inertia import kinetic_energy, mass_matrix
 from .motion import ldl_solve, selection_matrix
 from .reactions import backward_pass
@@ -30,16 +31,14 @@ from .robot import Robot
 JOINT_MODES = ("free", "locked", "actuated")
 
 
+def applied_mask(robot: Robot, modes: tuple[str, ...]) -> ca.DM:
+    """1 for the entries of dtau that act (base actuators, actuated joints), 0 for free and locked joints."""
+    return ca.DM([1.0 if dof < 3 or modes[dof - 3] == "actuated" else 0.0 for dof in robot.actuated])
+
+
 def effective_torque_impulse(robot: Robot, modes: tuple[str, ...], dtau):
     """Generalized impulse S^T dtau with the entries of free and locked joints removed."""
-    S = selection_matrix(robot)
-    mask = []
-    for dof in robot.actuated:
-        if dof < 3:
-            mask.append(1.0)
-        else:
-            mask.append(1.0 if modes[dof - 3] == "actuated" else 0.0)
-    return S.T @ (ca.DM(mask) * dtau)
+    return selection_matrix(robot).T @ (applied_mask(robot, modes) * dtau)
 
 
 def velocity_jump(robot: Robot, q, G, modes: tuple[str, ...]):
@@ -210,7 +209,7 @@ def analysis_response(robot: Robot, q, v, k: int, p_local, P, dtau, joints) -> d
 
     if joints == "ic2":
         if k != robot.n:
-            raise ValueError(f"IC2 needs the impact on the last link ({robot.n}), got link {k}")
+            raise ModelError(f"IC2 needs the impact on the last link ({robot.n}), got link {k}")
         applied = dtau + ic2_torque_impulse(robot, q, p_local, P)
         modes = ("actuated",) * robot.n
     else:
@@ -218,8 +217,7 @@ def analysis_response(robot: Robot, q, v, k: int, p_local, P, dtau, joints) -> d
         modes = tuple(joints)
     out = impact_response(robot, q, v, k, p_local, P, applied, modes)
     # Report only the torque impulses that act: a free or locked joint ignores its dtau entry.
-    mask = [1.0 if dof < 3 or modes[dof - 3] == "actuated" else 0.0 for dof in robot.actuated]
-    out["dtau_applied"] = ca.DM(mask) * applied
+    out["dtau_applied"] = applied_mask(robot, modes) * applied
     _, L0 = momentum(robot, q, v)
     _, L1 = momentum(robot, q, v + out["dv"])
     out["dL"] = L1 - L0

@@ -152,6 +152,9 @@ class Multibody:
         return self._cache[key]
 
     # ----------------------------------------------------------- impulse
+    IMPACT_OUTPUTS = ("dv", "N", "N_local", "T", "omega", "omega_eq7", "lam", "T_before", "T_after", "dp")
+    ANALYSIS_OUTPUTS = IMPACT_OUTPUTS + ("point", "dtau_applied", "dL", "c_id", "phi", "r_tilde", "omega_single")
+
     def impact(self, k: int, modes: tuple[str, ...] | str = "free") -> ca.Function:
         """Function impact_k_<modes>: exact impulsive impact at point p of body k.
 
@@ -161,17 +164,7 @@ class Multibody:
         """
         self._check_body(k)
         modes = self._modes(modes)
-        key = ("impact", k, modes)
-        if key not in self._cache:
-            p = ca.SX.sym("p", 2)
-            P = ca.SX.sym("P", 2)
-            dtau = ca.SX.sym("dtau", len(self.robot.actuated))
-            out = _imp.impact_response(self.robot, self.q, self.v, k, p, P, dtau, modes)
-            names = ["dv", "N", "N_local", "T", "omega", "omega_eq7", "lam", "T_before", "T_after", "dp"]
-            tag = "_".join(m[0] for m in modes)
-            self._cache[key] = ca.Function(f"impact_{k}_{tag}", [self.q, self.v, p, P, dtau],
-                                           [out[nm] for nm in names], ["q", "v", "p", "P", "dtau"], names)
-        return self._cache[key]
+        return self._impulse_function("impact", k, modes, _imp.impact_response, self.IMPACT_OUTPUTS)
 
     @cached_property
     def ic2(self) -> ca.Function:
@@ -180,9 +173,6 @@ class Multibody:
         P = ca.SX.sym("P", 2)
         return ca.Function("ic2", [self.q, p, P], [_imp.ic2_torque_impulse(self.robot, self.q, p, P)],
                            ["q", "p", "P"], ["dtau"])
-
-    ANALYSIS_OUTPUTS = ("dv", "N", "N_local", "T", "omega", "omega_eq7", "lam", "T_before", "T_after", "dp",
-                        "point", "dtau_applied", "dL", "c_id", "phi", "r_tilde", "omega_single")
 
     def impact_analysis(self, k: int, joints: tuple[str, ...] | str = "free") -> ca.Function:
         """Function analysis_k_<modes>: :meth:`impact` plus what ``preimpact analyze`` reports.
@@ -199,16 +189,19 @@ class Multibody:
         modes = "ic2" if joints == "ic2" else self._modes(joints)
         if modes == "ic2" and k != self.robot.n:
             raise ModelError(f"IC2 compensates an impact on the last link ({self.robot.n}), got link {k}")
-        key = ("analysis", k, modes)
+        return self._impulse_function("analysis", k, modes, _imp.analysis_response, self.ANALYSIS_OUTPUTS)
+
+    def _impulse_function(self, kind: str, k: int, modes, response, names) -> ca.Function:
+        """The Function ``<kind>_<k>_<modes>`` (q, v, p, P, dtau) -> ``names`` of ``response``, built once."""
+        key = (kind, k, modes)
         if key not in self._cache:
             p = ca.SX.sym("p", 2)
             P = ca.SX.sym("P", 2)
             dtau = ca.SX.sym("dtau", len(self.robot.actuated))
-            out = _imp.analysis_response(self.robot, self.q, self.v, k, p, P, dtau, modes)
-            names = list(self.ANALYSIS_OUTPUTS)
+            out = response(self.robot, self.q, self.v, k, p, P, dtau, modes)
             tag = "ic2" if modes == "ic2" else "_".join(m[0] for m in modes)
-            self._cache[key] = ca.Function(f"analysis_{k}_{tag}", [self.q, self.v, p, P, dtau],
-                                           [out[nm] for nm in names], ["q", "v", "p", "P", "dtau"], names)
+            self._cache[key] = ca.Function(f"{kind}_{k}_{tag}", [self.q, self.v, p, P, dtau],
+                                           [out[nm] for nm in names], ["q", "v", "p", "P", "dtau"], list(names))
         return self._cache[key]
 
     def impact_direction(self, k: int) -> ca.Function:

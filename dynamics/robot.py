@@ -129,6 +129,12 @@ class Robot:
         joints = tuple(range(3, 3 + self.n))
         return {"free": (), "reaction_wheel": (2,), "thrusters": (0, 1, 2)}[self.base.actuation] + joints
 
+    @property
+    def actuator_names(self) -> tuple[str, ...]:
+        """Labels of the entries of tau, in ``actuated`` order: thrust_x, thrust_y, wheel, joint1.. ."""
+        base = {0: "thrust_x", 1: "thrust_y", 2: "wheel"}
+        return tuple(base[d] if d < 3 else f"joint{d - 2}" for d in self.actuated)
+
     def fingerprint(self) -> str:
         """Short hash of every physical parameter (not the name or the file): equal for the same robot."""
         import dataclasses

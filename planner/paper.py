@@ -473,13 +473,9 @@ def _impact_figure(pf: ProblemFile, out: Path, fid: str) -> tuple[Artifact, Impa
     header = ["case [-]", "point [m]", "angle [deg]", "controller [-]"]
     for j in spec.reaction_joints:
         header += [f"N{j}_x_mean [N]", f"N{j}_y_mean [N]", f"N{j}_mean_norm [N]", f"omega_tilde_{j} [-]"]
-    header += [f"tau_{_dof_name(robot, d)}_mean [N m]" for d in robot.actuated]
+    header += [f"tau_{nm}_mean [N m]" for nm in robot.actuator_names]
     art.files.append(_write_csv(out / f"{fid}_impulse.csv", header, rows))
     return art, spec, results
-
-
-def _dof_name(robot: Robot, dof: int) -> str:
-    return {0: "thrust_x", 1: "thrust_y", 2: "wheel"}.get(dof, f"joint{dof - 2}")
 
 
 def _sweep_value(spec: ImpactSpec, case: ImpactCase) -> float:
@@ -493,7 +489,7 @@ def _time_series_csv(path: Path, spec: ImpactSpec, results: list[CaseResult], jo
     for j in joints:
         header += [f"N{j}_x [N]", f"N{j}_y [N]", f"N{j}_norm [N]"]
     if torques:
-        header += [f"tau_{_dof_name(robot, d)} [N m]" for d in robot.actuated]
+        header += [f"tau_{nm} [N m]" for nm in robot.actuator_names]
     rows = []
     for r in results:
         t = np.asarray(r.sim.t)
@@ -602,8 +598,8 @@ def fig11(pf: ProblemFile, out: Path) -> Artifact:
         f, ax = plt.subplots(figsize=(7, 4.2))
         tau = np.asarray(ic2[0].sim.tau).reshape(len(robot.actuated), -1)
         # During the pulse the wheel and every joint carry the same torque (eq. 53): dashes keep all visible.
-        for i, d in enumerate(robot.actuated):
-            ax.plot(np.asarray(ic2[0].sim.t), tau[i], label=_dof_name(robot, d), lw=3.5 - 1.2 * i,
+        for i, name in enumerate(robot.actuator_names):
+            ax.plot(np.asarray(ic2[0].sim.t), tau[i], label=name, lw=3.5 - 1.2 * i,
                     ls=("-", "--", ":", "-.")[i % 4])
         ax.axvspan(spec.start, spec.start + spec.duration, color="0.9")
         ax.set(xlabel="t (s)", ylabel="torque (N m)", title="Fig. 11b: IC2 joint motor and reaction-wheel torques")
@@ -648,8 +644,8 @@ def fig12(pf: ProblemFile, out: Path) -> Artifact:
                          for r in ic2])
     art.files.append(_write_csv(out / "fig12_summary.csv",
                                 ["case [-]", "point [m]"]
-                                + [f"tau_{_dof_name(robot, d)}_mean_impact [N m]" for d in robot.actuated]
-                                + [f"tau_{_dof_name(robot, d)}_impulse_model [N m]" for d in robot.actuated],
+                                + [f"tau_{nm}_mean_impact [N m]" for nm in robot.actuator_names]
+                                + [f"tau_{nm}_impulse_model [N m]" for nm in robot.actuator_names],
                                 [[r.case.label, r.case.point] + list(m) + list(im)
                                  for r, m, im in zip(ic2, mean_tau, imp_tau)]))
     f, (a1, a2) = plt.subplots(1, 2, figsize=(12, 4.3))
@@ -663,9 +659,9 @@ def fig12(pf: ProblemFile, out: Path) -> Artifact:
            title=f"IC2 joint-{spec.link} torque over time (inboard joints and wheel: same in the pulse)")
     a1.legend(fontsize=7, ncol=2)
     a1.grid(alpha=0.3)
-    for i, d in enumerate(robot.actuated):
+    for i, name in enumerate(robot.actuator_names):
         a2.plot(xs, mean_tau[:, i], ("o-", "s--", "^:", "d-.")[i % 4], ms=7 - 1.5 * i,
-                label=f"{_dof_name(robot, d)} (simulation)")
+                label=f"{name} (simulation)")
     a2.plot(xs, imp_tau[:, jcol], "kx:", label="eq. 52 impulse model")
     a2.axvline(lcop, color="k", ls=":", lw=1)
     a2.axhline(0, color="k", lw=0.5)

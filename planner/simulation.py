@@ -720,7 +720,7 @@ def _assemble(robot: Robot, sc: Scenario, ctrl: Controller, loop: ClosedLoop, se
     res = SimulationResult(success=True, status=0, message="ok", controller=ctrl.name, t=t, phase=phase,
                            q=x[slice(*X.parts["q"])],
                            v=x[slice(*X.parts["v"])], vdot=o["vdot"], tau=o["tau"], tau_cmd=o["tau_cmd"],
-                           tau_names=_tau_names(robot), F=o["F"], point=o["point"], N=N, N_local=N_local,
+                           tau_names=list(robot.actuator_names), F=o["F"], point=o["point"], N=N, N_local=N_local,
                            T_joint=_unflatten(o["T"], n)[0], p=o["p_lin"], L=o["L"].ravel(), energy=o["E"].ravel(),
                            tau_fric=o["tau_fric"], x=x)
     IN, IF = x[slice(*X.parts["IN"])], x[slice(*X.parts["IF"])]
@@ -792,11 +792,6 @@ def _unflatten(a, n):
     a = np.asarray(a)
     N = a.shape[1] // n
     return a.reshape(a.shape[0], N, n).transpose(0, 2, 1)
-
-
-def _tau_names(robot: Robot) -> list[str]:
-    names = {0: "thrust_x", 1: "thrust_y", 2: "wheel"}
-    return [names[d] if d < 3 else f"joint{d - 2}" for d in robot.actuated]
 
 
 # ---------------------------------------------------------------------- planner hook
