@@ -253,8 +253,7 @@ def _opt_bool(node: Node, name: str, default: bool) -> bool:
 def _initial(node: Node | None, robot: Robot, source: str) -> InitialState:
     n = robot.n
     if node is None:
-        raise ConfigError(source, "initial", "an initial section (at least q_deg)",
-                          raw="expected an initial section (at least q_deg), got nothing (missing required section)")
+        raise _missing_section(source, "initial", "an initial section (at least q_deg)")
     node.mapping()
     pos = node.child("base_position", [0.0, 0.0]).vector(2, unit="m")
     th = math.radians(_opt_number(node, "base_angle_deg", 0.0, unit="deg"))
@@ -272,9 +271,13 @@ def _initial(node: Node | None, robot: Robot, source: str) -> InitialState:
     return InitialState(q=(*pos, th, *qj), v=(*vb, wb, *(math.radians(r) for r in rates)))
 
 
-def _target(node: Node | None) -> Target:
+def _missing_section(source: str, key: str, expected: str) -> ConfigError:
+    return ConfigError(source, key, expected, raw=f"expected {expected}, got nothing (missing required section)")
+
+
+def _target(node: Node | None, source: str) -> Target:
     if node is None:
-        raise ConfigError("<problem>", "target", "a target section (point, normal, approach_speed)")
+        raise _missing_section(source, "target", "a target section (point, normal, approach_speed)")
     node.mapping()
     point = node.child("point").vector(2, unit="m")
     nrm_node = node.child("normal")
@@ -305,9 +308,9 @@ def _contact(node: Node | None, robot: Robot) -> Contact:
     return Contact(lo, hi)
 
 
-def _impact(node: Node | None) -> Impact:
+def _impact(node: Node | None, source: str) -> Impact:
     if node is None:
-        raise ConfigError("<problem>", "impact", "an impact section (impulse, or force and duration)")
+        raise _missing_section(source, "impact", "an impact section (impulse, or force and duration)")
     node.mapping()
     imp = node.optional("impulse")
     force = node.optional("force")
@@ -525,14 +528,8 @@ def problem_from_file(path: str | Path) -> PlanProblem:
     src = str(pf.path)
     sec = pf.section
     robot, placement = _base(sec("base"), pf.robot)
-    try:
-        target = _target(sec("target"))
-        impact = _impact(sec("impact"))
-    except ConfigError as exc:
-        if exc.source == "<problem>":
-            raise ConfigError(src, exc.key, exc.expected,
-                              raw=f"expected {exc.expected}, got nothing (missing required section)") from None
-        raise
+    target = _target(sec("target"), src)
+    impact = _impact(sec("impact"), src)
     problem = PlanProblem(
         robot=robot, source=src, initial=_initial(sec("initial"), robot, src), target=target,
         contact=_contact(sec("contact"), robot), impact=impact, guidelines=_guidelines(sec("guidelines"), robot),
