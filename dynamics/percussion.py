@@ -672,6 +672,12 @@ def nst_frame(t, hint=None):
         For numbers with ``t = 0`` or ``hint`` parallel to ``t``.
     """
     t = _column3(t)
+    if not isinstance(t, _SYMBOLIC):
+        # scaled by the largest entry first, as the hint below: |t|^2 must not underflow or overflow
+        t_scale = float(ca.mmax(ca.fabs(t)))
+        if not t_scale > 0.0:
+            raise PercussionError("nst_frame: t = 0 defines no axis")
+        t = t / t_scale
     t_size = ca.norm_2(t)
     if _is_zero(t_size):
         raise PercussionError("nst_frame: t = 0 defines no axis")
@@ -682,7 +688,18 @@ def nst_frame(t, hint=None):
         hint = ca.if_else(ca.logic_and(ax <= ay, ax <= az), ex, ca.if_else(ay <= az, ey, ez))
     else:
         hint = _column3(hint)
+        # Only the hint's direction matters. Scaling by its largest entry first keeps a tiny hint
+        # (1e-160: its squared norm underflows to a denormal, and the frame came out 1e-5 off
+        # orthonormal) or a huge one as accurate as a unit one.
+        hint_scale = ca.mmax(ca.fabs(hint))
+        if not isinstance(hint_scale, _SYMBOLIC):
+            if not float(hint_scale) > 0.0:
+                raise PercussionError("nst_frame: hint = 0 fixes no direction in the {ns} plane")
+        hint = hint / hint_scale
     n = hint - ca.dot(hint, t) * t
+    # A second Gram-Schmidt pass: for a hint nearly parallel to t the first leaves n off normal
+    # to t by round-off relative to |hint|, not to |n|.
+    n = n - ca.dot(n, t) * t
     n_size = ca.norm_2(n)
     if not isinstance(n_size, _SYMBOLIC) and float(n_size) <= 1e-12 * float(ca.norm_2(hint)):
         raise PercussionError("nst_frame: hint is parallel to t, so it fixes no direction in the {ns} plane")

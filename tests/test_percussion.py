@@ -568,9 +568,31 @@ def test_nst_frame_is_a_right_handed_rotation(t, hint):
     assert np.array_equal(R, pc.nst_frame(t, hint))
 
 
+@pytest.mark.parametrize("t, hint", [
+    ([0.0, 1.0, 0.0], [0.0, 0.0, 2.47e-158]),  # found by hypothesis: det(R) - 1 was 3.4e-9
+    ([0.0, 1.0, 0.0], [0.0, 0.0, 1e-160]),     # was 1.1e-5 off orthonormal
+    ([0.0, 1.0, 0.0], [0.0, 0.0, 5e-324]),     # smallest denormal: its square underflows to 0
+    ([0.0, 1.0, 0.0], [0.0, 0.0, 1e300]),      # its square overflows
+    ([0.0, 1.0, 0.0], [1e-9, 1.0, 1e-9]),      # nearly parallel to t
+    ([1.0, 2.0, 3.0], [1.0, 2.0, 3.0 + 1e-8]),
+    ([1e-200, 0.0, 1e-200], [0.0, 1.0, 0.0]),
+])
+def test_nst_frame_is_orthonormal_for_extreme_hints(t, hint):
+    R = pc.nst_frame(t, hint)
+    t_unit = np.array(t) / np.max(np.abs(t))
+    t_unit /= np.linalg.norm(t_unit)
+    h = np.array(hint) / np.max(np.abs(hint))
+    assert np.max(np.abs(R.T @ R - np.eye(3))) <= 1e-15
+    assert abs(np.linalg.det(R) - 1.0) <= 1e-15
+    assert np.allclose(R[:, 2], t_unit, atol=1e-15)
+    assert np.dot(R[:, 0], h) > 0.0 and abs(np.dot(R[:, 1], h)) <= 1e-15 * np.linalg.norm(h)
+
+
 def test_nst_frame_and_axis_errors():
     with pytest.raises(pc.PercussionError, match="parallel"):
         pc.nst_frame([0.0, 0.0, 2.0], [0.0, 0.0, -1.0])
+    with pytest.raises(pc.PercussionError, match="hint = 0"):
+        pc.nst_frame([0.0, 0.0, 2.0], [0.0, 0.0, 0.0])
     with pytest.raises(pc.PercussionError, match="through the joint"):
         pc.instantaneous_axis([1.0, 0.0, 0.0], [-3.0, 0.0, 0.0])
     with pytest.raises(pc.PercussionError, match="t axis"):
