@@ -6,7 +6,7 @@ of Sections 2-3 of the source paper (Paraskevas & Papadopoulos, *Parametric
 sensitivity and control of on-orbit manipulators during impacts using the
 Centre of Percussion concept*), cited below as "eq. (n)". Where the paper's
 printed text is wrong, the corrected form is used and the correction is noted
-in the docstring (see also ``notes/physics.md``).
+in the docstring (the physics notes shipped with the paper are summarised in README.md, "How the physics is checked").
 
 Symbolic and numeric use
 ------------------------

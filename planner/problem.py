@@ -28,7 +28,7 @@ Sections (units in the key name where they are not SI)::
     solver:       max_iter, tol, base_starts_deg, compile, stage2_max_iter
 
 Defaults are written out in :func:`problem_from_file`; every one is documented in
-/work/notes/readme-planner.md.
+README.md ("Planning sections").
 """
 
 from __future__ import annotations

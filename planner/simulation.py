@@ -480,7 +480,7 @@ def closed_loop(robot: Robot, controller: Controller, sc: Scenario) -> ClosedLoo
 
 # ---------------------------------------------------------------------- result
 class SimulationResult(OptimizeResult):
-    """Time histories and metrics of one run (see /work/notes/readme-simulation.md for the keys)."""
+    """Time histories and metrics of one run (README.md, "Outputs", lists the keys)."""
 
 
 def _segment_grid(ta: float, tb: float, dt: float) -> int:

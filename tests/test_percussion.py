@@ -1,7 +1,7 @@
 """Tests of the closed-form CoP theory in dynamics/percussion.py.
 
-Reference values: Table 1 of the paper and the hand checks in
-notes/physics.md. Physics references: impulse-momentum balances of a rigid body
+Reference values: Table 1 of the paper and the hand checks listed in
+README.md ("How the physics is checked"). Physics references: impulse-momentum balances of a rigid body
 on a fixed pivot, written here from first principles (about the CM, so they do
 not reuse eq. 4 or eq. 17) and solved as linear systems with NumPy.
 """
