@@ -11,14 +11,16 @@ Sections (units in the key name where they are not SI)::
     target:       point [m, m], normal [-] (outward surface normal, normalised here),
                   velocity [m/s, m/s] (constant, optional), approach_speed (m/s, > 0)
     contact:      segment: [s_min, s_max] m from the last joint along the last link, or "tip"
-    impact:       impulse (N s) and optional duration (s), or force (N) and duration (s)
+    impact:       impulse (N s) and optional duration (s), or force (N, the mean) and duration (s);
+                  shape: half_sine (default) | rect, the pulse's time profile
     guidelines:   normal_links / normal_impact {tolerance_deg, hard, weight}
                   cop / joint_at_cop {tolerance (m), hard, weight}
                   omega_bound {bound (scalar or n values), tolerance, hard, weight}
                   base_jump {bound (m/s), tolerance (m/s), hard, weight}
                   base_rate_jump {bound (rad/s), tolerance (rad/s), hard, weight}
     impact_mode:  mode: free | locked | ic2 (or a list of free/locked per joint),
-                  torque_limit (N m, IC2: |torque impulse| <= torque_limit * duration)
+                  torque_limit (N m, IC2: peak |torque| of the pulse <= torque_limit, i.e.
+                  |torque impulse| <= torque_limit * duration / peak_factor)
     limits:       joint_limits_deg [[lo, hi] x n], rate_limits_deg [n], torque_limits [n] (N m),
                   wheel_torque_limit (N m); each defaults to the robot file's value
     base:         actuation: free | reaction_wheel (default: the robot's),
@@ -53,6 +55,9 @@ DESIGN_GUIDELINES = ("joint_at_cop",)
 GUIDELINES = EQUALITY_GUIDELINES + DESIGN_GUIDELINES + BOUND_GUIDELINES
 
 IMPACT_MODES = ("free", "locked", "ic2")
+#: Time profiles of the impact pulse, and the ratio of each one's peak to its mean (= impulse /
+#: duration): 1 for a rectangle, pi/2 for a half-sine (int_0^d sin(pi t/d) dt = 2d/pi).
+PULSE_SHAPES = {"half_sine": math.pi / 2, "rect": 1.0}
 
 
 @dataclass(frozen=True)
@@ -96,10 +101,18 @@ class Contact:
 
 @dataclass(frozen=True)
 class Impact:
-    """The expected impact: impulse magnitude (N s) and duration (s, NaN when not given)."""
+    """The expected impact: impulse magnitude (N s), duration (s, NaN when not given) and the
+    pulse's time profile ``shape`` (a key of :data:`PULSE_SHAPES`), which both the stage-1 IC2
+    torque bound and the simulation check of a plan use."""
 
     impulse: float
     duration: float = math.nan
+    shape: str = "half_sine"
+
+    @property
+    def peak_factor(self) -> float:
+        """Peak force over mean force (impulse / duration) of the pulse shape, -."""
+        return PULSE_SHAPES[self.shape]
 
 
 @dataclass(frozen=True)
@@ -233,10 +246,15 @@ class PlanProblem:
 
     @property
     def ic2_impulse_limit(self) -> float:
-        """Largest admissible IC2 torque impulse, N m s (inf when unlimited)."""
+        """Largest admissible IC2 torque impulse, N m s (inf when unlimited).
+
+        IC2's torques follow the contact force in time (eq. 53: tau = (r_CoP - r_P) x F), so a
+        torque impulse dtau peaks at ``peak_factor * dtau / duration``; the peak, not the mean,
+        must stay within ``impact_mode.torque_limit``.
+        """
         if not math.isfinite(self.impact_mode.torque_limit):
             return math.inf
-        return self.impact_mode.torque_limit * self.impact.duration
+        return self.impact_mode.torque_limit * self.impact.duration / self.impact.peak_factor
 
 
 # ---------------------------------------------------------------------- reading
@@ -315,18 +333,19 @@ def _impact(node: Node | None, source: str) -> Impact:
     imp = node.optional("impulse")
     force = node.optional("force")
     dur = node.optional("duration")
+    shape = node.child("shape", "half_sine").string(tuple(PULSE_SHAPES))
     node.done()
     duration = dur.number(unit="s", positive=True) if dur is not None else math.nan
     if imp is not None and force is not None:
         raise force.error("either impulse or force (with duration), not both")
     if imp is not None:
-        return Impact(imp.number(unit="N s", positive=True), duration)
+        return Impact(imp.number(unit="N s", positive=True), duration, shape)
     if force is None:
         raise node.error("impulse (N s) or force (N) with duration (s)", key=f"{node.key}.impulse")
     f = force.number(unit="N", positive=True)
     if dur is None:
         raise node.error("duration (s) together with force", key=f"{node.key}.duration")
-    return Impact(f * duration, duration)
+    return Impact(f * duration, duration, shape)
 
 
 _GUIDELINE_DEFAULTS = {

@@ -167,11 +167,11 @@ def test_locked_joints_react_as_one_rigid_body(tip_problem, fresh_mb):
 
 def test_ic2_torque_limit_is_a_constraint(tip_problem):
     """An IC2 torque limit below (l_cop - l) |P| cannot allow a normal tip impact: infeasible, limit held."""
-    pb = replace(tip_problem, impact_mode=ImpactMode("ic2", torque_limit=10.0))   # 10 N m x 0.01 s = 0.1 N m s
-    assert pb.ic2_impulse_limit == pytest.approx(0.1)
+    pb = replace(tip_problem, impact_mode=ImpactMode("ic2", torque_limit=10.0))   # half-sine peak 10 N m, 0.01 s
+    assert pb.ic2_impulse_limit == pytest.approx(0.1 / (math.pi / 2), rel=1e-14)
     res = P.solve_pose(pb)
     assert res.status == 1 and not res.success
-    assert np.max(np.abs(res.dtau)) <= 0.1 + 1e-9
+    assert np.max(np.abs(res.dtau)) <= pb.ic2_impulse_limit + 1e-9
     names = [v["name"] for v in res.violations]
     assert "normal_impact" in names and "normal_impact" in res.message
 

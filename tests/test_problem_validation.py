@@ -56,7 +56,8 @@ def test_valid_file_reads_with_units_converted(tmp_path):
     assert g["normal_links"].hard and not g["normal_impact"].hard and g["normal_impact"].weight == 10.0
     assert g["omega_bound"].bound == (0.1, 0.2) and g["base_jump"].bound == (0.01,)
     assert pb.impact_mode.is_ic2 and pb.impact_mode.joint_modes(2) == ("actuated", "actuated")
-    assert pb.ic2_impulse_limit == pytest.approx(0.4, rel=1e-14, abs=1e-15)                # 40 N m x 0.01 s
+    assert pb.impact.shape == "half_sine"                                                  # the default pulse
+    assert pb.ic2_impulse_limit == pytest.approx(0.4 / (math.pi / 2), rel=1e-14, abs=1e-15)  # peak 40 N m, 0.01 s
     assert pb.limits.q_max == pytest.approx((math.radians(170), math.radians(150)), rel=1e-14, abs=1e-15)
     assert pb.limits.rate == pytest.approx((math.radians(20), math.radians(25)), rel=1e-14, abs=1e-15)
     assert pb.limits.torque == (30, 35) and pb.limits.wheel_torque == 45
