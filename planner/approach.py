@@ -91,7 +91,14 @@ FAST_OPTIONS = {"ipopt.mu_strategy": "monotone", "ipopt.mu_init": 1e-6, "ipopt.n
 RATE_MARGIN = 1e-3
 #: Hard guidelines are imposed this fraction inside their tolerance band, so that the independent
 #: check (re-simulated state, fresh Functions) meets the tolerance itself, not tolerance + round-off.
+#: When the re-simulation still misses one, :meth:`ApproachSolver.solve_verified` widens that
+#: guideline's margin by the drift it saw and re-solves, at most MAX_RESOLVES times.
 GUIDELINE_MARGIN = 1e-3
+MAX_RESOLVES = 3
+#: A re-solve holds the planned residual this many drifts (re-simulated - planned residual) inside
+#: the tolerance; a margin beyond MAX_MARGIN of the band is not tried (the drift is the band's size).
+DRIFT_SAFETY = 2.0
+MAX_MARGIN = 0.9
 
 _HERE = Path(__file__).resolve()
 
@@ -613,8 +620,11 @@ def _lv_scales(form: Formulation, problem: PlanProblem) -> np.ndarray:
     return np.array(out)
 
 
-def _bounds(form: Formulation, problem: PlanProblem) -> tuple[np.ndarray, ...]:
+def _bounds(form: Formulation, problem: PlanProblem, margins: dict | None = None) -> tuple[np.ndarray, ...]:
+    """lbx, ubx, lbg, ubg; ``margins`` (guideline name -> fraction of its band) overrides
+    GUIDELINE_MARGIN for the hard guidelines named."""
     st, robot, lim, init = form.st, problem.robot, problem.limits, problem.initial
+    margins = margins or {}
     nv, N = form.nv, st.N
     R, Ra = len(form.rate_taus), len(form.angle_taus)
     inf = np.inf
@@ -643,7 +653,7 @@ def _bounds(form: Formulation, problem: PlanProblem) -> tuple[np.ndarray, ...]:
         lg[k], ug[k] = 0.0, 0.0
     def gl_bounds(name):
         g = problem.guidelines[name]
-        k = 1.0 - GUIDELINE_MARGIN if g.hard else 1.0
+        k = 1.0 - margins.get(name, GUIDELINE_MARGIN) if g.hard else 1.0
         if name in BOUND_GUIDELINES:
             return -inf, k * (np.array(g.bound) + g.tolerance) ** 2
         return -k * g.tolerance, k * g.tolerance
@@ -825,8 +835,13 @@ class ApproachSolver:
         return self._lv[mode]
 
     def solve(self, problem: PlanProblem, pose, *, x0: np.ndarray | None = None,
-              least_violation_on_failure: bool = True) -> ApproachResult:
-        """Solve the approach OCP of ``problem`` warm-started from the stage-1 ``pose`` (.q, .s or (q, s))."""
+              least_violation_on_failure: bool = True, margins: dict | None = None) -> ApproachResult:
+        """Solve the approach OCP of ``problem`` warm-started from the stage-1 ``pose`` (.q, .s or (q, s)).
+
+        ``x0`` replaces the warm start (a previous result's ``x``); ``margins`` (hard guideline
+        name -> fraction of its tolerance band held free) replaces GUIDELINE_MARGIN. The result
+        is the OCP's answer alone: :meth:`solve_verified` also re-simulates it.
+        """
         t0 = time.perf_counter()
         if structure_of(problem, d=self.d, **self._structure_kw) != self.st:
             raise ApproachError("this solver was built for another problem structure (N, horizon type, guidelines)")
@@ -836,7 +851,7 @@ class ApproachSolver:
         form = self.form
         guess = initial_guess(self.mb, problem, form, q_pose, s_pose, T_guess) if x0 is None else x0
         pv = _parameters(form, problem, q_pose, T_guess)
-        lbx, ubx, lbg, ubg = _bounds(form, problem)
+        lbx, ubx, lbg, ubg = _bounds(form, problem, margins)
         guess = np.clip(guess, lbx, ubx)
         ts = time.perf_counter()
         solver = self.solver
@@ -853,6 +868,8 @@ class ApproachSolver:
         res.timings = {"build": self.build_info["build"], "cached": self.build_info["cached"],
                        "solve": t_solve, "prepare": ts - t0}
         res.retried_with_adaptive_barrier = retried
+        res.x = x
+        res.margins = {g: (margins or {}).get(g, GUIDELINE_MARGIN) for g in self.st.hard}
         ok = ipopt_status in _STATUS_OK
         if ok:
             res.update(success=True, status=0, message=f"approach solved ({ipopt_status}, {res.iterations} iterations)",
@@ -862,6 +879,72 @@ class ApproachSolver:
         else:
             res.update(success=False, status=2, message=f"approach not solved: Ipopt {ipopt_status}", violations=[])
         res.timings["total"] = time.perf_counter() - t0
+        return res
+
+    def solve_verified(self, problem: PlanProblem, pose, *, max_resolves: int = MAX_RESOLVES,
+                       resimulate=None) -> ApproachResult:
+        """:meth:`solve`, then the independent re-simulation (planner/resim.py) of the answer.
+
+        While the re-simulated final state misses a hard guideline, that guideline's margin is
+        widened by the drift the re-simulation showed (:func:`_tightened_margins`) and the OCP is
+        re-solved from the previous answer, at most ``max_resolves`` times. A plan whose
+        re-simulation still misses something comes back with status 1 (success False) and a
+        message naming what it misses and by how much.
+
+        ``resimulate`` replaces :func:`planner.resim.resimulate` (same signature; tests inject
+        faults with it). The result gets ``resim`` (the last ResimResult) and ``verification``:
+        ``verified``, ``misses`` (planner.resim.check's entries), ``resolves``, ``margins`` and
+        ``rounds`` (margins, misses, Ipopt status and iterations of every solve).
+        """
+        from . import resim as _resim  # noqa: PLC0415 - resim imports this module's limits
+
+        sim_fn = resimulate or _resim.resimulate
+        res = self.solve(problem, pose)
+        rounds: list[dict] = []
+        t_solve, t_sim, note = res.timings["solve"], 0.0, ""
+        misses: list[dict] = []
+        while res.status == 0:
+            ts = time.perf_counter()
+            sim = sim_fn(self.mb, problem, res)
+            t_sim += time.perf_counter() - ts
+            misses = _resim.check(problem, sim)
+            res.resim = sim
+            rounds.append(dict(margins=dict(res.margins), misses=misses, ipopt_status=res.ipopt_status,
+                               iterations=res.iterations))
+            if not misses or len(rounds) > max_resolves:
+                break
+            margins, why = _tightened_margins(problem, res, sim, misses)
+            if margins is None:
+                note = f"no re-solve: {why}"
+                break
+            nxt = self.solve(problem, pose, x0=res.x, margins=margins)
+            t_solve += nxt.timings["solve"]
+            if nxt.status != 0:
+                note = f"the re-solve with tightened margins failed ({nxt.message})"
+                rounds.append(dict(margins=dict(nxt.margins), misses=None, ipopt_status=nxt.ipopt_status,
+                                   iterations=nxt.iterations))
+                break
+            res = nxt
+        if res.status != 0:      # the first solve failed: nothing to verify
+            return res
+        res.timings.update(solve=t_solve, resimulate=t_sim)
+        n_re = sum(1 for r in rounds[1:] if r["misses"] is not None)
+        res.verification = dict(verified=not misses, misses=misses, resolves=n_re, margins=dict(res.margins),
+                                rounds=rounds)
+        if misses:
+            tight = ", ".join(f"{k} {v:.3g}" for k, v in res.margins.items() if v != GUIDELINE_MARGIN)
+            parts = [_resim.describe(m) for m in misses]
+            if n_re:
+                parts.append(f"after {n_re} re-solve(s) with tightened guideline margins ({tight} of the band)")
+            if note:
+                parts.append(note)
+            res.update(success=False, status=1,
+                       message=f"approach solved ({res.ipopt_status}), but its independent re-simulation fails: "
+                               + "; ".join(parts))
+        elif n_re:
+            res.message += (f"; re-solved {n_re} time(s) with tightened guideline margins ("
+                            + ", ".join(f"{k} {v:.3g}" for k, v in res.margins.items() if v != GUIDELINE_MARGIN)
+                            + " of the band) until the re-simulation met them")
         return res
 
     def _explain(self, problem, res, guess, q_pose, T_guess):
@@ -931,12 +1014,46 @@ class ApproachSolver:
             guidelines=gl, torque_limits=torque_limits(problem))
 
 
+def _tightened_margins(problem: PlanProblem, res, sim, misses: list[dict]) -> tuple[dict | None, str]:
+    """Margins for a re-solve that absorb the drift the re-simulation showed, or (None, why not).
+
+    For a missed hard guideline with planned residual r and re-simulated residual r_sim, the drift
+    is |r_sim - r|; the new margin m holds the planned residual DRIFT_SAFETY drifts inside the
+    band (equality: (1 - m) tol <= tol - 2 drift; bound: the NLP bounds the square, so
+    sqrt(1 - m) (b + tol) <= b + tol - 2 drift), and at least doubles the old one. None when a
+    miss is not a guideline (a limit, the contact) or the margin would exceed MAX_MARGIN.
+    """
+    new = dict(res.margins)
+    for m in misses:
+        if m["kind"] != "guideline" or m["name"] not in new:
+            return None, f"{m['name']} is not a guideline that a tighter margin can absorb"
+    for m in misses:
+        name = m["name"]
+        g = problem.guidelines[name]
+        planned = np.asarray(res.guidelines[name].residual, dtype=float)
+        drift = np.abs(np.asarray(sim.guidelines[name].residual, dtype=float) - planned)
+        if name in BOUND_GUIDELINES:
+            band = np.asarray(g.bound, dtype=float) + g.tolerance
+            need = 1.0 - np.clip(1.0 - DRIFT_SAFETY * drift / np.maximum(band, 1e-300), 0.0, 1.0) ** 2
+        else:
+            need = DRIFT_SAFETY * drift / max(g.tolerance, 1e-300)
+        margin = max(2.0 * new[name], float(np.max(need)))
+        if not margin <= MAX_MARGIN:
+            return None, (f"the drift of {name} between plan and re-simulation ({float(np.max(drift)):.3g} "
+                          f"{_gl.UNITS.get(name, '-')}) needs a margin of {margin:.3g} of its tolerance band "
+                          f"(at most {MAX_MARGIN:g}): refine horizon.intervals")
+        new[name] = margin
+    return new, ""
+
+
 _SOLVERS: dict = {}
 
 
-def plan_approach(mb: Multibody, problem: PlanProblem, pose, **kw) -> ApproachResult:
+def plan_approach(mb: Multibody, problem: PlanProblem, pose, *, verify: bool = True, **kw) -> ApproachResult:
     """Stage 2: plan the approach of ``problem`` warm-started from the stage-1 ``pose``.
 
+    With ``verify`` (the default) the answer is re-simulated and re-solved with tightened margins
+    until the re-simulation meets every hard guideline (:meth:`ApproachSolver.solve_verified`).
     Keeps one :class:`ApproachSolver` per (robot, structure) in memory, and the compiled NLP on
     disk, so repeated calls only solve. ``kw`` goes to :class:`ApproachSolver`.
     """
@@ -944,4 +1061,5 @@ def plan_approach(mb: Multibody, problem: PlanProblem, pose, **kw) -> ApproachRe
            repr((problem.robot.base, problem.robot.links)), problem.solver)
     if key not in _SOLVERS:
         _SOLVERS[key] = ApproachSolver(mb, problem, **kw)
-    return _SOLVERS[key].solve(problem, pose)
+    solver = _SOLVERS[key]
+    return solver.solve_verified(problem, pose) if verify else solver.solve(problem, pose)

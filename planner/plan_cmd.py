@@ -1,8 +1,9 @@
 """``preimpact plan FILE``: the impact pose (stage 1) and the approach trajectory (stage 2).
 
-Exit codes: 0 a plan that meets every hard guideline, 2 bad input, 3 infeasible (the
-guidelines that cannot be met are named with the least violation found), 1 a solver
-failure that is not a proven infeasibility.
+Exit codes: 0 a plan that meets every hard guideline, verified by an independent
+re-simulation of the approach (planner/resim.py), 2 bad input, 3 infeasible (the guidelines
+that cannot be met are named with the least violation found, or what the re-simulation of the
+approach misses and by how much), 1 a solver failure that is not a proven infeasibility.
 """
 
 from __future__ import annotations
@@ -51,13 +52,36 @@ def _verify(problem: PlanProblem, mb, pose, approach) -> tuple[dict | None, str 
     return fn(problem, mb, pose, approach), None
 
 
+def _resim_unverified(mb, problem: PlanProblem, approach) -> None:
+    """Re-simulate a solved approach that comes without a verification (a stage 2 other than
+    plan_approach's verified one): no re-solve, the plan fails when the re-simulation misses."""
+    from . import resim
+
+    sim = resim.resimulate(mb, problem, approach)
+    misses = resim.check(problem, sim)
+    approach.resim = sim
+    approach.verification = dict(verified=not misses, misses=misses, resolves=0,
+                                 margins=dict(approach.get("margins") or {}), rounds=[])
+    if misses:
+        approach.update(success=False, status=1, message="approach solved, but its independent re-simulation fails: "
+                        + "; ".join(resim.describe(m) for m in misses))
+
+
 def plan(problem: PlanProblem, *, stage1_only: bool = False, verify: bool = True) -> PlanResult:
     """Plan ``problem``: stage 1 then (unless ``stage1_only`` or infeasible) stage 2.
+
+    A solved approach is a success only when its independent re-simulation (planner/resim.py:
+    solve_ivp on the explicit dynamics under the planned torques) meets every hard guideline, the
+    contact and the limits at the re-simulated final state; stage 2 re-solves with tightened
+    guideline margins until it does (planner.approach.ApproachSolver.solve_verified), else the
+    plan is infeasible (status 1, exit 3) with what the re-simulation misses and by how much.
+    ``verify`` runs the simulation check of the impact (planner.simulation.verify_plan), which
+    strikes from the re-simulated final state at the approach's contact distance s.
 
     Returns
     -------
     PlanResult
-        status 0 ok, 1 infeasible (stage 1 or 2), 2 solver failure.
+        status 0 ok, 1 infeasible (stage 1 or 2, or a re-simulation that misses), 2 solver failure.
     """
     from .pose import _mb_for, solve_pose
 
@@ -73,17 +97,21 @@ def plan(problem: PlanProblem, *, stage1_only: bool = False, verify: bool = True
         if note:
             notes.append(note)
         if approach is not None:
+            if approach.status == 0 and approach.get("verification") is None:
+                _resim_unverified(mb, problem, approach)
             timings["stage2"] = dict(approach.get("timings", {}))
             if approach.status != 0:
                 status = STATUS_INFEASIBLE if approach.status == 1 else STATUS_FAILED
                 message = f"stage 2 (approach): {approach.message}"
             else:
-                message = f"{pose.message}; approach planned ({approach.message})"
+                sim = approach.resim
+                message = (f"{pose.message}; approach planned ({approach.message}) and verified by its "
+                           f"re-simulation (every hard guideline met, contact error {sim.contact_error:.2g} m)")
     elif stage1_only:
         notes.append("stage 2 skipped (--stage1-only)")
     verification = None
-    # The check simulates the impact from the approach's last state (or the pose at rest when
-    # stage 2 is unavailable); --stage1-only keeps the command quick and skips it.
+    # The check simulates the impact from the approach's re-simulated final state (or the pose at
+    # rest when stage 2 is unavailable); --stage1-only keeps the command quick and skips it.
     if verify and status == STATUS_OK and not stage1_only:
         verification, note = _verify(problem, mb, pose, approach)
         if note:
@@ -142,7 +170,11 @@ def report(result: PlanResult, problem: PlanProblem) -> str:
     dv = np.ravel(pose.dv)
     lines.append(f"  base velocity jump {_fmt(dv[0:2], '{:.3e}')} m/s, {dv[2]:.3e} rad/s")
     if problem.impact_mode.is_ic2:
-        lines.append(f"  IC2 torque impulses {_fmt(pose.dtau, '{:.4e}')} N m s (limit {problem.ic2_impulse_limit:.4g})")
+        lim = problem.ic2_impulse_limit
+        lines.append(f"  IC2 torque impulses {_fmt(pose.dtau, '{:.4e}')} N m s (limit {lim:.4g}"
+                     + (f" = {problem.impact_mode.torque_limit:.4g} N m peak x {problem.impact.duration:.4g} s / "
+                        f"{problem.impact.peak_factor:.4g} ({problem.impact.shape})" if math.isfinite(lim) else "")
+                     + ")")
     if pose.get("violations"):
         lines.append("  could not be met:")
         for v in pose.violations:
@@ -174,17 +206,49 @@ def report(result: PlanResult, problem: PlanProblem) -> str:
                              f"{'hard' if g.hard else 'soft':<5} {'yes' if g.met else 'NO'}")
         for v in ap.get("violations") or []:
             lines.append(f"  could not be met: {v}")
+        lines += resim_lines(ap)
     ver = result.get("verification")
     if ver:
-        lines.append(f"simulation check (half-sine pulse of {ver['duration'] * 1e3:.3g} ms at the planned contact):")
+        shape = {"half_sine": "half-sine", "rect": "rectangular"}.get(ver.get("shape"), ver.get("shape"))
+        lines.append(f"simulation check ({shape} pulse of {ver['duration'] * 1e3:.3g} ms at s = {ver['s']:.6f} m, "
+                     f"from the {ver['state']}):")
         for name, m in ver["controllers"].items():
             lines.append(f"  {name:<6} peak |N| during impact {_fmt(m.get('peak_impact', []), '{:.4g}')} N, "
                          f"Omega~ {_fmt(m.get('omega', []), '{:.3g}')}")
         if ver.get("reduction") is not None:
             lines.append(f"  IC2 reduction of the peak reaction vs free joints {_fmt(ver['reduction'], '{:.3g}')}")
+        it = ver.get("ic2_torque")
+        if it:
+            lines.append(f"  IC2 peak torque {_fmt(it['peak'], '{:.4g}')} N m against the limit "
+                         f"{_fmt(it['limit'], '{:.4g}')} N m (ratio {it['ratio']:.4g}; stage 1 predicts "
+                         f"{_fmt(it['predicted_peak'], '{:.4g}')}), saturated on "
+                         f"{100 * it['saturated_fraction']:.3g} % of the pulse samples")
     for n in result.notes:
         lines.append(f"note: {n}")
     return "\n".join(lines)
+
+
+def resim_lines(ap) -> list[str]:
+    """Text block of the approach's re-simulation and what it verified."""
+    sim, ver = ap.get("resim"), ap.get("verification")
+    if sim is None or ver is None:
+        return []
+    st = sim.get("settings", {})
+    out = [f"  re-simulation (solve_ivp {st.get('method', '?')}, rtol {st.get('rtol', float('nan')):.0e}, explicit "
+           f"dynamics, planned torques): {'verified' if ver['verified'] else 'NOT verified'}"
+           + (f" after {ver['resolves']} re-solve(s) with tightened margins" if ver["resolves"] else ""),
+           f"    contact error {sim.contact_error:.3g} m, pose error {sim.pose_error_deg:.3g} deg, "
+           f"momentum error {sim.momentum_error:.2g} (linear) {sim.angular_momentum_error:.2g} (angular), "
+           f"largest limit excess {max(sim.limit_excess.values(), default=float('nan')):.3g}"]
+    for name, g in sim.guidelines.items():
+        if g.hard and g.kind != "design":
+            out.append(f"    re-simulated {name:<16}{_fmt(g.residual, '{:.4e}'):>26}  tolerance {g.tolerance:.4g}"
+                       + (f" bound {_fmt(g.bound)}" if g.bound else "") + f"  {'yes' if g.met else 'NO'}")
+    from .resim import describe
+
+    for m in ver["misses"]:
+        out.append(f"    misses: {describe(m)}")
+    return out
 
 
 def run(args) -> int:

@@ -23,6 +23,7 @@ What the result reports, each computed from the simulated trajectory alone:
 
 from __future__ import annotations
 
+import math
 import time
 
 import casadi as ca
@@ -45,7 +46,8 @@ class ResimResult(OptimizeResult):
     pose_error_deg (max over theta_b and the joints, deg), base_position_error (m),
     contact_velocity_error (m/s), momentum_error (relative, linear), angular_momentum_error
     (relative, robot + wheel; NaN with thrusters), limit_excess {name: largest excess (SI), <= 0 when respected},
-    guidelines (name -> GuidelineReport at the simulated contact), nfev, timings.
+    guidelines (name -> GuidelineReport at the simulated contact), nfev, timings, settings
+    (solve_ivp method, rtol, atol). :func:`check` turns it into the list of what the plan misses.
     """
 
 
@@ -166,4 +168,67 @@ def resimulate(mb: Multibody, problem: PlanProblem, plan, *, rtol: float = 1e-10
         contact_velocity=vrel, contact_velocity_error=float(np.linalg.norm(vrel - want)),
         momentum_error=p_err, angular_momentum_error=L_err, momentum_scales=(lin_scale, ang_scale),
         limit_excess=excess, guidelines=gl, nfev=nfev, timings={"simulate": time.perf_counter() - t0},
-        contact_velocity_target=want, T=T)
+        contact_velocity_target=want, T=T, settings=dict(method=method, rtol=rtol, atol=atol))
+
+
+#: What the re-simulated final state must meet besides the hard guidelines (their own tolerances):
+#: the contact point within this distance of the target point (m) and the pose within this angle
+#: of the planned terminal pose (deg), the joint angle and rate limits and the torque limits within
+#: this excess (SI: rad, rad/s, N m).
+CONTACT_TOLERANCE = 1e-3
+POSE_TOLERANCE_DEG = 0.1
+LIMIT_TOLERANCE = 1e-6
+
+
+def check(problem: PlanProblem, sim: ResimResult) -> list[dict]:
+    """What the re-simulation ``sim`` of a plan misses; an empty list when the plan is verified.
+
+    Every hard (non-design) guideline of ``problem`` at the re-simulated contact state within its
+    tolerance, the contact point within :data:`CONTACT_TOLERANCE` of the target, the pose within
+    :data:`POSE_TOLERANCE_DEG` of the planned one, every limit within :data:`LIMIT_TOLERANCE`.
+
+    Returns
+    -------
+    list of dict
+        One per miss: ``kind`` (guideline, contact, pose, limit, integration), ``name``, ``amount``
+        (by how much the tolerance is missed, in ``unit``), ``unit``, ``tolerance`` and, for
+        guidelines, ``residual`` (re-simulated values) and ``bound``.
+    """
+    if not sim.success:
+        return [dict(kind="integration", name="solve_ivp", amount=math.nan, unit="-", tolerance=0.0,
+                     message=sim.message)]
+    out = []
+    for name, rep in sim.guidelines.items():
+        if rep.hard and rep.kind != "design" and not rep.met:
+            out.append(dict(kind="guideline", name=name, amount=rep.violation, unit=rep.unit, tolerance=rep.tolerance,
+                            residual=list(rep.residual), bound=list(rep.bound)))
+    if not sim.contact_error <= CONTACT_TOLERANCE:
+        out.append(dict(kind="contact", name="contact_position", amount=sim.contact_error - CONTACT_TOLERANCE,
+                        unit="m", tolerance=CONTACT_TOLERANCE, residual=[sim.contact_error]))
+    if not sim.pose_error_deg <= POSE_TOLERANCE_DEG:
+        out.append(dict(kind="pose", name="terminal_pose", amount=sim.pose_error_deg - POSE_TOLERANCE_DEG,
+                        unit="deg", tolerance=POSE_TOLERANCE_DEG, residual=[sim.pose_error_deg]))
+    for name, e in sim.limit_excess.items():
+        if not e <= LIMIT_TOLERANCE:
+            kind, _, who = name.partition(":")
+            unit = {"joint_angle": "rad", "joint_rate": "rad/s"}.get(kind, "N m")
+            out.append(dict(kind="limit", name=name, amount=e - LIMIT_TOLERANCE, unit=unit, tolerance=LIMIT_TOLERANCE,
+                            residual=[e]))
+    return out
+
+
+def describe(miss: dict) -> str:
+    """One phrase for one entry of :func:`check`."""
+    k, name, amt, unit = miss["kind"], miss["name"], miss["amount"], miss["unit"]
+    if k == "guideline":
+        res = ", ".join(f"{x:.4g}" for x in miss["residual"])
+        return (f"hard guideline {name} misses its tolerance {miss['tolerance']:.4g} by {amt:.3g} {unit} "
+                f"(re-simulated residual [{res}]{', bound ' + str(miss['bound']) if miss.get('bound') else ''})")
+    if k == "integration":
+        return f"the re-simulation failed ({miss.get('message')})"
+    if k == "contact":
+        return f"the re-simulated contact point misses the target by {miss['residual'][0]:.3g} m (> {CONTACT_TOLERANCE:g} m)"
+    if k == "pose":
+        return (f"the re-simulated pose is {miss['residual'][0]:.3g} deg from the planned one "
+                f"(> {POSE_TOLERANCE_DEG:g} deg)")
+    return f"limit {name} exceeded by {miss['residual'][0]:.3g} {unit} in the re-simulation"

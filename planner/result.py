@@ -130,7 +130,11 @@ class PlanResult(OptimizeResult):
     timings : dict
         build/solve per stage, s.
     verification : dict or None
-        planner.simulation.verify_plan's output (time-domain impact under IC2 and free joints).
+        planner.simulation.verify_plan's output (time-domain impact under IC2 and free joints,
+        struck from the re-simulated final state at the approach's s).
+
+    The approach's independent re-simulation (``approach.resim``, ``approach.verification``) goes
+    to JSON as ``resimulation`` (:func:`resim_dict`); ``success`` requires it to be verified.
     """
 
     def to_dict(self) -> dict:
@@ -140,6 +144,7 @@ class PlanResult(OptimizeResult):
                  stage1=self.pose.summary_dict(),
                  stage1_runner_up=self.pose.runner_up.summary_dict() if self.pose.get("runner_up") else None)
         d["stage2"] = approach_dict(self.approach) if self.approach is not None else None
+        d["resimulation"] = resim_dict(self.approach) if self.approach is not None else None
         d["verification"] = self.get("verification")
         return jsonable(d)
 
@@ -171,6 +176,22 @@ def approach_dict(res) -> dict:
     for k in ("t", "q", "v", "tau"):
         if res.get(k) is not None:
             d[k] = np.asarray(res[k]).tolist()
+    return jsonable(d)
+
+
+def resim_dict(res) -> dict | None:
+    """The re-simulation of a stage-2 result and its verdict, JSON-ready; None when there is none."""
+    sim, ver = res.get("resim"), res.get("verification")
+    if sim is None or ver is None:
+        return None
+    d = dict(verified=bool(ver["verified"]), misses=ver["misses"], resolves=int(ver["resolves"]),
+             margins=ver["margins"], rounds=ver["rounds"], settings=sim.get("settings"),
+             contact_error_m=sim.contact_error, pose_error_deg=sim.pose_error_deg,
+             base_position_error_m=sim.base_position_error, velocity_error=sim.velocity_error,
+             contact_velocity_error_m_s=sim.contact_velocity_error, momentum_error=sim.momentum_error,
+             angular_momentum_error=sim.angular_momentum_error, limit_excess=sim.limit_excess,
+             guidelines={k: g.to_dict() for k, g in sim.guidelines.items()}, qT=sim.qT, vT=sim.vT, nfev=sim.nfev,
+             timings=sim.timings)
     return jsonable(d)
 
 

@@ -26,6 +26,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
+from dataclasses import replace as replace_dc
 
 import casadi as ca
 import numpy as np
@@ -801,53 +802,122 @@ def verify_impact(robot: Robot, q, v, link: int, s: float, impulse_vector, durat
                   source: str = "<plan>") -> dict:
     """Simulate a planned impact under several controllers; the metrics of each, by name.
 
-    The impact is a pulse of the given impulse (inertial, N s) at the point [s, offset] of ``link``,
-    starting at t = 0 from state (q, v) and lasting ``duration`` s, followed by ``post_time`` s
-    (default max(0.2 s, 5 durations)). ``saturate`` applies the robot's torque limits (a short,
-    stiff pulse can ask IC2 for more than the motors give: see the ``saturated_fraction`` metric).
+    The impact is a pulse of the given impulse (inertial, N s) and ``shape`` (``half_sine`` or
+    ``rect``) at the point [s, offset] of ``link``, starting at t = 0 from state (q, v) and lasting
+    ``duration`` s, followed by ``post_time`` s (default max(0.2 s, 5 durations)). ``saturate``
+    applies the robot's torque limits (a short, stiff pulse can ask IC2 for more than the motors
+    give: see the ``saturated_fraction`` metric). Besides the simulation metrics, each controller
+    gets ``peak_torque_cmd_impact``: per actuator, the largest commanded effort during the pulse
+    (before saturation), N m or N.
     """
     P = np.asarray(impulse_vector, float).ravel()
     if P.size != 2 or not np.all(np.isfinite(P)) or np.linalg.norm(P) == 0:
         raise ConfigError(source, "impulse_vector", "a non-zero 2-vector in N s", list(P))
     if not (isinstance(duration, (int, float)) and duration > 0):
         raise ConfigError(source, "duration", "a positive duration in s", duration)
+    if shape not in SHAPES:
+        raise ConfigError(source, "shape", "one of " + ", ".join(SHAPES), shape)
     Pn = float(np.linalg.norm(P))
     mag = Pn / duration if shape == "rect" else Pn * math.pi / (2 * duration)
     post = post_time if post_time is not None else max(0.2, 5 * duration)
     pulse = ForcePulse(link=link, s=s, magnitude=mag, duration=duration, t0=0.0, direction=tuple(P),
                        shape=shape, frame=frame, offset=offset)
+    # 20 samples per pulse (at least): a half-sine's peak (t = d/2) is a sample.
     sc = Scenario(q0=tuple(np.ravel(q)), v0=tuple(np.ravel(v)), t_end=duration + post, impact=pulse,
-                  dt_out=min(1e-3, duration / 10), saturate=saturate, source=source)
+                  dt_out=min(1e-3, duration / 20), saturate=saturate, source=source)
     out = {}
     for c in controllers:
         r = simulate(robot, sc, c)
-        out[r.controller] = dict(r.metrics, success=bool(r.success))
+        m = dict(r.metrics, success=bool(r.success))
+        during = np.asarray(r.phase) == 1
+        cmd = np.atleast_2d(np.asarray(r.tau_cmd))
+        m["peak_torque_cmd_impact"] = (np.abs(cmd[:, during]).max(axis=1).tolist() if during.any() and cmd.size
+                                       else [math.nan] * len(robot.actuated))
+        out[r.controller] = m
     return out
+
+
+def _check_limits(problem) -> list[float]:
+    """Saturation level of every actuator (robot.actuated order) in the plan's simulation check.
+
+    The problem's actuator limits (``limits:``, defaulting to the robot file's), and in ``ic2``
+    mode at most ``impact_mode.torque_limit`` (the peak IC2 torque that stage 1 bounds).
+    """
+    robot, pl = problem.robot, problem.limits
+    # as planner.approach.torque_limits (not imported: the check also runs when stage 2 is unavailable)
+    lim = [float(pl.wheel_torque if i == 2 else robot.base.thrust_limit if i < 2 else pl.torque[i - 3])
+           for i in robot.actuated]
+    if problem.impact_mode.is_ic2:
+        lim = [min(x, problem.impact_mode.torque_limit) for x in lim]
+    return lim
+
+
+def _check_robot(problem, limits: list[float]) -> Robot:
+    """The problem's robot with the check's saturation levels (see :func:`_check_limits`)."""
+    robot = problem.robot
+    by_dof = dict(zip(robot.actuated, limits))
+    links = tuple(replace_dc(l, torque_limit=by_dof.get(3 + i, l.torque_limit)) for i, l in enumerate(robot.links))
+    base = robot.base
+    if 2 in by_dof and base.actuation == "reaction_wheel":
+        base = replace_dc(base, wheel_torque_limit=by_dof[2])
+    if robot.links == links and robot.base == base:
+        return robot
+    return replace_dc(robot, links=links, base=base)
 
 
 def verify_plan(problem, mb, pose, approach, controllers=("ic2", "free")) -> dict:
     """The simulation check ``preimpact plan`` runs on a finished plan (see :func:`verify_impact`).
 
-    The impact state is the approach's last node (or the stage-1 pose at rest without one); the
-    impulse and its duration are the problem's (a half-sine pulse; 10 ms when the problem gives no
-    duration). Returns {"controllers": {name: metrics}, "duration": s, "reduction": per-joint
-    1 - peak_impact(ic2) / peak_impact(free)}.
+    It strikes where the approach arrives: from the re-simulated final state (``approach.resim``,
+    planner/resim.py) when there is one, else from the approach's last node, else (no stage 2) from
+    the stage-1 pose at rest; at the contact distance s of that approach (stage 1's without one).
+    The pulse is the problem's impulse, ``impact.shape`` and ``impact.duration`` (10 ms when the
+    problem gives none). Torques saturate at :func:`_check_limits`.
+
+    Returns
+    -------
+    dict
+        ``controllers`` {name: metrics}, ``duration`` (s), ``shape``, ``state`` (which state was
+        struck), ``s`` (m), ``q``, ``v`` (the struck state), ``reduction`` (per joint 1 -
+        peak_impact(ic2) / peak_impact(free)), and in ``ic2`` mode ``ic2_torque``: ``names``,
+        ``peak`` (largest commanded IC2 effort during the pulse), ``limit`` (the saturation level),
+        ``ratio`` (max peak / limit), ``saturated_fraction`` (share of pulse samples where some
+        commanded effort exceeds its limit), ``predicted_peak`` (peak factor x |stage-1 torque
+        impulse| / duration) and ``stage1_impulse_limit`` (N m s).
     """
     robot = problem.robot
-    if approach is not None and approach.get("q") is not None:
-        q = np.asarray(approach["q"])[:, -1]
-        v = np.asarray(approach["v"])[:, -1]
+    resim = approach.get("resim") if approach is not None else None
+    if resim is not None and resim.get("qT") is not None:
+        q, v, state = np.asarray(resim["qT"], float), np.asarray(resim["vT"], float), "re-simulated final state"
+    elif approach is not None and approach.get("q") is not None:
+        q, v = np.asarray(approach["q"])[:, -1], np.asarray(approach["v"])[:, -1]
+        state = "planned final node"
     else:
-        q, v = np.asarray(pose.q, float), np.zeros(robot.nv)
+        q, v, state = np.asarray(pose.q, float), np.zeros(robot.nv), "stage-1 pose at rest"
+    s = float(approach["s"]) if approach is not None and approach.get("s") is not None else float(pose.s)
     d = float(getattr(problem.impact, "duration", math.nan))
     if not (math.isfinite(d) and d > 0):
         d = 0.01
-    out = verify_impact(robot, q, v, robot.n, float(pose.s), problem.impulse_vector, d, controllers,
-                        source=str(getattr(problem, "source", "<plan>")))
+    shape = problem.impact.shape
+    limits = _check_limits(problem)
+    out = verify_impact(_check_robot(problem, limits), q, v, robot.n, s, problem.impulse_vector, d, controllers,
+                        shape=shape, source=str(getattr(problem, "source", "<plan>")))
     red = None
     if "ic2" in out and "free" in out:
         red = [1 - a / b if b > 0 else math.nan for a, b in zip(out["ic2"]["peak_impact"], out["free"]["peak_impact"])]
-    return {"controllers": out, "duration": d, "reduction": red}
+    res = {"controllers": out, "duration": d, "shape": shape, "state": state, "s": s, "q": q.tolist(),
+           "v": v.tolist(), "reduction": red}
+    if problem.impact_mode.is_ic2 and "ic2" in out:
+        peak = [float(x) for x in out["ic2"]["peak_torque_cmd_impact"]]
+        ratios = [p / L for p, L in zip(peak, limits) if math.isfinite(L) and L > 0]
+        dtau = np.abs(np.ravel(pose.get("dtau", []))) if pose is not None else np.zeros(0)
+        res["ic2_torque"] = {
+            "names": list(robot.actuator_names), "peak": peak, "limit": limits,
+            "ratio": max(ratios) if ratios else math.nan,
+            "saturated_fraction": float(out["ic2"].get("saturated_fraction", 0.0)),
+            "predicted_peak": (problem.impact.peak_factor * dtau / d).tolist(),
+            "stage1_impulse_limit": problem.ic2_impulse_limit}
+    return res
 
 
 # ---------------------------------------------------------------------- problem-file sections

@@ -1,0 +1,309 @@
+"""What ``plan`` verifies: the re-simulation gate on success, the tightened re-solve, and the
+simulation check striking where the approach arrives with the problem's pulse shape.
+
+Oracles: planner.resim (solve_ivp on the explicit forward dynamics, independent of the
+collocation NLP), planner.guidelines.evaluate on fresh Functions, and the time-domain closed loop
+of planner.simulation (IC2's commanded torques sampled through the pulse).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import re
+
+import numpy as np
+import pytest
+import yaml
+
+from dynamics import Multibody
+from dynamics.errors import ConfigError
+from planner import approach as approach_module
+from planner import guidelines as G
+from planner import resim as resim_module
+from planner.approach import GUIDELINE_MARGIN, MAX_MARGIN, ApproachSolver
+from planner.cli import main
+from planner.plan_cmd import plan, report
+from planner.pose import _mb_for, solve_pose
+from planner.problem import ImpactMode, problem_from_file, replace
+from planner.simulation import ForcePulse, verify_impact, verify_plan
+
+from conftest import PROBLEMS
+
+PLAN = PROBLEMS / "table1_plan.yaml"
+TIP = PROBLEMS / "table1_tip.yaml"
+
+
+# ---------------------------------------------------------------------- impact.shape
+def _write(tmp_path, edit, name="p.yaml"):
+    doc = yaml.safe_load(TIP.read_text())
+    doc["robot"] = str(PROBLEMS / doc["robot"])
+    edit(doc)
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(doc))
+    return path
+
+
+@pytest.mark.parametrize("value, match", [
+    ("triangle", r"impact.shape: expected one of half_sine, rect, got 'triangle'"),
+    (3, r"impact.shape: expected one of half_sine, rect, got 3"),
+    (None, r"impact.shape: expected one of half_sine, rect"),
+])
+def test_bad_pulse_shape_is_rejected(tmp_path, value, match):
+    path = _write(tmp_path, lambda d: d["impact"].update(shape=value))
+    with pytest.raises(ConfigError, match=match):
+        problem_from_file(path)
+
+
+@pytest.mark.parametrize("shape, factor", [(None, math.pi / 2), ("half_sine", math.pi / 2), ("rect", 1.0)])
+def test_ic2_bound_is_the_peak_of_the_pulse(tmp_path, shape, factor):
+    """torque_limit bounds the pulse's peak: impulse bound = limit x duration / (peak / mean)."""
+    def edit(d):
+        d["impact_mode"] = {"mode": "ic2", "torque_limit": 30.0}
+        if shape is not None:
+            d["impact"]["shape"] = shape
+    pb = problem_from_file(_write(tmp_path, edit))
+    assert pb.impact.shape == (shape or "half_sine")
+    assert pb.impact.peak_factor == factor
+    assert pb.ic2_impulse_limit == pytest.approx(30.0 * 0.01 / factor, rel=1e-15)
+    # the factor is the simulated pulse's own: peak x duration / impulse of a ForcePulse of that shape
+    pulse = ForcePulse(link=2, s=1.0, magnitude=7.0, duration=0.01, shape=pb.impact.shape)
+    assert pulse.magnitude * pulse.duration / pulse.impulse == pytest.approx(factor, rel=1e-15)
+
+
+# ---------------------------------------------------------------------- IC2 torque at the bound
+@pytest.fixture(scope="module")
+def tip_ic2():
+    """Tip impact under IC2: the torque impulse is fixed by the geometry, (l_cop - l) |P| at every
+    actuator; the pose (unlimited IC2) and its largest torque impulse D."""
+    pb = replace(problem_from_file(TIP), impact_mode=ImpactMode("ic2"))
+    mb = _mb_for(pb)
+    pose = solve_pose(pb, mb)
+    assert pose.success, pose.message
+    return pb, mb, pose, float(np.max(np.abs(pose.dtau)))
+
+
+def _with(pb, shape, torque_limit):
+    return replace(pb, impact=dataclasses.replace(pb.impact, shape=shape),
+                   impact_mode=ImpactMode("ic2", torque_limit=torque_limit))
+
+
+@pytest.mark.parametrize("shape", ["half_sine", "rect"])
+def test_check_at_the_stage1_bound_does_not_saturate(tip_ic2, shape):
+    """The torque limit set so that stage 1's bound is active (D = bound to 1e-9): stage 1 finds the
+    pose, and the time-domain IC2 of the same pulse peaks at the limit without exceeding it."""
+    pb, mb, _, D = tip_ic2
+    d = pb.impact.duration
+    factor = {"half_sine": math.pi / 2, "rect": 1.0}[shape]
+    p = _with(pb, shape, D * factor / d * (1 + 1e-9))
+    pose = solve_pose(p, mb)
+    assert pose.success, pose.message
+    lim = p.ic2_impulse_limit
+    assert lim * (1 - 1e-7) <= np.max(np.abs(pose.dtau)) <= lim * (1 + 1e-12)          # the bound is active
+    ver = verify_plan(p, mb, pose, None)
+    assert ver["state"] == "stage-1 pose at rest" and ver["shape"] == shape
+    it = ver["ic2_torque"]
+    assert it["saturated_fraction"] == 0.0
+    assert ver["controllers"]["ic2"]["saturated_fraction"] == 0.0
+    assert 1 - 1e-6 <= it["ratio"] <= 1.0                      # reaches the limit, does not pass it
+    np.testing.assert_allclose(it["peak"], it["predicted_peak"], rtol=1e-6)
+    assert it["limit"] == [pytest.approx(p.impact_mode.torque_limit, rel=1e-15)] * 3
+
+
+def test_mean_torque_bound_saturates_the_half_sine(tip_ic2):
+    """The old bound (mean torque = impulse / duration within the limit) admits this pose with the
+    limit at D / d; the half-sine then asks pi/2 of the limit and saturates on about a third of the
+    pulse samples, and the report says so. Stage 1 now rejects that limit."""
+    pb, mb, pose, D = tip_ic2
+    d = pb.impact.duration
+    p = _with(pb, "half_sine", D / d * (1 + 1e-9))
+    ver = verify_plan(p, mb, pose, None)
+    it = ver["ic2_torque"]
+    assert it["ratio"] == pytest.approx(math.pi / 2, rel=1e-4)
+    # sin(pi t / d) > 2 / pi on the middle 1 - 2 asin(2/pi) / pi = 56 % of the pulse
+    assert it["saturated_fraction"] == pytest.approx(1 - 2 * math.asin(2 / math.pi) / math.pi, abs=0.06)
+    assert solve_pose(p, mb).status == 1                     # the peak bound: infeasible at this limit
+
+
+# ---------------------------------------------------------------------- the check strikes where the approach arrives
+@pytest.fixture(scope="module")
+def table1_planned():
+    problem = problem_from_file(PLAN)
+    return problem, plan(problem)
+
+
+def test_check_strikes_at_the_resimulated_final_state_and_approach_s(table1_planned):
+    problem, res = table1_planned
+    assert res.success, res.message
+    ap, ver = res.approach, res.verification
+    assert ver["state"] == "re-simulated final state"
+    assert ver["s"] == ap.s and abs(ap.s - res.pose.s) > 1e-4            # stage 2 moved the contact
+    np.testing.assert_array_equal(ver["q"], ap.resim.qT)
+    np.testing.assert_array_equal(ver["v"], ap.resim.vT)
+    # Striking at stage 1's s (the CoP) made IC2 and free joints almost the same run; at the
+    # approach's s the free joints carry a reaction that IC2 removes.
+    old = verify_impact(problem.robot, ap.resim.qT, ap.resim.vT, 2, float(res.pose.s), problem.impulse_vector,
+                        ver["duration"])
+    old_red = [1 - a / b for a, b in zip(old["ic2"]["peak_impact"], old["free"]["peak_impact"])]
+    assert max(old_red) < 0.05 and min(ver["reduction"]) > 0.5
+    text = report(res, problem)
+    assert "from the re-simulated final state" in text and f"s = {ap.s:.6f} m" in text
+    assert "re-simulation (solve_ivp DOP853" in text and "): verified" in text
+
+
+def test_success_json_carries_the_resimulation(table1_planned):
+    _, res = table1_planned
+    d = json.loads(res.to_json())
+    r = d["resimulation"]
+    assert d["success"] and r["verified"] and r["misses"] == [] and r["resolves"] == 0
+    assert r["margins"] == {g: GUIDELINE_MARGIN for g in ("normal_links", "normal_impact", "omega_bound")}
+    assert r["contact_error_m"] < 1e-6 and all(g["met"] for g in r["guidelines"].values() if g["hard"]
+                                              and g["kind"] != "design")
+    assert "verified by its re-simulation" in d["message"]
+
+
+# ---------------------------------------------------------------------- fault injection on the re-simulation
+def _biased_resim(delta: float):
+    """resimulate, then the last joint angle of the final state off by ``delta`` rad (a systematic
+    integration error), the guidelines re-evaluated there."""
+    real = resim_module.resimulate
+
+    def fake(mb, problem, plan, **kw):
+        sim = real(mb, problem, plan, **kw)
+        qT = np.array(sim.qT, dtype=float)
+        qT[-1] += delta
+        gl = G.evaluate(problem, qT, float(plan.s), mb)
+        gl.pop("_terms")
+        sim.update(qT=qT, guidelines=gl)
+        return sim
+    return fake
+
+
+#: bias (rad), exit code, re-solves, what stderr must say
+FAULTS = [
+    (-4e-5, 0, 1, None),
+    (-3e-4, 3, 0, r"hard guideline normal_links misses its tolerance 0.0001745 by 0.0003 - "
+                  r"\(re-simulated residual \[0.0004744\]\)"),
+    (6e-4, 3, 0, r"hard guideline normal_impact misses its tolerance 0.0001745 by 0.000251 - "),
+]
+
+
+@pytest.mark.parametrize("delta, rc_want, resolves, match", FAULTS)
+def test_resimulation_fault_tightens_or_exits_3(capsys, monkeypatch, tmp_path, delta, rc_want, resolves, match):
+    """A re-simulated final state off by a bias: a small one is absorbed by one re-solve with the
+    guideline's margin widened by twice the drift; one larger than the tolerance band exits 3
+    naming the guideline and the amount (stderr, text report and JSON)."""
+    monkeypatch.setattr(resim_module, "resimulate", _biased_resim(delta))
+    out_dir = tmp_path / "out"
+    rc = main(["plan", str(PLAN), "--no-verify", "--out", str(out_dir)])
+    cap = capsys.readouterr()
+    assert rc == rc_want, cap.out + cap.err
+    d = json.loads((out_dir / "result.json").read_text())
+    r = d["resimulation"]
+    assert r["resolves"] == resolves and r["verified"] == (rc_want == 0)
+    first = r["rounds"][0]["misses"]
+    assert first and {m["kind"] for m in first} == {"guideline"}
+    assert all(m["amount"] > 0 for m in first)
+    if rc_want == 0:
+        assert d["success"] and r["misses"] == []
+        name = first[0]["name"]
+        assert r["margins"][name] > 2 * GUIDELINE_MARGIN and r["margins"][name] <= MAX_MARGIN
+        assert all(g["met"] for g in r["guidelines"].values() if g["hard"] and g["kind"] != "design")
+        assert "re-solved 1 time(s) with tightened guideline margins" in cap.out
+    else:
+        assert not d["success"] and d["status"] == 1
+        err = cap.err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith("preimpact: infeasible: stage 2 (approach)")
+        assert "independent re-simulation fails" in err[0]
+        assert re.search(r"no re-solve: the drift of normal_\w+ between plan and re-simulation \(\S+ -\) "
+                         r"needs a margin of \d\.\d+ of its tolerance band \(at most 0.9\)", err[0]), err[0]
+        assert re.search(match, err[0]), err[0]
+        miss = r["misses"][0]
+        g = r["guidelines"][miss["name"]]
+        assert miss["amount"] == pytest.approx(max(abs(x) for x in g["residual"]) - g["tolerance"], rel=1e-12)
+        assert "NOT verified" in cap.out and "misses: hard guideline" in cap.out
+
+
+# ---------------------------------------------------------------------- a 4-link robot, real discretisation error
+_LINKS = [dict(mass=30, inertia=3.33, cm=0.3, joint_distance=1.0, length=1.0, torque_limit=50, rate_limit_deg=60),
+          dict(mass=20, inertia=2.5, cm=0.3, joint_distance=0.8, length=0.8, torque_limit=50, rate_limit_deg=60),
+          dict(mass=10, inertia=0.8, cm=0.25, joint_distance=0.6, length=0.6, torque_limit=20, rate_limit_deg=60),
+          dict(mass=5, inertia=0.2, cm=0.2, joint_distance=0.5, length=0.5, torque_limit=20, rate_limit_deg=60)]
+
+
+def _four_links(tmp_path, T, N):
+    """4 links, normal_links and normal_impact hard at 0.01 deg, the target where the pose
+    q = (20, 90, -90, 90) deg puts the last link's CoP (system CM as at t = 0), normal impact;
+    few intervals, so the collocation's discretisation error is of the size of the tolerance."""
+    doc = {"robot": {"name": "four_links", "base": {"mass": 300, "inertia": 50, "mount": [0.5, 0.0],
+                                                      "actuation": "reaction_wheel"}, "links": _LINKS},
+           "initial": {"q_deg": [30.0, 40.0, 30.0, 20.0]},
+           "target": {"point": [0.0, 0.0], "normal": [1.0, 0.0], "approach_speed": 0.05},
+           "impact": {"impulse": 1.0},
+           "guidelines": {"normal_impact": {"tolerance_deg": 0.01, "hard": True},
+                          "normal_links": {"tolerance_deg": 0.01, "hard": True},
+                          "cop": {"tolerance": 1e-3, "hard": False}},
+           "horizon": {"time": T, "intervals": N}, "solver": {"compile": False}}
+    path = tmp_path / "four.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    problem = problem_from_file(path)
+    mb = Multibody(problem.robot)
+    c0 = np.array(mb.system_cm(problem.initial.q)).ravel()
+    q = np.concatenate([[0.0, 0.0, 0.0], np.radians([20.0, 90.0, -90.0, 90.0])])
+    q[:2] += c0 - np.array(mb.system_cm(q)).ravel()
+    s = problem.robot.links[-1].l_cop
+    r = np.array(mb.point(4)(q, [s, 0.0])[0]).ravel()
+    th = float(np.sum(q[2:]))
+    tg = dataclasses.replace(problem.target, point=tuple(r), normal=(math.sin(th), -math.cos(th)))
+    return replace(problem, target=tg), mb, (q, s)
+
+
+def test_four_links_tightened_resolve_meets_the_tolerance(tmp_path):
+    """T = 6 s, 20 intervals: the plan holds normal_links at (1 - 1e-3) of 0.01 deg, its
+    re-simulation lands just outside (the issue's situation); one re-solve with the margin widened
+    by the drift is re-simulated inside."""
+    problem, mb, pose = _four_links(tmp_path, 6.0, 20)
+    solver = ApproachSolver(mb, problem, compile=False)
+    first = solver.solve(problem, pose)
+    assert first.success
+    sim = resim_module.resimulate(mb, problem, first)
+    miss = resim_module.check(problem, sim)
+    assert [m["name"] for m in miss] == ["normal_links"]
+    tol = problem.guidelines["normal_links"].tolerance
+    assert 0 < miss[0]["amount"] < 0.05 * tol                     # just outside, as the issue saw
+    res = solver.solve_verified(problem, pose)
+    assert res.success and res.status == 0, res.message
+    v = res.verification
+    assert v["verified"] and v["resolves"] == 1 and v["rounds"][0]["misses"][0]["name"] == "normal_links"
+    assert GUIDELINE_MARGIN < v["margins"]["normal_links"] < 0.5 and v["margins"]["normal_impact"] == GUIDELINE_MARGIN
+    again = resim_module.resimulate(mb, problem, res)              # independent of the loop's own call
+    assert all(abs(x) <= tol for x in again.guidelines["normal_links"].residual)
+    assert resim_module.check(problem, again) == []
+
+
+def test_four_links_too_coarse_is_not_a_success(tmp_path):
+    """T = 4 s, 6 intervals: the drift is larger than the whole tolerance band (and a rate limit is
+    passed between the check points): no margin can absorb it, the result names both."""
+    problem, mb, pose = _four_links(tmp_path, 4.0, 6)
+    res = ApproachSolver(mb, problem, compile=False).solve_verified(problem, pose)
+    assert not res.success and res.status == 1
+    names = {m["name"] for m in res.verification["misses"]}
+    assert "normal_links" in names and any(n.startswith("joint_rate:") for n in names)
+    assert res.verification["resolves"] == 0
+    assert "hard guideline normal_links misses its tolerance 0.0001745 by" in res.message
+    assert "no re-solve: joint_rate:link4 is not a guideline that a tighter margin can absorb" in res.message
+
+
+def test_plan_approach_without_verification_is_resimulated(monkeypatch):
+    """A stage 2 that returns an unverified answer (plan_approach(verify=False)) is re-simulated by
+    plan() itself; a fault there fails the plan."""
+    real = approach_module.plan_approach
+    monkeypatch.setattr(approach_module, "plan_approach",
+                        lambda mb, problem, pose, **kw: real(mb, problem, pose, verify=False, **kw))
+    problem = problem_from_file(PLAN)
+    ok = plan(problem, verify=False)
+    assert ok.success and ok.approach.verification["verified"] and ok.approach.verification["rounds"] == []
+    monkeypatch.setattr(resim_module, "resimulate", _biased_resim(-3e-4))
+    bad = plan(problem, verify=False)
+    assert bad.status == 1 and not bad.success and "independent re-simulation fails" in bad.message
