@@ -87,7 +87,8 @@ FAST_OPTIONS = {"ipopt.mu_strategy": "monotone", "ipopt.mu_init": 1e-6, "ipopt.n
 
 #: The NLP bounds joint rates at check points inside each interval (stages and midpoints); the
 #: polynomial can bulge between them by a small fraction of the limit when the limit is active,
-#: so the NLP holds the rates this fraction below the limit (re-simulation verifies the result).
+#: so the NLP holds the rates this fraction below the limit (re-simulation verifies the result;
+#: a rate that still overshoots there gets a wider margin in the re-solve, like a guideline).
 RATE_MARGIN = 1e-3
 #: Hard guidelines are imposed this fraction inside their tolerance band, so that the independent
 #: check (re-simulated state, fresh Functions) meets the tolerance itself, not tolerance + round-off.
@@ -621,8 +622,9 @@ def _lv_scales(form: Formulation, problem: PlanProblem) -> np.ndarray:
 
 
 def _bounds(form: Formulation, problem: PlanProblem, margins: dict | None = None) -> tuple[np.ndarray, ...]:
-    """lbx, ubx, lbg, ubg; ``margins`` (guideline name -> fraction of its band) overrides
-    GUIDELINE_MARGIN for the hard guidelines named."""
+    """lbx, ubx, lbg, ubg; ``margins`` (hard guideline name -> fraction of its band held free,
+    ``joint_rate:<link>`` -> fraction of that joint's rate limit) overrides GUIDELINE_MARGIN and
+    RATE_MARGIN for the ones named."""
     st, robot, lim, init = form.st, problem.robot, problem.limits, problem.initial
     margins = margins or {}
     nv, N = form.nv, st.N
@@ -647,7 +649,8 @@ def _bounds(form: Formulation, problem: PlanProblem, margins: dict | None = None
         if k.startswith(("slack:", "lv:")):
             lx[k], ux[k] = 0.0, inf
     qlo, qhi = np.array(lim.q_min)[:, None], np.array(lim.q_max)[:, None]
-    rate = np.array(lim.rate)[:, None] * (1.0 - RATE_MARGIN)
+    rate = np.array([[r * (1.0 - margins.get(f"joint_rate:{l.name}", RATE_MARGIN))]
+                     for r, l in zip(lim.rate, robot.links)])
     lg, ug = {}, {}
     for k in ("dynamics", "continuity_q", "continuity_v"):
         lg[k], ug[k] = 0.0, 0.0
@@ -870,6 +873,7 @@ class ApproachSolver:
         res.retried_with_adaptive_barrier = retried
         res.x = x
         res.margins = {g: (margins or {}).get(g, GUIDELINE_MARGIN) for g in self.st.hard}
+        res.margins.update({k: v for k, v in (margins or {}).items() if k.startswith("joint_rate:")})
         ok = ipopt_status in _STATUS_OK
         if ok:
             res.update(success=True, status=0, message=f"approach solved ({ipopt_status}, {res.iterations} iterations)",
@@ -931,20 +935,19 @@ class ApproachSolver:
         n_re = sum(1 for r in rounds[1:] if r["misses"] is not None)
         res.verification = dict(verified=not misses, misses=misses, resolves=n_re, margins=dict(res.margins),
                                 rounds=rounds)
+        tight = ", ".join(f"{k} {v:.3g} of its {'limit' if k.startswith('joint_rate:') else 'band'}"
+                          for k, v in res.margins.items() if k.startswith("joint_rate:") or v != GUIDELINE_MARGIN)
         if misses:
-            tight = ", ".join(f"{k} {v:.3g}" for k, v in res.margins.items() if v != GUIDELINE_MARGIN)
             parts = [_resim.describe(m) for m in misses]
             if n_re:
-                parts.append(f"after {n_re} re-solve(s) with tightened guideline margins ({tight} of the band)")
+                parts.append(f"after {n_re} re-solve(s) with tightened margins ({tight})")
             if note:
                 parts.append(note)
             res.update(success=False, status=1,
                        message=f"approach solved ({res.ipopt_status}), but its independent re-simulation fails: "
                                + "; ".join(parts))
         elif n_re:
-            res.message += (f"; re-solved {n_re} time(s) with tightened guideline margins ("
-                            + ", ".join(f"{k} {v:.3g}" for k, v in res.margins.items() if v != GUIDELINE_MARGIN)
-                            + " of the band) until the re-simulation met them")
+            res.message += f"; re-solved {n_re} time(s) with tightened margins ({tight}) until the re-simulation met them"
         return res
 
     def _explain(self, problem, res, guess, q_pose, T_guess):
@@ -1020,15 +1023,27 @@ def _tightened_margins(problem: PlanProblem, res, sim, misses: list[dict]) -> tu
     For a missed hard guideline with planned residual r and re-simulated residual r_sim, the drift
     is |r_sim - r|; the new margin m holds the planned residual DRIFT_SAFETY drifts inside the
     band (equality: (1 - m) tol <= tol - 2 drift; bound: the NLP bounds the square, so
-    sqrt(1 - m) (b + tol) <= b + tol - 2 drift), and at least doubles the old one. None when a
-    miss is not a guideline (a limit, the contact) or the margin would exceed MAX_MARGIN.
+    sqrt(1 - m) (b + tol) <= b + tol - 2 drift), and at least doubles the old one. A joint rate
+    that the re-simulation takes past its limit L by e (between the NLP's check points, held
+    (1 - m) L) gets m' = 2 (m + e / L). None when a miss is neither (a joint angle or torque
+    limit, the contact, the pose) or a margin would exceed MAX_MARGIN.
     """
     new = dict(res.margins)
     for m in misses:
-        if m["kind"] != "guideline" or m["name"] not in new:
-            return None, f"{m['name']} is not a guideline that a tighter margin can absorb"
+        if not ((m["kind"] == "guideline" and m["name"] in new)
+                or (m["kind"] == "limit" and m["name"].startswith("joint_rate:"))):
+            return None, f"{m['name']} is not a guideline or joint rate that a tighter margin can absorb"
     for m in misses:
         name = m["name"]
+        if m["kind"] == "limit":
+            j = [f"joint_rate:{l.name}" for l in problem.robot.links].index(name)
+            L = problem.limits.rate[j]
+            old = new.get(name, RATE_MARGIN)
+            margin = 2.0 * (old + sim.limit_excess[name] / L)
+            if not margin <= MAX_MARGIN:
+                return None, f"the rate of {name} overshoots by {sim.limit_excess[name]:.3g} rad/s: refine horizon.intervals"
+            new[name] = margin
+            continue
         g = problem.guidelines[name]
         planned = np.asarray(res.guidelines[name].residual, dtype=float)
         drift = np.abs(np.asarray(sim.guidelines[name].residual, dtype=float) - planned)

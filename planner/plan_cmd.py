@@ -26,7 +26,8 @@ def add_arguments(p) -> None:
     p.add_argument("--json", action="store_true", help="print the result as JSON instead of the text report")
     p.add_argument("--out", metavar="DIR", help="write result.json and trajectory.csv into DIR")
     p.add_argument("--plot", metavar="DIR", help="write the impact-pose and trajectory figures (PNG) into DIR")
-    p.add_argument("--no-verify", action="store_true", help="skip the simulation check of the plan")
+    p.add_argument("--no-verify", action="store_true",
+                   help="skip the simulation check of the impact (the approach's re-simulation still decides success)")
     p.add_argument("--stage1-only", action="store_true", help="plan the impact pose only (no approach trajectory)")
 
 
@@ -220,7 +221,7 @@ def report(result: PlanResult, problem: PlanProblem) -> str:
         it = ver.get("ic2_torque")
         if it:
             lines.append(f"  IC2 peak torque {_fmt(it['peak'], '{:.4g}')} N m against the limit "
-                         f"{_fmt(it['limit'], '{:.4g}')} N m (ratio {it['ratio']:.4g}; stage 1 predicts "
+                         f"{_fmt(it['limit'], '{:.4g}')} N m (ratio {it['ratio']:.6g}; stage 1 predicts "
                          f"{_fmt(it['predicted_peak'], '{:.4g}')}), saturated on "
                          f"{100 * it['saturated_fraction']:.3g} % of the pulse samples")
     for n in result.notes:

@@ -210,7 +210,7 @@ def test_resimulation_fault_tightens_or_exits_3(capsys, monkeypatch, tmp_path, d
         name = first[0]["name"]
         assert r["margins"][name] > 2 * GUIDELINE_MARGIN and r["margins"][name] <= MAX_MARGIN
         assert all(g["met"] for g in r["guidelines"].values() if g["hard"] and g["kind"] != "design")
-        assert "re-solved 1 time(s) with tightened guideline margins" in cap.out
+        assert re.search(r"re-solved 1 time\(s\) with tightened margins \(normal_\w+ 0.4\d+ of its band", cap.out)
     else:
         assert not d["success"] and d["status"] == 1
         err = cap.err.strip().splitlines()
@@ -284,7 +284,7 @@ def test_four_links_tightened_resolve_meets_the_tolerance(tmp_path):
 
 def test_four_links_too_coarse_is_not_a_success(tmp_path):
     """T = 4 s, 6 intervals: the drift is larger than the whole tolerance band (and a rate limit is
-    passed between the check points): no margin can absorb it, the result names both."""
+    passed between the check points): no margin can absorb it, the result names both misses."""
     problem, mb, pose = _four_links(tmp_path, 4.0, 6)
     res = ApproachSolver(mb, problem, compile=False).solve_verified(problem, pose)
     assert not res.success and res.status == 1
@@ -292,7 +292,8 @@ def test_four_links_too_coarse_is_not_a_success(tmp_path):
     assert "normal_links" in names and any(n.startswith("joint_rate:") for n in names)
     assert res.verification["resolves"] == 0
     assert "hard guideline normal_links misses its tolerance 0.0001745 by" in res.message
-    assert "no re-solve: joint_rate:link4 is not a guideline that a tighter margin can absorb" in res.message
+    assert re.search(r"no re-solve: the drift of normal_links between plan and re-simulation \(0.00\d+ -\) needs a "
+                     r"margin of \d+\.\d+ of its tolerance band \(at most 0.9\): refine horizon.intervals", res.message)
 
 
 def test_plan_approach_without_verification_is_resimulated(monkeypatch):
@@ -307,3 +308,38 @@ def test_plan_approach_without_verification_is_resimulated(monkeypatch):
     monkeypatch.setattr(resim_module, "resimulate", _biased_resim(-3e-4))
     bad = plan(problem, verify=False)
     assert bad.status == 1 and not bad.success and "independent re-simulation fails" in bad.message
+
+
+def test_rate_overshoot_between_check_points_tightens_the_rate_margin():
+    """Rate limit 10 deg/s active (torque 0.5 N m, 5 s): a re-simulation whose rates bulge 0.2 %
+    above the planned peak between the check points misses the limit; the re-solve holds that
+    joint's rate 2 (m + e / L) below the limit, and the re-simulated rate stays within it."""
+    base = problem_from_file(PLAN)
+    lim = dataclasses.replace(base.limits, torque=(0.5, 0.5), wheel_torque=0.5, rate=(math.radians(10),) * 2)
+    problem = replace(base, horizon=dataclasses.replace(base.horizon, t_min=5.0, t_max=5.0, intervals=20), limits=lim)
+    mb = Multibody(problem.robot)
+    pose = solve_pose(problem, mb)
+    real = resim_module.resimulate
+    bulge = 2e-3
+
+    def fake(mb, problem, plan, **kw):
+        sim = real(mb, problem, plan, **kw)
+        for i, link in enumerate(problem.robot.links):
+            sim.limit_excess[f"joint_rate:{link.name}"] = float(np.max(np.abs(sim.v[3 + i]))) * (1 + bulge) - lim.rate[i]
+        return sim
+
+    res = ApproachSolver(mb, problem, compile=False).solve_verified(problem, pose, resimulate=fake)
+    assert res.success, res.message
+    v = res.verification
+    first = v["rounds"][0]["misses"]
+    assert first and all(m["kind"] == "limit" and m["name"].startswith("joint_rate:") for m in first)
+    assert v["resolves"] == 1 and v["misses"] == []
+    for m in first:
+        j = [f"joint_rate:{l.name}" for l in problem.robot.links].index(m["name"])
+        L = lim.rate[j]
+        want = 2 * (approach_module.RATE_MARGIN + m["residual"][0] / L)
+        assert v["margins"][m["name"]] == pytest.approx(want, rel=1e-12)
+        # the re-solved plan holds the rate that far inside (the real re-simulation confirms it)
+        assert np.max(np.abs(res.resim.v[3 + j])) <= L * (1 - want) * (1 + 1e-6)
+        assert np.max(np.abs(res.resim.v[3 + j])) >= L * (1 - want) * (1 - 1e-3)         # and the limit is active
+    assert "joint_rate:" in res.message and "of its limit" in res.message
