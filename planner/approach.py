@@ -842,8 +842,10 @@ class ApproachSolver:
         """Solve the approach OCP of ``problem`` warm-started from the stage-1 ``pose`` (.q, .s or (q, s)).
 
         ``x0`` replaces the warm start (a previous result's ``x``); ``margins`` (hard guideline
-        name -> fraction of its tolerance band held free) replaces GUIDELINE_MARGIN. The result
-        is the OCP's answer alone: :meth:`solve_verified` also re-simulates it.
+        name -> fraction of its tolerance band held free, ``joint_rate:<link>`` -> fraction of
+        the rate limit) replaces GUIDELINE_MARGIN and RATE_MARGIN for those named (the result's
+        ``margins`` lists the ones used). The result is the OCP's answer alone:
+        :meth:`solve_verified` also re-simulates it.
         """
         t0 = time.perf_counter()
         if structure_of(problem, d=self.d, **self._structure_kw) != self.st:
@@ -889,9 +891,10 @@ class ApproachSolver:
                        resimulate=None) -> ApproachResult:
         """:meth:`solve`, then the independent re-simulation (planner/resim.py) of the answer.
 
-        While the re-simulated final state misses a hard guideline, that guideline's margin is
-        widened by the drift the re-simulation showed (:func:`_tightened_margins`) and the OCP is
-        re-solved from the previous answer, at most ``max_resolves`` times. A plan whose
+        While the re-simulated final state misses a hard guideline (or the re-simulated rate of a
+        joint overshoots its limit), that guideline's (joint's) margin is widened by the drift the
+        re-simulation showed (:func:`_tightened_margins`) and the OCP is re-solved from the
+        previous answer, at most ``max_resolves`` times. A plan whose
         re-simulation still misses something comes back with status 1 (success False) and a
         message naming what it misses and by how much.
 

@@ -172,10 +172,12 @@ def resimulate(mb: Multibody, problem: PlanProblem, plan, *, rtol: float = 1e-10
 
 
 #: What the re-simulated final state must meet besides the hard guidelines (their own tolerances):
-#: the contact point within this distance of the target point (m) and the pose within this angle
-#: of the planned terminal pose (deg), the joint angle and rate limits and the torque limits within
-#: this excess (SI: rad, rad/s, N m).
+#: the contact point within this distance of the target point (m), the contact velocity within
+#: this fraction of the approach speed of -approach_speed * normal, the pose within this angle of
+#: the planned terminal pose (deg), the joint angle and rate limits and the torque limits within
+#: this excess (SI: rad, rad/s, N m or N).
 CONTACT_TOLERANCE = 1e-3
+CONTACT_VELOCITY_TOLERANCE = 1e-2
 POSE_TOLERANCE_DEG = 0.1
 LIMIT_TOLERANCE = 1e-6
 
@@ -184,8 +186,10 @@ def check(problem: PlanProblem, sim: ResimResult) -> list[dict]:
     """What the re-simulation ``sim`` of a plan misses; an empty list when the plan is verified.
 
     Every hard (non-design) guideline of ``problem`` at the re-simulated contact state within its
-    tolerance, the contact point within :data:`CONTACT_TOLERANCE` of the target, the pose within
-    :data:`POSE_TOLERANCE_DEG` of the planned one, every limit within :data:`LIMIT_TOLERANCE`.
+    tolerance, the contact point within :data:`CONTACT_TOLERANCE` of the target, the contact
+    velocity within :data:`CONTACT_VELOCITY_TOLERANCE` x approach_speed of its prescribed value,
+    the pose within :data:`POSE_TOLERANCE_DEG` of the planned one, every limit within
+    :data:`LIMIT_TOLERANCE`.
 
     Returns
     -------
@@ -205,13 +209,17 @@ def check(problem: PlanProblem, sim: ResimResult) -> list[dict]:
     if not sim.contact_error <= CONTACT_TOLERANCE:
         out.append(dict(kind="contact", name="contact_position", amount=sim.contact_error - CONTACT_TOLERANCE,
                         unit="m", tolerance=CONTACT_TOLERANCE, residual=[sim.contact_error]))
+    v_tol = CONTACT_VELOCITY_TOLERANCE * problem.target.approach_speed
+    if not sim.contact_velocity_error <= v_tol:
+        out.append(dict(kind="contact", name="contact_velocity", amount=sim.contact_velocity_error - v_tol,
+                        unit="m/s", tolerance=v_tol, residual=[sim.contact_velocity_error]))
     if not sim.pose_error_deg <= POSE_TOLERANCE_DEG:
         out.append(dict(kind="pose", name="terminal_pose", amount=sim.pose_error_deg - POSE_TOLERANCE_DEG,
                         unit="deg", tolerance=POSE_TOLERANCE_DEG, residual=[sim.pose_error_deg]))
     for name, e in sim.limit_excess.items():
         if not e <= LIMIT_TOLERANCE:
             kind, _, who = name.partition(":")
-            unit = {"joint_angle": "rad", "joint_rate": "rad/s"}.get(kind, "N m")
+            unit = {"joint_angle": "rad", "joint_rate": "rad/s"}.get(kind, "N" if who.startswith("thrust") else "N m")
             out.append(dict(kind="limit", name=name, amount=e - LIMIT_TOLERANCE, unit=unit, tolerance=LIMIT_TOLERANCE,
                             residual=[e]))
     return out
@@ -226,6 +234,9 @@ def describe(miss: dict) -> str:
                 f"(re-simulated residual [{res}]{', bound ' + str(miss['bound']) if miss.get('bound') else ''})")
     if k == "integration":
         return f"the re-simulation failed ({miss.get('message')})"
+    if k == "contact" and name == "contact_velocity":
+        return (f"the re-simulated contact velocity is {miss['residual'][0]:.3g} m/s off -approach_speed x normal "
+                f"(> {miss['tolerance']:.3g} m/s)")
     if k == "contact":
         return f"the re-simulated contact point misses the target by {miss['residual'][0]:.3g} m (> {CONTACT_TOLERANCE:g} m)"
     if k == "pose":

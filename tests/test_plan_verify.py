@@ -163,6 +163,35 @@ def test_success_json_carries_the_resimulation(table1_planned):
     assert "verified by its re-simulation" in d["message"]
 
 
+#: what the re-simulation reports (changes to a passing one), kind and name of the miss, its amount, the phrase
+CHECK_CASES = [
+    ({"contact_error": 2e-3}, "contact", "contact_position", 1e-3, r"misses the target by 0.002 m \(> 0.001 m\)"),
+    ({"contact_velocity_error": 1e-3}, "contact", "contact_velocity", 5e-4,
+     r"contact velocity is 0.001 m/s off -approach_speed x normal \(> 0.0005 m/s\)"),
+    ({"pose_error_deg": 0.25}, "pose", "terminal_pose", 0.15, r"pose is 0.25 deg from the planned one \(> 0.1 deg\)"),
+    ({"limit_excess": {"joint_angle:link1": 1e-3}}, "limit", "joint_angle:link1", 1e-3 - 1e-6,
+     r"limit joint_angle:link1 exceeded by 0.001 rad in the re-simulation"),
+    ({"limit_excess": {"torque:wheel": 0.5}}, "limit", "torque:wheel", 0.5 - 1e-6, r"limit torque:wheel exceeded by 0.5 N m"),
+    ({"success": False, "message": "step size too small"}, "integration", "solve_ivp", None,
+     r"the re-simulation failed \(step size too small\)"),
+]
+
+
+@pytest.mark.parametrize("change, kind, name, amount, phrase", CHECK_CASES)
+def test_resimulation_check_names_each_miss(table1_planned, change, kind, name, amount, phrase):
+    problem, res = table1_planned
+    sim = res.approach.resim
+    assert resim_module.check(problem, sim) == []
+    bad = resim_module.ResimResult(dict(sim))
+    for k, v in change.items():
+        bad[k] = dict(sim.limit_excess, **v) if k == "limit_excess" else v
+    misses = resim_module.check(problem, bad)
+    assert [(m["kind"], m["name"]) for m in misses] == [(kind, name)]
+    if amount is not None:
+        assert misses[0]["amount"] == pytest.approx(amount, rel=1e-12)
+    assert re.search(phrase, resim_module.describe(misses[0])), resim_module.describe(misses[0])
+
+
 # ---------------------------------------------------------------------- fault injection on the re-simulation
 def _biased_resim(delta: float):
     """resimulate, then the last joint angle of the final state off by ``delta`` rad (a systematic
