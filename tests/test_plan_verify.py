@@ -77,7 +77,8 @@ def test_ic2_bound_is_the_peak_of_the_pulse(tmp_path, shape, factor):
 def tip_ic2():
     """Tip impact under IC2: the torque impulse is fixed by the geometry, (l_cop - l) |P| at every
     actuator; the pose (unlimited IC2) and its largest torque impulse D."""
-    pb = replace(problem_from_file(TIP), impact_mode=ImpactMode("ic2"))
+    tip = problem_from_file(TIP)
+    pb = replace(tip, impact_mode=ImpactMode("ic2"), solver=dataclasses.replace(tip.solver, compile=False))
     mb = _mb_for(pb)
     pose = solve_pose(pb, mb)
     assert pose.success, pose.message
