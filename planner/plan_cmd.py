@@ -221,7 +221,7 @@ def report(result: PlanResult, problem: PlanProblem) -> str:
         it = ver.get("ic2_torque")
         if it:
             lines.append(f"  IC2 peak torque {_fmt(it['peak'], '{:.4g}')} N m against the limit "
-                         f"{_fmt(it['limit'], '{:.4g}')} N m (ratio {it['ratio']:.6g}; stage 1 predicts "
+                         f"{_fmt(it['limit'], '{:.4g}')} N m (ratio {it['ratio']:.6g}; the impulse model predicts "
                          f"{_fmt(it['predicted_peak'], '{:.4g}')}), saturated on "
                          f"{100 * it['saturated_fraction']:.3g} % of the pulse samples")
     for n in result.notes:

@@ -879,11 +879,12 @@ def verify_plan(problem, mb, pose, approach, controllers=("ic2", "free")) -> dic
     dict
         ``controllers`` {name: metrics}, ``duration`` (s), ``shape``, ``state`` (which state was
         struck), ``s`` (m), ``q``, ``v`` (the struck state), ``reduction`` (per joint 1 -
-        peak_impact(ic2) / peak_impact(free)), and in ``ic2`` mode ``ic2_torque``: ``names``,
-        ``peak`` (largest commanded IC2 effort during the pulse), ``limit`` (the saturation level),
-        ``ratio`` (max peak / limit), ``saturated_fraction`` (share of pulse samples where some
-        commanded effort exceeds its limit), ``predicted_peak`` (peak factor x |stage-1 torque
-        impulse| / duration) and ``stage1_impulse_limit`` (N m s).
+        peak_impact(ic2) / peak_impact(free)), and with the ``ic2`` controller ``ic2_torque``:
+        ``names``, ``peak`` (largest commanded IC2 effort during the pulse), ``limit`` (the
+        saturation level), ``ratio`` (max peak / limit), ``saturated_fraction`` (share of pulse
+        samples where some commanded effort exceeds its limit), ``predicted_peak`` (peak factor x
+        |IC2 torque impulse of the impulse model at the struck state| / duration) and
+        ``stage1_impulse_limit`` (N m s, the bound stage 1 imposed; inf without a torque limit).
     """
     robot = problem.robot
     resim = approach.get("resim") if approach is not None else None
@@ -907,10 +908,13 @@ def verify_plan(problem, mb, pose, approach, controllers=("ic2", "free")) -> dic
         red = [1 - a / b if b > 0 else math.nan for a, b in zip(out["ic2"]["peak_impact"], out["free"]["peak_impact"])]
     res = {"controllers": out, "duration": d, "shape": shape, "state": state, "s": s, "q": q.tolist(),
            "v": v.tolist(), "reduction": red}
-    if problem.impact_mode.is_ic2 and "ic2" in out:
+    if "ic2" in out:
         peak = [float(x) for x in out["ic2"]["peak_torque_cmd_impact"]]
         ratios = [p / L for p, L in zip(peak, limits) if math.isfinite(L) and L > 0]
-        dtau = np.abs(np.ravel(pose.get("dtau", []))) if pose is not None else np.zeros(0)
+        # The impulse model's IC2 torque impulse at the struck state, spread over the pulse's shape:
+        # what the time-domain peak should be (eq. 53 in impulse form, fresh Multibody Function).
+        mbf = mb if mb is not None else Multibody(robot)
+        dtau = np.abs(np.array(mbf.ic2(q, [s, 0.0], list(problem.impulse_vector))).ravel())
         res["ic2_torque"] = {
             "names": list(robot.actuator_names), "peak": peak, "limit": limits,
             "ratio": max(ratios) if ratios else math.nan,

@@ -148,6 +148,11 @@ def test_check_strikes_at_the_resimulated_final_state_and_approach_s(table1_plan
                         ver["duration"])
     old_red = [1 - a / b for a, b in zip(old["ic2"]["peak_impact"], old["free"]["peak_impact"])]
     assert max(old_red) < 0.05 and min(ver["reduction"]) > 0.5
+    # IC2's commanded peak through the moving contact is the impulse model's at the struck state
+    it = ver["ic2_torque"]
+    assert it["names"] == list(problem.robot.actuator_names) and it["saturated_fraction"] == 0.0
+    np.testing.assert_allclose(it["peak"], it["predicted_peak"], rtol=1e-4)
+    assert it["limit"] == [50.0, 50.0, 50.0] and it["ratio"] == pytest.approx(max(it["peak"]) / 50.0, rel=1e-15)
     text = report(res, problem)
     assert "from the re-simulated final state" in text and f"s = {ap.s:.6f} m" in text
     assert "re-simulation (solve_ivp DOP853" in text and "): verified" in text
