@@ -58,8 +58,9 @@ def _num_list(x, src, key, n):
 
 
 def apply_plan(path: str, robot, sc):
-    """The scenario started from the plan's impact state (last approach node, or the stage-1 pose at
-    rest) and with the impact at the plan's contact point on the last link."""
+    """The scenario started from the plan's impact state (the approach's re-simulated final state,
+    else its last node, else the stage-1 pose at rest) and with the impact at the plan's contact
+    point on the last link (the approach's s when there is an approach, else stage 1's)."""
     src = str(path)
     try:
         data = json.loads(Path(path).read_text())
@@ -103,6 +104,14 @@ def apply_plan(path: str, robot, sc):
         if qq.ndim != 2 or qq.shape[0] != robot.nv or vv.shape != qq.shape:
             raise ConfigError(src, "stage2.q", f"{robot.nv} x N arrays q and v", f"shapes {qq.shape}, {vv.shape}")
         q, v = qq[:, -1], vv[:, -1]
+        if st2.get("s") is not None:
+            s = st2["s"]
+            if not isinstance(s, (int, float)) or isinstance(s, bool):
+                raise ConfigError(src, "stage2.s", "a contact distance in m", s)
+        rs = data.get("resimulation")
+        if isinstance(rs, dict) and rs.get("qT") is not None:
+            q = _num_list(rs["qT"], src, "resimulation.qT", robot.nv)
+            v = _num_list(rs.get("vT"), src, "resimulation.vT", robot.nv)
     if not isinstance(s, (int, float)) or isinstance(s, bool):
         raise ConfigError(src, "stage1.contact.s_m", "a contact distance in m", s)
     link = robot.n

@@ -378,3 +378,41 @@ def test_rate_overshoot_between_check_points_tightens_the_rate_margin():
         assert np.max(np.abs(res.resim.v[3 + j])) <= L * (1 - want) * (1 + 1e-6)
         assert np.max(np.abs(res.resim.v[3 + j])) >= L * (1 - want) * (1 - 1e-3)         # and the limit is active
     assert "joint_rate:" in res.message and "of its limit" in res.message
+
+
+def _simulate_scenario():
+    from planner.config import ProblemFile  # noqa: PLC0415
+    from planner.simulation import scenario_from_node  # noqa: PLC0415
+
+    pf = ProblemFile(PROBLEMS / "table1_simulate.yaml")
+    return pf.robot, scenario_from_node(pf.section("simulation"), pf.robot)
+
+
+def test_simulate_plan_strikes_where_the_approach_arrives(table1_planned, tmp_path):
+    """``simulate --plan result.json`` starts from the re-simulated final state and strikes at the
+    approach's s, as the plan's own check does."""
+    from planner.simulate_cmd import apply_plan  # noqa: PLC0415
+
+    _, res = table1_planned
+    path = tmp_path / "result.json"
+    path.write_text(res.to_json())
+    sc = apply_plan(str(path), *_simulate_scenario())
+    assert sc.impact.s == res.approach.s == res.verification["s"]
+    np.testing.assert_array_equal(sc.q0, res.approach.resim.qT)
+    np.testing.assert_array_equal(sc.v0, res.approach.resim.vT)
+
+
+@pytest.mark.parametrize("key, value, match", [
+    ("resimulation", {"qT": [0.0], "vT": [0.0]}, r"resimulation.qT: expected 5 finite numbers"),
+    ("resimulation", {"vT": None}, r"resimulation.vT: expected 5 finite numbers"),
+    ("stage2", {"s": "far"}, r"stage2.s: expected a contact distance in m, got 'far'"),
+])
+def test_simulate_plan_bad_approach_entries(table1_planned, tmp_path, key, value, match):
+    from planner.simulate_cmd import apply_plan  # noqa: PLC0415
+
+    d = json.loads(table1_planned[1].to_json())
+    d[key] = dict(d[key], **value)
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(d))
+    with pytest.raises(ConfigError, match=match):
+        apply_plan(str(bad), *_simulate_scenario())
