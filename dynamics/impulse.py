@@ -145,14 +145,14 @@ def impact_response(robot: Robot, q, v, k: int, p_local, P, dtau, modes: tuple[s
 
 
 # ---------------------------------------------------------------------- analysis helpers
-def cm_line(robot: Robot, k: int) -> ca.DM:
+def cm_line(robot: Robot, k: int):
     """Unit vector along link k's joint-to-CM line, in link k's frame.
 
     The CoP and the meaning of "normal impact" follow this line, not the link
     axis, when the CM is off the axis (physics notes, "A CM off the link axis").
     """
     link = robot.links[k - 1]
-    return ca.DM([link.cm, link.cm_offset]) / link.rho
+    return ca.vertcat(link.cm, link.cm_offset) / link.rho
 
 
 def impact_direction(robot: Robot, q, k: int, phi):

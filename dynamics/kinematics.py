@@ -7,7 +7,10 @@ and the link's own joint for a link; its x axis is the link axis.
 
 Every function here takes CasADi SX (or MX) expressions and returns
 expressions; the named ``casadi.Function`` objects are built in
-:mod:`dynamics.multibody`.
+:mod:`dynamics.multibody`. The robot's numbers may be floats (folded into the
+graph) or SX symbols (:meth:`dynamics.robot.Robot.with_parameters`: the graph
+is then a function of the robot parameter vector), so vectors of them are built
+with ``vertcat``, never ``DM``.
 """
 
 from __future__ import annotations
@@ -40,10 +43,10 @@ def body_origins(robot: Robot, q) -> list:
     """Frame origin of every body in the inertial frame (base CM, then joints 1..n)."""
     angles = body_angles(robot, q)
     origins = [q[0:2]]
-    joint = q[0:2] + rot(angles[0]) @ ca.DM(robot.base.mount)
+    joint = q[0:2] + rot(angles[0]) @ ca.vertcat(*robot.base.mount)
     for i, link in enumerate(robot.links):
         origins.append(joint)
-        joint = joint + rot(angles[i + 1]) @ ca.DM([link.joint_distance, 0.0])
+        joint = joint + rot(angles[i + 1]) @ ca.vertcat(link.joint_distance, 0.0)
     return origins
 
 
@@ -53,12 +56,12 @@ def body_point(robot: Robot, q, k: int, p_local):
     return body_origins(robot, q)[k] + rot(angles[k]) @ p_local
 
 
-def cm_local(robot: Robot, k: int) -> ca.DM:
-    """CM of body k in its own frame (m)."""
+def cm_local(robot: Robot, k: int):
+    """CM of body k in its own frame (m): DM for a numeric robot, SX for a parametric one."""
     if k == 0:
         return ca.DM([0.0, 0.0])
     link = robot.links[k - 1]
-    return ca.DM([link.cm, link.cm_offset])
+    return ca.vertcat(link.cm, link.cm_offset)
 
 
 def cm_positions(robot: Robot, q) -> list:
@@ -71,7 +74,7 @@ def cm_positions(robot: Robot, q) -> list:
 def tool_point(robot: Robot, q):
     """End of the last link's joint distance (the tool point), inertial frame."""
     last = robot.links[-1]
-    return body_point(robot, q, robot.n, ca.DM([last.joint_distance, 0.0]))
+    return body_point(robot, q, robot.n, ca.vertcat(last.joint_distance, 0.0))
 
 
 def point_jacobian(point, q):

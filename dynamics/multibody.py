@@ -32,25 +32,52 @@ from .robot import Robot
 
 
 class Multibody:
-    """The symbolic free-floating dynamics of ``robot`` as named ``casadi.Function`` objects."""
+    """The symbolic free-floating dynamics of ``robot`` as named ``casadi.Function`` objects.
 
-    def __init__(self, robot: Robot):
+    Parameters
+    ----------
+    robot : Robot
+    parametric : bool
+        False (default): the robot's numbers are folded into every Function. True: they are
+        not; every Function takes one more input, ``theta`` (the robot parameter vector,
+        :meth:`Robot.parameter_values` order, last), so its graph and generated code depend on
+        the robot's structure only (:meth:`Robot.structure_key`) and one compiled library
+        serves every robot of that structure. :func:`parametric` shares one per structure.
+    """
+
+    def __init__(self, robot: Robot, *, parametric: bool = False):
         self.robot = robot
+        self.parametric = parametric
         n, nv = robot.n, robot.nv
         self.q = ca.SX.sym("q", nv)
         self.v = ca.SX.sym("v", nv)
         self.vdot = ca.SX.sym("vdot", nv)
         self.tau = ca.SX.sym("tau", len(robot.actuated))
         self.w_ext = ca.SX.sym("w_ext", 3, n + 1)
+        #: The robot parameter symbols (None when the numbers are folded in).
+        self.theta = ca.SX.sym("theta", robot.parameter_count) if parametric else None
+        #: The robot the expressions are built on: ``robot`` itself, or its parametric stand-in
+        #: whose numeric fields are the entries of ``theta``.
+        self.model = robot.with_parameters(self.theta) if parametric else robot
+        #: Keyword arguments that hand this Multibody's own parameter symbols to its Functions
+        #: when they are called on symbols: ``{"theta": theta}``, or ``{}`` when not parametric.
+        self.params_in = {"theta": self.theta} if parametric else {}
         self.S = _mo.selection_matrix(robot)
         self._cache: dict = {}
+
+    def _function(self, name: str, inputs: list, outputs: list, names_in: list, names_out: list,
+                  opts: dict | None = None) -> ca.Function:
+        """``casadi.Function`` with ``theta`` appended to the inputs when parametric."""
+        if self.parametric:
+            inputs, names_in = list(inputs) + [self.theta], list(names_in) + ["theta"]
+        return ca.Function(name, inputs, outputs, names_in, names_out, opts or {})
 
     # ----------------------------------------------------------- kinematics
     @cached_property
     def fk(self) -> ca.Function:
         """q -> joints (2 x n), cms (2 x n+1), angles (n+1), tool (2)."""
-        r, q = self.robot, self.q
-        return ca.Function("fk", [q], [ca.horzcat(*_kin.body_origins(r, q)[1:]), ca.horzcat(*_kin.cm_positions(r, q)),
+        r, q = self.model, self.q
+        return self._function("fk", [q], [ca.horzcat(*_kin.body_origins(r, q)[1:]), ca.horzcat(*_kin.cm_positions(r, q)),
                                        ca.vertcat(*_kin.body_angles(r, q)), _kin.tool_point(r, q)],
                            ["q"], ["joints", "cms", "angles", "tool"])
 
@@ -60,76 +87,76 @@ class Multibody:
         key = ("point", k)
         if key not in self._cache:
             p = ca.SX.sym("p", 2)
-            r = _kin.body_point(self.robot, self.q, k, p)
-            self._cache[key] = ca.Function(f"point_{k}", [self.q, p],
-                                           [r, ca.jacobian(r, self.q), _kin.angular_jacobian(self.robot, k)],
+            r = _kin.body_point(self.model, self.q, k, p)
+            self._cache[key] = self._function(f"point_{k}", [self.q, p],
+                                           [r, ca.jacobian(r, self.q), _kin.angular_jacobian(self.model, k)],
                                            ["q", "p"], ["r", "J", "Jw"])
         return self._cache[key]
 
     # ----------------------------------------------------------- inertia
     @cached_property
     def M(self) -> ca.Function:
-        return ca.Function("M", [self.q], [_in.mass_matrix(self.robot, self.q)], ["q"], ["M"])
+        return self._function("M", [self.q], [_in.mass_matrix(self.model, self.q)], ["q"], ["M"])
 
     @cached_property
     def h(self) -> ca.Function:
-        return ca.Function("h", [self.q, self.v], [_in.nonlinear_effects(self.robot, self.q, self.v)],
+        return self._function("h", [self.q, self.v], [_in.nonlinear_effects(self.model, self.q, self.v)],
                            ["q", "v"], ["h"])
 
     @cached_property
     def momentum(self) -> ca.Function:
-        p, L = _in.momentum(self.robot, self.q, self.v)
-        return ca.Function("momentum", [self.q, self.v], [p, L], ["q", "v"], ["p", "L"])
+        p, L = _in.momentum(self.model, self.q, self.v)
+        return self._function("momentum", [self.q, self.v], [p, L], ["q", "v"], ["p", "L"])
 
     @cached_property
     def energy(self) -> ca.Function:
-        return ca.Function("energy", [self.q, self.v], [_in.kinetic_energy(self.robot, self.q, self.v)],
+        return self._function("energy", [self.q, self.v], [_in.kinetic_energy(self.model, self.q, self.v)],
                            ["q", "v"], ["T"])
 
     @cached_property
     def system_cm(self) -> ca.Function:
-        return ca.Function("system_cm", [self.q], [_in.system_cm(self.robot, self.q)], ["q"], ["c"])
+        return self._function("system_cm", [self.q], [_in.system_cm(self.model, self.q)], ["q"], ["c"])
 
     # ----------------------------------------------------------- motion
     def _qext(self):
-        return _mo.generalized_wrench_force(self.robot, self.q, self.w_ext)
+        return _mo.generalized_wrench_force(self.model, self.q, self.w_ext)
 
     @cached_property
     def fd(self) -> ca.Function:
         """Forward dynamics vdot = M^-1 (S^T tau + Q_ext - h), solved by an unrolled LDL^T."""
-        r, q, v = self.robot, self.q, self.v
+        r, q, v = self.model, self.q, self.v
         M = _in.mass_matrix(r, q)
         rhs = self.S.T @ self.tau + self._qext() - _in.nonlinear_effects(r, q, v)
-        return ca.Function("fd", [q, v, self.tau, self.w_ext], [_mo.ldl_solve(M, rhs)],
+        return self._function("fd", [q, v, self.tau, self.w_ext], [_mo.ldl_solve(M, rhs)],
                            ["q", "v", "tau", "w_ext"], ["vdot"])
 
     @cached_property
     def id_residual(self) -> ca.Function:
         """Implicit form M vdot + h - S^T tau - Q_ext (zero on a trajectory); no inverse of M."""
-        r, q, v = self.robot, self.q, self.v
+        r, q, v = self.model, self.q, self.v
         res = _in.mass_matrix(r, q) @ self.vdot + _in.nonlinear_effects(r, q, v) - self.S.T @ self.tau - self._qext()
-        return ca.Function("id_residual", [q, v, self.vdot, self.tau, self.w_ext], [res],
+        return self._function("id_residual", [q, v, self.vdot, self.tau, self.w_ext], [res],
                            ["q", "v", "vdot", "tau", "w_ext"], ["residual"])
 
     @cached_property
     def inverse_dynamics(self) -> ca.Function:
         """Generalized force on every DOF that produces vdot: M vdot + h - Q_ext."""
-        r, q, v = self.robot, self.q, self.v
+        r, q, v = self.model, self.q, self.v
         Q = _in.mass_matrix(r, q) @ self.vdot + _in.nonlinear_effects(r, q, v) - self._qext()
-        return ca.Function("inverse_dynamics", [q, v, self.vdot, self.w_ext], [Q],
+        return self._function("inverse_dynamics", [q, v, self.vdot, self.w_ext], [Q],
                            ["q", "v", "vdot", "w_ext"], ["Q"])
 
     @cached_property
     def reactions(self) -> ca.Function:
         """Newton-Euler joint reactions: (q, v, vdot, w_ext) -> N, N_local (2 x n), T (1 x n)."""
-        r, q, v, a = self.robot, self.q, self.v, self.vdot
+        r, q, v, a = self.model, self.q, self.v, self.vdot
         a_cm = []
         for c in _kin.cm_positions(r, q):
             Jv = ca.jacobian(c, q)
             a_cm.append(Jv @ a + ca.jtimes(Jv @ v, q, v))
         alpha = [_kin.angular_jacobian(r, k) @ a for k in range(r.n + 1)]
         N, Nl, T = backward_pass(r, q, a_cm, alpha, self.w_ext)
-        return ca.Function("reactions", [q, v, a, self.w_ext], [N, Nl, T],
+        return self._function("reactions", [q, v, a, self.w_ext], [N, Nl, T],
                            ["q", "v", "vdot", "w_ext"], ["N", "N_local", "T"])
 
     def generalized_jacobian(self, k: int) -> ca.Function:
@@ -142,13 +169,13 @@ class Multibody:
         key = ("gjac", k)
         if key not in self._cache:
             p = ca.SX.sym("p", 2)
-            r, q, v = self.robot, self.q, self.v
+            r, q, v = self.model, self.q, self.v
             P, L = _in.momentum(r, q, v)
             A = ca.jacobian(ca.vertcat(P, L), v)
             Ab, Am = A[:, 0:3], A[:, 3:]
             J = ca.jacobian(_kin.body_point(r, q, k, p), q)
             Jstar = J[:, 3:] - J[:, 0:3] @ ca.solve(Ab, Am)
-            self._cache[key] = ca.Function(f"gjac_{k}", [q, p], [Jstar], ["q", "p"], ["J_star"])
+            self._cache[key] = self._function(f"gjac_{k}", [q, p], [Jstar], ["q", "p"], ["J_star"])
         return self._cache[key]
 
     # ----------------------------------------------------------- impulse
@@ -171,7 +198,7 @@ class Multibody:
         """IC2 torque impulses (n_act) for an impulse P at point p of the last link."""
         p = ca.SX.sym("p", 2)
         P = ca.SX.sym("P", 2)
-        return ca.Function("ic2", [self.q, p, P], [_imp.ic2_torque_impulse(self.robot, self.q, p, P)],
+        return self._function("ic2", [self.q, p, P], [_imp.ic2_torque_impulse(self.model, self.q, p, P)],
                            ["q", "p", "P"], ["dtau"])
 
     def impact_analysis(self, k: int, joints: tuple[str, ...] | str = "free") -> ca.Function:
@@ -187,8 +214,8 @@ class Multibody:
         """
         self._check_link(k)
         modes = "ic2" if joints == "ic2" else self._modes(joints)
-        if modes == "ic2" and k != self.robot.n:
-            raise ModelError(f"IC2 compensates an impact on the last link ({self.robot.n}), got link {k}")
+        if modes == "ic2" and k != self.model.n:
+            raise ModelError(f"IC2 compensates an impact on the last link ({self.model.n}), got link {k}")
         return self._impulse_function("analysis", k, modes, _imp.analysis_response, self.ANALYSIS_OUTPUTS)
 
     def _impulse_function(self, kind: str, k: int, modes, response, names) -> ca.Function:
@@ -197,10 +224,10 @@ class Multibody:
         if key not in self._cache:
             p = ca.SX.sym("p", 2)
             P = ca.SX.sym("P", 2)
-            dtau = ca.SX.sym("dtau", len(self.robot.actuated))
-            out = response(self.robot, self.q, self.v, k, p, P, dtau, modes)
+            dtau = ca.SX.sym("dtau", len(self.model.actuated))
+            out = response(self.model, self.q, self.v, k, p, P, dtau, modes)
             tag = "ic2" if modes == "ic2" else "_".join(m[0] for m in modes)
-            self._cache[key] = ca.Function(f"{kind}_{k}_{tag}", [self.q, self.v, p, P, dtau],
+            self._cache[key] = self._function(f"{kind}_{k}_{tag}", [self.q, self.v, p, P, dtau],
                                            [out[nm] for nm in names], ["q", "v", "p", "P", "dtau"], list(names))
         return self._cache[key]
 
@@ -211,8 +238,8 @@ class Multibody:
         key = ("direction", k)
         if key not in self._cache:
             phi = ca.SX.sym("phi")
-            self._cache[key] = ca.Function(f"direction_{k}", [self.q, phi],
-                                           [_imp.impact_direction(self.robot, self.q, k, phi)], ["q", "phi"], ["u"])
+            self._cache[key] = self._function(f"direction_{k}", [self.q, phi],
+                                           [_imp.impact_direction(self.model, self.q, k, phi)], ["q", "phi"], ["u"])
         return self._cache[key]
 
     def impact_scan(self, k: int, joints: tuple[str, ...] | str = "free") -> ca.Function:
@@ -226,11 +253,11 @@ class Multibody:
         key = ("scan", k, f.name())
         if key not in self._cache:
             s, phi, mag = ca.SX.sym("s"), ca.SX.sym("phi"), ca.SX.sym("impulse")
-            dtau = ca.SX.sym("dtau", len(self.robot.actuated))
-            p = s * _imp.cm_line(self.robot, k)
-            P = mag * _imp.impact_direction(self.robot, self.q, k, phi)
-            out = f(q=self.q, v=self.v, p=p, P=P, dtau=dtau)
-            self._cache[key] = ca.Function(f"scan_{f.name()}", [self.q, self.v, s, phi, mag, dtau],
+            dtau = ca.SX.sym("dtau", len(self.model.actuated))
+            p = s * _imp.cm_line(self.model, k)
+            P = mag * _imp.impact_direction(self.model, self.q, k, phi)
+            out = f(q=self.q, v=self.v, p=p, P=P, dtau=dtau, **self.params_in)
+            self._cache[key] = self._function(f"scan_{f.name()}", [self.q, self.v, s, phi, mag, dtau],
                                            [out["omega"], out["omega_eq7"], out["omega_single"]],
                                            ["q", "v", "s", "phi", "impulse", "dtau"],
                                            ["omega", "omega_eq7", "omega_single"])
@@ -252,3 +279,16 @@ class Multibody:
         if len(modes) != self.robot.n or any(m not in _imp.JOINT_MODES for m in modes):
             raise ModelError(f"joint modes must be {self.robot.n} of {', '.join(_imp.JOINT_MODES)}, got {modes!r}")
         return modes
+
+
+_PARAMETRIC: dict = {}
+
+
+def parametric(robot: Robot) -> Multibody:
+    """The parametric :class:`Multibody` of ``robot``'s structure, shared by every robot with the
+    same :meth:`Robot.structure_key` (its Functions take the numbers as the ``theta`` input; the
+    ``robot`` it holds only fixes the structure)."""
+    key = robot.structure_key()
+    if key not in _PARAMETRIC:
+        _PARAMETRIC[key] = Multibody(robot, parametric=True)
+    return _PARAMETRIC[key]

@@ -22,6 +22,32 @@ from .schema import Node, load_yaml
 
 BASE_ACTUATION = ("free", "reaction_wheel", "thrusters")
 
+#: The numeric fields of the base and of every link that the dynamics use: the robot parameter
+#: vector (:meth:`Robot.parameter_values`) lists them in this order, base first, then link by link.
+BASE_PARAMETERS = ("mass", "inertia", "mount_x", "mount_y")
+LINK_PARAMETERS = ("mass", "inertia", "cm", "cm_offset", "joint_distance", "length")
+
+
+def _numbers(*xs) -> bool:
+    return all(isinstance(x, (int, float)) for x in xs)
+
+
+def _hypot(a, b):
+    """hypot for numbers (math) and CasADi symbols alike (a robot built on parameter symbols)."""
+    if _numbers(a, b):
+        return math.hypot(a, b)
+    import casadi as ca  # noqa: PLC0415 - only symbolic robots need it
+
+    return ca.sqrt(a * a + b * b)
+
+
+def _atan2(y, x):
+    if _numbers(y, x):
+        return math.atan2(y, x)
+    import casadi as ca  # noqa: PLC0415
+
+    return ca.atan2(y, x)
+
 
 @dataclass(frozen=True)
 class Base:
@@ -69,15 +95,16 @@ class Link:
     rate_limit: float = math.inf
     """Joint rate limit, rad/s."""
 
+    # The derived quantities below work on numbers and on CasADi symbols (Robot.with_parameters).
     @property
     def rho(self) -> float:
         """Distance from the joint to the CM, m (the CoP lies on this line)."""
-        return math.hypot(self.cm, self.cm_offset)
+        return _hypot(self.cm, self.cm_offset)
 
     @property
     def cm_angle(self) -> float:
         """Angle of the joint-to-CM line from the link axis, rad."""
-        return math.atan2(self.cm_offset, self.cm)
+        return _atan2(self.cm_offset, self.cm)
 
     @property
     def l_cop(self) -> float:
@@ -134,6 +161,51 @@ class Robot:
         """Labels of the entries of tau, in ``actuated`` order: thrust_x, thrust_y, wheel, joint1.. ."""
         base = {0: "thrust_x", 1: "thrust_y", 2: "wheel"}
         return tuple(base[d] if d < 3 else f"joint{d - 2}" for d in self.actuated)
+
+    # ------------------------------------------------------------ parameter vector
+    def parameter_names(self) -> tuple[str, ...]:
+        """Labels of :meth:`parameter_values`: ``base.mass``, ``base.inertia``, ``base.mount_x``,
+        ``base.mount_y``, then ``links[i].mass``, ``.inertia``, ``.cm``, ``.cm_offset``,
+        ``.joint_distance``, ``.length`` for i = 0..n-1 (units as the fields': kg, kg m^2, m)."""
+        return (tuple(f"base.{f}" for f in BASE_PARAMETERS)
+                + tuple(f"links[{i}].{f}" for i in range(self.n) for f in LINK_PARAMETERS))
+
+    @property
+    def parameter_count(self) -> int:
+        """Length of the robot parameter vector: 4 + 6 n."""
+        return len(BASE_PARAMETERS) + len(LINK_PARAMETERS) * self.n
+
+    def parameter_values(self) -> tuple[float, ...]:
+        """Every number of the robot that the dynamics and the guidelines use, in
+        :meth:`parameter_names` order. The compiled NLPs take it as a parameter, so a robot
+        that differs from another only in these numbers reuses the other's compiled code."""
+        b = self.base
+        out = [b.mass, b.inertia, b.mount[0], b.mount[1]]
+        for l in self.links:
+            out += [l.mass, l.inertia, l.cm, l.cm_offset, l.joint_distance, l.length]
+        return tuple(float(x) for x in out)
+
+    def with_parameters(self, theta) -> "Robot":
+        """The same structure with its parameters taken from ``theta`` (a :meth:`parameter_values`-
+        ordered sequence of numbers, or a CasADi symbol vector: then every expression built on the
+        result is a function of those symbols). Limits, names and actuation are kept."""
+        import dataclasses  # noqa: PLC0415
+
+        size = theta.numel() if hasattr(theta, "numel") else len(theta)
+        if size != self.parameter_count:
+            raise ValueError(f"robot parameter vector must have {self.parameter_count} entries")
+        t = [theta[i] for i in range(self.parameter_count)]
+        base = dataclasses.replace(self.base, mass=t[0], inertia=t[1], mount=(t[2], t[3]))
+        links, k = [], len(BASE_PARAMETERS)
+        for l in self.links:
+            links.append(dataclasses.replace(l, **dict(zip(LINK_PARAMETERS, t[k:k + len(LINK_PARAMETERS)]))))
+            k += len(LINK_PARAMETERS)
+        return dataclasses.replace(self, base=base, links=tuple(links))
+
+    def structure_key(self) -> tuple:
+        """What the symbolic graphs depend on besides the parameter vector: kind, number of
+        links and base actuation (equal keys: one compiled library serves both robots)."""
+        return (self.kind, self.n, self.base.actuation)
 
     def fingerprint(self) -> str:
         """Short hash of every physical parameter (not the name or the file): equal for the same robot."""

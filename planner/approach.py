@@ -60,7 +60,7 @@ from scipy.optimize import OptimizeResult
 
 from dynamics.codegen import CompileError, build_library, cache_dir, compiler, generate_nlp_source
 from dynamics.errors import PreimpactError
-from dynamics.multibody import Multibody
+from dynamics.multibody import Multibody, parametric
 
 from . import guidelines as _gl
 from .problem import BOUND_GUIDELINES, DESIGN_GUIDELINES, PlanProblem
@@ -248,12 +248,19 @@ def _act_name(robot, i: int) -> str:
 
 
 class Formulation:
-    """Layouts and (on demand) the symbolic NLP of one structure for one robot."""
+    """Layouts and (on demand) the symbolic NLP of one structure for one robot.
+
+    The graph is built on the parametric model of the robot's structure
+    (:func:`dynamics.multibody.parametric`): the robot's numbers are the parameter block
+    ``robot`` (:meth:`Robot.parameter_values`), so the NLP and its compiled code serve every
+    robot of that structure. ``mb`` (numeric) is kept for callers' numeric work.
+    """
 
     def __init__(self, mb: Multibody, problem: PlanProblem, st: Structure):
         self.mb, self.problem, self.st = mb, problem, st
         robot = problem.robot
         self.robot = robot
+        self.pmb = parametric(robot)
         nv, nu, n, N, d = robot.nv, len(robot.actuated), robot.n, st.N, st.d
         self.nv, self.nu, self.n = nv, nu, n
         self.c, self.A = radau(d)
@@ -277,7 +284,8 @@ class Formulation:
             xs[f"lv:{g}"] = (1, 1)
         self.x = Blocks(xs)
         ps = {"target": (2, 1), "target_vel": (2, 1), "normal": (2, 1), "speed": (1, 1), "impulse": (1, 1),
-              "w_tau": (nu, 1), "w_time": (1, 1), "w_smooth": (1, 1), "w_pose": (1, 1), "q_pose": (n, 1)}
+              "w_tau": (nu, 1), "w_time": (1, 1), "w_smooth": (1, 1), "w_pose": (1, 1), "q_pose": (n, 1),
+              "robot": (robot.parameter_count, 1)}
         if not st.free_time:
             ps["T"] = (1, 1)
         for g in st.soft:
@@ -311,34 +319,38 @@ class Formulation:
 
     # ------------------------------------------------------------------ graph
     def stage_function(self) -> ca.Function:
-        """SX Function of one collocation stage: the dynamics residual at (Q, V, A, tau)."""
-        mb, nv, nu, robot = self.mb, self.nv, self.nu, self.robot
+        """SX Function of one collocation stage: the dynamics residual at (Q, V, A, tau) of the robot
+        with parameters theta."""
+        pmb, nv, nu = self.pmb, self.nv, self.nu
         q, v, a, tau = ca.SX.sym("q", nv), ca.SX.sym("v", nv), ca.SX.sym("a", nv), ca.SX.sym("tau", nu)
         if self.st.dynamics == "implicit":
-            res = mb.id_residual(q, v, a, tau, ca.DM.zeros(3, robot.n + 1))
+            res = pmb.id_residual(q=q, v=v, vdot=a, tau=tau, w_ext=ca.DM.zeros(3, self.n + 1),
+                                  **pmb.params_in)["residual"]
         else:  # the naive baseline: explicit forward dynamics through a symbolic inverse of M
             from dynamics import inertia as _in  # noqa: PLC0415 - baseline only
-            M = _in.mass_matrix(robot, q)
-            res = a - ca.inv(M) @ (mb.S.T @ tau - _in.nonlinear_effects(robot, q, v))
+            M = _in.mass_matrix(pmb.model, q)
+            res = a - ca.inv(M) @ (pmb.S.T @ tau - _in.nonlinear_effects(pmb.model, q, v))
         opts = {"cse": True} if self.st.dynamics == "implicit" else {}
-        return ca.Function("approach_stage", [q, v, a, tau], [res], ["q", "v", "a", "tau"], ["residual"], opts)
+        return ca.Function("approach_stage", [q, v, a, tau, pmb.theta], [res], ["q", "v", "a", "tau", "theta"],
+                           ["residual"], opts)
 
     def terminal_function(self) -> ca.Function:
         """SX Function of the terminal conditions: contact position and velocity, guideline residuals."""
-        mb, robot, st, nv = self.mb, self.robot, self.st, self.nv
+        pmb, st, nv = self.pmb, self.st, self.nv
         qT, vT, s, T = ca.SX.sym("q", nv), ca.SX.sym("v", nv), ca.SX.sym("s"), ca.SX.sym("T")
         tgt, tv, nrm = ca.SX.sym("target", 2), ca.SX.sym("target_vel", 2), ca.SX.sym("normal", 2)
         speed, imp = ca.SX.sym("speed"), ca.SX.sym("impulse")
-        r_c, J_c, _ = mb.point(robot.n)(qT, ca.vertcat(s, 0))
+        pt = pmb.point(self.n)(q=qT, p=ca.vertcat(s, 0), **pmb.params_in)
+        r_c, J_c = pt["r"], pt["J"]
         pos = r_c - (tgt + tv * T)
         # relative contact velocity must be -speed * normal: along the normal, no tangential part
         vel = J_c @ vT - (tv - speed * nrm)
         names = list(st.hard) + list(st.soft)
-        gres, _ = _gl.residual_expressions(mb, self.problem, qT, s, normal=nrm, impulse=imp)
+        gres, _ = _gl.residual_expressions(pmb, self.problem, qT, s, normal=nrm, impulse=imp)
         outs = [pos, vel] + [_guideline_expr(gres, g) for g in names]
         opts = {"cse": True} if st.dynamics == "implicit" else {}
-        return ca.Function("approach_terminal", [qT, vT, s, T, tgt, tv, nrm, speed, imp], outs,
-                           ["q", "v", "s", "T", "target", "target_vel", "normal", "speed", "impulse"],
+        return ca.Function("approach_terminal", [qT, vT, s, T, tgt, tv, nrm, speed, imp, pmb.theta], outs,
+                           ["q", "v", "s", "T", "target", "target_vel", "normal", "speed", "impulse", "theta"],
                            ["position", "velocity"] + names, opts)
 
     def nlp(self) -> dict:
@@ -361,15 +373,17 @@ class Formulation:
         q_next = qk + h * vk + h**2 * x["a"] @ _sparse(np.kron(eye, A2[-1, :][:, None]))
         v_next = vk + h * x["a"] @ _sparse(np.kron(eye, A[-1, :][:, None]))
         Fs = self.stage_function()
-        Fm = Fs.map(N * d, "serial") if st.graph == "map" else Fs.map(N * d)
+        # N d stages, the robot parameters shared by all (a non-mapped input)
+        Fm = Fs.map(N * d, [False] * 4 + [True], [False], {})
         Us = x["tau"] @ spread
-        res = Fm(Qs, Vs, x["a"], Us)
+        res = Fm(Qs, Vs, x["a"], Us, p["robot"])
         # kept for hessian_function / jacobian_function: the stage inputs as expressions of the decision variables
-        self._graph = {"X": X, "P": P, "Z": ca.vertcat(Qs, Vs, x["a"], Us), "stage": Fs}
+        self._graph = {"X": X, "P": P, "Z": ca.vertcat(Qs, Vs, x["a"], Us), "theta": p["robot"], "stage": Fs}
         g = {"dynamics": res, "continuity_q": x["q"][:, 1:] - q_next, "continuity_v": x["v"][:, 1:] - v_next}
         qT, vT, s = x["q"][:, N], x["v"][:, N], x["s"]
         term = self.terminal_function()(q=qT, v=vT, s=s, T=T, target=p["target"], target_vel=p["target_vel"],
-                                        normal=p["normal"], speed=p["speed"], impulse=p["impulse"])
+                                        normal=p["normal"], speed=p["speed"], impulse=p["impulse"],
+                                        theta=p["robot"])
         pos, vel = term["position"], term["velocity"]
         gres = {f"{k}_sq" if k in BOUND_GUIDELINES else k: term[k] for k in list(st.hard) + list(st.soft)}
         R, Ra = len(self.rate_taus), len(self.angle_taus)
@@ -436,18 +450,19 @@ class Formulation:
         gr, st = self._graph, self.st
         X, P, Z, Fs = gr["X"], gr["P"], gr["Z"], gr["stage"]
         nz = Z.shape[0]
-        # per-stage exact Hessian and input gradient of lam' r, in SX
-        zs = [ca.SX.sym(n, Fs.sparsity_in(i).nnz()) for i, n in enumerate(Fs.name_in())]
+        # per-stage exact Hessian and input gradient of lam' r in z = (Q, V, A, tau), in SX; the
+        # robot parameters theta are an input, not a variable
+        zs, th = self._stage_symbols()
         lam = ca.SX.sym("lam", Fs.nnz_out(0))
         zv = ca.vertcat(*zs)
-        Hz, gz = ca.hessian(ca.dot(lam, Fs(*zs)), zv)
-        Hs = ca.Function("approach_stage_hess", zs + [lam], [Hz, gz], Fs.name_in() + ["lam"], ["hess", "grad"],
+        Hz, gz = ca.hessian(ca.dot(lam, Fs(*zs, th)), zv)
+        Hs = ca.Function("approach_stage_hess", zs + [th, lam], [Hz, gz], Fs.name_in() + ["lam"], ["hess", "grad"],
                          {"cse": True})
         lam_f = ca.MX.sym("lam_f")
         lam_g, lg = self.g.symbols(ca.MX, "lam_g")
         nv = self.nv
-        Hm, Gm = Hs.map(st.N * st.d, "serial")(Z[:nv, :], Z[nv:2 * nv, :], Z[2 * nv:3 * nv, :], Z[3 * nv:, :],
-                                               lg["dynamics"])
+        Hmap = Hs.map(st.N * st.d, [False] * 4 + [True, False], [False, False], {})
+        Hm, Gm = Hmap(Z[:nv, :], Z[nv:2 * nv, :], Z[2 * nv:3 * nv, :], Z[3 * nv:, :], gr["theta"], lg["dynamics"])
         D = ca.diagcat(*ca.horzsplit(Hm, nz))
         zflat = ca.vec(Z)
         Jz = ca.jacobian(zflat, X)
@@ -461,6 +476,12 @@ class Formulation:
         return ca.Function("nlp_hess_l", [X, P, lam_f, lam_g], [ca.triu(H)], ["x", "p", "lam_f", "lam_g"],
                            ["triu_hess_gamma_x_x"])
 
+    def _stage_symbols(self) -> tuple[list, ca.SX]:
+        """Fresh SX symbols of the stage inputs z = (q, v, a, tau) and of the robot parameters."""
+        Fs = self._graph["stage"]
+        zs = [ca.SX.sym(n, Fs.sparsity_in(i).nnz()) for i, n in enumerate(Fs.name_in()) if n != "theta"]
+        return zs, ca.SX.sym("theta", Fs.sparsity_in("theta").nnz())
+
     def jacobian_function(self) -> ca.Function:
         """Constraint Jacobian with the dynamics rows as blockdiag(dr/dz_j) Jz (per-stage SX Jacobians,
         9x cheaper than CasADi's 17 forward directions through the map); the other rows keep CasADi's
@@ -469,12 +490,13 @@ class Formulation:
         X, P, Z, Fs = gr["X"], gr["P"], gr["Z"], gr["stage"]
         if next(iter(self.g.shapes)) != "dynamics":
             raise ApproachError("the dynamics rows must come first in the constraint layout")
-        zs = [ca.SX.sym(n, Fs.sparsity_in(i).nnz()) for i, n in enumerate(Fs.name_in())]
-        r = Fs(*zs)
-        Js = ca.Function("approach_stage_jac", zs, [r, ca.jacobian(r, ca.vertcat(*zs))], Fs.name_in(),
+        zs, th = self._stage_symbols()
+        r = Fs(*zs, th)
+        Js = ca.Function("approach_stage_jac", zs + [th], [r, ca.jacobian(r, ca.vertcat(*zs))], Fs.name_in(),
                          ["residual", "jac"], {"cse": True})
         nv, nz = self.nv, Z.shape[0]
-        Rm, Jm = Js.map(st.N * st.d, "serial")(Z[:nv, :], Z[nv:2 * nv, :], Z[2 * nv:3 * nv, :], Z[3 * nv:, :])
+        Jmap = Js.map(st.N * st.d, [False] * 4 + [True], [False, False], {})
+        Rm, Jm = Jmap(Z[:nv, :], Z[nv:2 * nv, :], Z[2 * nv:3 * nv, :], Z[3 * nv:, :], gr["theta"])
         J_dyn = ca.diagcat(*ca.horzsplit(Jm, nz)) @ ca.jacobian(ca.vec(Z), X)
         rest = ca.vertcat(*[ca.vec(gr["g"][k]) for k in self.g.shapes if k != "dynamics"])
         g = ca.vertcat(ca.vec(Rm), rest)
@@ -484,9 +506,12 @@ class Formulation:
 
 # ---------------------------------------------------------------------- compiled solvers
 def _model_hash(problem: PlanProblem, st: Structure, flags: str) -> str:
+    """Key of the compiled solver: the robot's structure (never its numbers: they are the ``robot``
+    parameter block), the NLP structure, joint modes, the hard/soft guideline set, flags, and the
+    source of the modules that build the graph."""
     h = hashlib.sha256()
     robot = problem.robot
-    h.update(repr((robot.base, robot.links, robot.kind)).encode())
+    h.update(repr(robot.structure_key()).encode())
     h.update(repr(st).encode())
     h.update(repr(problem.impact_mode.joint_modes(robot.n)).encode() + repr(problem.impact_mode.is_ic2).encode())
     h.update(repr({k: (g.hard, g.bound != ()) for k, g in problem.guidelines.items()}).encode())
@@ -588,7 +613,8 @@ def _parameters(form: Formulation, problem: PlanProblem, q_pose: np.ndarray, T: 
     tg, ob = problem.target, problem.objective
     vals = {"target": tg.point, "target_vel": tg.velocity, "normal": tg.normal, "speed": tg.approach_speed,
             "impulse": problem.impact.impulse, "w_tau": _effort_weights(problem), "w_time": ob.time,
-            "w_smooth": ob.smooth, "w_pose": ob.pose, "q_pose": q_pose[3:], "T": T}
+            "w_smooth": ob.smooth, "w_pose": ob.pose, "q_pose": q_pose[3:], "T": T,
+            "robot": problem.robot.parameter_values()}
     for name in form.st.soft:
         vals[f"w:{name}"] = problem.guidelines[name].weight
     if form.st.least_violation:

@@ -71,7 +71,7 @@ def cop(robot, s):
     s - l_cop.
     """
     last = robot.links[-1]
-    return s * math.cos(last.cm_angle) - last.l_cop
+    return s * (last.cm / last.rho) - last.l_cop  # cos(cm_angle) = cm / rho
 
 
 def joint_at_cop(robot) -> np.ndarray:
@@ -89,7 +89,8 @@ def impulse_vector(problem: PlanProblem, normal=None, impulse=None):
 def impact_terms(mb: Multibody, problem: PlanProblem, q, s, P) -> dict:
     """Exact impulsive impact at [s, 0] of the last link (Multibody.impact called on q, s, P).
 
-    Works on symbols (returns expressions) and on numbers (returns DM). Returns a dict with
+    Works on symbols (returns expressions) and on numbers (returns DM). A parametric ``mb``
+    gets its own parameter symbols (the result is then a function of ``mb.theta``). Returns a dict with
     ``dv`` (nv), ``N`` (2 x n, N s), ``omega_sq`` (n, Omega~_i^2), ``dtau`` (torque impulses in
     robot.actuated order: the IC2 ones in ic2 mode, else zeros), ``lam`` and ``omega_eq7_sq``.
     Omega~^2 is returned rather than Omega~ because the square root is not differentiable at
@@ -100,11 +101,11 @@ def impact_terms(mb: Multibody, problem: PlanProblem, q, s, P) -> dict:
     p = ca.vertcat(s, 0)
     modes = problem.impact_mode.joint_modes(n)
     if problem.impact_mode.is_ic2:
-        dtau = mb.ic2(q, p, P)
+        dtau = mb.ic2(q=q, p=p, P=P, **mb.params_in)["dtau"]
     else:
         dtau = ca.DM.zeros(len(robot.actuated))
     v0 = ca.DM.zeros(robot.nv)  # the impulse response does not depend on the pre-impact velocity
-    out = mb.impact(n, modes)(q=q, v=v0, p=p, P=P, dtau=dtau)
+    out = mb.impact(n, modes)(q=q, v=v0, p=p, P=P, dtau=dtau, **mb.params_in)
     N = out["N"]
     PP = ca.dot(P, P)
     omega_sq = ca.vertcat(*[ca.dot(N[:, i], N[:, i]) for i in range(n)]) / PP
@@ -122,7 +123,7 @@ def residual_expressions(mb: Multibody, problem: PlanProblem, q, s, normal=None,
     Bound-type guidelines give the squared quantity under ``<name>_sq`` as well (smooth at 0),
     which the NLP constrains against the squared bound.
     """
-    robot = problem.robot
+    robot = mb.model  # the problem's robot, or its parametric stand-in
     nrm = ca.DM(problem.target.normal) if normal is None else normal
     P = impulse_vector(problem, nrm, impulse)
     t = impact_terms(mb, problem, q, s, P) if terms is None else terms
@@ -170,8 +171,8 @@ UNITS = {"normal_links": "-", "normal_impact": "-", "cop": "m", "joint_at_cop": 
 def evaluate(problem: PlanProblem, q, s, mb: Multibody | None = None, *, slack: float = 1e-9) -> dict:
     """Numeric residual of every guideline in ``problem`` at the pose (q, s).
 
-    Evaluated from Multibody Functions built here (not from the NLP), so it checks a solver's
-    answer independently. ``slack`` absorbs round-off in the ``met`` test.
+    Evaluated from numeric Multibody Functions (the robot's numbers folded in; built here
+    unless given), not from the NLP, so it checks a solver's answer independently. ``slack`` absorbs round-off in the ``met`` test.
 
     Returns
     -------
@@ -215,7 +216,7 @@ def stage2_guidelines(problem: PlanProblem, mb: Multibody) -> list[dict]:
     expression builder; bound-type guidelines are given squared (smooth at zero) against the
     squared bound. Design guidelines are left out (the pose cannot change them).
     """
-    robot = problem.robot
+    robot = mb.model
     out = []
     for name, g in problem.guidelines.items():
         if name in DESIGN_GUIDELINES:

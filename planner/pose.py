@@ -54,7 +54,7 @@ import numpy as np
 from dynamics.codegen import CompileError, build_library, cache_dir, compiler, generate_nlp_source
 from dynamics.errors import PreimpactError
 from dynamics.kinematics import body_origins, body_point
-from dynamics.multibody import Multibody
+from dynamics.multibody import Multibody, parametric
 
 from . import guidelines as G
 from .problem import BOUND_GUIDELINES, DESIGN_GUIDELINES, PlanProblem
@@ -157,22 +157,26 @@ _MEMORY: dict = {}
 
 
 def _structure_key(problem: PlanProblem) -> tuple:
-    return (repr(problem.robot.links), repr(problem.robot.base), problem.impact_mode.joint_modes(problem.robot.n),
+    """What the pose NLP's graph depends on: the robot's structure and the joint modes, never its numbers
+    (those are the ``robot`` parameter block)."""
+    return (problem.robot.structure_key(), problem.impact_mode.joint_modes(problem.robot.n),
             problem.impact_mode.is_ic2)
 
 
-def naive_impact_terms(problem: PlanProblem, q, s, P) -> dict:
+def naive_impact_terms(problem: PlanProblem, q, s, P, robot=None) -> dict:
     """The impulse model written the naive way: dv = inv(M) G with M inverted symbolically.
 
     Same physics as :meth:`Multibody.impact` (free or IC2-actuated joints; locked joints need
     the constrained solve and are not offered here). Used only as the benchmark baseline.
+    ``robot``: the robot the expressions use (default ``problem.robot``; a parametric stand-in
+    in the NLP).
     """
     from dynamics.impulse import contact_wrench, effective_torque_impulse, ic2_torque_impulse
     from dynamics.inertia import mass_matrix
     from dynamics.kinematics import angular_jacobian, cm_positions
     from dynamics.reactions import backward_pass
 
-    robot = problem.robot
+    robot = problem.robot if robot is None else robot
     modes = problem.impact_mode.joint_modes(robot.n)
     if "locked" in modes:
         raise PoseError("the naive formulation does not model locked joints")
@@ -192,8 +196,14 @@ def build_nlp(problem: PlanProblem, mb: Multibody | None = None, *, compile: boo
               formulation: str = "exact", stacked: bool = True) -> PoseNLP:
     """The stage-1 NLP for ``problem``'s robot and joint modes (in-memory and on-disk cached).
 
+    The graph is built on :func:`dynamics.multibody.parametric`: the robot's numbers are the
+    parameter block ``robot`` (packed by :func:`_bounds`), so the NLP and its compiled code serve
+    every robot of the same structure (:func:`_structure_key`).
+
     Parameters
     ----------
+    mb : Multibody, optional
+        Not used by the graph (kept for callers that hold the problem's numeric Multibody).
     compile : bool, optional
         Generate C and compile it (default: ``problem.solver.compile``); False interprets SX.
     formulation : {"exact", "naive"}
@@ -215,8 +225,10 @@ def build_nlp(problem: PlanProblem, mb: Multibody | None = None, *, compile: boo
         return PoseNLP(nlp.solver, nlp.x, nlp.p, nlp.g, 0.0, nlp.compiled, True, nlp.batch, nlp.batch_size,
                        nlp.objective)
     t0 = time.perf_counter()
-    robot = problem.robot
-    mb = mb if mb is not None else _mb_for(problem)
+    # The graph is built on the parametric model: the robot's numbers are the parameter block
+    # "robot", so every robot of this structure shares the NLP and its compiled code.
+    pmb = parametric(problem.robot)
+    robot = pmb.model
     n = robot.n
     x, p, g = Blocks("x"), Blocks("p"), Blocks("g")
     base_xy = x.add("base_xy", 2)
@@ -237,10 +249,11 @@ def build_nlp(problem: PlanProblem, mb: Multibody | None = None, *, compile: boo
     w_slack = {name: p.add(f"w_{name}", 1) for name in SLACKS}
     w_centre = p.add("w_centre", 1)
     p_cm = p.add("cm_target", 2)
+    p.add("robot", pmb.theta)
 
     q = ca.vertcat(base_xy, theta_b, qj)
-    naive = naive_impact_terms(problem, q, s, impulse * normal) if formulation == "naive" else None
-    res, terms = G.residual_expressions(mb, problem, q, s, normal, impulse, terms=naive)
+    naive = naive_impact_terms(problem, q, s, impulse * normal, robot) if formulation == "naive" else None
+    res, terms = G.residual_expressions(pmb, problem, q, s, normal, impulse, terms=naive)
     contact = body_point(robot, q, n, ca.vertcat(s, 0))
 
     # Geometric constraints (hard unless relaxed): contact at the target, robot outside the target.
@@ -250,7 +263,7 @@ def build_nlp(problem: PlanProblem, mb: Multibody | None = None, *, compile: boo
     side = [ca.dot(origins[k] - target, normal) for k in range(n)]  # base CM and joints 1..n-1
     g.add("outside", ca.vertcat(*side) + sl["outside"])
     # System CM placement (active only for base position "cm"; infinite bounds otherwise).
-    g.add("cm", mb.system_cm(q) - p_cm)
+    g.add("cm", pmb.system_cm(q=q, **pmb.params_in)["c"] - p_cm)
     # Equality-type guidelines: -tol <= r + slack and r - slack <= tol.
     for name in ("normal_links", "normal_impact", "cop"):
         r = res[name]
@@ -392,7 +405,8 @@ def _bounds(problem: PlanProblem, nlp: PoseNLP, relax: frozenset[str] = frozense
     par = dict(target=problem.target.point_at(contact_time(problem)), normal=problem.target.normal,
                impulse=problem.impact.impulse,
                w_omega=problem.objective.omega_weights, w_base=problem.objective.base_jump_weight,
-               w_centre=CENTRING_WEIGHT, cm_target=cm_target(problem) if cm is None else cm, **weights)
+               w_centre=CENTRING_WEIGHT, cm_target=cm_target(problem) if cm is None else cm,
+               robot=problem.robot.parameter_values(), **weights)
     return (nlp.x.pack(lbx), nlp.x.pack(ubx), nlp.g.pack(lbg), nlp.g.pack(ubg), nlp.p.pack(par))
 
 
