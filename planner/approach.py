@@ -47,22 +47,19 @@ solved and the result names the violated constraint groups with their amounts.
 
 from __future__ import annotations
 
-import hashlib
 import math
-import tempfile
 import time
 from dataclasses import dataclass
-from pathlib import Path
 
 import casadi as ca
 import numpy as np
 from scipy.optimize import OptimizeResult
 
-from dynamics.codegen import CompileError, build_library, cache_dir, compiler, generate_nlp_source
 from dynamics.errors import PreimpactError
 from dynamics.multibody import Multibody, parametric
 
 from . import guidelines as _gl
+from .kernels import load_kernels, source_digest
 from .problem import BOUND_GUIDELINES, DESIGN_GUIDELINES, PlanProblem
 
 #: Ipopt options for stage 2 (tuned: adaptive barrier, quiet).
@@ -101,7 +98,6 @@ MAX_RESOLVES = 3
 DRIFT_SAFETY = 2.0
 MAX_MARGIN = 0.9
 
-_HERE = Path(__file__).resolve()
 
 
 class ApproachError(PreimpactError):
@@ -261,6 +257,8 @@ class Formulation:
         robot = problem.robot
         self.robot = robot
         self.pmb = parametric(robot)
+        self._sx_kernels: dict[str, ca.Function] = {}
+        self._kernels: dict[str, ca.Function] = {}
         nv, nu, n, N, d = robot.nv, len(robot.actuated), robot.n, st.N, st.d
         self.nv, self.nu, self.n = nv, nu, n
         self.c, self.A = radau(d)
@@ -318,6 +316,32 @@ class Formulation:
         self.g = Blocks(gs)
 
     # ------------------------------------------------------------------ graph
+    # ------------------------------------------------------------------ kernels
+    #: The SX kernels the NLP is made of (see :mod:`planner.kernels`): one collocation stage's
+    #: dynamics residual, its Jacobian and its Lagrangian Hessian in the stage inputs
+    #: z = (Q, V, A, tau); the terminal conditions, their Jacobian and Hessian in the terminal
+    #: variables (q, v, s, T). The robot parameters are an input of each, never a variable.
+    KERNELS = ("approach_stage", "approach_stage_jac", "approach_stage_hess", "approach_terminal",
+               "approach_terminal_jac", "approach_terminal_hess")
+
+    def kernel(self, name: str) -> ca.Function:
+        """The SX kernel ``name`` (one of :data:`KERNELS`), built once."""
+        if name not in self._sx_kernels:
+            build = {"approach_stage": self.stage_function, "approach_terminal": self.terminal_function}
+            if name in build:
+                self._sx_kernels[name] = build[name]()
+            else:
+                base = self.kernel(name.rsplit("_", 1)[0])
+                self._sx_kernels[name] = _derivative_kernel(base, name.rsplit("_", 1)[1])
+        return self._sx_kernels[name]
+
+    def use_kernels(self, kernels: dict[str, ca.Function]) -> None:
+        """Build the NLP over these Functions (e.g. compiled externals) instead of the SX kernels."""
+        self._kernels = dict(kernels)
+
+    def _k(self, name: str) -> ca.Function:
+        return self._kernels[name] if name in self._kernels else self.kernel(name)
+
     def stage_function(self) -> ca.Function:
         """SX Function of one collocation stage: the dynamics residual at (Q, V, A, tau) of the robot
         with parameters theta."""
@@ -331,11 +355,18 @@ class Formulation:
             M = _in.mass_matrix(pmb.model, q)
             res = a - ca.inv(M) @ (pmb.S.T @ tau - _in.nonlinear_effects(pmb.model, q, v))
         opts = {"cse": True} if self.st.dynamics == "implicit" else {}
-        return ca.Function("approach_stage", [q, v, a, tau, pmb.theta], [res], ["q", "v", "a", "tau", "theta"],
+        return ca.Function("approach_stage", [ca.vertcat(q, v, a, tau), pmb.theta], [res], ["z", "theta"],
                            ["residual"], opts)
 
+    def terminal_names(self) -> list[str]:
+        """The terminal conditions, in the order of the terminal kernel's output vector."""
+        return ["position", "velocity"] + list(self.st.hard) + list(self.st.soft)
+
     def terminal_function(self) -> ca.Function:
-        """SX Function of the terminal conditions: contact position and velocity, guideline residuals."""
+        """SX Function of the terminal conditions: contact position and velocity, guideline residuals,
+        stacked in :meth:`terminal_names` order. Inputs: z = (q, v, s, T) (the terminal variables;
+        T is a parameter when the horizon is fixed) and pt = (target, target_vel, normal, speed,
+        impulse, theta)."""
         pmb, st, nv = self.pmb, self.st, self.nv
         qT, vT, s, T = ca.SX.sym("q", nv), ca.SX.sym("v", nv), ca.SX.sym("s"), ca.SX.sym("T")
         tgt, tv, nrm = ca.SX.sym("target", 2), ca.SX.sym("target_vel", 2), ca.SX.sym("normal", 2)
@@ -345,13 +376,15 @@ class Formulation:
         pos = r_c - (tgt + tv * T)
         # relative contact velocity must be -speed * normal: along the normal, no tangential part
         vel = J_c @ vT - (tv - speed * nrm)
-        names = list(st.hard) + list(st.soft)
         gres, _ = _gl.residual_expressions(pmb, self.problem, qT, s, normal=nrm, impulse=imp)
-        outs = [pos, vel] + [_guideline_expr(gres, g) for g in names]
+        outs = [pos, vel] + [_guideline_expr(gres, g) for g in list(st.hard) + list(st.soft)]
         opts = {"cse": True} if st.dynamics == "implicit" else {}
-        return ca.Function("approach_terminal", [qT, vT, s, T, tgt, tv, nrm, speed, imp, pmb.theta], outs,
-                           ["q", "v", "s", "T", "target", "target_vel", "normal", "speed", "impulse", "theta"],
-                           ["position", "velocity"] + names, opts)
+        return ca.Function("approach_terminal", [ca.vertcat(qT, vT, s, T), ca.vertcat(tgt, tv, nrm, speed, imp, pmb.theta)],
+                           [ca.vertcat(*outs)], ["z", "pt"], ["y"], opts)
+
+    def _terminal_sizes(self) -> dict[str, int]:
+        sizes = _guideline_sizes(self.robot)
+        return {"position": 2, "velocity": 2, **{g: sizes[g] for g in list(self.st.hard) + list(self.st.soft)}}
 
     def nlp(self) -> dict:
         """The NLP dict {x, p, f, g} on casadi symbols (SX or MX, per the structure)."""
@@ -372,18 +405,22 @@ class Formulation:
         Vs = vk @ spread + h * x["a"] @ _sparse(np.kron(eye, A.T))
         q_next = qk + h * vk + h**2 * x["a"] @ _sparse(np.kron(eye, A2[-1, :][:, None]))
         v_next = vk + h * x["a"] @ _sparse(np.kron(eye, A[-1, :][:, None]))
-        Fs = self.stage_function()
         # N d stages, the robot parameters shared by all (a non-mapped input)
-        Fm = Fs.map(N * d, [False] * 4 + [True], [False], {})
+        Fm = self._k("approach_stage").map(N * d, [False, True], [False], {})
         Us = x["tau"] @ spread
-        res = Fm(Qs, Vs, x["a"], Us, p["robot"])
-        # kept for hessian_function / jacobian_function: the stage inputs as expressions of the decision variables
-        self._graph = {"X": X, "P": P, "Z": ca.vertcat(Qs, Vs, x["a"], Us), "theta": p["robot"], "stage": Fs}
+        Z = ca.vertcat(Qs, Vs, x["a"], Us)
+        res = Fm(Z, p["robot"])
         g = {"dynamics": res, "continuity_q": x["q"][:, 1:] - q_next, "continuity_v": x["v"][:, 1:] - v_next}
         qT, vT, s = x["q"][:, N], x["v"][:, N], x["s"]
-        term = self.terminal_function()(q=qT, v=vT, s=s, T=T, target=p["target"], target_vel=p["target_vel"],
-                                        normal=p["normal"], speed=p["speed"], impulse=p["impulse"],
-                                        theta=p["robot"])
+        # The terminal conditions enter the rows below linearly, as the symbol Y (replaced by the
+        # terminal kernel's value at the end): jacobian_function / hessian_function chain the
+        # kernel's own derivatives through it.
+        zt = ca.vertcat(qT, vT, s, T)
+        pt = ca.vertcat(p["target"], p["target_vel"], p["normal"], p["speed"], p["impulse"], p["robot"])
+        sizes = self._terminal_sizes()
+        Y = sym.sym("y", sum(sizes.values()))
+        cuts = np.cumsum([0] + list(sizes.values())).tolist()
+        term = dict(zip(sizes, ca.vertsplit(Y, cuts)))
         pos, vel = term["position"], term["velocity"]
         gres = {f"{k}_sq" if k in BOUND_GUIDELINES else k: term[k] for k in list(st.hard) + list(st.soft)}
         R, Ra = len(self.rate_taus), len(self.angle_taus)
@@ -430,11 +467,26 @@ class Formulation:
                     g[f"guideline:{name}_{side}"] = _guideline_expr(gres, name) + sgn * lv[f"guideline:{name}"]
             lvv = ca.vertcat(*[lv[k] for k in self.lv_groups])
             f = ca.dot(lvv, 1.0 / p["lv_scale"]) + 1e-6 * f
-        self._graph.update(f=f, g=g)
-        return {"x": X, "p": P, "f": f, "g": self.g.flatten(g)}
+        y = self._k("approach_terminal")(zt, pt)
+        # kept for hessian_function / jacobian_function: the stage inputs Z and the terminal inputs
+        # as expressions of the decision variables, and the rows before Y is replaced
+        self._graph = {"X": X, "P": P, "Z": Z, "theta": p["robot"], "zt": zt, "pt": pt, "Y": Y, "y": y,
+                       "f": f, "g": g}
+        gflat = self.g.flatten(g)
+        f_x, g_x = ca.substitute([f, gflat], [Y], [y])
+        return {"x": X, "p": P, "f": f_x, "g": g_x}
+
+    def _rest_lagrangian(self, lam_f, lg: dict):
+        """lam_f f + the multipliers times every row but the dynamics, as a function of X and Y."""
+        gr = self._graph
+        rest = lam_f * gr["f"]
+        for k, e in gr["g"].items():
+            if k != "dynamics":
+                rest += ca.dot(ca.vec(lg[k]), ca.vec(e))
+        return rest
 
     def hessian_function(self) -> ca.Function:
-        """Hessian of the Lagrangian with the dynamics part assembled from per-stage SX Hessians.
+        """Hessian of the Lagrangian assembled from the kernels' own SX Hessians.
 
         CasADi's own ``nlp_hess_l`` differentiates the mapped stage Function forward-over-reverse
         in 17 directions (15 000 instructions per stage for the Table 1 robot); the symbolic Hessian of
@@ -443,93 +495,104 @@ class Formulation:
 
             d2/dx2 sum_j lam_j' r(z_j(x)) = Jz' blockdiag(H_j) Jz + d2/dx2 [nu' z(x)],  nu_j = dr/dz' lam_j,
 
-        (the second term is non-zero only through h = T / N when T is free); everything else in the
-        Lagrangian (objective, terminal, limit and guideline rows) keeps CasADi's AD. Same value as
-        ``nlp_hess_l`` (tests/test_approach.py compares them); called after :meth:`nlp`.
+        (the second term is non-zero only through h = T / N when T is free). The terminal
+        conditions y(zt) enter the other rows linearly (through the symbol Y of :meth:`nlp`), so
+        their part is Jzt' H_t(mu) Jzt with mu = dL/dY, from the terminal kernel's Hessian; the rest
+        of the Lagrangian (objective, limit rows, continuity) keeps CasADi's AD. Same value as
+        ``nlp_hess_l`` of :meth:`nlp` (tests/test_approach.py compares them); called after :meth:`nlp`.
         """
         gr, st = self._graph, self.st
-        X, P, Z, Fs = gr["X"], gr["P"], gr["Z"], gr["stage"]
+        X, P, Z, Y = gr["X"], gr["P"], gr["Z"], gr["Y"]
         nz = Z.shape[0]
-        # per-stage exact Hessian and input gradient of lam' r in z = (Q, V, A, tau), in SX; the
-        # robot parameters theta are an input, not a variable
-        zs, th = self._stage_symbols()
-        lam = ca.SX.sym("lam", Fs.nnz_out(0))
-        zv = ca.vertcat(*zs)
-        Hz, gz = ca.hessian(ca.dot(lam, Fs(*zs, th)), zv)
-        Hs = ca.Function("approach_stage_hess", zs + [th, lam], [Hz, gz], Fs.name_in() + ["lam"], ["hess", "grad"],
-                         {"cse": True})
         lam_f = ca.MX.sym("lam_f")
         lam_g, lg = self.g.symbols(ca.MX, "lam_g")
-        nv = self.nv
-        Hmap = Hs.map(st.N * st.d, [False] * 4 + [True, False], [False, False], {})
-        Hm, Gm = Hmap(Z[:nv, :], Z[nv:2 * nv, :], Z[2 * nv:3 * nv, :], Z[3 * nv:, :], gr["theta"], lg["dynamics"])
+        Hmap = self._k("approach_stage_hess").map(st.N * st.d, [False, True, False], [False, False], {})
+        Hm, Gm = Hmap(Z, gr["theta"], lg["dynamics"])
         D = ca.diagcat(*ca.horzsplit(Hm, nz))
         zflat = ca.vec(Z)
         Jz = ca.jacobian(zflat, X)
         nu = ca.MX.sym("nu", zflat.shape[0])
         H2 = ca.Function("h2", [X, P, nu], [ca.hessian(ca.dot(nu, zflat), X)[0]])(X, P, ca.vec(Gm))
-        rest = lam_f * gr["f"]
-        for k, e in gr["g"].items():
-            if k != "dynamics":
-                rest += ca.dot(ca.vec(lg[k]), ca.vec(e))
-        H = ca.mtimes([Jz.T, D, Jz]) + H2 + ca.hessian(rest, X)[0]
-        return ca.Function("nlp_hess_l", [X, P, lam_f, lam_g], [ca.triu(H)], ["x", "p", "lam_f", "lam_g"],
+        rest = self._rest_lagrangian(lam_f, lg)
+        mu = ca.gradient(rest, Y)
+        if ca.jacobian(mu, ca.vertcat(X, Y)).nnz():
+            raise ApproachError("the terminal conditions must enter the NLP rows linearly")
+        Jt = ca.jacobian(gr["zt"], X)
+        Ht, _ = self._k("approach_terminal_hess")(gr["zt"], gr["pt"], mu)
+        H = ca.mtimes([Jz.T, D, Jz]) + H2 + ca.mtimes([Jt.T, Ht, Jt]) + ca.hessian(rest, X)[0]
+        H = ca.substitute(ca.triu(H), Y, gr["y"])
+        return ca.Function("nlp_hess_l", [X, P, lam_f, lam_g], [H], ["x", "p", "lam_f", "lam_g"],
                            ["triu_hess_gamma_x_x"])
-
-    def _stage_symbols(self) -> tuple[list, ca.SX]:
-        """Fresh SX symbols of the stage inputs z = (q, v, a, tau) and of the robot parameters."""
-        Fs = self._graph["stage"]
-        zs = [ca.SX.sym(n, Fs.sparsity_in(i).nnz()) for i, n in enumerate(Fs.name_in()) if n != "theta"]
-        return zs, ca.SX.sym("theta", Fs.sparsity_in("theta").nnz())
 
     def jacobian_function(self) -> ca.Function:
         """Constraint Jacobian with the dynamics rows as blockdiag(dr/dz_j) Jz (per-stage SX Jacobians,
-        9x cheaper than CasADi's 17 forward directions through the map); the other rows keep CasADi's
-        AD. Same value and sparsity as ``nlp_jac_g``; called after :meth:`nlp`."""
+        9x cheaper than CasADi's 17 forward directions through the map) and the terminal conditions
+        through the terminal kernel's Jacobian; the other rows keep CasADi's AD. Same value and
+        sparsity as ``nlp_jac_g``; called after :meth:`nlp`."""
         gr, st = self._graph, self.st
-        X, P, Z, Fs = gr["X"], gr["P"], gr["Z"], gr["stage"]
+        X, P, Z, Y = gr["X"], gr["P"], gr["Z"], gr["Y"]
         if next(iter(self.g.shapes)) != "dynamics":
             raise ApproachError("the dynamics rows must come first in the constraint layout")
-        zs, th = self._stage_symbols()
-        r = Fs(*zs, th)
-        Js = ca.Function("approach_stage_jac", zs + [th], [r, ca.jacobian(r, ca.vertcat(*zs))], Fs.name_in(),
-                         ["residual", "jac"], {"cse": True})
-        nv, nz = self.nv, Z.shape[0]
-        Jmap = Js.map(st.N * st.d, [False] * 4 + [True], [False, False], {})
-        Rm, Jm = Jmap(Z[:nv, :], Z[nv:2 * nv, :], Z[2 * nv:3 * nv, :], Z[3 * nv:, :], gr["theta"])
+        nz = Z.shape[0]
+        Jmap = self._k("approach_stage_jac").map(st.N * st.d, [False, True], [False, False], {})
+        Rm, Jm = Jmap(Z, gr["theta"])
         J_dyn = ca.diagcat(*ca.horzsplit(Jm, nz)) @ ca.jacobian(ca.vec(Z), X)
         rest = ca.vertcat(*[ca.vec(gr["g"][k]) for k in self.g.shapes if k != "dynamics"])
+        y, Jy = self._k("approach_terminal_jac")(gr["zt"], gr["pt"])
+        J_rest = ca.jacobian(rest, X) + ca.jacobian(rest, Y) @ (Jy @ ca.jacobian(gr["zt"], X))
         g = ca.vertcat(ca.vec(Rm), rest)
-        return ca.Function("nlp_jac_g", [X, P], [g, ca.vertcat(J_dyn, ca.jacobian(rest, X))], ["x", "p"],
-                           ["g", "jac_g_x"])
+        g, J = ca.substitute([g, ca.vertcat(J_dyn, J_rest)], [Y], [y])
+        return ca.Function("nlp_jac_g", [X, P], [g, J], ["x", "p"], ["g", "jac_g_x"])
+
+
+def _derivative_kernel(f: ca.Function, kind: str) -> ca.Function:
+    """The Jacobian (``jac``: (z, p) -> (f, df/dz)) or the Lagrangian Hessian (``hess``:
+    (z, p, lam) -> (d2 lam'f / dz2, df/dz' lam)) of a kernel f(z, p), in SX, in its first input."""
+    z, par = ca.SX.sym("z", f.nnz_in(0)), ca.SX.sym(f.name_in(1), f.nnz_in(1))
+    r = f(z, par)
+    names = f.name_in()
+    if kind == "jac":
+        return ca.Function(f"{f.name()}_jac", [z, par], [r, ca.jacobian(r, z)], names, [f.name_out(0), "jac"],
+                           {"cse": True})
+    lam = ca.SX.sym("lam", f.nnz_out(0))
+    H, grad = ca.hessian(ca.dot(lam, r), z)
+    return ca.Function(f"{f.name()}_hess", [z, par, lam], [H, grad], names + ["lam"], ["hess", "grad"], {"cse": True})
 
 
 # ---------------------------------------------------------------------- compiled solvers
-def _model_hash(problem: PlanProblem, st: Structure, flags: str) -> str:
-    """Key of the compiled solver: the robot's structure (never its numbers: they are the ``robot``
-    parameter block), the NLP structure, joint modes, the hard/soft guideline set, flags, and the
-    source of the modules that build the graph."""
-    h = hashlib.sha256()
+#: Stage-2 kernels by translation unit, with their compiler flags (:mod:`planner.kernels`): the
+#: terminal Hessian (second derivatives of the impulse model when a bound guideline is imposed)
+#: alone at -O0 (gcc's -O1 is superlinear in the size of one function; it runs once per
+#: iteration), the terminal value and Jacobian, and the collocation-stage kernels, which run N d
+#: times per iteration, at -O1 (benchmarks/builds.py).
+APPROACH_UNITS = ((("approach_terminal_hess",), "-O0"), (("approach_terminal", "approach_terminal_jac"), "-O1"),
+                  (("approach_stage", "approach_stage_jac", "approach_stage_hess"), "-O1"))
+
+
+def _model_hash(problem: PlanProblem, st: Structure) -> str:
+    """Key of the compiled kernels: what they depend on, the robot's structure (never its numbers:
+    they are the ``robot`` parameter block), the imposed and penalised guidelines, the dynamics form,
+    the joint modes, and the source of the modules that build them. Not the horizon N, the stages d,
+    free or fixed time, or the least-violation mode: those only change the MX graph around them."""
     robot = problem.robot
-    h.update(repr(robot.structure_key()).encode())
-    h.update(repr(st).encode())
-    h.update(repr(problem.impact_mode.joint_modes(robot.n)).encode() + repr(problem.impact_mode.is_ic2).encode())
-    h.update(repr({k: (g.hard, g.bound != ()) for k, g in problem.guidelines.items()}).encode())
-    h.update(flags.encode() + ca.__version__.encode())
-    srcs = [_HERE, _HERE.parent / "guidelines.py", *sorted((_HERE.parents[1] / "dynamics").glob("*.py"))]
-    for path in srcs:
-        h.update(path.read_bytes())
-    return h.hexdigest()[:16]
+    return source_digest("approach", robot.structure_key(), st.hard, st.soft, st.dynamics,
+                         problem.impact_mode.joint_modes(robot.n), problem.impact_mode.is_ic2)
 
 
-def build_solver(mb: Multibody, problem: PlanProblem, st: Structure, *, compile: bool = True, flags: str = "-O1",
+def build_solver(mb: Multibody, problem: PlanProblem, st: Structure, *, compile: bool = True, flags: str | None = None,
                  hessian: str = "exact", opts: dict | None = None) -> tuple[ca.Function, Formulation, dict]:
-    """An Ipopt solver for the structure: from the disk cache, freshly compiled, or interpreted.
+    """An Ipopt solver for the structure over compiled kernels (from the disk cache or compiled now),
+    or interpreted.
+
+    The NLP is an MX graph over the kernels of :class:`Formulation` (:data:`APPROACH_UNITS`); compiled,
+    they are ``casadi.external`` Functions, and only they are C code. ``flags`` (optional) replaces
+    every unit's compiler flags.
 
     Returns
     -------
     solver, formulation, info
-        ``info``: ``{"build": s, "cached": bool, "compiled": bool, "library": path or None}``.
+        ``info``: ``{"build": s, "cached": bool, "compiled": bool, "library": paths or None,
+        "kernels": planner.kernels.load_kernels info, "source": the NLP, "options": its options}``.
     """
     t0 = time.perf_counter()
     form = Formulation(mb, problem, st)
@@ -538,44 +601,24 @@ def build_solver(mb: Multibody, problem: PlanProblem, st: Structure, *, compile:
         o["ipopt.hessian_approximation"] = "limited-memory"
     o.update(opts or {})
     info = {"cached": False, "compiled": False, "library": None}
-
-    def nlp_and_options():
-        nlp, oo = form.nlp(), dict(o)
-        if hessian == "exact" and st.dynamics == "implicit" and st.graph == "map":
+    if compile:
+        if st.graph != "map":
+            raise ApproachError("only the mapped MX graph (graph='map') is compiled; use compile=False")
+        units = APPROACH_UNITS if flags is None else tuple((names, flags) for names, _ in APPROACH_UNITS)
+        tag = "approach"
+        kern, kinfo = load_kernels(units, form.kernel, tag, _model_hash(problem, st))
+        form.use_kernels(kern)
+        info.update(cached=kinfo["cached"], compiled=True, library=kinfo["libraries"], kernels=kinfo)
+    nlp, oo = form.nlp(), dict(o)
+    if st.graph == "map":
+        oo["jac_g"] = form.jacobian_function()
+        if hessian == "exact":
             oo["hess_lag"] = form.hessian_function()
-            oo["jac_g"] = form.jacobian_function()
-        return nlp, oo
-
-    if not compile:
-        nlp, oo = nlp_and_options()
-        info["source"] = nlp
-        info["options"] = oo
-        solver = ca.nlpsol("approach", "ipopt", nlp, oo)
-        info["build"] = time.perf_counter() - t0
-        return solver, form, info
-    cc = compiler()
-    if cc is None:
-        raise CompileError("no C compiler found (set CC, or set solver.compile: false)")
-    key = _model_hash(problem, st, flags + hessian)
-    lib = cache_dir() / f"approach_{st.least_violation + '_' if st.least_violation else ''}{key}.so"
-    if lib.exists():
-        info["cached"] = True
-    else:
-        nlp, oo = nlp_and_options()
-        raw = ca.nlpsol("approach", "ipopt", nlp, oo)
-        with tempfile.TemporaryDirectory() as tmp:
-            if "hess_lag" in oo:  # generate_dependencies leaves a user-given Hessian out: list them all
-                cg = ca.CodeGenerator(f"approach_{key}")
-                cg.add(raw.oracle())
-                for name in ("nlp_f", "nlp_g", "nlp_grad", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l"):
-                    cg.add(raw.get_function(name))
-                src = Path(cg.generate(str(Path(tmp)) + "/"))
-            else:
-                src = generate_nlp_source(raw, Path(tmp), f"approach_{key}")
-            build_library(src, lib, flags=flags)
-        info["compiled"] = True
-    solver = ca.nlpsol("approach", "ipopt", str(lib), o)
-    info["library"] = info["source"] = str(lib)
+    if compile:
+        # The externals have no derivatives of their own; nothing reads the parameter multipliers.
+        oo.update(no_nlp_grad=True, calc_lam_p=False)
+    solver = ca.nlpsol("approach", "ipopt", nlp, oo)
+    info["source"], info["options"] = nlp, oo
     info["build"] = time.perf_counter() - t0
     return solver, form, info
 
@@ -830,7 +873,7 @@ class ApproachSolver:
     """
 
     def __init__(self, mb: Multibody, problem: PlanProblem, *, compile: bool | None = None, hessian: str = "exact",
-                 d: int = 3, flags: str = "-O1", fast: bool = True, **structure):
+                 d: int = 3, flags: str | None = None, fast: bool = True, **structure):
         self.mb, self.compile, self.hessian, self.flags, self.d = mb, compile, hessian, flags, d
         if compile is None:
             self.compile = problem.solver.compile
@@ -850,7 +893,7 @@ class ApproachSolver:
             o = dict(IPOPT_OPTIONS, **self._opts)
             if self.hessian != "exact":
                 o["ipopt.hessian_approximation"] = "limited-memory"
-            for k in ("hess_lag", "jac_g"):  # interpreted: the same structured derivatives
+            for k in ("hess_lag", "jac_g", "no_nlp_grad", "calc_lam_p"):  # the same structured derivatives
                 if k in self.build_info.get("options", {}):
                     o[k] = self.build_info["options"][k]
             self._robust = ca.nlpsol("approach", "ipopt", self.build_info["source"], o)

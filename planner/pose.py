@@ -17,12 +17,14 @@ guidelines' weighted slacks, plus a small centring term on the equality
 residuals so the pose sits in the middle of a tolerance band rather than at an
 arbitrary point of it.
 
-The NLP's structure depends only on the robot and the joint modes: every number
-of the problem (target, normal, impulse, tolerances, bounds, weights, hard or
-soft) is a parameter or a bound. It is built once with SX, its C code generated
-and compiled (cached on disk by a hash of that code, see
-:func:`dynamics.codegen.cache_dir`), and reused for every start and every
-problem with the same model.
+The NLP's structure depends only on the robot's structure (number of links, base
+actuation) and the joint modes: every number of the problem (the robot's masses,
+inertias and lengths, target, normal, impulse, tolerances, bounds, weights, hard or
+soft) is a parameter or a bound. It is built once with SX; compiled, its kernels (one
+copy's f, g, gradient, Jacobian and Hessian, :data:`POSE_UNITS`) are generated as C in
+two files compiled in parallel and cached on disk by the structure
+(:mod:`planner.kernels`), and the single-start and stacked NLPs are MX graphs over them.
+One library serves every start, problem and robot of the structure.
 
 Speed (see the notes' "Stage-1 speed (batched starts)"): Ipopt's own per-iteration and
 per-solve overhead dominates this small NLP, so the exact formulation solves every start
@@ -41,22 +43,19 @@ formulation (the benchmark baseline) is always one hard solve per start.
 
 from __future__ import annotations
 
-import hashlib
 import math
-import tempfile
 import time
 from dataclasses import dataclass
-from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
-from dynamics.codegen import CompileError, build_library, cache_dir, compiler, generate_nlp_source
 from dynamics.errors import PreimpactError
 from dynamics.kinematics import body_origins, body_point
 from dynamics.multibody import Multibody, parametric
 
 from . import guidelines as G
+from .kernels import load_kernels, source_digest
 from .problem import BOUND_GUIDELINES, DESIGN_GUIDELINES, PlanProblem
 from .result import STATUS_FAILED, STATUS_INFEASIBLE, STATUS_OK, PoseResult
 
@@ -151,6 +150,8 @@ class PoseNLP:
     batch_size: int = 0
     #: The single-start objective f(x, p) mapped over the K copies (x: nx x K, f: 1 x K), to score them.
     objective: ca.Function | None = None
+    #: Compiled kernels: :func:`planner.kernels.load_kernels`'s info (units, flags, sizes, times).
+    build_info: dict | None = None
 
 
 _MEMORY: dict = {}
@@ -223,7 +224,7 @@ def build_nlp(problem: PlanProblem, mb: Multibody | None = None, *, compile: boo
     if key in _MEMORY:
         nlp = _MEMORY[key]
         return PoseNLP(nlp.solver, nlp.x, nlp.p, nlp.g, 0.0, nlp.compiled, True, nlp.batch, nlp.batch_size,
-                       nlp.objective)
+                       nlp.objective, nlp.build_info)
     t0 = time.perf_counter()
     # The graph is built on the parametric model: the robot's numbers are the parameter block
     # "robot", so every robot of this structure shares the NLP and its compiled code.
@@ -289,21 +290,26 @@ def build_nlp(problem: PlanProblem, mb: Multibody | None = None, *, compile: boo
 
     nlp = {"x": x.stack(), "p": p.stack(), "f": f, "g": g.stack()}
     opts = dict(IPOPT_OPTIONS, **{"ipopt.max_iter": problem.solver.max_iter, "ipopt.tol": problem.solver.tol})
-    solver = ca.nlpsol("pose", "ipopt", nlp, opts)
     batch_opts = dict(opts, **BATCH_OPTIONS)
-    batch = _batch_nlp(nlp, n_starts, batch_opts) if n_starts else None
-    compiled, hit = False, False
+    compiled, hit, info = False, False, {}
+    batch, objective = None, None
     if compile:
-        solver, hit = _compiled(solver, opts)
-        if batch is not None:
-            batch, hit_b = _compiled(batch, batch_opts, prefix="pose_batch")
-            hit = hit and hit_b
-        compiled = True
-    objective = None
-    if n_starts:
-        objective = ca.Function("pose_objective", [nlp["x"], nlp["p"]], [f], ["x", "p"], ["f"]).map(
-            n_starts, [False, True], [False], {})
-    built = PoseNLP(solver, x, p, g, time.perf_counter() - t0, compiled, hit, batch, n_starts, objective)
+        lib_key = source_digest("pose", formulation, _structure_key(problem))
+        kern, info = load_kernels(POSE_UNITS, _pose_kernel_builder(nlp), "pose", lib_key)
+        solver = _kernel_nlp(kern, nlp, 1, opts, "pose")
+        if n_starts:
+            batch = _kernel_nlp(kern, nlp, n_starts, batch_opts, "pose_batch")
+            xs, ps = ca.MX.sym("x", nlp["x"].numel(), n_starts), ca.MX.sym("p", nlp["p"].numel())
+            fk = kern["pose_fg"].map(n_starts, [False, True], [False, False], {})(xs, ps)[0]
+            objective = ca.Function("pose_objective", [xs, ps], [fk], ["x", "p"], ["f"])
+        compiled, hit = True, info["cached"]
+    else:
+        solver = ca.nlpsol("pose", "ipopt", nlp, opts)
+        if n_starts:
+            batch = _batch_nlp(nlp, n_starts, batch_opts)
+            objective = ca.Function("pose_objective", [nlp["x"], nlp["p"]], [f], ["x", "p"], ["f"]).map(
+                n_starts, [False, True], [False], {})
+    built = PoseNLP(solver, x, p, g, time.perf_counter() - t0, compiled, hit, batch, n_starts, objective, info)
     _MEMORY[key] = built
     return built
 
@@ -338,19 +344,58 @@ def _split_batch(vec, k: int) -> list[np.ndarray]:
     return list(np.asarray(vec, dtype=float).reshape(k, -1))
 
 
-def _compiled(solver: ca.Function, opts: dict, prefix: str = "pose_nlp") -> tuple[ca.Function, bool]:
-    """Generate the NLP's C code, compile it once per code hash (-O1), load it into Ipopt."""
-    cc = compiler()
-    if cc is None:
-        raise CompileError("no C compiler found (set CC, or install gcc); or set solver.compile: false")
-    with tempfile.TemporaryDirectory() as tmp:
-        src = generate_nlp_source(solver, Path(tmp), prefix)
-        digest = hashlib.sha256(src.read_bytes()).hexdigest()[:16]
-        lib = cache_dir() / f"{prefix}_{digest}.so"
-        hit = lib.exists()
-        if not hit:
-            build_library(src, lib, flags="-O1")
-    return ca.nlpsol(prefix, "ipopt", str(lib), opts), hit
+#: Stage-1 kernels by translation unit, with their compiler flags: the Hessian of the Lagrangian of
+#: one copy (two thirds of the code) alone, the rest together; the two compile in parallel.
+#: gcc's register allocation makes -O1 superlinear in the size of one straight-line function:
+#: the Hessian takes -O0 (benchmarks/builds.py measures compile and solve times of both).
+POSE_UNITS = ((("pose_hess",), "-O0"), (("pose_fg", "pose_grad_f", "pose_jac_g"), "-O1"))
+
+
+def _pose_kernel_builder(nlp: dict):
+    """``build(name)`` of the stage-1 kernels of the single-copy SX NLP ``nlp`` (see :data:`POSE_UNITS`)."""
+    x, p, f, g = nlp["x"], nlp["p"], nlp["f"], nlp["g"]
+
+    def build(name: str) -> ca.Function:
+        opts = {"cse": True}
+        if name == "pose_fg":
+            return ca.Function(name, [x, p], [f, g], ["x", "p"], ["f", "g"], opts)
+        if name == "pose_grad_f":
+            return ca.Function(name, [x, p], [f, ca.gradient(f, x)], ["x", "p"], ["f", "grad_f_x"], opts)
+        if name == "pose_jac_g":
+            return ca.Function(name, [x, p], [g, ca.jacobian(g, x)], ["x", "p"], ["g", "jac_g_x"], opts)
+        if name == "pose_hess":
+            lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", g.numel())
+            H = ca.triu(ca.hessian(lam_f * f + ca.dot(lam_g, g), x)[0])
+            return ca.Function(name, [x, p, lam_f, lam_g], [H], ["x", "p", "lam_f", "lam_g"],
+                               ["triu_hess_gamma_x_x"], opts)
+        raise KeyError(name)
+
+    return build
+
+
+def _kernel_nlp(kern: dict, nlp: dict, k: int, opts: dict, name: str) -> ca.Function:
+    """Ipopt on k independent copies of the pose NLP (objectives summed), as an MX graph over the
+    compiled kernels: the copies are the columns of one variable matrix (parameters shared), the
+    Jacobian and the Hessian block-diagonal. k = 1 is the single-start NLP."""
+    nx, npar, ng = nlp["x"].numel(), nlp["p"].numel(), nlp["g"].numel()
+    X, P = ca.MX.sym("x", nx, k), ca.MX.sym("p", npar)
+    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", ng * k)
+    shared = [False, True]
+    f, g = kern["pose_fg"].map(k, shared, [True, False], {})(X, P)
+    _, grad = kern["pose_grad_f"].map(k, shared, [True, False], {})(X, P)
+    _, J = kern["pose_jac_g"].map(k, shared, [True, False], {})(X, P)
+    H = kern["pose_hess"].map(k, shared + [True, False], [False], {})(X, P, lam_f, ca.reshape(lam_g, ng, k))
+    x, gv = ca.vec(X), ca.vec(g)
+    blocks = (lambda M: ca.diagcat(*ca.horzsplit(M, nx))) if k > 1 else (lambda M: M)
+    o = dict(opts)
+    o["grad_f"] = ca.Function("nlp_grad_f", [x, P], [f, ca.vec(grad)], ["x", "p"], ["f", "grad_f_x"])
+    o["jac_g"] = ca.Function("nlp_jac_g", [x, P], [gv, blocks(J)], ["x", "p"], ["g", "jac_g_x"])
+    o["hess_lag"] = ca.Function("nlp_hess_l", [x, P, lam_f, lam_g], [blocks(H)], ["x", "p", "lam_f", "lam_g"],
+                                ["triu_hess_gamma_x_x"])
+    # The kernels have no derivatives of their own: no parameter multipliers (nothing reads them).
+    o["calc_lam_p"] = False
+    o["no_nlp_grad"] = True
+    return ca.nlpsol(name, "ipopt", {"x": x, "p": P, "f": f, "g": gv}, o)
 
 
 # ---------------------------------------------------------------------- numbers

@@ -17,7 +17,7 @@ import math
 import numpy as np
 import pytest
 
-from dynamics import Multibody
+from dynamics import Multibody, codegen
 from planner import approach as approach_module
 from planner.approach import RATE_MARGIN, ApproachError, ApproachResult, ApproachSolver, plan_approach
 from planner.pose import solve_pose
@@ -177,7 +177,8 @@ def test_compiled_solver_is_cached_and_agrees(table1_plan, monkeypatch):
         raise AssertionError("build_library called although the compiled NLP is cached on disk")
 
     # The second build must load the library from disk, never reach the C compiler.
-    monkeypatch.setattr(approach_module, "build_library", no_compiler)
+    monkeypatch.setattr(codegen, "build_library", no_compiler)
+    monkeypatch.setattr(codegen, "compiler", no_compiler)
     again = ApproachSolver(mb, problem, compile=True)
     assert again.build_info["cached"]
     out = again.solve(problem, pose)

@@ -13,7 +13,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from dynamics import Multibody
+from dynamics import Multibody, codegen
 from planner import pose as P
 from planner.problem import BasePlacement, ImpactMode, Target, problem_from_file, replace
 
@@ -248,13 +248,14 @@ def test_compiled_nlp_is_cached_on_disk(plan_problem, tmp_path, monkeypatch):
     monkeypatch.setattr(P, "_MEMORY", {})
     first = P.build_nlp(plan_problem)
     assert first.compiled and not first.cache_hit
-    assert len(list(tmp_path.glob("pose_nlp_*.so"))) == 1
+    assert len(list(tmp_path.glob("pose_*.so"))) == len(P.POSE_UNITS)
     libs = {f: f.stat().st_mtime_ns for f in tmp_path.glob("*.so")}
 
     def no_compiler(*args, **kwargs):
         raise AssertionError("build_library called although the compiled NLP is cached on disk")
 
-    monkeypatch.setattr(P, "build_library", no_compiler)
+    monkeypatch.setattr(codegen, "build_library", no_compiler)
+    monkeypatch.setattr(codegen, "compiler", no_compiler)
     monkeypatch.setattr(P, "_MEMORY", {})
     second = P.build_nlp(plan_problem)
     assert second.compiled and second.cache_hit

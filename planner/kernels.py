@@ -1,0 +1,112 @@
+"""Compiled kernels: the few SX Functions an NLP is made of, compiled once per robot structure.
+
+Both planner NLPs are MX graphs over a handful of SX *kernels*: stage 1 over one
+pose copy (f, g and their derivatives), stage 2 over one collocation stage and the
+terminal conditions (with their derivatives). Only the kernels are generated as C;
+the MX glue around them (maps over the copies or stages, block-diagonal assembly,
+sparse products with constant matrices) runs in CasADi's MX virtual machine, which
+costs little next to the kernels and needs no compiler. The robot's numbers are a
+kernel input, so the libraries depend on the structure only: a robot that differs
+from a cached one in its masses, inertias or lengths loads them without compiling.
+
+The kernels are split into several translation units (one C file each, a few kernels
+per file) that the C compiler builds in parallel, one process per core, each into its
+own shared library in :func:`dynamics.codegen.cache_dir`. Per-file compile time grows
+faster than linearly with the size of the straight-line functions CasADi writes, so
+the split pays even on one core. ``benchmarks/builds.py`` measures the sizes, flags
+and times.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import tempfile
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+from typing import Callable
+
+import casadi as ca
+
+from dynamics import codegen
+from dynamics.codegen import CompileError
+
+#: Default optimisation flags of a translation unit (each unit may give its own).
+FLAGS = "-O1"
+
+_ROOT = Path(__file__).resolve().parents[1]
+
+
+def source_digest(*parts) -> str:
+    """Hash of ``parts`` (reprs), of the modules that build the planner graphs, of CasADi's version.
+
+    The kernels' key: equal for every robot of one structure (callers pass the structure, never
+    the numbers), different as soon as the code that writes the graphs changes.
+    """
+    h = hashlib.sha256(repr(parts).encode() + ca.__version__.encode())
+    graph = [_ROOT / "planner" / f for f in ("pose.py", "approach.py", "guidelines.py", "kernels.py")]
+    for path in [*graph, *sorted((_ROOT / "dynamics").glob("*.py"))]:
+        h.update(path.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def jobs() -> int:
+    """Compiler processes run at once: one per core (``PREIMPACT_JOBS`` overrides)."""
+    env = os.environ.get("PREIMPACT_JOBS")
+    if env and env.isdigit() and int(env) > 0:
+        return int(env)
+    return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1))
+
+
+def load_kernels(units: list[tuple[tuple[str, ...], str]], build: Callable[[str], ca.Function], tag: str,
+                 key: str) -> tuple[dict[str, ca.Function], dict]:
+    """The kernels named in ``units`` as compiled ``casadi.external`` Functions (cached on disk).
+
+    Parameters
+    ----------
+    units : list of (names, flags)
+        Kernel names grouped by translation unit (one C file and one library per group), each
+        with the C compiler's optimisation flags for that file (e.g. :data:`FLAGS`).
+    build : callable
+        ``build(name)`` returns the SX Function of that name; called only for the units that
+        are not in the cache, so a cache hit builds no graph at all.
+    tag, key : str
+        Library names are ``<tag>_<key>_<unit>.so``; ``key`` must identify the structure
+        (e.g. :func:`source_digest` of it; the flags are added to it here).
+
+    Returns
+    -------
+    kernels, info
+        ``info``: ``compiled`` (units compiled now), ``cached`` (all units were on disk),
+        ``generate`` and ``compile`` (s), ``bytes`` (C source size per compiled unit), ``units``
+        (the split: names and flags per unit), ``libraries``.
+    """
+    key = hashlib.sha256((key + repr([f for _, f in units])).encode()).hexdigest()[:16]
+    libs = [codegen.cache_dir() / f"{tag}_{key}_{i}.so" for i in range(len(units))]
+    missing = [i for i, lib in enumerate(libs) if not lib.exists()]
+    info = {"compiled": len(missing), "cached": not missing, "generate": 0.0, "compile": 0.0, "bytes": {},
+            "units": [(list(names), flags) for names, flags in units], "libraries": [str(p) for p in libs]}
+    if missing:
+        if codegen.compiler() is None:
+            raise CompileError("no C compiler found (set CC, or install gcc); or set solver.compile: false")
+        with tempfile.TemporaryDirectory() as tmp:
+            t0 = time.perf_counter()
+            srcs = {}
+            for i in missing:
+                name = f"{tag}_{key}_{i}"
+                cg = ca.CodeGenerator(f"{name}.c", {"with_header": False})
+                for k in units[i][0]:
+                    cg.add(build(k))
+                cg.generate(tmp + os.sep)
+                srcs[i] = Path(tmp) / f"{name}.c"
+                info["bytes"][i] = srcs[i].stat().st_size
+            t1 = time.perf_counter()
+            # Largest first, so that the longest compile starts at once.
+            order = sorted(missing, key=lambda i: -info["bytes"][i])
+            with ThreadPoolExecutor(max_workers=min(jobs(), len(order))) as pool:
+                for fut in [pool.submit(codegen.build_library, srcs[i], libs[i], flags=units[i][1]) for i in order]:
+                    fut.result()
+            info["generate"], info["compile"] = t1 - t0, time.perf_counter() - t1
+    kernels = {k: ca.external(k, str(lib)) for (names, _), lib in zip(units, libs) for k in names}
+    return kernels, info
