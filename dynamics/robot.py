@@ -193,7 +193,10 @@ class Robot:
 
         size = theta.numel() if hasattr(theta, "numel") else len(theta)
         if size != self.parameter_count:
-            raise ValueError(f"robot parameter vector must have {self.parameter_count} entries")
+            from .errors import ModelError  # noqa: PLC0415
+
+            raise ModelError(f"robot {self.name!r}: the parameter vector must have {self.parameter_count} entries "
+                             f"({', '.join(self.parameter_names()[:3])}, ...), got {size}")
         t = [theta[i] for i in range(self.parameter_count)]
         base = dataclasses.replace(self.base, mass=t[0], inertia=t[1], mount=(t[2], t[3]))
         links, k = [], len(BASE_PARAMETERS)

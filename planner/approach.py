@@ -59,7 +59,7 @@ from dynamics.errors import PreimpactError
 from dynamics.multibody import Multibody, parametric
 
 from . import guidelines as _gl
-from .kernels import load_kernels, source_digest
+from .kernels import FLAGS, load_kernels, source_digest
 from .problem import BOUND_GUIDELINES, DESIGN_GUIDELINES, PlanProblem
 
 #: Ipopt options for stage 2 (tuned: adaptive barrier, quiet).
@@ -561,12 +561,11 @@ def _derivative_kernel(f: ca.Function, kind: str) -> ca.Function:
 
 # ---------------------------------------------------------------------- compiled solvers
 #: Stage-2 kernels by translation unit, with their compiler flags (:mod:`planner.kernels`): the
-#: terminal Hessian (second derivatives of the impulse model when a bound guideline is imposed)
-#: alone at -O0 (gcc's -O1 is superlinear in the size of one function; it runs once per
-#: iteration), the terminal value and Jacobian, and the collocation-stage kernels, which run N d
-#: times per iteration, at -O1 (benchmarks/builds.py).
-APPROACH_UNITS = ((("approach_terminal_hess",), "-O0"), (("approach_terminal", "approach_terminal_jac"), "-O1"),
-                  (("approach_stage", "approach_stage_jac", "approach_stage_hess"), "-O1"))
+#: terminal Hessian (second derivatives of the impulse model when a bound guideline is imposed),
+#: the terminal value and Jacobian, the collocation stage's Hessian, its value and Jacobian; on
+#: two cores the largest compiles next to the three others (benchmarks/builds.py).
+APPROACH_UNITS = ((("approach_terminal_hess",), FLAGS), (("approach_terminal", "approach_terminal_jac"), FLAGS),
+                  (("approach_stage_hess",), FLAGS), (("approach_stage", "approach_stage_jac"), FLAGS))
 
 
 def _model_hash(problem: PlanProblem, st: Structure) -> str:

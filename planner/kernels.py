@@ -11,10 +11,8 @@ from a cached one in its masses, inertias or lengths loads them without compilin
 
 The kernels are split into several translation units (one C file each, a few kernels
 per file) that the C compiler builds in parallel, one process per core, each into its
-own shared library in :func:`dynamics.codegen.cache_dir`. Per-file compile time grows
-faster than linearly with the size of the straight-line functions CasADi writes, so
-the split pays even on one core. ``benchmarks/builds.py`` measures the sizes, flags
-and times.
+own shared library in :func:`dynamics.codegen.cache_dir`, at :data:`FLAGS`.
+``benchmarks/builds.py`` measures the sizes, flags and times.
 """
 
 from __future__ import annotations
@@ -32,8 +30,11 @@ import casadi as ca
 from dynamics import codegen
 from dynamics.codegen import CompileError
 
-#: Default optimisation flags of a translation unit (each unit may give its own).
-FLAGS = "-O1"
+#: Optimisation flags of the kernels' C files. gcc's register allocation makes -O1 superlinear in
+#: the size of one straight-line function (8-11x the -O0 time on the 4-link Hessian kernels),
+#: while the kernels compiled at -O0 run within about 15 % of -O1 and the solves within the noise
+#: (Ipopt's own work dominates): benchmarks/builds.py prints both.
+FLAGS = "-O0"
 
 _ROOT = Path(__file__).resolve().parents[1]
 
@@ -79,7 +80,8 @@ def load_kernels(units: list[tuple[tuple[str, ...], str]], build: Callable[[str]
     -------
     kernels, info
         ``info``: ``compiled`` (units compiled now), ``cached`` (all units were on disk),
-        ``generate`` and ``compile`` (s), ``bytes`` (C source size per compiled unit), ``units``
+        ``generate`` (s, code generation, overlapping the first compiles) and ``compile`` (s, the
+        wait for the compiler after the last file was written), ``bytes`` (C source size per compiled unit), ``units``
         (the split: names and flags per unit), ``libraries``.
     """
     key = hashlib.sha256((key + repr([f for _, f in units])).encode()).hexdigest()[:16]
@@ -90,23 +92,23 @@ def load_kernels(units: list[tuple[tuple[str, ...], str]], build: Callable[[str]
     if missing:
         if codegen.compiler() is None:
             raise CompileError("no C compiler found (set CC, or install gcc); or set solver.compile: false")
-        with tempfile.TemporaryDirectory() as tmp:
+        with tempfile.TemporaryDirectory() as tmp, ThreadPoolExecutor(max_workers=jobs()) as pool:
+            # Each unit goes to the compiler as soon as its C file is written, so the Python-side code
+            # generation of the next unit overlaps the compilation of the previous ones.
             t0 = time.perf_counter()
-            srcs = {}
+            running = []
             for i in missing:
                 name = f"{tag}_{key}_{i}"
                 cg = ca.CodeGenerator(f"{name}.c", {"with_header": False})
                 for k in units[i][0]:
                     cg.add(build(k))
                 cg.generate(tmp + os.sep)
-                srcs[i] = Path(tmp) / f"{name}.c"
-                info["bytes"][i] = srcs[i].stat().st_size
-            t1 = time.perf_counter()
-            # Largest first, so that the longest compile starts at once.
-            order = sorted(missing, key=lambda i: -info["bytes"][i])
-            with ThreadPoolExecutor(max_workers=min(jobs(), len(order))) as pool:
-                for fut in [pool.submit(codegen.build_library, srcs[i], libs[i], flags=units[i][1]) for i in order]:
-                    fut.result()
-            info["generate"], info["compile"] = t1 - t0, time.perf_counter() - t1
+                src = Path(tmp) / f"{name}.c"
+                info["bytes"][i] = src.stat().st_size
+                running.append(pool.submit(codegen.build_library, src, libs[i], flags=units[i][1]))
+            info["generate"] = time.perf_counter() - t0
+            for fut in running:
+                fut.result()
+            info["compile"] = time.perf_counter() - t0 - info["generate"]
     kernels = {k: ca.external(k, str(lib)) for (names, _), lib in zip(units, libs) for k in names}
     return kernels, info

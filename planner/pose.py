@@ -55,7 +55,7 @@ from dynamics.kinematics import body_origins, body_point
 from dynamics.multibody import Multibody, parametric
 
 from . import guidelines as G
-from .kernels import load_kernels, source_digest
+from .kernels import FLAGS, load_kernels, source_digest
 from .problem import BOUND_GUIDELINES, DESIGN_GUIDELINES, PlanProblem
 from .result import STATUS_FAILED, STATUS_INFEASIBLE, STATUS_OK, PoseResult
 
@@ -345,10 +345,9 @@ def _split_batch(vec, k: int) -> list[np.ndarray]:
 
 
 #: Stage-1 kernels by translation unit, with their compiler flags: the Hessian of the Lagrangian of
-#: one copy (two thirds of the code) alone, the rest together; the two compile in parallel.
-#: gcc's register allocation makes -O1 superlinear in the size of one straight-line function:
-#: the Hessian takes -O0 (benchmarks/builds.py measures compile and solve times of both).
-POSE_UNITS = ((("pose_hess",), "-O0"), (("pose_fg", "pose_grad_f", "pose_jac_g"), "-O1"))
+#: one copy (two thirds of the code) alone, the rest together; the two compile in parallel
+#: (:data:`planner.kernels.FLAGS`; benchmarks/builds.py).
+POSE_UNITS = ((("pose_hess",), FLAGS), (("pose_fg", "pose_grad_f", "pose_jac_g"), FLAGS))
 
 
 def _pose_kernel_builder(nlp: dict):
