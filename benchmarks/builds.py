@@ -224,7 +224,10 @@ def _child(n: int, path: Path, repeat: int, flags_study: bool) -> dict:
                 subprocess.run([codegen.compiler(), "-shared", "-fPIC", fl, str(src), "-o", str(src) + ".so", "-lm"],
                                check=True, capture_output=True)
                 row[fl] = resource.getrusage(resource.RUSAGE_CHILDREN).ru_utime - c0
-            study[src.name.split("_")[0] + src.name[-5:-2]] = dict(row, kB=src.stat().st_size / 1e3)
+            tag, unit = src.name.split("_")[0], int(src.stem.rsplit("_", 1)[1])
+            names = (P.POSE_UNITS if tag == "pose" else A.APPROACH_UNITS)[unit][0]
+            label = f"{tag}: " + "+".join(k.split("_", 1)[1] for k in names)
+            study[label] = dict(row, kB=src.stat().st_size / 1e3)
         out["study"] = study
         o1 = A.ApproachSolver(mb, problem, flags="-O1")
         o1.solve(problem, start)
@@ -294,7 +297,7 @@ def main(argv=None) -> int:
         print(f"         stage 1 generate {d['gen1']:.2f} s + compile wait {d['cc1']:.2f} s; stage 2 generate "
               f"{d['gen2']:.2f} s + compile wait {d['cc2']:.2f} s")
         for name, row in d.get("study", {}).items():
-            print(f"         {name:<14}{row['kB']:>7.0f} kB  compiler CPU s: -O0 {row['-O0']:.2f}  -O1 {row['-O1']:.2f}"
+            print(f"         {name:<34}{row['kB']:>7.0f} kB  compiler CPU s: -O0 {row['-O0']:.2f}  -O1 {row['-O1']:.2f}"
                   f"  -O2 {row['-O2']:.2f}")
         if "warm2_O1" in d:
             print(f"         stage 2 warm with every kernel at -O1: {1e3 * d['warm2_O1']:.1f} ms "
