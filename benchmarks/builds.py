@@ -267,7 +267,8 @@ def main(argv=None) -> int:
     rows = []
     print()
     print(f"  {'n':>2} {'cold plan s':>14}{'stage1 s':>9}{'stage2 s':>9} {'numbers changed s':>18}{'new libs':>9}"
-          f"{'C kB 1/2':>13} {'warm 1 ms':>12} {'warm 2 ms':>12}" + (f"{'baseline cold s':>17}" if base_dir else ""))
+          f"{'C kB 1/2':>13}{'builds s 1+2':>14} {'warm 1 ms':>12} {'warm 2 ms':>12}"
+          + (f"{'baseline cold s':>17}" if base_dir else ""))
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         for n in [int(x) for x in args.links.split(",")]:
@@ -288,7 +289,8 @@ def main(argv=None) -> int:
     print()
     print("  cold plan: wall s of the whole command (exit code), stage builds as it reports them; numbers changed:")
     print("  the twin robot from the cold run's cache (new libs: libraries it had to compile); C kB: generated kernel")
-    print("  code of stage 1 / stage 2; warm: median Ipopt time of a solve (iterations); detail runs in-process.")
+    print("  code of stage 1 / stage 2; builds: both stages' cold builds in a fresh process (stage 2 from the generating")
+    print("  pose, whatever stage 1 found); warm: median Ipopt time of a solve (iterations), in that process.")
     for n, cold, numbers, new, d, base in rows:
         if "error" in d:
             print(f"  n = {n}: in-process detail failed: {d['error']}")
@@ -312,10 +314,12 @@ def _print_row(row) -> None:
     n, cold, numbers, new, d, base = row
     ok = "" if cold["exit"] == 0 else f" ({cold['exit']})"
     kb = f"{d['kB1']:.0f}/{d['kB2']:.0f}" if "kB1" in d else "-"
+    builds = f"{d['stage1_build']:.1f}+{d['stage2_build']:.1f}" if "kB1" in d else "-"
     w1 = f"{1e3 * d['warm1']:.1f} ({d['iter1']})" if "warm1" in d else "-"
     w2 = f"{1e3 * d['warm2']:.1f} ({d['iter2']})" if "warm2" in d else "-"
     line = (f"  {n:>2} {cold['wall']:>10.2f}{ok:<4}{cold['stage1']:>9.2f}{cold['stage2']:>9.2f} {numbers['wall']:>14.2f}"
-            f"{'' if numbers['exit'] == 0 else '(' + str(numbers['exit']) + ')':<4}{new:>9d}{kb:>13} {w1:>12} {w2:>12}")
+            f"{'' if numbers['exit'] == 0 else '(' + str(numbers['exit']) + ')':<4}{new:>9d}{kb:>13}{builds:>14} {w1:>12}"
+            f" {w2:>12}")
     if base:
         line += f"{base['wall']:>13.2f}{'' if base['exit'] == 0 else ' (' + str(base['exit']) + ')'}"
     print(line, flush=True)
