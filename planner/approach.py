@@ -27,18 +27,21 @@ and the next node is the last stage (c_d = 1). A re-simulation of the
 piecewise-constant torques with scipy's solve_ivp on the explicit forward
 dynamics (planner/resim.py) checks the result independently.
 
-The NLP is an MX graph over one SX stage Function (the implicit dynamics residual)
-mapped N d times, the stage states being sparse linear maps of the node states and
-stage accelerations, so the generated C code stays small whatever N (a flat SX graph
-of the same NLP generates 40 MB of C for N = 30); it is compiled once and cached on disk
-by a hash of the model (robot, structure, and the source of the modules that
-build the graph). Every number of the problem (initial state, target, speed,
-horizon, limits, weights, tolerances) is a parameter or a bound, so one compiled
-solver serves every problem with the same structure. The constraint Jacobian and the
-Hessian of the Lagrangian handed to Ipopt chain per-stage symbolic (SX) derivatives of the
-dynamics residual through the stage-input map (Formulation.hessian_function /
-jacobian_function; CasADi's AD for the rest), about 10x fewer operations than CasADi's
-forward-over-reverse sweeps through the mapped stage, same values.
+The NLP is an MX graph over a few SX kernels (Formulation.KERNELS): one collocation
+stage's dynamics residual mapped N d times, the stage states being sparse linear maps
+of the node states and stage accelerations, and the terminal conditions, each with its
+own SX Jacobian and Lagrangian Hessian (a flat SX graph of the same NLP generates 40 MB
+of C for N = 30). Compiled, only the kernels are C code (planner.kernels), cached on
+disk by what they depend on: the robot's structure, the imposed and penalised
+guidelines, the joint modes and the source of the modules that build them, not N or
+the robot's numbers. Every number of the problem (the robot's masses, inertias and
+lengths, initial state, target, speed, horizon, limits, weights, tolerances) is a
+parameter or a bound, so one compiled library serves every problem and robot with the
+same structure. The constraint Jacobian and the Hessian of the Lagrangian handed to
+Ipopt chain the kernels' derivatives through the stage-input map and the terminal
+variables (Formulation.hessian_function / jacobian_function; CasADi's AD for the
+rest), about 10x fewer operations than CasADi's forward-over-reverse sweeps through
+the mapped stage, same values.
 
 When the problem is infeasible, a least-violation NLP (every limit, terminal
 and guideline constraint with one slack per group, the dynamics kept exact) is
@@ -867,7 +870,7 @@ class ApproachSolver:
     problem : PlanProblem
         Gives the structure (N, free or fixed T, which guidelines are hard or soft).
     compile : bool
-        Generate and compile the NLP's C code (cached on disk); False: interpreted.
+        Compile the NLP's kernels to C (cached on disk by structure); False: interpreted.
     hessian : "exact" | "limited-memory"
     """
 
