@@ -7,6 +7,41 @@ naming the file, the key, what was expected and what arrived. They subclass
 
 from __future__ import annotations
 
+import reprlib
+
+#: Longest excerpt of a value quoted in a message, characters.
+EXCERPT_CHARS = 60
+#: Longest message, characters (a message is one line that a terminal can show).
+MESSAGE_CHARS = 1000
+
+_REPR = reprlib.Repr()
+_REPR.maxlevel = 3
+_REPR.maxlist = _REPR.maxtuple = _REPR.maxdict = _REPR.maxset = _REPR.maxfrozenset = 6
+_REPR.maxstring = EXCERPT_CHARS
+_REPR.maxlong = 40
+_REPR.maxother = EXCERPT_CHARS
+
+
+def excerpt(value: object, limit: int = EXCERPT_CHARS) -> str:
+    """A short, one-line ``repr`` of ``value``: long strings, big integers and deep or long
+    containers are cut (``...``) without building their whole repr (an alias bomb stays cheap)."""
+    r = _REPR
+    if limit != EXCERPT_CHARS:
+        r = reprlib.Repr()
+        r.__dict__.update(_REPR.__dict__)
+        r.maxstring = r.maxother = limit
+    try:
+        text = r.repr(value)
+    except Exception:  # noqa: BLE001 - a repr that fails must not hide the real error
+        text = f"<{type(value).__name__}>"
+    return one_line(text, 2 * limit)
+
+
+def one_line(text: str, limit: int = MESSAGE_CHARS) -> str:
+    """``text`` without line breaks or control characters, cut to ``limit`` characters."""
+    text = "".join(c if c.isprintable() else repr(c)[1:-1] for c in str(text))
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
 
 class PreimpactError(ValueError):
     """Base class of every error the tool raises on purpose."""
@@ -24,7 +59,9 @@ class ConfigError(PreimpactError):
     expected : str
         What a valid value looks like.
     got : object
-        The value that arrived (its ``repr`` is shown).
+        The value that arrived (a short excerpt of its ``repr`` is shown).
+    raw : str, optional
+        The text after ``KEY: `` when it is not ``expected X, got repr(Y)``.
     """
 
     def __init__(self, source: str, key: str, expected: str, got: object = None, *, raw: str | None = None):
@@ -35,8 +72,8 @@ class ConfigError(PreimpactError):
         if raw is not None:
             msg = f"{source}: {key}: {raw}"
         else:
-            msg = f"{source}: {key}: expected {expected}, got {got!r}"
-        super().__init__(msg)
+            msg = f"{source}: {key}: expected {expected}, got {excerpt(got)}"
+        super().__init__(one_line(msg))
 
 
 class SolverError(PreimpactError):

@@ -15,10 +15,12 @@ joint along the axis.
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
-from .schema import Node, load_yaml
+from .errors import ConfigError, excerpt
+from .schema import RANGES, Node, load_yaml
 
 BASE_ACTUATION = ("free", "reaction_wheel", "thrusters")
 
@@ -269,53 +271,73 @@ def _inertia_z(node: Node) -> float:
     """
     v = node.value
     if isinstance(v, list) and len(v) == 3 and all(isinstance(r, list) for r in v):
-        rows = [Node(r, node.source, f"{node.key}[{i}]").vector(3, unit="kg m^2") for i, r in enumerate(v)]
+        bound = RANGES["inertia"].hi
+        rows = [Node(r, node.source, f"{node.key}[{i}]").vector(3, unit="kg m^2", lo=-bound, hi=bound)
+                for i, r in enumerate(v)]
         why = inertia_tensor_problem(rows)
         if why is not None:
             raise node.error(f"a physical inertia tensor about the CM in kg m^2: {why}")
         scale = max(abs(x) for r in rows for x in r)
         if max(abs(rows[0][2]), abs(rows[1][2]), abs(rows[2][0]), abs(rows[2][1])) > 1e-9 * scale:
             raise node.error("a tensor with z as a principal axis (I_xz = I_yz = 0) for a planar robot")
+        Node(rows[2][2], node.source, f"{node.key}[2][2]").number("inertia")
         return rows[2][2]
     if isinstance(v, list):
         raise node.error("a positive number in kg m^2 (the z inertia about the CM) or a 3x3 tensor")
-    return node.number(unit="kg m^2", positive=True)
+    return node.number("inertia")
 
 
 def _angle_pair_deg(node: Node) -> tuple[float, float]:
-    lo, hi = node.vector(2, unit="deg")
+    lo, hi = node.vector(2, "angle")
     if not lo < hi:
         raise node.error("[min, max] in deg with min < max")
     return math.radians(lo), math.radians(hi)
 
 
+#: Base keys that only one actuation option uses: key -> the option.
+_BASE_OPTION_KEYS = {"wheel_torque_limit": "reaction_wheel", "thrust_limit": "thrusters"}
+#: Longest link or robot name, characters (names are table labels).
+MAX_NAME_CHARS = 40
+
+
 def _base_from(node: Node) -> Base:
     node.mapping()
-    mass = node.child("mass").number(unit="kg", positive=True)
+    mass = node.child("mass").number("mass")
     inertia = _inertia_z(node.child("inertia"))
-    mount = node.child("mount").vector(2, unit="m")
+    mount = node.child("mount").vector(2, "body_offset")
     act = node.child("actuation", "free").string(BASE_ACTUATION)
+    for key, option in _BASE_OPTION_KEYS.items():
+        if act != option:
+            node.reject(key, f"unless actuation is {option} (this base's actuation is {act})")
     wheel = node.optional("wheel_torque_limit")
     thrust = node.optional("thrust_limit")
     node.done()
     return Base(mass=mass, inertia=inertia, mount=mount, actuation=act,
-                wheel_torque_limit=wheel.number(unit="N m", positive=True) if wheel else math.inf,
-                thrust_limit=thrust.number(unit="N", positive=True) if thrust else math.inf)
+                wheel_torque_limit=wheel.number("torque", positive=True) if wheel else math.inf,
+                thrust_limit=thrust.number("force", positive=True) if thrust else math.inf)
+
+
+def label(node: Node) -> str:
+    """A name used as a table label: a non-empty one-line string of at most MAX_NAME_CHARS characters."""
+    name = node.string()
+    if not name.strip() or not name.isprintable() or len(name) > MAX_NAME_CHARS:
+        raise node.error(f"a non-empty one-line name of at most {MAX_NAME_CHARS} characters")
+    return name
 
 
 def _link_from(node: Node, index: int) -> Link:
     node.mapping()
-    name = node.child("name", f"link{index + 1}").string()
-    mass = node.child("mass").number(unit="kg", positive=True)
+    name = label(node.child("name", f"link{index + 1}"))
+    mass = node.child("mass").number("mass")
     inertia = _inertia_z(node.child("inertia"))
     cm_node = node.child("cm")
-    cm = cm_node.number(unit="m")
+    cm = cm_node.number("body_offset")
     off_node = node.optional("cm_offset")
-    offset = off_node.number(unit="m") if off_node else 0.0
+    offset = off_node.number("body_offset") if off_node else 0.0
     outside_node = node.optional("cm_outside")
     outside = outside_node.boolean() if outside_node else False
-    jd = node.child("joint_distance").number(unit="m", positive=True)
-    length = node.child("length").number(unit="m", positive=True)
+    jd = node.child("joint_distance").number("length")
+    length = node.child("length").number("length")
     lim_node = node.optional("joint_limits_deg")
     q_min, q_max = _angle_pair_deg(lim_node) if lim_node else (-math.pi, math.pi)
     tl = node.optional("torque_limit")
@@ -327,8 +349,8 @@ def _link_from(node: Node, index: int) -> Link:
         raise cm_node.error("a CM away from the joint (a link balanced about its joint has no CoP)")
     return Link(name=name, mass=mass, inertia=inertia, cm=cm, cm_offset=offset, joint_distance=jd,
                 length=length, q_min=q_min, q_max=q_max,
-                torque_limit=tl.number(unit="N m", positive=True) if tl else math.inf,
-                rate_limit=math.radians(rl.number(unit="deg/s", positive=True)) if rl else math.inf)
+                torque_limit=tl.number("torque", positive=True) if tl else math.inf,
+                rate_limit=math.radians(rl.number("rate", positive=True)) if rl else math.inf)
 
 
 def robot_from_node(node: Node) -> Robot:
@@ -337,30 +359,89 @@ def robot_from_node(node: Node) -> Robot:
     kind = node.child("kind", "planar").string(("planar", "spatial"))
     if kind == "spatial":
         raise node.child("kind").error("planar (spatial robots are not supported yet)")
-    name = node.child("name", Path(node.source).stem).string()
+    name = label(node.child("name", Path(node.source).stem[:MAX_NAME_CHARS] or "robot"))
     base = _base_from(node.child("base"))
     links_node = node.child("links")
-    links = tuple(_link_from(ln, i) for i, ln in enumerate(links_node.items()))
+    link_nodes = list(links_node.items())
+    links = tuple(_link_from(ln, i) for i, ln in enumerate(link_nodes))
     if not links:
         raise links_node.error("a list of at least one link")
+    first: dict[str, int] = {}
+    for i, link in enumerate(links):
+        if link.name in first:
+            raise ConfigError(node.source, f"{link_nodes[i].key}.name",
+                              f"a name no other link has (links[{first[link.name]}] is {link.name!r} too)",
+                              link.name)
+        first[link.name] = i
     node.done()
     return Robot(name=name, base=base, links=links, kind=kind, source=node.source)
 
 
+#: Longest chain of robot files, each ``robot:`` naming the next.
+MAX_ROBOT_CHAIN = 8
+
+
+def robot_from_root(root: Node, chain: tuple[str, ...] = ()) -> Robot:
+    """The robot of a loaded file's ``robot:`` key: inline, or the path of another file, followed
+    (relative to the file that names it) without cycles and at most :data:`MAX_ROBOT_CHAIN` deep."""
+    root.mapping()
+    rnode = root.child("robot")
+    if isinstance(rnode.value, str):
+        return _robot_from_reference(rnode, chain + (os.path.realpath(root.source),))
+    if not isinstance(rnode.value, dict):
+        raise rnode.error("a robot mapping, or the path of a robot file relative to this file")
+    return robot_from_node(rnode)
+
+
+def _robot_from_reference(rnode: Node, chain: tuple[str, ...]) -> Robot:
+    ref = rnode.value
+    expected = "the path of a robot file relative to this file"
+    if not ref.strip() or "\x00" in ref:
+        raise rnode.error(f"{expected} (or an inline robot mapping)")
+    path = rnode.base_dir / ref
+    real = os.path.realpath(path)
+    if real in chain:
+        back = "this file itself" if real == chain[-1] else real
+        raise ConfigError(rnode.source, rnode.key, expected,
+                          raw=f"expected {expected}, got {excerpt(ref)} (a cycle: it leads back to {back})")
+    if len(chain) >= MAX_ROBOT_CHAIN:
+        raise ConfigError(rnode.source, rnode.key, expected,
+                          raw=f"expected {expected}, got {excerpt(ref)} (more than {MAX_ROBOT_CHAIN} files, "
+                              "each robot: naming the next)")
+    try:
+        if path.is_dir():
+            raise ConfigError(rnode.source, rnode.key, expected,
+                              raw=f"expected {expected}, got {excerpt(ref)} (a directory)")
+        if not path.exists():
+            raise ConfigError(rnode.source, rnode.key, expected,
+                              raw=f"expected {expected}, got {excerpt(ref)} (no such file: {path})")
+    except OSError as exc:
+        raise ConfigError(rnode.source, rnode.key, expected,
+                          raw=f"expected {expected}, got {excerpt(ref)} ({exc.strerror})") from None
+    try:
+        root = load_yaml(path)
+    except ConfigError as exc:
+        if exc.key != "<file>":
+            raise
+        raise ConfigError(rnode.source, rnode.key, "a readable robot file",
+                          raw=f"expected a readable robot file, got {excerpt(ref)} ({exc})") from None
+    if not isinstance(root.value, dict) or "robot" not in root.value:
+        what = "a mapping without a robot: key" if isinstance(root.value, dict) else \
+            f"content of type {type(root.value).__name__}, not a mapping"
+        raise ConfigError(rnode.source, rnode.key, "a robot file", raw=f"expected the path of a robot file "
+                          f"(a YAML mapping with a robot: key), got {excerpt(ref)} ({what})")
+    return robot_from_root(root, chain)
+
+
 def load_robot(path: str | Path) -> Robot:
-    """Load a robot from a YAML file holding a ``robot:`` section.
+    """Load a robot from a YAML file holding a ``robot:`` section (inline, or the path of another file).
 
     Raises
     ------
     ConfigError
         On any invalid or unknown key, with the file and key named.
     """
-    root = load_yaml(path).mapping()
-    robot_node = root.child("robot")
-    if isinstance(robot_node.value, str):
-        ref = (root.base_dir / robot_node.value)
-        return load_robot(ref)
-    return robot_from_node(robot_node)
+    return robot_from_root(load_yaml(path))
 
 
 def robot_from_dict(data: dict, source: str = "<dict>") -> Robot:

@@ -46,7 +46,7 @@ from dynamics.errors import ConfigError
 from dynamics.impulse import cop_point
 from dynamics.multibody import Multibody
 from dynamics.robot import Robot
-from dynamics.schema import Node
+from dynamics.schema import RANGES, Node
 
 from .config import ProblemFile
 
@@ -194,20 +194,20 @@ def impact_input(pf: ProblemFile, overrides: dict | None = None) -> ImpactInput:
         return None if default is None else Node(default, sec.source, sec._child_key(name))  # noqa: SLF001
 
     # configuration
-    x_b = pick("x_b", 0.0).number(unit="m")
-    y_b = pick("y_b", 0.0).number(unit="m")
-    theta_b = math.radians(pick("theta_b_deg", 0.0).number(unit="deg"))
+    x_b = pick("x_b", 0.0).number("position")
+    y_b = pick("y_b", 0.0).number("position")
+    theta_b = math.radians(pick("theta_b_deg", 0.0).number("angle"))
     qn = pick("q_deg", required=True)
-    q_joints = qn.number_list(unit="deg", length=n) if isinstance(qn.value, list) else None
+    q_joints = qn.number_list("angle", length=n) if isinstance(qn.value, list) else None
     if q_joints is None:
         raise qn.error(f"a list of {n} joint angles in deg")
     for i, (a, link) in enumerate(zip(q_joints, robot.links)):
         if not math.radians(a) >= link.q_min - 1e-12 or not math.radians(a) <= link.q_max + 1e-12:
             raise qn.error(f"joint {i + 1} within its limits [{math.degrees(link.q_min):g}, "
                            f"{math.degrees(link.q_max):g}] deg", a)
-    vb = pick("base_velocity", [0.0, 0.0]).vector(2, unit="m/s")
-    wb = math.radians(pick("base_rate_deg", 0.0).number(unit="deg/s"))
-    rates = pick("rates_deg", [0.0] * n).number_list(unit="deg/s", length=n)
+    vb = pick("base_velocity", [0.0, 0.0]).vector(2, "velocity")
+    wb = math.radians(pick("base_rate_deg", 0.0).number("rate"))
+    rates = pick("rates_deg", [0.0] * n).number_list("rate", length=n)
     q = (x_b, y_b, theta_b) + tuple(math.radians(a) for a in q_joints)
     v = (vb[0], vb[1], wb) + tuple(math.radians(r) for r in rates)
 
@@ -239,11 +239,11 @@ def impact_input(pf: ProblemFile, overrides: dict | None = None) -> ImpactInput:
                               "got nothing (missing required key)")
     theta_k = theta_b + math.radians(sum(q_joints[:k]))
     if ang_node is not None:
-        phi = math.radians(ang_node.number(unit="deg"))
+        phi = math.radians(ang_node.number("angle"))
         a = theta_k + link.cm_angle + phi
         u = (math.cos(a), math.sin(a))
     else:
-        d = dir_node.vector(2, unit="- (an inertial direction)")
+        d = dir_node.vector(2, unit="(an inertial direction)", lo=-1e6, hi=1e6)
         size = math.hypot(*d)
         if not size > 0.0:
             raise dir_node.error("a non-zero direction [dx, dy]")
@@ -255,13 +255,13 @@ def impact_input(pf: ProblemFile, overrides: dict | None = None) -> ImpactInput:
     imp_node = imp_cli if imp_cli is not None else imp_file
     force_node = None if imp_cli is not None else force_file
     dur_node = sec.optional("duration")
-    duration = dur_node.number(unit="s", positive=True) if dur_node is not None else math.nan
+    duration = dur_node.number("duration") if dur_node is not None else math.nan
     if imp_node is not None and force_node is not None:
         raise force_node.error("either impulse or force (with duration), not both")
     if imp_node is not None:
-        magnitude = imp_node.number(unit="N s", positive=True)
+        magnitude = imp_node.number("impulse", positive=True)
     elif force_node is not None:
-        f = force_node.number(unit="N", positive=True)
+        f = force_node.number("force", positive=True)
         if dur_node is None:
             raise ConfigError(sec.source, sec._child_key("duration"), "duration (s) together with force",  # noqa: SLF001
                               raw="expected duration (s) together with force, got nothing (missing required key: "
@@ -297,7 +297,7 @@ def impact_input(pf: ProblemFile, overrides: dict | None = None) -> ImpactInput:
             grid = tuple(g.value)
     bound = DEFAULT_OMEGA_BOUND
     if bound_node is not None:
-        bound = bound_node.number(unit="- (Omega~ bound)", positive=True, hi=1.0)
+        bound = bound_node.number("ratio", unit="(Omega~ bound)", positive=True, hi=1.0)
     sec.done()
     return ImpactInput(q=q, v=v, link=k, point=point, at=at_label, impulse=P, joints=joints, dtau=dtau,
                        duration=duration, omega_bound=bound, grid=grid, source=str(pf.path))
@@ -314,9 +314,9 @@ def _point(node: Node, robot: Robot, k: int) -> tuple[tuple[float, float], str]:
     if node.value == "tip":
         return (link.length, 0.0), "tip"
     if isinstance(node.value, list):
-        x, y = node.vector(2, unit="m")
+        x, y = node.vector(2, "body_offset")
     elif isinstance(node.value, (int, float)) and not isinstance(node.value, bool):
-        x, y = node.number(unit="m"), 0.0
+        x, y = node.number("body_offset"), 0.0
     else:
         raise node.error("a distance in m along the link axis, cop, tip, or [x, y] in the link frame (m)")
     if not 0.0 <= x <= link.length:
@@ -350,7 +350,7 @@ def _joints(node: Node, robot: Robot, k: int) -> tuple[str | tuple[str, ...], tu
             modes.append(e.string(("free", "locked")))
             dtau.append(0.0)
         else:
-            dtau.append(e.number(unit="N m s (or free, locked)"))
+            dtau.append(e.number("torque_impulse", unit="N m s (or free, locked)"))
             modes.append("actuated")
     return tuple(modes), tuple(dtau)
 
@@ -366,9 +366,10 @@ def _base_impulse(node: Node | None, robot: Robot, joints) -> tuple[float, ...]:
         raise node.error("no base_impulse with joints: ic2 (IC2 sets the base torque impulse)")
     if act == "reaction_wheel":
         if isinstance(node.value, list):
-            return node.vector(1, unit="N m s")
-        return (node.number(unit="N m s"),)
-    return node.vector(3, unit="N s, N s, N m s")
+            return node.vector(1, "torque_impulse")
+        return (node.number("torque_impulse"),)
+    px, py, mz = node.vector(3, unit="N s, N s, N m s", lo=-RANGES["impulse"].hi, hi=RANGES["impulse"].hi)
+    return (px, py, mz)
 
 
 # --------------------------------------------------------------------------- result

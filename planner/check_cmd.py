@@ -1,15 +1,61 @@
-"""``preimpact check FILE``: validate a robot or problem file and print the robot's summary."""
+"""``preimpact check FILE``: validate a robot or problem file and print the robot's summary.
+
+Every section the file holds is validated by the reader of the command that uses it, without
+doing that command's work: the plan sections (``initial``, ``target``, ``contact``, ``guidelines``,
+``impact_mode``, ``limits``, ``base``, ``horizon``, ``objective``, ``solver`` and the plan's
+``impact``), an analysis (``impact`` with ``analysis``, or ``impact`` alone in a file without plan
+sections), ``simulation``, ``controllers`` and ``figure``. The first bad value stops the check
+with the usual one-line error (exit 2).
+"""
 
 from __future__ import annotations
 
 from .config import ProblemFile
+
+#: Sections read only by ``preimpact plan``.
+PLAN_SECTIONS = ("initial", "target", "contact", "guidelines", "impact_mode", "limits", "horizon", "objective",
+                 "solver", "base")
 
 
 def add_arguments(p) -> None:
     p.add_argument("file", help="robot or problem YAML file")
 
 
+def check(pf: ProblemFile) -> list[str]:
+    """Validate every section of ``pf``; the names of the checks that ran (in this order)."""
+    held = set(pf.sections())
+    done = ["robot"]
+    plan = bool(held & set(PLAN_SECTIONS))
+    if plan:
+        from .problem import problem_from_file  # noqa: PLC0415
+
+        problem_from_file(pf.path)
+        done.append("plan (" + ", ".join(s for s in pf.sections() if s in PLAN_SECTIONS or s == "impact") + ")")
+    if "analysis" in held or ("impact" in held and not plan):
+        from .analysis import impact_input  # noqa: PLC0415
+
+        impact_input(pf)
+        done.append("analysis (" + ", ".join(s for s in ("impact", "analysis") if s in held) + ")")
+    if "simulation" in held:
+        from .simulation import scenario_from_node  # noqa: PLC0415
+
+        scenario_from_node(pf.section("simulation"), pf.robot)
+        done.append("simulation")
+    if "controllers" in held:
+        from .controllers import controllers_from_node  # noqa: PLC0415
+
+        controllers_from_node(pf.section("controllers"))
+        done.append("controllers")
+    if "figure" in held:
+        from .paper import validate_figure  # noqa: PLC0415
+
+        done.append(f"figure ({validate_figure(pf)})")
+    return done
+
+
 def run(args) -> int:
     pf = ProblemFile(args.file)
+    checked = check(pf)
     print(pf.robot.summary())
+    print("checked: " + "; ".join(checked))
     return 0

@@ -9,7 +9,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from dynamics.robot import Robot, load_robot, robot_from_node
+from dynamics.errors import ConfigError, excerpt
+from dynamics.robot import Robot, robot_from_root
 from dynamics.schema import Node, load_yaml
 
 #: Top-level sections of a problem file, and the command that reads each.
@@ -41,15 +42,15 @@ class ProblemFile:
         self.root = load_yaml(path).mapping()
         for key in self.root.value:
             if key not in SECTIONS:
-                self.root._used.add(key)  # noqa: SLF001 - reported below with the known list
                 known = ", ".join(SECTIONS)
-                raise self.root.error(f"a known section ({known})", key, key=str(key))
-        rnode = self.root.child("robot")
-        if isinstance(rnode.value, str):
-            self.robot: Robot = load_robot(self.root.base_dir / rnode.value)
-        else:
-            self.robot = robot_from_node(rnode)
+                raise ConfigError(str(self.path), self.root._child_key(key), f"a known section ({known})",  # noqa: SLF001
+                                  raw=f"expected a known section ({known}), got {excerpt(key, 40)}")
+        self.robot: Robot = robot_from_root(self.root)
 
     def section(self, name: str) -> Node | None:
         """The section ``name`` as a Node, or None when the file has none."""
         return self.root.optional(name)
+
+    def sections(self) -> list[str]:
+        """The sections this file holds (besides ``robot``), in file order."""
+        return [k for k in self.root.value if k != "robot"]

@@ -415,6 +415,8 @@ def controllers_from_node(node, names=None) -> list[Controller]:
             run = [it.string(tuple(CONTROLLERS)) for it in rn.items()]
             if not run:
                 raise rn.error("a non-empty list of controller names")
+            if len(set(run)) != len(run):
+                raise rn.error("a list of distinct controller names")
         for kind, keys in SETTINGS.items():
             kn = node.optional(kind)
             if kn is None:
@@ -424,14 +426,14 @@ def controllers_from_node(node, names=None) -> list[Controller]:
             for key, unit in keys.items():
                 c = kn.optional(key)
                 if c is not None:
-                    if key in ("wn", "zeta", "glide_time"):
-                        vals[key] = c.number(unit=unit, positive=True)
+                    if key == "glide_time":
+                        vals[key] = c.number("duration")
+                    elif key in ("wn", "zeta"):
+                        vals[key] = c.number("gain", unit=unit, positive=True)
                     elif key == "model_error":
-                        vals[key] = c.number(unit="(relative error > -1)")
-                        if not vals[key] > -1:
-                            raise c.error("a relative error > -1")
+                        vals[key] = c.number("ratio", unit="(relative error)", lo=-0.99, hi=10.0)
                     else:
-                        vals[key] = c.number(unit=unit, nonneg=True)
+                        vals[key] = c.number("gain", unit=unit)
             if kind == "ic2":
                 for key, choices in (("law", IC2_LAWS), ("during", DURING), ("post", POST_MODES)):
                     c = kn.optional(key)

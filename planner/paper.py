@@ -30,10 +30,10 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from dynamics import percussion as pc  # noqa: E402
-from dynamics.errors import SolverError  # noqa: E402
+from dynamics.errors import ConfigError, SolverError  # noqa: E402
 from dynamics.multibody import Multibody  # noqa: E402
 from dynamics.robot import Robot  # noqa: E402
-from dynamics.schema import Node  # noqa: E402
+from dynamics.schema import RANGES, Node  # noqa: E402
 
 from .config import ProblemFile  # noqa: E402
 from .simulation import ForcePulse, Scenario, simulate_many  # noqa: E402
@@ -82,12 +82,10 @@ def _save(fig, path: Path) -> Path:
 
 
 # --------------------------------------------------------------------------- spec reading
-def _number_list(node: Node, unit: str, *, positive=False) -> tuple[float, ...]:
-    vals = node.number_list(unit=unit)
+def _number_list(node: Node, kind: str, *, positive=False) -> tuple[float, ...]:
+    vals = node.number_list(kind, positive=positive)
     if not vals:
-        raise node.error(f"a non-empty list of numbers in {unit}")
-    if positive and min(vals) <= 0:
-        raise node.error(f"a list of positive numbers in {unit}")
+        raise node.error(f"a non-empty list of numbers in {RANGES[kind].unit}")
     return vals
 
 
@@ -98,7 +96,8 @@ def _samples(fig: Node, default: int) -> int:
 def _figure_node(pf: ProblemFile, expected_id: str) -> Node:
     fig = pf.section("figure")
     if fig is None:
-        raise pf.root.error("a `figure:` section", "missing section", key="figure")
+        raise ConfigError(str(pf.path), "figure", "a figure section",
+                          raw="expected a figure section (id and its keys), got nothing (missing required section)")
     fig.mapping()
     fid = fig.child("id").string(FIGURE_IDS)
     if fid != expected_id:
@@ -151,7 +150,7 @@ def _point_values(node: Node, link, where_cop: float) -> list[tuple[float, bool]
         elif isinstance(v, str):
             raise sub.error("a distance in m from the link's joint, or cop (the link's CoP)")
         else:
-            x = sub.number(unit="m (or cop)", positive=True)
+            x = sub.number("body_offset", unit="m (or cop)", positive=True)
             if x > link.length + 1e-12:
                 raise sub.error(f"a point on the link, at most its length {link.length:g} m")
             out.append((x, abs(x - where_cop) < 1e-12))
@@ -164,7 +163,7 @@ def _impact_spec(pf: ProblemFile, expected_id: str) -> ImpactSpec:
     fig = _figure_node(pf, expected_id)
     robot = pf.robot
     qn = fig.child("q_deg")
-    q = qn.vector(robot.n, unit="deg")
+    q = qn.vector(robot.n, "angle")
     imp = fig.child("impact").mapping()
     link_node = imp.child("link")
     k = link_node.integer(lo=1, hi=robot.n)
@@ -175,7 +174,7 @@ def _impact_spec(pf: ProblemFile, expected_id: str) -> ImpactSpec:
         raise link_node.error("a link whose CM is on its axis (the paper's figures assume it)")
     points = _point_values(imp.child("point"), link, link.l_cop)
     an = imp.child("angle_deg")
-    angles = list(an.number_list(unit="deg")) if isinstance(an.value, list) else [an.number(unit="deg")]
+    angles = list(an.number_list("angle")) if isinstance(an.value, list) else [an.number("angle")]
     if not angles:
         raise an.error("a number in deg or a non-empty list of them")
     for a in angles:
@@ -183,9 +182,9 @@ def _impact_spec(pf: ProblemFile, expected_id: str) -> ImpactSpec:
             raise an.error("impact angles in (0, 180) deg, measured from the link axis")
     if len(points) > 1 and len(angles) > 1:
         raise an.error("a single angle when `point` is a list (one sweep per figure)")
-    force = imp.child("force").number(unit="N", positive=True)
-    start = imp.child("start").number(unit="s", nonneg=True)
-    duration = imp.child("duration").number(unit="s", positive=True)
+    force = imp.child("force").number("force", positive=True)
+    start = imp.child("start").number("time")
+    duration = imp.child("duration").number("duration")
     imp.done()
     cn = fig.child("controllers")
     ctrl = tuple(c.string(CONTROLLERS) for c in cn.items())
@@ -199,8 +198,8 @@ def _impact_spec(pf: ProblemFile, expected_id: str) -> ImpactSpec:
     rj = tuple(j.integer(lo=1, hi=robot.n) for j in rn.items())
     if not rj:
         raise rn.error(f"a non-empty list of joint numbers in 1..{robot.n}")
-    t_end = fig.child("t_end").number(unit="s", positive=True)
-    step = fig.child("step").number(unit="s", positive=True)
+    t_end = fig.child("t_end").number("time", positive=True)
+    step = fig.child("step").number("time", positive=True)
     if t_end < start + duration:
         raise fig.child("t_end").error(f"a time after the pulse ends ({start + duration:g} s)")
     if step > duration / 5:
@@ -218,14 +217,66 @@ def _impact_spec(pf: ProblemFile, expected_id: str) -> ImpactSpec:
                       t_end, step)
 
 
+# --------------------------------------------------------------------------- closed-form figure specs
+def _table1_spec(pf: ProblemFile) -> tuple[float, ...]:
+    """``figure:`` of Table 1: the printed CoP column, m."""
+    fig = _figure_node(pf, "table1")
+    printed = fig.child("printed_cop").vector(pf.robot.n, "body_offset")
+    fig.done()
+    return printed
+
+
+def _fig4_spec(pf: ProblemFile) -> tuple[tuple[float, ...], tuple[float, ...], int]:
+    """``figure:`` of Fig. 4: C_ID curves, impact angles (deg), samples."""
+    fig = _figure_node(pf, "fig4")
+    cids = _number_list(fig.child("c_id"), "ratio")
+    phis = _number_list(fig.child("phi_deg"), "angle")
+    ns = _samples(fig, 181)
+    fig.done()
+    return cids, phis, ns
+
+
+def _fig5_spec(pf: ProblemFile) -> tuple[float, int]:
+    """``figure:`` of Fig. 5: the Omega~ bound and the samples."""
+    fig = _figure_node(pf, "fig5")
+    w = fig.child("omega_bound").number("ratio", unit="(Omega~ bound)", positive=True, hi=1.0)
+    ns = _samples(fig, 361)
+    fig.done()
+    return w, ns
+
+
+def _fig6_spec(pf: ProblemFile) -> tuple[float, tuple[float, ...], float, int, int]:
+    """``figure:`` of Fig. 6: Omega~ bound, curve angles (deg), example angle (deg), link, samples."""
+    fig = _figure_node(pf, "fig6")
+    w = fig.child("omega_bound").number("ratio", unit="(Omega~ bound)", positive=True, hi=1.0)
+    phis = _number_list(fig.child("phi_deg"), "angle")
+    en = fig.child("example_phi_deg")
+    ex = en.number("angle", lo=0.0, hi=90.0)
+    k = fig.child("link").integer(lo=1, hi=pf.robot.n)
+    ns = _samples(fig, 401)
+    fig.done()
+    pmin = pc.phi_min(w)
+    if math.radians(ex) < pmin:
+        raise en.error(f"an angle of at least phi_min = {math.degrees(pmin):.4g} deg for Omega~ = {w:g}")
+    return w, phis, ex, k, ns
+
+
+def validate_figure(pf: ProblemFile) -> str:
+    """Validate the file's ``figure:`` section as its generator reads it, without generating; its id."""
+    fid = figure_id(pf)
+    spec = {"table1": _table1_spec, "fig4": _fig4_spec, "fig5": _fig5_spec, "fig6": _fig6_spec}
+    if fid in spec:
+        spec[fid](pf)
+    else:
+        _impact_spec(pf, fid)
+    return fid
+
+
 # --------------------------------------------------------------------------- Table 1
 def table1(pf: ProblemFile, out: Path) -> Artifact:
     """Table 1: the links' CoP distances (eq. 12) and C_MD (eq. 41) against the printed CoP column."""
-    fig = _figure_node(pf, "table1")
+    printed = _table1_spec(pf)
     robot = pf.robot
-    pn = fig.child("printed_cop")
-    printed = pn.vector(robot.n, unit="m")
-    fig.done()
     art = Artifact("table1", str(pf.path))
     rows = []
     for i, (link, p) in enumerate(zip(robot.links, printed), start=1):
@@ -252,11 +303,7 @@ def table1(pf: ProblemFile, out: Path) -> Artifact:
 # --------------------------------------------------------------------------- Figs. 4-6 (closed forms)
 def fig4(pf: ProblemFile, out: Path) -> Artifact:
     """Fig. 4: dOmega~/dphi against phi per C_ID (4a) and dOmega~/dC_ID against C_ID per phi (4b)."""
-    fig = _figure_node(pf, "fig4")
-    cids = _number_list(fig.child("c_id"), "-")
-    phis = _number_list(fig.child("phi_deg"), "deg")
-    ns = _samples(fig, 181)
-    fig.done()
+    cids, phis, ns = _fig4_spec(pf)
     art = Artifact("fig4", str(pf.path))
     phi_grid = np.linspace(0.0, 180.0, ns)
     cid_grid = np.linspace(0.0, 2.0, ns)
@@ -295,10 +342,7 @@ def fig4(pf: ProblemFile, out: Path) -> Artifact:
 
 def fig5(pf: ProblemFile, out: Path) -> Artifact:
     """Fig. 5: the admissible (phi, C_ID) region for Omega~ <= bound, corrected eq. (39)."""
-    fig = _figure_node(pf, "fig5")
-    w = fig.child("omega_bound").number(unit="-", positive=True, hi=1.0)
-    ns = _samples(fig, 361)
-    fig.done()
+    w, ns = _fig5_spec(pf)
     art = Artifact("fig5", str(pf.path))
     pmin = pc.phi_min(w)
     phi = np.linspace(pmin, math.pi - pmin, ns)
@@ -325,18 +369,8 @@ def fig5(pf: ProblemFile, out: Path) -> Artifact:
 
 def fig6(pf: ProblemFile, out: Path) -> Artifact:
     """Fig. 6: Omega~(C_ID) on constant-angle lines, and the Section 3.3 example points."""
-    fig = _figure_node(pf, "fig6")
-    w = fig.child("omega_bound").number(unit="-", positive=True, hi=1.0)
-    phis = _number_list(fig.child("phi_deg"), "deg")
-    en = fig.child("example_phi_deg")
-    ex = en.number(unit="deg", lo=0.0, hi=90.0)
-    ln = fig.child("link")
-    k = ln.integer(lo=1, hi=pf.robot.n)
-    ns = _samples(fig, 401)
-    fig.done()
+    w, phis, ex, k, ns = _fig6_spec(pf)
     pmin = pc.phi_min(w)
-    if math.radians(ex) < pmin:
-        raise en.error(f"an angle of at least phi_min = {math.degrees(pmin):.4g} deg for Omega~ = {w:g}")
     art = Artifact("fig6", str(pf.path))
     link = pf.robot.links[k - 1]
     cmd = pc.c_md(link.mass, link.inertia, link.rho)
@@ -718,7 +752,8 @@ def figure_id(pf: ProblemFile) -> str:
     """The ``figure.id`` of a problem file (validated)."""
     fig = pf.section("figure")
     if fig is None:
-        raise pf.root.error("a `figure:` section", "missing section", key="figure")
+        raise ConfigError(str(pf.path), "figure", "a figure section",
+                          raw="expected a figure section (id and its keys), got nothing (missing required section)")
     fig.mapping()
     return Node(fig.value.get("id"), fig.source, "figure.id").string(FIGURE_IDS)
 

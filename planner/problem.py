@@ -273,13 +273,13 @@ def _initial(node: Node | None, robot: Robot, source: str) -> InitialState:
     if node is None:
         raise _missing_section(source, "initial", "an initial section (at least q_deg)")
     node.mapping()
-    pos = node.child("base_position", [0.0, 0.0]).vector(2, unit="m")
-    th = math.radians(_opt_number(node, "base_angle_deg", 0.0, unit="deg"))
+    pos = node.child("base_position", [0.0, 0.0]).vector(2, "position")
+    th = math.radians(_opt_number(node, "base_angle_deg", 0.0, kind="angle"))
     qj_node = node.child("q_deg")
-    qj = [math.radians(x) for x in qj_node.number_list(unit="deg", length=n)]
-    vb = node.child("base_velocity", [0.0, 0.0]).vector(2, unit="m/s")
-    wb = math.radians(_opt_number(node, "base_rate_deg", 0.0, unit="deg/s"))
-    rates = node.child("rates_deg", [0.0] * n).number_list(unit="deg/s", length=n)
+    qj = [math.radians(x) for x in qj_node.number_list("angle", length=n)]
+    vb = node.child("base_velocity", [0.0, 0.0]).vector(2, "velocity")
+    wb = math.radians(_opt_number(node, "base_rate_deg", 0.0, kind="rate"))
+    rates = node.child("rates_deg", [0.0] * n).number_list("rate", length=n)
     node.done()
     for i, (x, link) in enumerate(zip(qj, robot.links)):
         if not link.q_min <= x <= link.q_max:
@@ -297,14 +297,14 @@ def _target(node: Node | None, source: str) -> Target:
     if node is None:
         raise _missing_section(source, "target", "a target section (point, normal, approach_speed)")
     node.mapping()
-    point = node.child("point").vector(2, unit="m")
+    point = node.child("point").vector(2, "position")
     nrm_node = node.child("normal")
-    nrm = nrm_node.vector(2, unit="- (a direction)")
+    nrm = nrm_node.vector(2, unit="(a direction)", lo=-1e6, hi=1e6)
     norm = math.hypot(*nrm)
     if norm < 1e-12:
         raise nrm_node.error("a non-zero direction vector")
-    vel = node.child("velocity", [0.0, 0.0]).vector(2, unit="m/s")
-    speed = node.child("approach_speed").number(unit="m/s", positive=True)
+    vel = node.child("velocity", [0.0, 0.0]).vector(2, "velocity")
+    speed = node.child("approach_speed").number("velocity", positive=True)
     node.done()
     return Target(point=point, normal=(nrm[0] / norm, nrm[1] / norm), velocity=vel, approach_speed=speed)
 
@@ -320,7 +320,7 @@ def _contact(node: Node | None, robot: Robot) -> Contact:
         return Contact(last.length, last.length)
     if isinstance(seg.value, str):
         raise seg.error('"tip" or [s_min, s_max] in m')
-    lo, hi = seg.vector(2, unit="m")
+    lo, hi = seg.vector(2, "body_offset")
     if not (0.0 <= lo <= hi <= last.length):
         raise seg.error(f"[s_min, s_max] in m with 0 <= s_min <= s_max <= the last link's length {last.length:g}")
     return Contact(lo, hi)
@@ -335,28 +335,28 @@ def _impact(node: Node | None, source: str) -> Impact:
     dur = node.optional("duration")
     shape = node.child("shape", "half_sine").string(tuple(PULSE_SHAPES))
     node.done()
-    duration = dur.number(unit="s", positive=True) if dur is not None else math.nan
+    duration = dur.number("duration") if dur is not None else math.nan
     if imp is not None and force is not None:
         raise force.error("either impulse or force (with duration), not both")
     if imp is not None:
-        return Impact(imp.number(unit="N s", positive=True), duration, shape)
+        return Impact(imp.number("impulse", positive=True), duration, shape)
     if force is None:
         raise node.error("impulse (N s) or force (N) with duration (s)", key=f"{node.key}.impulse")
-    f = force.number(unit="N", positive=True)
+    f = force.number("force", positive=True)
     if dur is None:
         raise node.error("duration (s) together with force", key=f"{node.key}.duration")
     return Impact(f * duration, duration, shape)
 
 
 _GUIDELINE_DEFAULTS = {
-    # name: (tolerance key, unit, default tolerance, default hard)
-    "normal_links": ("tolerance_deg", "deg", 0.01, True),
-    "normal_impact": ("tolerance_deg", "deg", 0.01, True),
-    "cop": ("tolerance", "m", 1e-4, False),
-    "joint_at_cop": ("tolerance", "m", 1e-3, False),
-    "omega_bound": ("tolerance", "-", 0.0, True),
-    "base_jump": ("tolerance", "m/s", 0.0, True),
-    "base_rate_jump": ("tolerance", "rad/s", 0.0, True),
+    # name: (tolerance key, kind of quantity (schema.RANGES), default tolerance, default hard)
+    "normal_links": ("tolerance_deg", "angle", 0.01, True),
+    "normal_impact": ("tolerance_deg", "angle", 0.01, True),
+    "cop": ("tolerance", "body_offset", 1e-4, False),
+    "joint_at_cop": ("tolerance", "body_offset", 1e-3, False),
+    "omega_bound": ("tolerance", "ratio", 0.0, True),
+    "base_jump": ("tolerance", "velocity", 0.0, True),
+    "base_rate_jump": ("tolerance", "rate_rad", 0.0, True),
 }
 
 
@@ -372,24 +372,22 @@ def _guidelines(node: Node | None, robot: Robot) -> dict[str, Guideline]:
         if g.value is True:  # "normal_links: true" takes every default
             g = Node({}, g.source, g.key, g.base_dir)
         g.mapping()
-        tol = _opt_number(g, tkey, tdef, unit=unit, nonneg=True)
+        tol = _opt_number(g, tkey, tdef, kind=unit, nonneg=True)
         if tkey == "tolerance_deg":
             if tol >= 90.0:
                 raise g.child(tkey).error("a tolerance below 90 deg")
             # Angle residuals are cosines of angles that should be 90 deg: |cos(90 +- d)| = sin d.
             tol = math.sin(math.radians(tol))
         hard = _opt_bool(g, "hard", hdef)
-        weight = _opt_number(g, "weight", 1.0e3, unit="-", positive=True)
+        weight = _opt_number(g, "weight", 1.0e3, kind="weight", positive=True)
         bound: tuple[float, ...] = ()
         if name in BOUND_GUIDELINES:
             b = g.child("bound")
-            units = {"omega_bound": "- (Omega~)", "base_jump": "m/s", "base_rate_jump": "rad/s"}[name]
+            kind = {"omega_bound": "ratio", "base_jump": "velocity", "base_rate_jump": "rate_rad"}[name]
             if name == "omega_bound" and isinstance(b.value, list):
-                bound = b.number_list(unit=units, length=robot.n)
-                if min(bound) < 0:
-                    raise b.error(f"{robot.n} non-negative numbers")
+                bound = b.number_list(kind, length=robot.n, nonneg=True)
             else:
-                bound = (b.number(unit=units, nonneg=True),) * (robot.n if name == "omega_bound" else 1)
+                bound = (b.number(kind, nonneg=True),) * (robot.n if name == "omega_bound" else 1)
         g.done()
         out[name] = Guideline(name=name, tolerance=tol, hard=hard, weight=weight, bound=bound)
     node.done()
@@ -410,7 +408,7 @@ def _impact_mode(node: Node | None, robot: Robot, impact: Impact) -> ImpactMode:
         mode: str | tuple[str, ...] = modes
     else:
         mode = m.string(IMPACT_MODES)
-    limit = tl.number(unit="N m", positive=True) if tl is not None else math.inf
+    limit = tl.number("torque", positive=True) if tl is not None else math.inf
     if tl is not None and mode != "ic2":
         raise tl.error("no torque_limit unless mode is ic2 (it limits the IC2 torque impulses)")
     if math.isfinite(limit) and not math.isfinite(impact.duration):
@@ -435,23 +433,22 @@ def _limits(node: Node | None, robot: Robot) -> Limits:
             if len(rows) != robot.n:
                 raise jl.error(f"a list of {robot.n} [min, max] pairs in deg")
             for i, row in enumerate(rows):
-                lo, hi = row.vector(2, unit="deg")
+                lo, hi = row.vector(2, "angle")
                 if not lo < hi:
                     raise row.error("[min, max] in deg with min < max")
                 q_min[i], q_max[i] = math.radians(lo), math.radians(hi)
         rl = node.optional("rate_limits_deg")
         if rl is not None:
-            vals = rl.number_list(unit="deg/s", length=robot.n)
-            if min(vals) <= 0:
-                raise rl.error(f"{robot.n} positive numbers in deg/s")
+            vals = rl.number_list("rate", length=robot.n, positive=True)
             rate = [math.radians(x) for x in vals]
         tq = node.optional("torque_limits")
         if tq is not None:
-            vals = tq.number_list(unit="N m", length=robot.n)
-            if min(vals) <= 0:
-                raise tq.error(f"{robot.n} positive numbers in N m")
+            vals = tq.number_list("torque", length=robot.n, positive=True)
             torque = list(vals)
-        wheel = _opt_number(node, "wheel_torque_limit", wheel, unit="N m", positive=True)
+        if robot.base.actuation != "reaction_wheel":
+            node.reject("wheel_torque_limit", f"unless the base has a reaction wheel (its actuation is "
+                                              f"{robot.base.actuation})")
+        wheel = _opt_number(node, "wheel_torque_limit", wheel, kind="torque", positive=True)
         node.done()
     return Limits(tuple(q_min), tuple(q_max), tuple(rate), tuple(torque), wheel)
 
@@ -469,7 +466,7 @@ def _base(node: Node | None, robot: Robot) -> tuple[Robot, BasePlacement]:
         rows = list(box_node.items()) if isinstance(box_node.value, list) else []
         if len(rows) != 2:
             raise box_node.error("[[x_lo, x_hi], [y_lo, y_hi]] in m")
-        box = tuple(r.vector(2, unit="m") for r in rows)
+        box = tuple(r.vector(2, "position") for r in rows)
         for r, (lo, hi) in zip(rows, box):
             if not lo <= hi:
                 raise r.error("[lo, hi] in m with lo <= hi")
@@ -493,12 +490,12 @@ def _horizon(node: Node | None) -> Horizon:
     if t is not None:
         if t_lo is not None or t_hi is not None:
             raise t.error("either time (fixed) or t_min and t_max (free final time), not both")
-        T = t.number(unit="s", positive=True)
+        T = t.number("time", positive=True)
         return Horizon(T, T, intervals)
     if t_lo is None or t_hi is None:
         raise node.error("time (s), or both t_min and t_max (s)", key=f"{node.key}.time")
-    lo = t_lo.number(unit="s", positive=True)
-    hi = t_hi.number(unit="s", positive=True)
+    lo = t_lo.number("time", positive=True)
+    hi = t_hi.number("time", positive=True)
     if not lo <= hi:
         raise t_hi.error(f"t_max >= t_min = {lo:g} s")
     return Horizon(lo, hi, intervals)
@@ -509,10 +506,8 @@ def _objective(node: Node | None, robot: Robot) -> Objective:
         return Objective(omega_weights=(1.0,) * robot.n)
     node.mapping()
     w = node.child("omega_weights", [1.0] * robot.n)
-    weights = w.number_list(unit="-", length=robot.n)
-    if min(weights) < 0:
-        raise w.error(f"{robot.n} non-negative weights")
-    kw = {k: _opt_number(node, k, getattr(Objective, k), unit="-", nonneg=True)
+    weights = w.number_list("weight", length=robot.n)
+    kw = {k: _opt_number(node, k, getattr(Objective, k), kind="weight")
           for k in ("base_jump_weight", "effort", "time", "smooth", "pose")}
     node.done()
     return Objective(omega_weights=weights, **kw)
@@ -524,9 +519,9 @@ def _solver(node: Node | None) -> SolverOptions:
     node.mapping()
     d = SolverOptions()
     max_iter = node.child("max_iter", d.max_iter).integer(lo=1, hi=100000)
-    tol = _opt_number(node, "tol", d.tol, unit="-", positive=True)
+    tol = _opt_number(node, "tol", d.tol, kind="tolerance", positive=True)
     starts_node = node.optional("base_starts_deg")
-    starts = starts_node.number_list(unit="deg") if starts_node is not None else d.base_starts_deg
+    starts = starts_node.number_list("angle") if starts_node is not None else d.base_starts_deg
     if not starts:
         raise starts_node.error("a non-empty list of base attitude offsets in deg")  # type: ignore[union-attr]
     comp = _opt_bool(node, "compile", d.compile)

@@ -38,6 +38,7 @@ from dynamics.impulse import contact_wrench
 from dynamics.kinematics import body_angles, rot
 from dynamics.multibody import Multibody
 from dynamics.robot import Robot
+from dynamics.schema import Literal
 
 from .controllers import (Controller, LoopContext, as_controller, controller_torque, estimate_robot,
                           torque_limits)
@@ -933,16 +934,20 @@ def scenario_from_node(node, robot: Robot) -> Scenario:
     src = node.source
     n = robot.n
     qn = node.optional("q_deg")
-    q_joints = [math.radians(x) for x in qn.number_list(unit="deg", length=n)] if qn else [0.0] * n
+    q_joints = [math.radians(x) for x in qn.number_list("angle", length=n)] if qn else [0.0] * n
+    for i, (x, lk) in enumerate(zip(q_joints, robot.links)):
+        if not lk.q_min - 1e-12 <= x <= lk.q_max + 1e-12:
+            raise ConfigError(src, f"{qn.key}[{i}]", f"an angle within joint {i + 1}'s limits "
+                              f"[{math.degrees(lk.q_min):g}, {math.degrees(lk.q_max):g}] deg", math.degrees(x))
     bp = node.optional("base_position")
-    base_pos = bp.vector(2, unit="m") if bp else (0.0, 0.0)
+    base_pos = bp.vector(2, "position") if bp else (0.0, 0.0)
     ba = node.optional("base_angle_deg")
-    base_ang = math.radians(ba.number(unit="deg")) if ba else 0.0
+    base_ang = math.radians(ba.number("angle")) if ba else 0.0
     vn = node.optional("v0")
-    v0 = vn.number_list(unit="m/s, rad/s", length=robot.nv) if vn else (0.0,) * robot.nv
-    t_end = node.child("t_end").number(unit="s", positive=True)
+    v0 = vn.number_list("rate_rad", unit="m/s, rad/s", length=robot.nv) if vn else (0.0,) * robot.nv
+    t_end = node.child("t_end").number("time", positive=True)
     dtn = node.optional("dt_out")
-    dt_out = dtn.number(unit="s", positive=True) if dtn else 1e-3
+    dt_out = dtn.number("time", positive=True) if dtn else 1e-3
     imp = node.child("impact").mapping()
     kind = imp.child("type", "pulse").string(("pulse", "contact"))
     link = imp.child("link", n).integer(lo=1, hi=n)
@@ -955,26 +960,37 @@ def scenario_from_node(node, robot: Robot) -> Scenario:
             raise off.error("no offset with point: cop (the CoP fixes the lateral position)")
         s, offset = hit.l_cop * math.cos(hit.cm_angle), hit.l_cop * math.sin(hit.cm_angle)
     else:
-        s = pnode.number(unit="m (or cop)")
-        offset = off.number(unit="m") if off else 0.0
+        if isinstance(pnode.value, str) and not isinstance(pnode.value, Literal):
+            raise pnode.error(f"a distance in m along link {link} from its joint, or cop")
+        s = pnode.number("body_offset", unit="m (or cop)")
+        if not 0.0 <= s <= hit.length:
+            raise pnode.error(f"a distance along link {link} in [0, {hit.length:g}] m, or cop")
+        offset = off.number("body_offset") if off else 0.0
+    pulse_keys = ("direction", "angle_deg", "force", "duration", "start", "shape", "frame")
     if kind == "pulse":
+        node.reject("target", "for impact type pulse (a prescribed force; the target is for type contact)")
         dn = imp.optional("direction")
-        direction = dn.vector(2, unit="(any length)") if dn else None
+        direction = dn.vector(2, unit="(any length)", lo=-1e6, hi=1e6) if dn else None
         if direction is not None and math.hypot(*direction) == 0:
             raise dn.error("a non-zero 2-vector")
         an = imp.optional("angle_deg")
         # The file's angle is from the joint-CM line (as in analyze); ForcePulse takes it from the axis.
-        angle = (math.radians(an.number(unit="deg")) if an else math.pi / 2) + hit.cm_angle
+        angle = (math.radians(an.number("angle")) if an else math.pi / 2) + hit.cm_angle
+        dur_node = imp.child("duration")
         impact = ForcePulse(link=link, s=s, offset=offset,
-                            magnitude=imp.child("force").number(unit="N", nonneg=True),
-                            duration=imp.child("duration").number(unit="s", positive=True),
-                            t0=imp.child("start", 0.0).number(unit="s", nonneg=True),
+                            magnitude=imp.child("force").number("force", nonneg=True),
+                            duration=dur_node.number("duration"),
+                            t0=imp.child("start", 0.0).number("time"),
                             angle=angle, direction=direction,
                             shape=imp.child("shape", "rect").string(SHAPES),
                             frame=imp.child("frame", "space").string(FRAMES))
         imp.done()
+        if impact.t1 > t_end + 1e-12:
+            raise dur_node.error(f"a pulse that ends by t_end = {t_end:g} s (start {impact.t0:g} s + duration)")
         contact = {}
     else:
+        for key in pulse_keys:
+            imp.reject(key, "for impact type contact (the contact law sets the force; see simulation.target)")
         imp.done()
         tn = node.child("target").mapping()
         rate = tn.optional("rate_deg")
@@ -982,31 +998,44 @@ def scenario_from_node(node, robot: Robot) -> Scenario:
         vel = tn.optional("velocity")
         dep = tn.optional("depth")
         impact = ContactTarget(
-            mass=tn.child("mass").number(unit="kg", positive=True),
-            inertia=tn.child("inertia").number(unit="kg m^2", positive=True),
-            position=tn.child("position").vector(2, unit="m"),
-            angle=math.radians(an.number(unit="deg")) if an else 0.0,
-            velocity=vel.vector(2, unit="m/s") if vel else (0.0, 0.0),
-            rate=math.radians(rate.number(unit="deg/s")) if rate else 0.0,
-            depth=dep.number(unit="m", nonneg=True) if dep else 0.0,
+            mass=tn.child("mass").number("mass"),
+            inertia=tn.child("inertia").number("inertia"),
+            position=tn.child("position").vector(2, "position"),
+            angle=math.radians(an.number("angle")) if an else 0.0,
+            velocity=vel.vector(2, "velocity") if vel else (0.0, 0.0),
+            rate=math.radians(rate.number("rate")) if rate else 0.0,
+            depth=dep.number("body_offset", nonneg=True) if dep else 0.0,
             law=tn.child("law", "hunt_crossley").string(CONTACT_LAWS),
-            stiffness=tn.child("stiffness", 1e6).number(unit="N/m or N/m^e", positive=True),
-            damping=tn.child("damping", 0.2).number(unit="N s/m or s/m", nonneg=True),
-            exponent=tn.child("exponent", 1.5).number(unit="-", positive=True))
+            stiffness=tn.child("stiffness", 1e6).number("gain", unit="N/m or N/m^e", positive=True),
+            damping=tn.child("damping", 0.2).number("gain", unit="N s/m or s/m"),
+            exponent=tn.child("exponent", 1.5).number("ratio", positive=True, hi=10.0))
         tn.done()
         contact = dict(contact_link=link, contact_s=s, contact_offset=offset)
     fn = node.optional("friction")
     friction = Friction(source=src)
     if fn is not None:
         fn.mapping()
-        kw = {"model": fn.child("model", "smooth").string(FRICTION_MODELS)}
-        units = {"coulomb": "N m", "viscous": "N m s/rad", "eps": "rad/s", "stiction": "N m", "stribeck": "rad/s",
-                 "sigma0": "N m/rad", "sigma1": "N m s/rad", "compensation": "-"}
-        for key, unit in units.items():
+        model = fn.child("model", "smooth").string(FRICTION_MODELS)
+        kw = {"model": model}
+        keys = {  # key: (kind, unit, must be positive)
+            "coulomb": ("torque", "N m", False), "viscous": ("gain", "N m s/rad", False),
+            "eps": ("rate_rad", "rad/s", True), "stiction": ("torque", "N m", False),
+            "stribeck": ("rate_rad", "rad/s", True), "sigma0": ("gain", "N m/rad", True),
+            "sigma1": ("gain", "N m s/rad", True), "compensation": ("ratio", "-", False)}
+        applies = {"none": (), "smooth": ("coulomb", "viscous", "eps", "compensation"),
+                   "lugre": ("coulomb", "viscous", "stiction", "stribeck", "sigma0", "sigma1", "compensation")}
+        for key, (kind, unit, pos) in keys.items():
+            if key not in applies[model]:
+                fn.reject(key, f"for friction model {model} (it uses {', '.join(applies[model]) or 'no parameters'})")
+                continue
             c = fn.optional(key)
             if c is not None:
-                kw[key] = c.number(unit=unit, positive=key in ("eps", "stribeck", "sigma0", "sigma1"), nonneg=True)
+                kw[key] = c.number(kind, unit=unit, positive=pos, nonneg=True,
+                                   hi=10.0 if key == "compensation" else None)
         fn.done()
+        if model == "lugre" and kw.get("stiction", 0.0) < kw.get("coulomb", 0.0):
+            key = fn.child("stiction", 0.0)
+            raise key.error(f"a static level >= coulomb ({kw['coulomb']:g} N m) in N m")
         friction = Friction(source=src, **kw)
     sat = node.optional("saturate")
     integ = node.optional("integrator")
@@ -1016,8 +1045,8 @@ def scenario_from_node(node, robot: Robot) -> Scenario:
                   saturate=sat.boolean() if sat else True, dt_out=dt_out,
                   integrator=integ.string(INTEGRATORS) if integ else "auto",
                   method=meth.string(("RK45", "DOP853", "LSODA", "Radau", "BDF")) if meth else "DOP853",
-                  rtol=rt.number(unit="-", positive=True) if rt else 1e-9,
-                  atol=at.number(unit="-", positive=True) if at else 1e-10, source=src, **contact)
+                  rtol=rt.number("tolerance", positive=True) if rt else 1e-9,
+                  atol=at.number("tolerance", positive=True) if at else 1e-10, source=src, **contact)
     node.done()
     validate(robot, sc)
     return sc

@@ -44,17 +44,70 @@ def test_bad_problem_file(tmp_path, case_id, edit, key, expected, got):
 def test_missing_file(tmp_path, loader):
     path = tmp_path / "nowhere.yaml"
     with pytest.raises(ConfigError, match=message_pattern(path, "<file>", "a readable YAML file",
-                                                          "No such file or directory")):
+                                                          "no such file")):
         LOADERS[loader](path)
 
 
-def test_robot_reference_to_missing_file(tmp_path):
-    """A problem file whose robot: names another file: the error names the referenced file."""
+#: A problem file whose ``robot:`` names another file: (id, robot value, files to write, expected, got).
+#: Every error names the problem file and its robot: key (the file that names the wrong path).
+CHAIN_CASES = [
+    ("missing-file", "robots/absent.yaml", {}, "the path of a robot file relative to this file",
+     r"'robots/absent.yaml' \(no such file: .*absent.yaml\)"),
+    ("dot", ".", {}, "the path of a robot file relative to this file", r"'\.' \(a directory\)"),
+    ("empty", "", {}, r"the path of a robot file relative to this file \(or an inline robot mapping\)", "''"),
+    ("blank", "   ", {}, r"the path of a robot file relative to this file \(or an inline robot mapping\)",
+     "'   '"),
+    ("itself", "problem.yaml", {}, "the path of a robot file relative to this file",
+     r"'problem.yaml' \(a cycle: it leads back to this file itself\)"),
+    ("not-a-robot-file", "notes.yaml", {"notes.yaml": "- just\n- a list\n"},
+     r"the path of a robot file \(a YAML mapping with a robot: key\)",
+     r"'notes.yaml' \(content of type list, not a mapping\)"),
+    ("plain-text", "passwd", {"passwd": "".join(f"user{i}:x:{i}:{i}:User {i}:/home/u{i}:/bin/sh\n"
+                                                 for i in range(500))},
+     r"the path of a robot file \(a YAML mapping with a robot: key\)", r"'passwd' \(content of type str"),
+    ("no-robot-key", "other.yaml", {"other.yaml": "impact: {q_deg: [0, 0]}\n"},
+     r"the path of a robot file \(a YAML mapping with a robot: key\)", r"'other.yaml' \(a mapping without"),
+    ("binary", "robot.bin", {"robot.bin": b"\x89PNG\r\n\x1a\n\x00\xff\xfe"}, "a readable robot file",
+     r"'robot.bin' \(.*robot.bin: <file>: expected UTF-8 text, got byte 0x89"),
+    ("number", 3, {}, r"a robot mapping, or the path of a robot file relative to this file", "3"),
+]
+
+
+@pytest.mark.parametrize("case_id, ref, files, expected, got", CHAIN_CASES, ids=[c[0] for c in CHAIN_CASES])
+def test_robot_reference_errors_name_the_problem_file(tmp_path, case_id, ref, files, expected, got):
+    for name, content in files.items():
+        (tmp_path / name).write_bytes(content if isinstance(content, bytes) else content.encode())
     problem = tmp_path / "problem.yaml"
-    problem.write_text("robot: robots/absent.yaml\n")
-    with pytest.raises(ConfigError, match=message_pattern(tmp_path / "robots" / "absent.yaml", "<file>",
-                                                          "a readable YAML file", "No such file")):
+    problem.write_text(yaml.safe_dump({"robot": ref}))
+    with pytest.raises(ConfigError, match=message_pattern(problem, "robot", expected, got)) as info:
         ProblemFile(problem)
+    assert len(str(info.value)) < 400                   # a short excerpt, never the whole file
+    with pytest.raises(ConfigError, match=message_pattern(problem, "robot", expected, got)):
+        load_robot(problem)
+
+
+def test_robot_reference_chain_is_followed(tmp_path):
+    """problem -> middle -> Table 1: each path relative to the file that names it."""
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "sub" / "middle.yaml").write_text(f"robot: {TABLE1}\n")
+    problem = tmp_path / "problem.yaml"
+    problem.write_text("robot: sub/middle.yaml\n")
+    assert ProblemFile(problem).robot.links == load_robot(TABLE1).links
+
+
+def test_robot_reference_cycle_names_the_file_that_closes_it(tmp_path):
+    (tmp_path / "a.yaml").write_text("robot: b.yaml\n")
+    (tmp_path / "b.yaml").write_text("robot: ./a.yaml\n")
+    with pytest.raises(ConfigError, match=message_pattern(tmp_path / "b.yaml", "robot", "the path of a robot file",
+                                                          r"'./a.yaml' \(a cycle: it leads back to .*a.yaml\)")):
+        ProblemFile(tmp_path / "a.yaml")
+
+
+def test_robot_reference_chain_is_bounded(tmp_path):
+    for i in range(12):
+        (tmp_path / f"r{i}.yaml").write_text(f"robot: r{i + 1}.yaml\n")
+    with pytest.raises(ConfigError, match=r"robot: expected .*, got 'r8.yaml' \(more than 8 files"):
+        load_robot(tmp_path / "r0.yaml")
 
 
 # ---------------------------------------------------------------- good files

@@ -123,49 +123,49 @@ def other_robot_problem(tmp_path):
 
 
 BAD = [
-    (dict(change={"simulation.impact.duration": -0.1}), "simulation.impact.duration: expected a positive number in s"),
+    (dict(change={"simulation.impact.duration": -0.1}), "simulation.impact.duration: expected a number in \\[1e-06, 10000\\] s, got -0.1"),
     (dict(change={"simulation.impact.point": 1.5}),
      "simulation.impact.point: expected a distance along link 2 in \\[0, 1\\] m"),
     (dict(change={"simulation.impact.link": 3}), "simulation.impact.link: expected an integer <= 2"),
     (dict(change={"simulation.impact.shape": "square"}), "simulation.impact.shape: expected one of rect, half_sine"),
     (dict(change={"simulation.impact.start": 0.75}), "simulation.impact.duration: expected a pulse that ends by t_end"),
     (dict(change={"simulation.q_deg": [10]}), "simulation.q_deg: expected a list of 2 finite numbers in deg"),
-    (dict(change={"simulation.t_end": "long"}), "simulation.t_end: expected .*number in s.*'long'"),
+    (dict(change={"simulation.t_end": "long"}), "simulation.t_end: expected a number in .* s, got 'long'"),
     (dict(change={"simulation.speed": 3}), "simulation.speed: .*unknown key 'speed'"),
     (dict(drop=["simulation.t_end"]), "simulation.t_end: .*missing required key"),
     (dict(change={"controllers.run": ["free", "ic3"]}), "controllers.run\\[1\\]: expected one of free, locked"),
     (dict(change={"controllers.ic2.law": "magic"}), "controllers.ic2.law: expected one of cop, eq51, reference"),
-    (dict(change={"controllers.ctc.wn": -2}), "controllers.ctc.wn: expected a positive number"),
+    (dict(change={"controllers.ctc.wn": -2}), "controllers.ctc.wn: expected a number in \\(0, 1e\\+12\\] rad/s, got -2"),
     (dict(change={"simulation.friction": {"model": "smooth", "coulomb": -1}}), "simulation.friction.coulomb"),
-    (dict(change={"simulation.impact.type": "contact"}), "simulation.impact.angle_deg: .*unknown key"),
+    (dict(change={"simulation.impact.type": "contact"}), "simulation.impact.angle_deg: expected no angle_deg key for impact type contact"),
     (dict(change={"simulation.impact": {"type": "contact", "point": 1.0}}),
      "simulation.target: .*missing required key"),
     (dict(change={"simulation.impact.point": "cop", "simulation.impact.offset": 0.01}),
      "simulation.impact.offset: expected no offset with point: cop"),
     (dict(change={"simulation.impact.direction": [0, 0]}), "simulation.impact.direction: expected a non-zero 2-vector"),
     (dict(change={"simulation.impact.type": "wave"}), "simulation.impact.type: expected one of pulse, contact"),
-    (dict(change={"simulation.impact.force": -1}), "simulation.impact.force: expected a non-negative number in N"),
+    (dict(change={"simulation.impact.force": -1}), "simulation.impact.force: expected a number in \\[0, 1e\\+07\\] N, got -1"),
     (dict(change={"simulation.impact.frame": "body"}), "simulation.impact.frame: expected one of space, link"),
-    (dict(change={"simulation.impact.start": -0.1}), "simulation.impact.start: expected a non-negative number in s"),
+    (dict(change={"simulation.impact.start": -0.1}), "simulation.impact.start: expected a number in \\[0, 1e\\+06\\] s, got -0.1"),
     (dict(change={"simulation.impact.link": 0}), "simulation.impact.link: expected an integer >= 1"),
     (dict(change={"simulation.v0": [0.0] * 4}), "simulation.v0: expected a list of 5 finite numbers"),
     (dict(change={"simulation.base_position": [0.0]}), "simulation.base_position: expected a list of 2 finite numbers"),
-    (dict(change={"simulation.dt_out": 0}), "simulation.dt_out: expected a positive number in s"),
+    (dict(change={"simulation.dt_out": 0}), "simulation.dt_out: expected a number in \\(0, .*\\] s, got 0"),
     (dict(change={"simulation.integrator": "euler"}), "simulation.integrator: expected one of auto, cvodes, scipy"),
     (dict(change={"simulation.method": "RK4"}), "simulation.method: expected one of RK45, DOP853"),
-    (dict(change={"simulation.rtol": 0}), "simulation.rtol: expected a positive number"),
+    (dict(change={"simulation.rtol": 0}), "simulation.rtol: expected a number in \\(0, 1\\], got 0"),
     (dict(change={"simulation.saturate": "yes"}), "simulation.saturate: expected true or false"),
     (dict(change={"simulation.friction": {"model": "smooth", "eps": 0}}),
-     "simulation.friction.eps: expected a positive number in rad/s"),
+     "simulation.friction.eps: expected a number in \\(0, 100\\] rad/s, got 0"),
     (dict(change={"simulation.impact": {"type": "contact", "point": 1.0},
                   "simulation.target": {"mass": 0, "inertia": 5, "position": [1.5, -0.28]}}),
-     "simulation.target.mass: expected a positive number in kg"),
+     "simulation.target.mass: expected a number in \\[0.001, 1e\\+07\\] kg, got 0"),
     (dict(change={"simulation.impact": {"type": "contact", "point": 1.0},
                   "simulation.target": {"mass": 50, "inertia": 5, "position": [1.5, -0.28], "law": "elastic"}}),
      "simulation.target.law: expected one of hunt_crossley, spring_damper"),
     (dict(change={"simulation.impact": {"type": "contact", "point": 1.0},
                   "simulation.target": {"mass": 50, "inertia": 5, "position": [1.5, -0.28], "depth": -0.1}}),
-     "simulation.target.depth: expected a non-negative number in m"),
+     "simulation.target.depth: expected a number in \\[0, 100\\] m, got -0.1"),
 
 ]
 
@@ -189,15 +189,17 @@ def test_missing_simulation_section(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("make,match", [
-    (lambda d: d / "missing.json", "missing.json: <file>: cannot read file"),
-    (lambda d: (d / "bad.json").write_text("{not json") and d / "bad.json", "bad.json: <file>: invalid JSON"),
+    (lambda d: d / "missing.json", "missing.json: <file>: expected a readable plan result .*, got no such file"),
+    (lambda d: (d / "bad.json").write_text("{not json") and d / "bad.json", "bad.json: <file>: expected valid JSON, got a JSON syntax error at line 1"),
     (lambda d: plan_json(d, [0.0, 0.0, 0.0, 1.0]), "stage1.pose.q_rad: expected 5 coordinates"),
     (lambda d: (d / "nopose.json").write_text(json.dumps({"status": 0, "stage1": {"contact": {"s_m": 0.7}}}))
      and d / "nopose.json",
      r"stage1.pose.q_rad: expected the plan's impact pose and contact point, got nothing \(missing stage1.pose.q_rad"),
     (lambda d: plan_json(d, [0.0, 0.0, 0.0, -1.0, 1.0], problem=other_robot_problem(d)),
      "problem: expected a plan for robot 'table1_planar'"),
-    (lambda d: plan_json(d, [0.0, 0.0, 0.0, -1.0, 1.0], s=1.4), "simulation.impact.point"),
+    # A bad value in the plan result is blamed on the result file, not on the simulation file.
+    (lambda d: plan_json(d, [0.0, 0.0, 0.0, -1.0, 1.0], s=1.4),
+     r"result.json: stage1.contact.s_m: expected a number in \[0, 1\] m, got 1.4"),
     # The plan records its robot's fingerprint: caught even when its problem file is gone.
     (lambda d: plan_json(d, [0.0, 0.0, 0.0, -1.0, 1.0], problem=d / "gone.yaml",
                          robot={"name": "table1_planar", "fingerprint": "0123456789abcdef"}),
@@ -227,9 +229,9 @@ def test_console_script_exit_code():
 @pytest.mark.parametrize("kind,match", [
     ("other_robot", "problem: expected a plan for robot 'table1_planar'"),
     ("short_q", "stage1.pose.q_rad: expected 5 coordinates"),
-    ("bad_stage2", "stage2.q: expected 5 x N arrays"),
+    ("bad_stage2", "stage2.q: expected 5 lists of equal length"),
     ("no_stage1", "stage1: expected a preimpact plan result"),
-    ("s_string", "stage1.contact.s_m: expected a contact distance in m"),
+    ("s_string", "result.json: stage1.contact.s_m: expected a number in \\[0, 1\\] m, got 'tip'"),
 ])
 def test_apply_plan_api_errors(tmp_path, kind, match):
     from dynamics import ConfigError
