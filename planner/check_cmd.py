@@ -39,7 +39,7 @@ def check(pf: ProblemFile) -> list[str]:
     if "simulation" in held:
         from .simulation import scenario_from_node  # noqa: PLC0415
 
-        scenario_from_node(pf.section("simulation"), pf.robot)
+        scenario_from_node(pf.root.child("simulation"), pf.robot)  # a null section is not a mapping
         done.append("simulation")
     if "controllers" in held:
         from .controllers import controllers_from_node  # noqa: PLC0415

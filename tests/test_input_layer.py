@@ -349,6 +349,19 @@ def test_bad_value_is_one_line(files, capsys, case_id, name, old, new, command, 
     assert_one_line_error(code, out, err, pattern)
 
 
+@pytest.mark.parametrize("section, pattern", [
+    ("simulation", r"s.yaml: simulation: expected a mapping, got None"),
+    ("initial", r"s.yaml: target: expected a target section \(point, normal, approach_speed\), got nothing"),
+    ("figure", r"s.yaml: figure: expected a figure section \(id and its keys\), got nothing"),
+    ("impact", r"s.yaml: impact: expected an impact section .*, got nothing"),
+])
+def test_empty_section_in_check(files, capsys, section, pattern):
+    path = files / "s.yaml"
+    path.write_text(f"robot: table1_planar.yaml\n{section}:\n")
+    code, out, err = run(["check", path], capsys)
+    assert_one_line_error(code, out, err, pattern)
+
+
 # --------------------------------------------------------------------- command-line values
 OPTION_CASES = [
     (["--impulse", "1e300"], r"<command line>: --impulse: expected a number in \(0, 1e\+06\] N s, got 1e\+300"),
