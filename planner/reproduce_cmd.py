@@ -12,7 +12,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from dynamics.errors import ConfigError
+from dynamics.errors import ConfigError, excerpt
 
 from .config import ProblemFile
 
@@ -43,7 +43,9 @@ def _problem_files(directory: Path) -> dict[str, ProblemFile]:
     from .paper import figure_id
 
     if not directory.is_dir():
-        raise ConfigError(str(directory), "--problems", "a directory of figure problem files", raw="no such directory")
+        raise ConfigError("<command line>", "--problems", "a directory of figure problem files",
+                          raw=f"expected a directory of figure problem files, got {excerpt(str(directory))} "
+                              "(no such directory)")
     found: dict[str, ProblemFile] = {}
     for path in sorted(directory.glob("*.yaml")):
         pf = ProblemFile(path)

@@ -245,7 +245,8 @@ def test_bad_figure_rules_are_one_line_exit_2(tmp_path, capsys, fid, edit, match
 @pytest.mark.parametrize("argv, match", [
     (["--only", "fig99"], r"--only: expected comma-separated ids from table1"),
     (["--only", ","], r"--only: expected comma-separated ids"),
-    (["--problems", "/nonexistent/dir"], r"--problems: no such directory"),
+    (["--problems", "/nonexistent/dir"], r"<command line>: --problems: expected a directory of figure problem files, got '/nonexistent/dir' "
+                                       r"\(no such directory\)"),
 ])
 def test_bad_command_line_is_one_line_exit_2(tmp_path, capsys, argv, match):
     code = main(["reproduce", "--out", str(tmp_path / "out")] + argv)
