@@ -39,8 +39,8 @@ from .errors import ConfigError, excerpt
 _MISSING = object()
 
 #: Largest YAML input file, bytes (problem and robot files are a few kB; the pure-Python
-#: parser reads this much in about 3 s).
-MAX_YAML_BYTES = 256 << 10
+#: parser reads this much in 2-4 s).
+MAX_YAML_BYTES = 128 << 10
 #: Largest JSON input file (plan results hold the approach trajectory), bytes.
 MAX_JSON_BYTES = 64 << 20
 #: Deepest nesting of mappings and lists in a YAML or JSON file.
@@ -242,6 +242,34 @@ def _constructor_class():
 _DIRECTIVE = re.compile(r"^%YAML[ \t]+(\S+)", re.MULTILINE)
 
 
+def _check_flow_depth(src: str, text: str) -> None:
+    """Bound the nesting of flow collections (``[[[...``) before parsing: the scanner's work grows
+    with the square of their depth. Quoted strings and comments are skipped; an unbalanced bracket
+    in a plain scalar can only over-count, and only an absurd count is rejected."""
+    depth = 0
+    i, n = 0, len(text)
+    while i < n:
+        c = text[i]
+        if c in "[{":
+            depth += 1
+            if depth > MAX_DEPTH:
+                raise _file_error(src, f"mappings and lists nested at most {MAX_DEPTH} deep",
+                                  f"deeper nesting at line {text.count(chr(10), 0, i) + 1}")
+        elif c in "]}":
+            depth = max(0, depth - 1)
+        elif c == "#" and (i == 0 or text[i - 1] in " \t\n"):
+            j = text.find("\n", i)
+            i = n if j < 0 else j
+            continue
+        elif c in "'\"" and (i == 0 or text[i - 1] in " \t\n[{,:-"):
+            j = i + 1
+            while j < n and text[j] != c:
+                j += 2 if c == '"' and text[j] == "\\" else 1
+            i = j + 1
+            continue
+        i += 1
+
+
 def _check_version(src: str, text: str) -> None:
     """Reject a ``%YAML 1.1`` directive: it would bring base-60 numbers and ``yes`` booleans back."""
     m = _DIRECTIVE.search(text)
@@ -320,6 +348,7 @@ def parse_yaml(text: str, src: str) -> Any:
     from ruamel.yaml.error import MarkedYAMLError, YAMLError  # noqa: PLC0415
 
     _check_version(src, text)
+    _check_flow_depth(src, text)
     try:
         y = _yaml_loader()
         node = y.compose(text)

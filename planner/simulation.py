@@ -974,6 +974,8 @@ def scenario_from_node(node, robot: Robot) -> Scenario:
         if direction is not None and math.hypot(*direction) == 0:
             raise dn.error("a non-zero 2-vector")
         an = imp.optional("angle_deg")
+        if dn is not None and an is not None:
+            raise dn.error("either direction or angle_deg, not both (direction would override the angle)")
         # The file's angle is from the joint-CM line (as in analyze); ForcePulse takes it from the axis.
         angle = (math.radians(an.number("angle")) if an else math.pi / 2) + hit.cm_angle
         dur_node = imp.child("duration")

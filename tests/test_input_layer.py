@@ -135,7 +135,7 @@ FILE_CASES = [
      rf"deep.yaml: <file>: expected mappings and lists nested at most {MAX_DEPTH} deep, got deeper nesting"),
     ("deep-block-lists", _nested_block,
      rf"deep.yaml: <file>: expected mappings and lists nested at most {MAX_DEPTH} deep, got deeper nesting at line"),
-    ("too-large", _huge, r"huge.yaml: <file>: expected a file of at most 256 KiB, got a larger file"),
+    ("too-large", _huge, rf"huge.yaml: <file>: expected a file of at most {MAX_YAML_BYTES // 1024} KiB, got a larger file"),
     ("empty", _empty, r"empty.yaml: <root>: expected a mapping, got None"),
     ("directory", _directory, r"dir.yaml: <file>: expected a readable YAML file, got a directory"),
     ("missing", lambda d: d / "absent.yaml", r"absent.yaml: <file>: expected a readable YAML file, got no such file"),
@@ -316,6 +316,8 @@ VALUE_CASES = [
      "saturate: true\n  friction: {model: smooth, sigma0: 1.0}", "check",
      r"simulation.friction.sigma0: expected no sigma0 key for friction model smooth \(it uses coulomb, viscous, "
      r"eps, compensation\)"),
+    ("direction-and-angle", "table1_simulate.yaml", "    angle_deg: 90 ", "    angle_deg: 90\n    direction: [0, 1] ",
+     "check", r"simulation.impact.direction: expected either direction or angle_deg, not both"),
     ("contact-keys-on-pulse", "table1_simulate.yaml", "saturate: true",
      "saturate: true\n  target: {mass: 10, inertia: 1, position: [1, 1]}", "check",
      r"simulation.target: expected no target key for impact type pulse"),
@@ -465,6 +467,22 @@ def test_excerpt_is_bounded_without_building_the_whole_repr():
 def test_message_is_one_line_whatever_the_value():
     err = ConfigError("f.yaml", "k", "a number", "line one\nline two\r\x1b[31m")
     assert "\n" not in str(err) and "\x1b" not in str(err) and "\r" not in str(err)
+
+
+def test_file_bounds_are_documented_in_the_readme():
+    readme = (ROOT / "README.md").read_text()
+    assert f"at most {MAX_YAML_BYTES // 1024} KiB (YAML)" in readme
+    assert f"nest at most {MAX_DEPTH} deep" in readme
+
+
+def test_flow_nesting_is_rejected_before_parsing():
+    """The scanner's work grows with the square of the flow depth: 100 000 brackets are refused at once."""
+    t0 = time.perf_counter()
+    with pytest.raises(ConfigError, match=rf"expected mappings and lists nested at most {MAX_DEPTH} deep"):
+        parse_yaml("a: " + "[" * 100_000 + "]" * 100_000, "f.yaml")
+    assert time.perf_counter() - t0 < 5.0
+    # brackets inside quotes and comments are text
+    assert parse_yaml("a: '" + "[" * 100 + "'\n# " + "{" * 100 + "\nb: [1, [2]]\n", "f.yaml")["b"] == [1, [2]]
 
 
 def test_every_range_is_documented_once_in_the_readme():
