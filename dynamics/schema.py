@@ -61,6 +61,9 @@ class Quantity:
     hi: float
     what: str
     """Where the kind is used (README.md's table)."""
+    tiny: float = 1e-9
+    """Smallest value of a key that must be positive (a 1e-300 impulse is no impulse: it would
+    only turn into inf and NaN downstream)."""
 
 
 #: Physically sane ranges, one per kind of quantity. A value outside names its range in the error.
@@ -94,7 +97,7 @@ RANGES: dict[str, Quantity] = {
                       "dimensionless numbers: Omega~ bounds, C_ID values, model error, contact exponent, "
                       "friction compensation"),
     "weight": Quantity("-", 0.0, 1e12, "objective and guideline weights"),
-    "tolerance": Quantity("-", 0.0, 1.0, "solver and integrator tolerances (relative or absolute)"),
+    "tolerance": Quantity("-", 0.0, 1.0, "solver and integrator tolerances (relative or absolute)", tiny=1e-16),
 }
 
 
@@ -112,7 +115,7 @@ def range_text(kind: str | None, *, positive: bool = False, nonneg: bool = False
     q = RANGES.get(kind) if kind is not None else None
     low, high, open_lo = (q.lo, q.hi, False) if q is not None else (-ANY_BOUND, ANY_BOUND, False)
     if positive and low <= 0.0:
-        low, open_lo = 0.0, True
+        low = q.tiny if q is not None else 1e-9
     if nonneg and low < 0.0:
         low = 0.0
     if lo is not None and lo >= low:

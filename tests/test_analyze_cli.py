@@ -183,8 +183,8 @@ YAML_CASES = [
     ({"angle_deg": None, "direction": [0, 0]}, r"impact\.direction: expected a non-zero direction"),
     ({"angle_deg": 90, "direction": [0, 1]}, r"impact\.direction: expected either angle_deg or direction"),
     ({"angle_deg": None}, r"impact\.angle_deg: expected angle_deg .* or direction .*, got nothing \(missing required key\)"),
-    ({"impulse": 0}, r"impact\.impulse: expected a number in \(0, 1e\+06\] N s, got 0"),
-    ({"impulse": -2.0}, r"impact\.impulse: expected a number in \(0, 1e\+06\] N s, got -2\.0"),
+    ({"impulse": 0}, r"impact\.impulse: expected a number in \[1e-09, 1e\+06\] N s, got 0"),
+    ({"impulse": -2.0}, r"impact\.impulse: expected a number in \[1e-09, 1e\+06\] N s, got -2\.0"),
     ({"impulse": None, "force": 100, "duration": None}, r"impact\.duration: expected duration \(s\) together with force, got nothing \(missing required key: "
      r"the impulse is force x duration\)"),
     ({"force": 100}, r"impact\.force: expected either impulse or force"),
@@ -257,8 +257,8 @@ def test_ic2_needs_base_actuators(tmp_path, capsys):
 ANALYSIS_CASES = [
     ({"grid": [4, 9]}, r"analysis\.grid: expected \[n_s, n_phi\]: two integers in 5\.\.1001, got \[4, 9\]"),
     ({"grid": [10]}, r"analysis\.grid: expected \[n_s, n_phi\]: two integers in 5\.\.1001"),
-    ({"omega_bound": 1.5}, r"analysis\.omega_bound: expected a number in \(0, 1\] \(Omega~ bound\), got 1\.5"),
-    ({"omega_bound": 0}, r"analysis\.omega_bound: expected a number in \(0, 1\]"),
+    ({"omega_bound": 1.5}, r"analysis\.omega_bound: expected a number in \[1e-09, 1\] \(Omega~ bound\), got 1\.5"),
+    ({"omega_bound": 0}, r"analysis\.omega_bound: expected a number in \[1e-09, 1\]"),
     ({"colour": 1}, r"analysis\.colour: expected one of the known keys here \(grid, omega_bound\)"),
 ]
 
@@ -301,11 +301,11 @@ CLI_CASES = [
     (["--direction", "0,0"], {"direction": "0,0"}, r"--direction: expected a non-zero direction"),
     (["--angle-deg", "80", "--direction", "0,1"], {"angle_deg": "80", "direction": "0,1"},
      r"--direction: expected either --angle-deg or --direction"),
-    (["--impulse", "0"], {"impulse": "0"}, r"--impulse: expected a number in \(0, 1e\+06\] N s, got 0\.0"),
-    (["--impulse", "-1"], {"impulse": "-1"}, r"--impulse: expected a number in \(0, 1e\+06\] N s, got -1\.0"),
+    (["--impulse", "0"], {"impulse": "0"}, r"--impulse: expected a number in \[1e-09, 1e\+06\] N s, got 0\.0"),
+    (["--impulse", "-1"], {"impulse": "-1"}, r"--impulse: expected a number in \[1e-09, 1e\+06\] N s, got -1\.0"),
     (["--joints", "stiff"], {"joints": "stiff"}, r"--joints: expected one of free, locked, ic2, got 'stiff'"),
     (["--joints", "free,free,free"], {"joints": "free,free,free"}, r"--joints: expected a list of 2 joint modes"),
-    (["--omega-bound", "1.5"], {"omega_bound": "1.5"}, r"--omega-bound: expected a number in \(0, 1\] \(Omega~ bound\), got 1\.5"),
+    (["--omega-bound", "1.5"], {"omega_bound": "1.5"}, r"--omega-bound: expected a number in \[1e-09, 1\] \(Omega~ bound\), got 1\.5"),
 ]
 
 
