@@ -405,7 +405,7 @@ def test_simulate_plan_strikes_where_the_approach_arrives(table1_planned, tmp_pa
 @pytest.mark.parametrize("key, value, match", [
     ("resimulation", {"qT": [0.0], "vT": [0.0]}, r"resimulation.qT: expected 5 finite numbers"),
     ("resimulation", {"vT": None}, r"resimulation.vT: expected 5 finite numbers"),
-    ("stage2", {"s": "far"}, r"stage2.s: expected a contact distance in m, got 'far'"),
+    ("stage2", {"s": "far"}, r"bad.json: stage2.s: expected a number in \[0, 1\] m, got 'far'"),
 ])
 def test_simulate_plan_bad_approach_entries(table1_planned, tmp_path, key, value, match):
     from planner.simulate_cmd import apply_plan  # noqa: PLC0415
