@@ -317,7 +317,7 @@ def _base_from(node: Node) -> Base:
                 thrust_limit=thrust.number("force", positive=True) if thrust else math.inf)
 
 
-def label(node: Node) -> str:
+def _name_from(node: Node) -> str:
     """A name used as a table label: a non-empty one-line string of at most MAX_NAME_CHARS characters."""
     name = node.string()
     if not name.strip() or not name.isprintable() or len(name) > MAX_NAME_CHARS:
@@ -327,7 +327,7 @@ def label(node: Node) -> str:
 
 def _link_from(node: Node, index: int) -> Link:
     node.mapping()
-    name = label(node.child("name", f"link{index + 1}"))
+    name = _name_from(node.child("name", f"link{index + 1}"))
     mass = node.child("mass").number("mass")
     inertia = _inertia_z(node.child("inertia"))
     cm_node = node.child("cm")
@@ -359,7 +359,7 @@ def robot_from_node(node: Node) -> Robot:
     kind = node.child("kind", "planar").string(("planar", "spatial"))
     if kind == "spatial":
         raise node.child("kind").error("planar (spatial robots are not supported yet)")
-    name = label(node.child("name", Path(node.source).stem[:MAX_NAME_CHARS] or "robot"))
+    name = _name_from(node.child("name", Path(node.source).stem[:MAX_NAME_CHARS] or "robot"))
     base = _base_from(node.child("base"))
     links_node = node.child("links")
     link_nodes = list(links_node.items())

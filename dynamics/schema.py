@@ -110,19 +110,19 @@ ANY_BOUND = 1e12
 
 
 def range_text(kind: str | None, *, positive: bool = False, nonneg: bool = False,
-               lo: float | None = None, hi: float | None = None) -> tuple[str, float, float, bool]:
-    """The interval ``[lo, hi]`` (``(lo`` when open) of ``kind`` tightened by the call's options."""
+               lo: float | None = None, hi: float | None = None) -> tuple[str, float, float]:
+    """The closed interval ``[lo, hi]`` of ``kind`` tightened by the call's options, as text and bounds."""
     q = RANGES.get(kind) if kind is not None else None
-    low, high, open_lo = (q.lo, q.hi, False) if q is not None else (-ANY_BOUND, ANY_BOUND, False)
+    low, high = (q.lo, q.hi) if q is not None else (-ANY_BOUND, ANY_BOUND)
     if positive and low <= 0.0:
         low = q.tiny if q is not None else 1e-9
     if nonneg and low < 0.0:
         low = 0.0
     if lo is not None and lo >= low:
-        low, open_lo = lo, False
+        low = lo
     if hi is not None and hi < high:
         high = hi
-    return f"{'(' if open_lo else '['}{_fmt(low)}, {_fmt(high)}]", low, high, open_lo
+    return f"[{_fmt(low)}, {_fmt(high)}]", low, high
 
 
 # ---------------------------------------------------------------------- reading files
@@ -512,7 +512,7 @@ class Node:
         if kind is not None and kind not in RANGES:
             raise KeyError(f"unknown quantity kind {kind!r}")
         u = unit or (RANGES[kind].unit if kind is not None else "")
-        interval, low, high, open_lo = range_text(kind, positive=positive, nonneg=nonneg, lo=lo, hi=hi)
+        interval, low, high = range_text(kind, positive=positive, nonneg=nonneg, lo=lo, hi=hi)
         u = "" if u == "-" else u
         expected = f"a number in {interval} {u}".rstrip()
         if not _is_number(v):
@@ -523,7 +523,7 @@ class Node:
             x = math.copysign(math.inf, v)
         if not math.isfinite(x):
             raise self.error(f"a finite number in {interval} {u}".rstrip())
-        if x < low or x > high or (open_lo and x <= low):
+        if x < low or x > high:
             raise self.error(expected)
         return x
 
