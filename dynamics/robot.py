@@ -298,6 +298,8 @@ def _angle_pair_deg(node: Node) -> tuple[float, float]:
 _BASE_OPTION_KEYS = {"wheel_torque_limit": "reaction_wheel", "thrust_limit": "thrusters"}
 #: Longest link or robot name, characters (names are table labels).
 MAX_NAME_CHARS = 40
+#: Most links in a serial chain (every model built from a robot grows with its links).
+MAX_LINKS = 64
 
 
 def _base_from(node: Node) -> Base:
@@ -362,6 +364,9 @@ def robot_from_node(node: Node) -> Robot:
     name = _name_from(node.child("name", Path(node.source).stem[:MAX_NAME_CHARS] or "robot"))
     base = _base_from(node.child("base"))
     links_node = node.child("links")
+    if isinstance(links_node.value, list) and len(links_node.value) > MAX_LINKS:
+        raise ConfigError(node.source, links_node.key, f"a list of at most {MAX_LINKS} links",
+                          raw=f"expected a list of at most {MAX_LINKS} links, got {len(links_node.value)} links")
     link_nodes = list(links_node.items())
     links = tuple(_link_from(ln, i) for i, ln in enumerate(link_nodes))
     if not links:

@@ -143,6 +143,8 @@ ROBOT_CASES = [
     ("base-not-mapping", _set("base", [300, 50]), "robot.base", "a mapping", r"\[300, 50\]"),
     ("links-not-list", _set("links", {"link1": 1}), "robot.links", "a list", r"\{'link1': 1\}"),
     ("links-empty", _set("links", []), "robot.links", "a list of at least one link", r"\[\]"),
+    ("links-65", lambda d: d["robot"].update(links=[dict(d["robot"]["links"][1], name=f"l{i}") for i in range(65)]),
+     "robot.links", "a list of at most 64 links", "65 links"),
     ("link-not-mapping", _set("links[0]", 5), "robot.links[0]", "a mapping", "5"),
     # names that must be one of a set
     ("bad-actuation", _set("base.actuation", "jets"), "robot.base.actuation",
