@@ -30,11 +30,12 @@ import math
 import os
 import re
 import stat
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterator
 
-from .errors import ConfigError, excerpt
+from .errors import ConfigError, excerpt, one_line
 
 _MISSING = object()
 
@@ -153,18 +154,19 @@ def read_text(path: str | Path, *, what: str = "a readable YAML file", limit: in
     src = str(path)
     try:
         st = os.stat(path)
-        if stat.S_ISDIR(st.st_mode):
-            raise _file_error(src, what, "a directory")
-        if not stat.S_ISREG(st.st_mode):
-            raise _file_error(src, what, "a special file (device, pipe or socket)")
-        with open(path, "rb") as fh:
-            data = fh.read(limit + 1)
+        kind = "a directory" if stat.S_ISDIR(st.st_mode) else \
+            None if stat.S_ISREG(st.st_mode) else "a special file (device, pipe or socket)"
+        if kind is None:
+            with open(path, "rb") as fh:
+                data = fh.read(limit + 1)
     except FileNotFoundError:
         raise _file_error(src, what, "no such file") from None
     except OSError as exc:
         raise _file_error(src, what, f"an unreadable file ({exc.strerror or type(exc).__name__})") from None
     except ValueError as exc:  # an embedded NUL in the path
         raise _file_error(src, what, f"an invalid path ({exc})") from None
+    if kind is not None:
+        raise _file_error(src, what, kind)
     if len(data) > limit:
         raise _file_error(src, f"a file of at most {limit // 1024} KiB", f"a larger file ({st.st_size} bytes)")
     if data.startswith((b"\xff\xfe", b"\xfe\xff")):
@@ -354,11 +356,14 @@ def parse_yaml(text: str, src: str) -> Any:
     _check_flow_depth(src, text)
     try:
         y = _yaml_loader()
-        node = y.compose(text)
-        if node is None:
-            return None
-        _check_nodes(src, node)
-        return y.constructor.construct_document(node)
+        with warnings.catch_warnings():
+            # YAML 1.2 lets an anchor be redefined (the latest wins): no warning on stderr
+            warnings.simplefilter("ignore")
+            node = y.compose(text)
+            if node is None:
+                return None
+            _check_nodes(src, node)
+            return y.constructor.construct_document(node)
     except MaxDepthExceededError as exc:
         line = exc.problem_mark.line + 1 if exc.problem_mark is not None else "?"
         raise _file_error(src, f"mappings and lists nested at most {MAX_DEPTH} deep",
@@ -366,10 +371,10 @@ def parse_yaml(text: str, src: str) -> Any:
     except MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
-        why = f" ({excerpt(exc.problem, 80)[1:-1]})" if exc.problem else ""
+        why = f" ({one_line(exc.problem, 120)})" if exc.problem else ""
         raise _file_error(src, "valid YAML", f"a YAML syntax error{where}{why}") from None
     except YAMLError as exc:
-        raise _file_error(src, "valid YAML", f"a YAML error ({excerpt(str(exc), 80)[1:-1]})") from None
+        raise _file_error(src, "valid YAML", f"a YAML error ({one_line(str(exc), 120)})") from None
     except RecursionError:
         raise _file_error(src, f"mappings and lists nested at most {MAX_DEPTH} deep", "deeper nesting") from None
 
@@ -395,7 +400,7 @@ def load_json(path: str | Path, *, what: str = "a readable JSON file") -> "Node"
     except RecursionError:
         raise _file_error(src, f"JSON nested at most {MAX_DEPTH} deep", "deeper nesting") from None
     except ValueError as exc:  # e.g. an integer beyond Python's digit limit
-        raise _file_error(src, "valid JSON", f"an unreadable value ({excerpt(str(exc), 80)[1:-1]})") from None
+        raise _file_error(src, "valid JSON", f"an unreadable value ({one_line(str(exc), 120)})") from None
     depth, stack = 0, [(data, 1)]
     while stack:
         value, d = stack.pop()

@@ -139,6 +139,8 @@ FILE_CASES = [
     ("empty", _empty, r"empty.yaml: <root>: expected a mapping, got None"),
     ("directory", _directory, r"dir.yaml: <file>: expected a readable YAML file, got a directory"),
     ("missing", lambda d: d / "absent.yaml", r"absent.yaml: <file>: expected a readable YAML file, got no such file"),
+    ("device", lambda d: Path("/dev/zero"),
+     r"/dev/zero: <file>: expected a readable YAML file, got a special file \(device, pipe or socket\)"),
     ("yaml-1.1-directive", _yaml11,
      r"y11.yaml: <file>: expected YAML 1.2 \(no %YAML directive needed\), got a %YAML 1.1 directive at line 1"),
     ("two-documents", _two_documents, r"two.yaml: <file>: expected valid YAML, got a YAML syntax error at line"),
@@ -424,6 +426,14 @@ def test_exponent_without_a_dot_is_a_number(files, capsys):
     assert load_robot(path).base.inertia == 50.0
     code, out, err = run(["check", path], capsys)
     assert code == 0 and err == "" and "inertia 50 kg m^2" in out
+
+
+def test_redefined_anchor_is_valid_and_silent(files, capsys):
+    """YAML 1.2 allows an anchor to be defined again (the latest wins); nothing is printed for it."""
+    path = edit(files / "table1_planar.yaml", BASE_MASS, "    mass: &a 300")
+    edit(path, LINK1_MASS, "      mass: &a 30")
+    code, out, err = run(["check", path], capsys)
+    assert code == 0 and err == "" and "mass 300 kg" in out
 
 
 def test_merge_keys_and_small_aliases_work(files):
