@@ -169,7 +169,7 @@ def test_damaged_figure_file_in_reproduce(files, tmp_path_factory, capsys, case_
     path = make(files)
     shutil.copy(path, problems / "fig.yaml")
     code, out, err = run(["reproduce", "--problems", problems, "--out", tmp_path_factory.mktemp("out")], capsys)
-    assert_one_line_error(code, out, err, pattern.replace(re.escape(path.name) if False else path.name, "fig.yaml"))
+    assert_one_line_error(code, out, err, pattern.replace(path.name, "fig.yaml"))
 
 
 def _plan_binary(d):
@@ -406,11 +406,11 @@ def test_alias_bomb_as_base_mass_is_short_and_fast(files, capsys):
 
 def test_small_alias_is_read_and_its_error_is_short(files, capsys):
     """An alias under the limit is expanded as YAML says; a mass that is a big list quotes an excerpt."""
-    path = files / "table1_planar.yaml"
-    text = path.read_text().replace(BASE_MASS, "    mass: *a3")
-    path.write_text("".join(ln + "\n" for ln in _bomb(4).splitlines()) + text)
+    big = "[&x [" + ", ".join(str(i) for i in range(1000)) + "], " + ", ".join(["*x"] * 100) + "]"
+    path = edit(files / "table1_planar.yaml", BASE_MASS, "    mass: " + big)
     code, out, err = run(["check", path], capsys)
-    assert_one_line_error(code, out, err, r"<root>: expected a known section|a0: expected a known section")
+    assert_one_line_error(code, out, err, r"robot.base.mass: expected a number in \[0.001, 1e\+07\] kg, got "
+                                          r"\[\[0, 1, 2, 3, 4, 5, \.\.\.\], \[0, 1, ")
 
 
 def test_recursive_alias(files, capsys):
@@ -439,10 +439,7 @@ def test_redefined_anchor_is_valid_and_silent(files, capsys):
 def test_merge_keys_and_small_aliases_work(files):
     """YAML merge keys and aliases are part of the input language: two links sharing their numbers."""
     path = files / "table1_planar.yaml"
-    text = path.read_text()
-    start = text.index("    - name: link2")
     link2 = "    - <<: *link\n      name: link2\n      joint_limits_deg: [-170, 170]\n"
-    text = text.replace("    - name: link1\n", "    - &link\n      name: link1\n")[: start + 10].rsplit("    - name: link2", 1)[0]
     text = path.read_text().replace("    - name: link1\n", "    - &link\n      name: link1\n")
     text = text[: text.index("    - name: link2")] + link2
     path.write_text(text)
