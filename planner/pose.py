@@ -56,6 +56,7 @@ from dynamics.multibody import Multibody, parametric
 
 from . import guidelines as G
 from .kernels import FLAGS, load_kernels, source_digest
+from .pose_starts import Search, search_starts
 from .problem import BOUND_GUIDELINES, DESIGN_GUIDELINES, PlanProblem
 from .result import STATUS_FAILED, STATUS_INFEASIBLE, STATUS_OK, PoseResult
 
@@ -314,9 +315,15 @@ def build_nlp(problem: PlanProblem, mb: Multibody | None = None, *, compile: boo
     return built
 
 
+#: Copies in the stacked NLP. The starts are solved in chunks of this many (the last chunk
+#: padded with repeats), so the compiled stack depends on the robot's structure only, never on
+#: how many families a problem's target leaves; see the README's stage-1 search section.
+STACK_SIZE = 8
+
+
 def _n_starts(problem: PlanProblem) -> int:
-    """Number of starting points :func:`starting_points` makes (elbows x base attitude offsets)."""
-    return (2 if problem.robot.n > 1 else 1) * len(problem.solver.base_starts_deg)
+    """Copies K of the stacked NLP (:data:`STACK_SIZE`; the search solves its starts in chunks of K)."""
+    return STACK_SIZE
 
 
 def _batch_nlp(nlp: dict, k: int, opts: dict) -> ca.Function:
@@ -487,59 +494,21 @@ def _mb_for(problem: PlanProblem) -> Multibody:
     return _MB[key]
 
 
-def starting_points(problem: PlanProblem, mb: Multibody) -> list[tuple[str, dict]]:
-    """Elbow up / elbow down (q_2..q_n = +-90 deg) x the base attitude offsets of ``solver.base_starts_deg``.
+def search(problem: PlanProblem, mb: Multibody | None = None) -> Search:
+    """Every start of the stage-1 search, one family per sign pattern (:mod:`planner.pose_starts`)."""
+    mb = mb if mb is not None else _mb_for(problem)
+    cm = cm_target(problem, mb) if problem.base.position == "cm" else None
+    return search_starts(problem, np.asarray(problem.target.point_at(contact_time(problem)), dtype=float), cm)
 
-    Joint 1 is turned so that the contact point points from joint 1 towards the target,
-    with s at the CoP clipped into the contact segment. All starts are computed at once
-    (kinematics Functions mapped over the starts: one call per step instead of one per start).
+
+def starting_points(problem: PlanProblem, mb: Multibody, *, complete: bool = False) -> list[tuple[str, dict]]:
+    """(label, initial guess) of the main search: a start in every family not proven infeasible.
+
+    ``complete``: also one start of every pruned family (the least-violation search).
+    See :mod:`planner.pose_starts` for how the starts are built and why the pruning is safe.
     """
-    robot, n = problem.robot, problem.robot.n
-    q0 = np.asarray(problem.initial.q, dtype=float)
-    lim = problem.limits
-    s0 = float(np.clip(robot.links[-1].l_cop / math.cos(robot.links[-1].cm_angle), problem.contact.s_min, problem.contact.s_max))
-    xy = q0[0:2].copy()
-    if problem.base.position == "box":
-        xy = np.clip(xy, [b[0] for b in problem.base.box], [b[1] for b in problem.base.box])
-    tgt = np.asarray(problem.target.point_at(contact_time(problem)))
-    on_cm = problem.base.position == "cm"
-    cmt = cm_target(problem, mb).reshape(2, 1) if on_cm else None
-    elbows = (("elbow up", 1.0), ("elbow down", -1.0)) if n > 1 else (("single link", 1.0),)
-    labels, cols = [], []
-    for label, sign in elbows:
-        for off in problem.solver.base_starts_deg:
-            qj = np.zeros(n)
-            qj[1:] = sign * math.pi / 2
-            qj = np.clip(qj, np.asarray(lim.q_min) + 1e-6, np.asarray(lim.q_max) - 1e-6)
-            labels.append(f"{label}, base {off:+g} deg")
-            cols.append(np.concatenate([xy, [q0[2] + math.radians(off)], qj]))
-    Q = np.column_stack(cols)  # one start per column, README q ordering down the rows
-    cm_fn, tip_fn, j1_fn = _start_functions(mb, n, Q.shape[1])
-    if on_cm:
-        Q[0:2] += cmt - np.array(cm_fn(Q))
-    r = np.array(tip_fn(Q, [s0, 0.0])[0])
-    j1 = np.array(j1_fn(Q, list(robot.base.mount))[0])  # joint 1: the base point at the mount
-    want = np.arctan2(tgt[1] - j1[1], tgt[0] - j1[0])
-    have = np.arctan2(r[1] - j1[1], r[0] - j1[0])
-    turn = Q[3] + want - have
-    Q[3] = np.clip(np.arctan2(np.sin(turn), np.cos(turn)), lim.q_min[0] + 1e-6, lim.q_max[0] - 1e-6)
-    if on_cm:  # joint 1's turn moved the CM: put it back
-        Q[0:2] += cmt - np.array(cm_fn(Q))
-    return [(label, dict(base_xy=Q[0:2, k].copy(), theta_b=float(Q[2, k]), qj=Q[3:, k].copy(), s=s0))
-            for k, label in enumerate(labels)]
-
-
-_START_FNS: dict = {}
-
-
-def _start_functions(mb: Multibody, n: int, k: int) -> tuple[ca.Function, ca.Function, ca.Function]:
-    """system_cm, point(n) and point(0) of ``mb`` mapped over k configurations (cached)."""
-    key = (id(mb), k)
-    if key not in _START_FNS:
-        _START_FNS[key] = (mb, mb.system_cm.map(k),
-                           mb.point(n).map(k, [False, True], [False, False, False], {}),
-                           mb.point(0).map(k, [False, True], [False, False, False], {}))
-    return _START_FNS[key][1:]
+    found = search(problem, mb)
+    return [(s.label, s.guess) for s in (found.starts if complete else found.candidates)]
 
 
 def _solve_once(problem, nlp, x0, bounds):
@@ -564,33 +533,56 @@ def _elastic_set(problem: PlanProblem) -> frozenset[str]:
 ELASTIC_ZERO = 1e-6
 
 
-def _solve_batch(problem, nlp, guesses, hard_bounds, cm):
-    """All starts in one stacked elastic solve; per copy a run dict like :func:`_solve_once`'s.
+def _stacked_runs(problem, nlp, starts, opened, weights, proj_bounds, cm, screen):
+    """Solve ``starts`` [(label, packed x0)] in chunks of the stacked elastic NLP.
 
-    Each copy's variables are projected onto the hard problem's bounds (slacks of the
-    hard guidelines back to 0: they are at most Ipopt's bound relaxation there for a copy
-    that met them) and its objective is the hard problem's at that point.
+    ``opened`` names the slacks opened in the stacked pass, ``weights`` their penalties;
+    ``proj_bounds`` are the bounds of the problem the copies answer (the hard problem, or a
+    relaxed one): each copy is projected onto them (slacks that must be closed back to 0: at
+    most round-off for a copy that closed them) and scored with their parameters. A copy is a
+    ``candidate`` when every slack in ``screen`` stayed below :data:`ELASTIC_ZERO`; the
+    independent verification decides the rest. A chunk whose stacked solve does not converge
+    is re-solved one start at a time on ``proj_bounds``.
+
+    Returns (runs [(label, run)] in the order of ``starts``, Ipopt iterations, Ipopt solves).
     """
     k = nlp.batch_size
-    relax = _elastic_set(problem)
-    lbx, ubx, lbg, ubg, par = _bounds(problem, nlp, relax, cm, ELASTIC_WEIGHT)
-    x0 = _stack_batch([np.clip(g, lbx, ubx) for g in guesses])
-    t0 = time.perf_counter()
-    sol = nlp.batch(x0=x0, lbx=_stack_batch([lbx] * k), ubx=_stack_batch([ubx] * k), lbg=_stack_batch([lbg] * k),
-                    ubg=_stack_batch([ubg] * k), p=par)
-    dt = time.perf_counter() - t0
-    st = nlp.batch.stats()
-    lbx_h, ubx_h, _, _, par_h = hard_bounds
-    copies = [np.clip(xk, lbx_h, ubx_h) for xk in _split_batch(sol["x"], k)]
-    f_hard = np.array(nlp.objective(np.column_stack(copies), par_h)).ravel()
-    runs = []
-    for xk, xh, fk in zip(_split_batch(sol["x"], k), copies, f_hard):
-        named = nlp.x.split(xk)
-        opened = [named[f"slack_{name}"] for name in relax]
-        worst = max([float(np.max(v)) for v in opened if v.size] + [0.0])
-        runs.append(dict(x=nlp.x.split(xh), f=float(fk), status=st["return_status"],
-                         iterations=int(st["iter_count"]), time=dt, batched=True, candidate=worst <= ELASTIC_ZERO))
-    return runs
+    lbx, ubx, lbg, ubg, par = _bounds(problem, nlp, frozenset(opened), cm, ELASTIC_WEIGHT)
+    named = nlp.p.split(par)
+    for name, w in weights.items():
+        named[f"w_{name}"] = np.full(named[f"w_{name}"].size, w)
+    par = nlp.p.pack(named)
+    lbx_h, ubx_h, _, _, par_h = proj_bounds
+    runs, iters, solves = [], 0, 0
+    for c0 in range(0, len(starts), k):
+        chunk = starts[c0:c0 + k]
+        guesses = [np.clip(g, lbx, ubx) for _, g in chunk]
+        guesses += [guesses[-1]] * (k - len(guesses))  # padding: repeats, dropped below
+        t0 = time.perf_counter()
+        sol = nlp.batch(x0=_stack_batch(guesses), lbx=_stack_batch([lbx] * k), ubx=_stack_batch([ubx] * k),
+                        lbg=_stack_batch([lbg] * k), ubg=_stack_batch([ubg] * k), p=par)
+        dt = time.perf_counter() - t0
+        st = nlp.batch.stats()
+        iters += int(st["iter_count"])
+        solves += 1
+        if st["return_status"] not in _CONVERGED:
+            for label, g in chunk:
+                run = _solve_once(problem, nlp, g, proj_bounds)
+                iters += run["iterations"]
+                solves += 1
+                runs.append((label, dict(run, candidate=True)))
+            continue
+        raw = _split_batch(sol["x"], k)[:len(chunk)]
+        copies = [np.clip(xk, lbx_h, ubx_h) for xk in raw]
+        cols = copies + [copies[-1]] * (k - len(copies))
+        f_proj = np.array(nlp.objective(np.column_stack(cols), par_h)).ravel()
+        for (label, _), xk, xh, fk in zip(chunk, raw, copies, f_proj):
+            sl = nlp.x.split(xk)
+            worst = max([float(np.max(sl[f"slack_{name}"])) for name in screen if sl[f"slack_{name}"].size] + [0.0])
+            runs.append((label, dict(x=nlp.x.split(xh), f=float(fk), status=st["return_status"],
+                                     iterations=int(st["iter_count"]), time=dt, batched=True,
+                                     candidate=worst <= ELASTIC_ZERO)))
+    return runs, iters, solves
 
 
 def _pose_result(problem, mb, run, label, timings) -> PoseResult:
@@ -634,21 +626,31 @@ def _run_pose(run) -> tuple[np.ndarray, float]:
     return np.concatenate([xs["base_xy"], xs["theta_b"], xs["qj"]]), float(xs["s"][0])
 
 
-def _best_of_batch(problem, mb, runs, timings, start_log):
-    """Best and runner-up of the stacked pass, verifying only the poses that can become either.
+def _best_of(problem, mb, runs, timings, start_log, accept=None, polish=None):
+    """Best and runner-up of the runs, verifying only the poses that can become either.
 
-    Candidates are taken in order of objective: the first that passes the independent
-    verification is the best; after it, a candidate not distinct from the best cannot be the
-    runner-up and is skipped; the next distinct one that passes is the runner-up. The same
-    choice as verifying every start and sorting the successes.
-    Returns (best or None, number of candidate copies).
+    Candidates (``run["candidate"]``, default True) are taken in order of objective: the first
+    that passes the independent verification (and ``accept``, when given) is the best; after
+    it, a candidate not distinct from the best cannot be the runner-up and is skipped; the
+    next distinct one that passes is the runner-up. The same choice as verifying every run
+    and sorting the successes. ``polish(run)`` (stacked runs only) re-solves a candidate alone
+    from where the stacked pass left it; the polished pose is taken when it passes too.
+    Returns (best or None, number of candidates).
     """
-    order = sorted((i for i, (_, run) in enumerate(runs) if run["candidate"]), key=lambda i: runs[i][1]["f"])
+    accept = accept if accept is not None else (lambda r: r.success)
+    order = sorted((i for i, (_, run) in enumerate(runs) if run.get("candidate", True)
+                    and math.isfinite(run["f"])), key=lambda i: runs[i][1]["f"])
     best, rest = None, []
     for pos, i in enumerate(order):
         label, run = runs[i]
-        r = _pose_result(problem, mb, run, label, timings)
-        if r.success:
+        r = None
+        if polish is not None and run.get("batched"):
+            fine = polish(run)
+            if fine["status"] in _CONVERGED:
+                r = _pose_result(problem, mb, fine, label, timings)
+                r = r if accept(r) else None
+        r = r if r is not None else _pose_result(problem, mb, run, label, timings)
+        if accept(r):
             best, rest = r, order[pos + 1:]
             break
     if best is None:
@@ -658,7 +660,7 @@ def _best_of_batch(problem, mb, runs, timings, start_log):
         if not _distinct_pose(*_run_pose(run), best.q, best.s):
             continue
         r = _pose_result(problem, mb, run, label, timings)
-        if r.success:
+        if accept(r):
             r.starts = start_log
             best.runner_up = r
             break
@@ -666,66 +668,79 @@ def _best_of_batch(problem, mb, runs, timings, start_log):
     return best, len(order)
 
 
+def _design_misses(problem: PlanProblem, mb: Multibody) -> list:
+    """Hard design guidelines the robot misses (constant: no pose can change them)."""
+    rep = G.evaluate(problem, problem.initial.q, problem.contact.s_max, mb)
+    rep.pop("_terms")
+    return [g for g in rep.values() if g.kind == "design" and g.hard and not g.met]
+
+
 def solve_pose(problem: PlanProblem, mb: Multibody | None = None, *, compile: bool | None = None,
                formulation: str = "exact", stacked: bool = True) -> PoseResult:
-    """Solve stage 1 from every starting point; the best pose, with the runner-up attached.
+    """Solve stage 1 over every sign-pattern family; the best pose, with the runner-up attached.
 
-    The exact formulation solves all starts in one stacked elastic NLP (module docstring),
-    unless ``stacked`` is False; the naive one always solves one start at a time.
+    The starts (:func:`search`) cover every family of the hard guidelines that is not proven
+    empty; the exact formulation solves them in chunks of the stacked elastic NLP (module
+    docstring), unless ``stacked`` is False; the naive one always solves one start at a time.
 
     Returns
     -------
     PoseResult
         ``status`` 0 when a start meets every hard guideline (checked independently), 1 when
         none can (``violations`` then lists the guidelines and the least violation found with
-        their slacks opened), 2 when the solver failed everywhere.
+        their slacks opened, over a start of every family), 2 when the solver failed everywhere.
     """
     mb = mb if mb is not None else _mb_for(problem)
     nlp = build_nlp(problem, mb, compile=compile, formulation=formulation, stacked=stacked)
     timings = {"build": nlp.build_time, "solve": 0.0, "cache_hit": nlp.cache_hit, "compiled": nlp.compiled}
-    starts = starting_points(problem, mb)
+    t_solve = time.perf_counter()
+    found = search(problem, mb)
     cm = cm_target(problem, mb)
     bounds = _bounds(problem, nlp, cm=cm)
-    runs, total_iter = [], 0
-    t_solve = time.perf_counter()
-    if nlp.batch is not None and nlp.batch_size == len(starts):
-        batch = _solve_batch(problem, nlp, [nlp.x.pack(g) for _, g in starts], bounds, cm)
-        total_iter = batch[0]["iterations"]
-        if batch[0]["status"] in _CONVERGED:
-            runs = [(label, run) for (label, _), run in zip(starts, batch)]
-    if not runs:  # naive formulation, or the stacked solve failed: one hard solve per start
+    starts = [(s.label, nlp.x.pack(s.guess)) for s in found.candidates]
+    runs, total_iter, solves = [], 0, 0
+    if starts and nlp.batch is not None:
+        relax = _elastic_set(problem)
+        runs, total_iter, solves = _stacked_runs(problem, nlp, starts, relax, {k: ELASTIC_WEIGHT for k in relax},
+                                                 bounds, cm, screen=relax)
+    elif starts:  # naive formulation or stacked=False: one hard solve per start
         for label, guess in starts:
-            run = _solve_once(problem, nlp, nlp.x.pack(guess), bounds)
+            run = _solve_once(problem, nlp, guess, bounds)
             total_iter += run["iterations"]
             runs.append((label, run))
-    timings["solve"] = time.perf_counter() - t_solve
+        solves = len(starts)
     start_log = [dict(start=lbl, ipopt_status=run["status"], iterations=run["iterations"], objective=run["f"],
                       time=run["time"], batched=run.get("batched", False)) for lbl, run in runs]
-    if runs[0][1].get("batched"):
-        # Copies left at a least violation (an opened slack > ELASTIC_ZERO) are not poses to verify.
-        best, n_cand = _best_of_batch(problem, mb, runs, timings, start_log)
-        design = [] if best is None else [g for g in best.guidelines.values()
-                                          if g.kind == "design" and g.hard and not g.met]
-        if best is not None and not design:
-            best.message = (f"impact pose found: {n_cand} of {len(starts)} starts reached the hard guidelines "
-                            "in one stacked solve (best and runner-up verified)")
-            best.iterations_total = total_iter
-            return best
-    results = [_pose_result(problem, mb, run, label, timings) for label, run in runs]
-    for r in results:
-        r.starts = start_log
-    design = [g for g in results[0].guidelines.values() if g.kind == "design" and g.hard and not g.met]
-    ok = sorted([r for r in results if r.success], key=lambda r: r.objective)
-    if ok and not design:
-        best = ok[0]
-        best.runner_up = next((r for r in ok[1:] if _distinct(r, best)), None)
-        best.message = f"impact pose found from {len(ok)} of {len(starts)} starts"
+    design = _design_misses(problem, mb)
+
+    def polish(run):
+        # The stacked pass stops at its own tolerance on a problem whose slack multipliers are
+        # large (ELASTIC_WEIGHT): its best copy is re-solved alone on the hard problem.
+        nonlocal total_iter, solves
+        fine = _solve_once(problem, nlp, nlp.x.pack(run["x"]), bounds)
+        total_iter, solves = total_iter + fine["iterations"], solves + 1
+        return fine
+
+    best, n_cand = _best_of(problem, mb, runs, timings, start_log, polish=polish) if runs else (None, 0)
+    timings["solve"] = time.perf_counter() - t_solve
+    if best is not None and not design:
+        how = "stacked" if runs[0][1].get("batched") else "single-start"
+        best.message = (f"impact pose found: {n_cand} of {len(starts)} starts reached the hard guidelines "
+                        f"({found.summary()}; {solves} {how} Ipopt solves; best polished, best and runner-up "
+                        "verified)")
+        best.timings = dict(timings)
         best.iterations_total = total_iter
+        best.search = dict(families=found.families, pruned=dict(found.pruned), starts=len(starts), solves=solves)
         return best
-    return _least_violation(problem, mb, nlp, starts, timings, total_iter, design, results)
+    return _least_violation(problem, mb, nlp, found, timings, total_iter, design, start_log, runs, cm)
 
 
-def _least_violation(problem, mb, nlp, starts, timings, total_iter, design, results) -> PoseResult:
+#: Guidelines and constraints the family pruning relies on: with none of them relaxed a pruned
+#: family still holds no admissible pose, so a relaxed re-solve needs no start there.
+_PRUNING_BASIS = frozenset(["normal_links", "normal_impact", "cop", "reach", "outside"])
+
+
+def _least_violation(problem, mb, nlp, found, timings, total_iter, design, start_log, runs, cm) -> PoseResult:
     """Re-solve with hard guidelines relaxed to find which cannot be met and by how much.
 
     First each hard guideline alone is relaxed (the others stay hard). Every such solve that
@@ -733,28 +748,48 @@ def _least_violation(problem, mb, nlp, starts, timings, total_iter, design, resu
     bound guidelines (Omega~, base jump: quantities to trade) before geometric ones, and the
     others are listed as ``alternatives``. When no single relaxation works, every hard guideline
     and the geometric constraints (reach, outside, IC2 limit) are relaxed together.
+
+    Each relaxation is searched as completely as the main search: a start of every family
+    (pruned ones too, unless the relaxation leaves their pruning proof intact), in the stacked
+    elastic NLP with the relaxed slacks at :data:`RELAX_WEIGHT` and the other hard guidelines
+    elastic at :data:`ELASTIC_WEIGHT`; a copy that had to open one of those is no answer.
     """
     t0 = time.perf_counter()
-    start_log = results[0].starts
     hard = [k for k, g in problem.guidelines.items() if g.hard and k not in DESIGN_GUIDELINES]
     hard = [k for _, k in sorted(enumerate(hard), key=lambda ik: (ik[1] not in BOUND_GUIDELINES, ik[0]))]
+    elastic = _elastic_set(problem)
+    every_start = [(s.label, nlp.x.pack(s.guess)) for s in found.starts]
+    cand_start = [(s.label, nlp.x.pack(s.guess)) for s in found.candidates]
 
     def relaxed_solve(relax):
         nonlocal total_iter
-        bounds = _bounds(problem, nlp, relax)
-        best = None
-        for label, guess in starts:
-            run = _solve_once(problem, nlp, nlp.x.pack(guess), bounds)
-            total_iter += run["iterations"]
-            if run["status"] not in _CONVERGED:
-                continue
-            r = _pose_result(problem, mb, run, label, timings)
-            others_ok = all(g.met for k, g in r.guidelines.items() if g.hard and k not in relax and
-                            k not in DESIGN_GUIDELINES)
-            others_ok &= "reach" in relax or r.reach_error <= 1e-7
-            others_ok &= "outside" in relax or r.outside_margin >= -1e-7
-            if others_ok and (best is None or r.objective < best.objective):
-                best = r
+        bounds = _bounds(problem, nlp, relax, cm)
+        starts = every_start if relax & _PRUNING_BASIS else cand_start
+        if not starts:
+            return None
+        if nlp.batch is not None:
+            opened = elastic | relax
+            weights = {k: (RELAX_WEIGHT if k in relax else ELASTIC_WEIGHT) for k in opened}
+            rs, it, _ = _stacked_runs(problem, nlp, starts, opened, weights, bounds, cm, screen=opened - relax)
+            total_iter += it
+        else:
+            rs = []
+            for label, guess in starts:
+                run = _solve_once(problem, nlp, guess, bounds)
+                total_iter += run["iterations"]
+                rs.append((label, run))
+        rs = [(lbl, run) for lbl, run in rs if run["status"] in _CONVERGED]
+
+        def others_ok(r):
+            ok = all(g.met for k, g in r.guidelines.items() if g.hard and k not in relax and
+                     k not in DESIGN_GUIDELINES)
+            ok &= "reach" in relax or r.reach_error <= 1e-7
+            ok &= "outside" in relax or r.outside_margin >= -1e-7
+            return bool(ok)
+
+        best, _ = _best_of(problem, mb, rs, timings, start_log, accept=others_ok)
+        if best is not None:
+            best.runner_up = None
         return best
 
     single = []
@@ -769,15 +804,21 @@ def _least_violation(problem, mb, nlp, starts, timings, total_iter, design, resu
             single.append((frozenset([h]), r))
     chosen = single[0] if single else None
     if chosen is None:
-        every = frozenset(hard + ["reach", "outside"] + (["ic2_limit"] if problem.impact_mode.is_ic2 else []))
+        every = frozenset(hard) | elastic
         r = relaxed_solve(every)
         chosen = (every, r) if r is not None else None
     timings = dict(timings, relax=time.perf_counter() - t0)
     if chosen is None:
-        base = min(results, key=lambda r: r.objective)
+        if runs:
+            label, run = min(runs, key=lambda lr: lr[1]["f"] if math.isfinite(lr[1]["f"]) else math.inf)
+        else:
+            label, guess = every_start[0]
+            run = dict(x=nlp.x.split(guess), f=math.nan, status="not solved", iterations=0, time=0.0)
+        base = _pose_result(problem, mb, run, label, timings)
         base.update(success=False, status=STATUS_FAILED, timings=timings, iterations_total=total_iter,
+                    starts=start_log,
                     message="the pose NLP did not converge from any start, even with the guidelines relaxed "
-                            f"(last Ipopt status: {base.ipopt_status})")
+                            f"(last Ipopt status: {base.ipopt_status}; {found.summary()})")
         return base
     alternatives = []
     for rl, alt in single[1:]:
@@ -813,6 +854,7 @@ def _least_violation(problem, mb, nlp, starts, timings, total_iter, design, resu
     if alternatives:
         msg += "; or else relax " + " or ".join(f"{a['name']} (least violation {a['violation']:.3g} {a['unit']})"
                                                  for a in alternatives)
+    msg += f" (searched {found.summary()})"
     r.update(success=False, status=STATUS_INFEASIBLE, violations=viol, alternatives=alternatives, timings=timings,
              iterations_total=total_iter, message=msg)
     return r

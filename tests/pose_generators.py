@@ -1,0 +1,197 @@
+"""Planning problems built from their answer: a random robot, a feasible impact pose, the target on it.
+
+Shared by the property tests (tests/test_pose_search.py) and the benchmark
+(benchmarks/pose_search.py). :func:`generated_case` draws, from a seeded numpy Generator:
+
+* a robot of n links: base mass, inertia and mount; per link mass, length, joint distance
+  (up to the length), CM along and (half the time) across the axis, inertia; the last
+  link's inertia is drawn through its CoP so that the CoP lies on the link;
+* an impact pose meeting the hard guidelines exactly: the joint-CM lines of successive
+  links at +90 or -90 deg in a random sign pattern, the contact at the last link's CoP,
+  the target normal perpendicular to the last joint-CM line, pointing to the robot's side
+  (base CM and joints 1..n-1 at least ``margin`` outside the target surface; a pose that
+  cannot be made so is drawn again);
+* joint limits around the pose (sometimes the full circle, sometimes tight);
+* the base placement consistent with the pose: ``fixed`` at its base position, ``cm``
+  with an initial state (other joint angles, a base drift velocity) whose momentum carries
+  the system CM to the pose's by the contact time, or ``free``.
+
+The generating pose ``q``, ``s`` and its stage-1 objective (:func:`pose_objective`, from
+fresh Multibody Functions, not from the NLP) come with the problem.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from dynamics import Multibody
+from dynamics.robot import Base, Link, Robot
+from planner import guidelines as G
+from planner.problem import (BasePlacement, Contact, Guideline, Horizon, Impact, ImpactMode, InitialState, Limits,
+                             Objective, PlanProblem, SolverOptions, Target)
+
+DEG = math.pi / 180
+#: The contact time stage 1 assumes for the horizon below (middle of [t_min, t_max]), s.
+T_MIN, T_MAX = 5.0, 20.0
+
+
+@dataclass
+class Case:
+    """A generated problem and the pose it was built from."""
+
+    problem: PlanProblem
+    q: np.ndarray
+    """Generating pose (m, rad), README ordering."""
+    s: float
+    """Generating contact distance (m)."""
+    pattern: tuple[int, ...]
+    """Normal-link signs sigma_2..sigma_n of the generating pose."""
+    objective: float
+    """Stage-1 objective at the generating pose."""
+    mb: Multibody
+    """Fresh Multibody Functions of the robot (independent of the planner's)."""
+
+
+def wrap(a: float) -> float:
+    return math.atan2(math.sin(a), math.cos(a))
+
+
+def random_robot(rng: np.random.Generator, n: int) -> Robot:
+    """A planar robot of n links with random numbers (see the module docstring)."""
+    ang = rng.uniform(-math.pi, math.pi)
+    base = Base(mass=float(rng.uniform(50.0, 400.0)), inertia=float(rng.uniform(5.0, 80.0)),
+                mount=(float(rng.uniform(0.2, 0.8) * math.cos(ang)), float(rng.uniform(0.2, 0.8) * math.sin(ang))),
+                actuation="reaction_wheel", wheel_torque_limit=50.0)
+    links = []
+    for i in range(n):
+        length = float(rng.uniform(0.4, 1.2))
+        cm = float(rng.uniform(0.25, 0.6) * length)
+        off = float(rng.uniform(-0.15, 0.15) * length) if rng.random() < 0.5 else 0.0
+        mass = float(rng.uniform(2.0, 30.0))
+        jd = length if (i == n - 1 or rng.random() < 0.5) else float(rng.uniform(0.6, 1.0) * length)
+        rho, cos_a = math.hypot(cm, off), cm / math.hypot(cm, off)
+        if i == n - 1:  # CoP on the link: l_cop / cos(alpha) <= 0.95 length
+            l_cop = rho + float(rng.uniform(0.15, 0.85)) * (0.95 * length * cos_a - rho)
+            inertia = mass * rho * (l_cop - rho)
+        else:
+            inertia = mass * length ** 2 * float(rng.uniform(0.02, 0.12))
+        links.append(Link(name=f"link{i + 1}", mass=mass, inertia=inertia, cm=cm, joint_distance=jd, length=length,
+                          cm_offset=off, torque_limit=50.0, rate_limit=30.0 * DEG))
+    return Robot(name=f"random{n}", base=base, links=tuple(links))
+
+
+def pattern_pose(robot: Robot, theta_b: float, q1: float, pattern) -> np.ndarray:
+    """Joint angles (rad) of the pose whose successive joint-CM lines turn by sigma_i 90 deg."""
+    q = np.zeros(robot.n)
+    q[0] = q1
+    for i in range(1, robot.n):
+        q[i] = wrap(pattern[i - 1] * math.pi / 2 + robot.links[i - 1].cm_angle - robot.links[i].cm_angle)
+    return np.concatenate([[0.0, 0.0, theta_b], q])
+
+
+def pose_objective(problem: PlanProblem, q, s, mb: Multibody) -> float:
+    """Stage-1 objective at (q, s) from fresh Functions (soft guidelines' penalties included).
+
+    sum_i w_i Omega~_i^2 + w_b (m_b |dv_b| / |P|)^2 + the soft guidelines' weighted excess;
+    the centring term (1e-4 x squared residuals that are ~0 here) is left out.
+    """
+    rep = G.evaluate(problem, q, s, mb)
+    terms = rep.pop("_terms")
+    om = np.asarray(terms["omega"]).ravel()
+    dv = np.asarray(terms["dv"]).ravel()
+    P = problem.impact.impulse
+    f = float(np.dot(problem.objective.omega_weights, om ** 2))
+    f += problem.objective.base_jump_weight * (problem.robot.base.mass * math.hypot(dv[0], dv[1]) / P) ** 2
+    for name, g in rep.items():
+        if g.hard or g.kind == "design":
+            continue
+        w = problem.guidelines[name].weight
+        if g.kind == "bound":  # the NLP's slack on value^2 <= (bound + tol)^2
+            f += w * sum(max(0.0, r * r - (b + g.tolerance) ** 2) for r, b in zip(g.residual, g.bound))
+        else:
+            f += w * sum(max(0.0, abs(r) - g.tolerance) for r in g.residual)
+    return f
+
+
+def generated_case(seed: int, n: int, base: str = "cm", mode: str = "free", cop_hard: bool | None = None,
+                   margin: float = 0.02) -> Case:
+    """A problem built from a random feasible impact pose (module docstring), reproducible from ``seed``."""
+    rng = np.random.default_rng(seed)
+    while True:
+        robot = random_robot(rng, n)
+        mb = Multibody(robot)
+        for _ in range(50):
+            pattern = tuple(int(x) for x in rng.choice([-1, 1], size=n - 1))
+            q = pattern_pose(robot, float(rng.uniform(-math.pi, math.pi)), float(rng.uniform(-math.pi, math.pi)),
+                             pattern)
+            last = robot.links[-1]
+            s = last.l_cop / math.cos(last.cm_angle)
+            point = np.array(mb.point(n)(q, [s, 0.0])[0]).ravel()
+            a_n = q[2] + sum(q[3:]) + last.cm_angle
+            nrm = np.array([-math.sin(a_n), math.cos(a_n)])
+            origins = np.array(mb.fk(q)[0]).reshape(2, n, order="F")
+            pts = [q[0:2]] + [origins[:, k] for k in range(n - 1)]
+            sides = np.array([float(np.dot(p - point, nrm)) for p in pts])
+            if np.all(sides >= margin):
+                break
+            if np.all(-sides >= margin):
+                nrm = -nrm
+                break
+        else:
+            continue
+        break
+    # Joint limits around the pose.
+    q_min, q_max = [], []
+    for i in range(n):
+        qi = q[3 + i]
+        r = rng.random()
+        if r < 0.6:
+            lo, hi = -math.pi, math.pi
+        elif r < 0.9:
+            lo, hi = max(-math.pi, qi - rng.uniform(0.3, 2.5)), min(math.pi, qi + rng.uniform(0.3, 2.5))
+        else:
+            lo, hi = qi - rng.uniform(0.02, 0.3), qi + rng.uniform(0.02, 0.3)
+        q_min.append(float(min(lo, qi))), q_max.append(float(max(hi, qi)))
+    links = tuple(Link(**{**l.__dict__, "q_min": lo, "q_max": hi}) for l, lo, hi in zip(robot.links, q_min, q_max))
+    robot = Robot(name=robot.name, base=robot.base, links=links)
+    mb = Multibody(robot)
+    t_c = 0.5 * (T_MIN + T_MAX)
+    # Initial state: other joint angles within the limits; the base placement consistent with the pose.
+    qj0 = np.array([rng.uniform(lo, hi) for lo, hi in zip(q_min, q_max)])
+    q0 = np.concatenate([q[0:2], [q[2] + rng.uniform(-0.3, 0.3)], qj0])
+    v0 = np.zeros(robot.nv)
+    if base == "cm":
+        drift = rng.uniform(-0.01, 0.01, size=2)     # base and links translating together: p0 = M drift
+        v0[0:2] = drift
+        c_pose = np.array(mb.system_cm(q)).ravel()
+        q0[0:2] += c_pose - drift * t_c - np.array(mb.system_cm(q0)).ravel()
+    elif base == "fixed":
+        q0[0:2] = q[0:2]
+    if cop_hard is None:
+        cop_hard = bool(rng.random() < 0.5)
+    last = robot.links[-1]
+    if rng.random() < 0.5:
+        seg = (0.0, last.length)
+    else:
+        seg = (max(0.0, s - rng.uniform(0.01, 0.3)), min(last.length, s + rng.uniform(0.01, 0.3)))
+    gl = {
+        "normal_links": Guideline("normal_links", math.sin(0.01 * DEG), True),
+        "normal_impact": Guideline("normal_impact", math.sin(0.01 * DEG), True),
+        "cop": Guideline("cop", 1e-4 if cop_hard else 1e-3, cop_hard),
+    }
+    if mode == "free":
+        gl["omega_bound"] = Guideline("omega_bound", 0.0, True, bound=(0.05,) * n)
+    imode = ImpactMode("ic2") if mode == "ic2" else ImpactMode("free")
+    problem = PlanProblem(
+        robot=robot, source=f"<generated seed {seed}, n {n}, base {base}, mode {mode}>",
+        initial=InitialState(q=tuple(float(x) for x in q0), v=tuple(float(x) for x in v0)),
+        target=Target(point=tuple(float(x) for x in point), normal=tuple(float(x) for x in nrm), approach_speed=0.05),
+        contact=Contact(*seg), impact=Impact(1.0, 0.01), guidelines=gl, impact_mode=imode,
+        limits=Limits(q_min=tuple(q_min), q_max=tuple(q_max), rate=tuple(l.rate_limit for l in links),
+                      torque=tuple(l.torque_limit for l in links), wheel_torque=robot.base.wheel_torque_limit),
+        base=BasePlacement(base), horizon=Horizon(T_MIN, T_MAX, 30),
+        objective=Objective(omega_weights=(1.0,) * n), solver=SolverOptions())
+    return Case(problem=problem, q=q, s=s, pattern=pattern, objective=pose_objective(problem, q, s, mb), mb=mb)
