@@ -71,15 +71,19 @@ RELAX_WEIGHT = 1e4
 ELASTIC_WEIGHT = 1e5
 #: Ipopt options of the pose NLP (max_iter and tol come from the problem's solver section).
 #: The adaptive barrier update took fewer iterations than the monotone one on the Table 1 problems.
+#: No objective scaling below a gradient of 1e6: the soft guidelines' slack weights (1e3) alone
+#: would make Ipopt scale the objective by 0.1, and Omega~^2 ~ 1e-12 then sits below its
+#: stopping test (a CoP pose stopped at Omega~ ~ 1e-6 instead of ~ 1e-10).
 IPOPT_OPTIONS = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.acceptable_tol": 1e-8,
-                 "ipopt.mu_strategy": "adaptive", "ipopt.bound_relax_factor": 1e-10}
+                 "ipopt.mu_strategy": "adaptive", "ipopt.bound_relax_factor": 1e-10,
+                 "ipopt.nlp_scaling_max_gradient": 1e6}
 #: Ipopt return statuses accepted as a converged solve.
 _CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 #: Options of the stacked elastic NLP on top of IPOPT_OPTIONS. No bound relaxation: the opened
 #: slacks carry a weight of ELASTIC_WEIGHT, and a slack relaxed to -1e-10 below its bound would
 #: lower the objective by ~1e-6 per slack, more than the whole objective of a CoP pose (~1e-7),
 #: and so shift the pose within its tolerance band.
-BATCH_OPTIONS = {"ipopt.bound_relax_factor": 0.0}
+BATCH_OPTIONS = {"ipopt.bound_relax_factor": 0.0, "ipopt.nlp_scaling_max_gradient": 100.0}
 
 
 class Blocks:
@@ -533,7 +537,7 @@ def _elastic_set(problem: PlanProblem) -> frozenset[str]:
 ELASTIC_ZERO = 1e-6
 
 
-def _stacked_runs(problem, nlp, starts, opened, weights, proj_bounds, cm, screen):
+def _stacked_runs(problem, nlp, starts, opened, weights, proj_bounds, cm, screen, stop=None):
     """Solve ``starts`` [(label, packed x0)] in chunks of the stacked elastic NLP.
 
     ``opened`` names the slacks opened in the stacked pass, ``weights`` their penalties;
@@ -542,9 +546,11 @@ def _stacked_runs(problem, nlp, starts, opened, weights, proj_bounds, cm, screen
     most round-off for a copy that closed them) and scored with their parameters. A copy is a
     ``candidate`` when every slack in ``screen`` stayed below :data:`ELASTIC_ZERO`; the
     independent verification decides the rest. A chunk whose stacked solve does not converge
-    is re-solved one start at a time on ``proj_bounds``.
+    is re-solved one start at a time on ``proj_bounds``. ``stop(runs)``, called after each
+    chunk, ends the pass early when it returns True (the caller resumes with the rest if needed).
 
-    Returns (runs [(label, run)] in the order of ``starts``, Ipopt iterations, Ipopt solves).
+    Returns (runs [(label, run)] in the order of ``starts``, as many as were solved, Ipopt
+    iterations, Ipopt solves).
     """
     k = nlp.batch_size
     lbx, ubx, lbg, ubg, par = _bounds(problem, nlp, frozenset(opened), cm, ELASTIC_WEIGHT)
@@ -582,6 +588,8 @@ def _stacked_runs(problem, nlp, starts, opened, weights, proj_bounds, cm, screen
             runs.append((label, dict(x=nlp.x.split(xh), f=float(fk), status=st["return_status"],
                                      iterations=int(st["iter_count"]), time=dt, batched=True,
                                      candidate=worst <= ELASTIC_ZERO)))
+        if stop is not None and c0 + k < len(starts) and stop(runs):
+            break
     return runs, iters, solves
 
 
@@ -702,7 +710,11 @@ def solve_pose(problem: PlanProblem, mb: Multibody | None = None, *, compile: bo
     if starts and nlp.batch is not None:
         relax = _elastic_set(problem)
         runs, total_iter, solves = _stacked_runs(problem, nlp, starts, relax, {k: ELASTIC_WEIGHT for k in relax},
-                                                 bounds, cm, screen=relax)
+                                                 bounds, cm, screen=relax, stop=lambda rs: _at_floor(problem, mb, rs))
+        if len(runs) < len(starts) and not _at_floor(problem, mb, runs):  # (not expected) resume the rest
+            more, it, ns = _stacked_runs(problem, nlp, starts[len(runs):], relax,
+                                         {k: ELASTIC_WEIGHT for k in relax}, bounds, cm, screen=relax)
+            runs, total_iter, solves = runs + more, total_iter + it, solves + ns
     elif starts:  # naive formulation or stacked=False: one hard solve per start
         for label, guess in starts:
             run = _solve_once(problem, nlp, guess, bounds)
@@ -725,14 +737,43 @@ def solve_pose(problem: PlanProblem, mb: Multibody | None = None, *, compile: bo
     timings["solve"] = time.perf_counter() - t_solve
     if best is not None and not design:
         how = "stacked" if runs[0][1].get("batched") else "single-start"
-        best.message = (f"impact pose found: {n_cand} of {len(starts)} starts reached the hard guidelines "
-                        f"({found.summary()}; {solves} {how} Ipopt solves; best polished, best and runner-up "
-                        "verified)")
+        early = "" if len(runs) == len(starts) else (f", the other {len(starts) - len(runs)} not needed: "
+                                                      "the objective is at its floor")
+        best.message = (f"impact pose found: {n_cand} of {len(runs)} starts solved reached the hard guidelines "
+                        f"({found.summary()}{early}; {solves} {how} Ipopt solves; best polished, best and "
+                        "runner-up verified)")
         best.timings = dict(timings)
         best.iterations_total = total_iter
         best.search = dict(families=found.families, pruned=dict(found.pruned), starts=len(starts), solves=solves)
         return best
     return _least_violation(problem, mb, nlp, found, timings, total_iter, design, start_log, runs, cm)
+
+
+#: A verified pose whose objective terms (sum w_i Omega~_i^2 + the base-jump term, soft
+#: guidelines all met) are at most this is a global minimum to that accuracy: they are >= 0 for
+#: every pose. The search then skips the families it has not solved yet.
+OBJECTIVE_FLOOR = 1e-12
+
+
+def _floor_terms(problem: PlanProblem, r: PoseResult) -> float:
+    """The objective's non-negative terms at a verified pose, from its independent report (inf if a soft guideline is missed)."""
+    if not all(g.met for g in r.guidelines.values() if not g.hard and g.kind != "design"):
+        return math.inf
+    om = np.asarray(r.omega, dtype=float).ravel()
+    dv = np.asarray(r.dv, dtype=float).ravel()
+    f = float(np.dot(problem.objective.omega_weights, om ** 2))
+    return f + problem.objective.base_jump_weight * (problem.robot.base.mass * math.hypot(dv[0], dv[1])
+                                                       / problem.impact.impulse) ** 2
+
+
+def _at_floor(problem: PlanProblem, mb: Multibody, runs) -> bool:
+    """Whether the best candidate so far verifies with its objective at :data:`OBJECTIVE_FLOOR`."""
+    cands = [(lbl, run) for lbl, run in runs if run.get("candidate", True) and math.isfinite(run["f"])]
+    if not cands:
+        return False
+    label, run = min(cands, key=lambda lr: lr[1]["f"])
+    r = _pose_result(problem, mb, run, label, {})
+    return bool(r.success and _floor_terms(problem, r) <= OBJECTIVE_FLOOR)
 
 
 #: Guidelines and constraints the family pruning relies on: with none of them relaxed a pruned

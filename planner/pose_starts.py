@@ -63,6 +63,8 @@ class Start:
     """(epsilon, sigma_2, ..., sigma_n): the last link's orientation and the normal-link signs."""
     pruned: str = ""
     """Why the family cannot hold a pose meeting the hard guidelines ('' when it may)."""
+    violation: float = 0.0
+    """How far the start is from the geometric constraints (outside, joint-1 limits, reach, box), m or rad."""
 
 
 @dataclass
@@ -75,8 +77,9 @@ class Search:
 
     @property
     def candidates(self) -> list[Start]:
-        """Starts of the families that may hold a feasible pose (the main search)."""
-        return [s for s in self.starts if not s.pruned]
+        """Starts of the families that may hold a feasible pose, those meeting the geometric
+        constraints first (the main search solves them in this order)."""
+        return sorted((s for s in self.starts if not s.pruned), key=lambda s: s.violation)
 
     def summary(self) -> str:
         """E.g. ``32 sign-pattern families, 20 pruned (14 outside, 6 reach), 14 starts``."""
@@ -277,24 +280,38 @@ def search_starts(problem: PlanProblem, target: np.ndarray, cm_star: np.ndarray 
                     centre = math.atan2(dd[1], dd[0]) - math.atan2(mount[1], mount[0]) if np.any(dd) else q0[2]
                 else:
                     centre = q0[2]
+                # The attitude that puts the base CM farthest out of the target, after the offsets.
+                out_most = math.atan2(-nrm[1], -nrm[0]) - math.atan2(mount[1], mount[0])
                 variants = [(f"base {math.degrees(o):+g} deg", s_pref, centre + o) for o in offsets]
-            if why:
-                pruned[why] = pruned.get(why, 0) + 1
-                variants = variants[:1]  # one start of a pruned family, for the least-violation search
+                variants.append(("base farthest out", s_pref, out_most))
             fam = (f"links {''.join('+' if x > 0 else '-' for x in sig)}, " if n > 1 else "") + \
                 f"last link {'+' if eps > 0 else '-'}"
+            family = []
             for suffix, s, th_b in variants:
                 q1, out = wrap_into(theta[0] - th_b, lim.q_min[0], lim.q_max[0])
                 if out > 0.0:
                     q1 = min(max(q1, lim.q_min[0]), lim.q_max[0])
                     if mode in ("free", "box"):  # the base turns instead of joint 1
-                        th_b = theta[0] - q1
+                        th_b, out = theta[0] - q1, 0.0
                 qj[0] = q1
                 j1 = np.asarray(target) - v0 - s * un
-                if mode == "fixed":
-                    base = base_fixed.copy()
-                else:
-                    base = j1 - _rot(th_b) @ mount
-                starts.append(Start(label=f"{fam}, {suffix}", pattern=pattern, pruned=why,
+                base = base_fixed.copy() if mode == "fixed" else j1 - _rot(th_b) @ mount
+                # How far the start is from meeting the geometric constraints (0: it meets them).
+                joints = [j1 + sum((d[i] * _u(theta[i]) for i in range(k)), np.zeros(2)) for k in range(n - 1)]
+                sides = [float((p - np.asarray(target)) @ nrm) for p in [base] + joints]
+                viol = max(0.0, -min(sides)) + out
+                if mode == "box":
+                    viol += float(np.linalg.norm(base - np.clip(base, box_lo, box_hi)))
+                if mode in ("fixed", "cm"):
+                    viol += abs(float(np.linalg.norm(w - s * un)) - rho)
+                family.append(Start(label=f"{fam}, {suffix}", pattern=pattern, pruned=why, violation=viol,
                                     guess=dict(base_xy=base, theta_b=float(th_b), qj=qj.copy(), s=float(s))))
+            if mode in ("free", "box"):
+                # The attitude is a free variable: one start per family, the first offset whose start
+                # meets the geometric constraints (else the least violating one).
+                family = [min(family, key=lambda st: st.violation)]
+            if why:
+                pruned[why] = pruned.get(why, 0) + 1
+                family = family[:1]  # one start of a pruned family, for the least-violation search
+            starts.extend(family)
     return Search(starts=starts, families=families, pruned=pruned)

@@ -117,9 +117,27 @@ def pose_objective(problem: PlanProblem, q, s, mb: Multibody) -> float:
 
 
 def generated_case(seed: int, n: int, base: str = "cm", mode: str = "free", cop_hard: bool | None = None,
-                   margin: float = 0.02) -> Case:
-    """A problem built from a random feasible impact pose (module docstring), reproducible from ``seed``."""
+                   margin: float = 0.02, tol_deg: float = 0.01, perturb: float = 0.0, contact: str = "cop") -> Case:
+    """A problem built from a random feasible impact pose (module docstring), reproducible from ``seed``.
+
+    Parameters
+    ----------
+    base : {"cm", "fixed", "free"}
+        Base placement of the problem (consistent with the pose).
+    mode : {"free", "ic2", "mixed"}
+        Joint modes at impact; "mixed" locks a random non-empty subset of the joints (no
+        Omega~ bound then: the reactions do not vanish).
+    tol_deg : float
+        Tolerance of the hard normal_links / normal_impact guidelines, deg.
+    perturb : float in [0, 1)
+        The pose's 90 deg angles (and the normal) are off by up to ``perturb * tol_deg``
+        each, at random: a feasible pose inside the tolerance bands rather than at their
+        centre (it probes the family pruning's margins).
+    contact : {"cop", "tip"}
+        Contact at the last link's CoP (free segment around it) or at its tip (tip-only segment).
+    """
     rng = np.random.default_rng(seed)
+    dev = perturb * tol_deg * DEG
     while True:
         robot = random_robot(rng, n)
         mb = Multibody(robot)
@@ -127,10 +145,11 @@ def generated_case(seed: int, n: int, base: str = "cm", mode: str = "free", cop_
             pattern = tuple(int(x) for x in rng.choice([-1, 1], size=n - 1))
             q = pattern_pose(robot, float(rng.uniform(-math.pi, math.pi)), float(rng.uniform(-math.pi, math.pi)),
                              pattern)
+            q[4:] += rng.uniform(-dev, dev, size=n - 1)
             last = robot.links[-1]
-            s = last.l_cop / math.cos(last.cm_angle)
+            s = last.l_cop / math.cos(last.cm_angle) if contact == "cop" else last.length
             point = np.array(mb.point(n)(q, [s, 0.0])[0]).ravel()
-            a_n = q[2] + sum(q[3:]) + last.cm_angle
+            a_n = q[2] + sum(q[3:]) + last.cm_angle + rng.uniform(-dev, dev)
             nrm = np.array([-math.sin(a_n), math.cos(a_n)])
             origins = np.array(mb.fk(q)[0]).reshape(2, n, order="F")
             pts = [q[0:2]] + [origins[:, k] for k in range(n - 1)]
@@ -173,18 +192,28 @@ def generated_case(seed: int, n: int, base: str = "cm", mode: str = "free", cop_
     if cop_hard is None:
         cop_hard = bool(rng.random() < 0.5)
     last = robot.links[-1]
-    if rng.random() < 0.5:
+    if contact == "tip":
+        seg = (last.length, last.length)
+        cop_hard = False
+    elif rng.random() < 0.5:
         seg = (0.0, last.length)
     else:
         seg = (max(0.0, s - rng.uniform(0.01, 0.3)), min(last.length, s + rng.uniform(0.01, 0.3)))
     gl = {
-        "normal_links": Guideline("normal_links", math.sin(0.01 * DEG), True),
-        "normal_impact": Guideline("normal_impact", math.sin(0.01 * DEG), True),
+        "normal_links": Guideline("normal_links", math.sin(tol_deg * DEG), True),
+        "normal_impact": Guideline("normal_impact", math.sin(tol_deg * DEG), True),
         "cop": Guideline("cop", 1e-4 if cop_hard else 1e-3, cop_hard),
     }
-    if mode == "free":
+    if mode in ("free", "ic2") and contact == "cop":
         gl["omega_bound"] = Guideline("omega_bound", 0.0, True, bound=(0.05,) * n)
-    imode = ImpactMode("ic2") if mode == "ic2" else ImpactMode("free")
+    if mode == "ic2":
+        imode = ImpactMode("ic2")
+    elif mode == "mixed":
+        locked = rng.random(n) < 0.5
+        locked[rng.integers(n)] = True
+        imode = ImpactMode(tuple("locked" if x else "free" for x in locked))
+    else:
+        imode = ImpactMode("free")
     problem = PlanProblem(
         robot=robot, source=f"<generated seed {seed}, n {n}, base {base}, mode {mode}>",
         initial=InitialState(q=tuple(float(x) for x in q0), v=tuple(float(x) for x in v0)),
@@ -195,3 +224,87 @@ def generated_case(seed: int, n: int, base: str = "cm", mode: str = "free", cop_
         base=BasePlacement(base), horizon=Horizon(T_MIN, T_MAX, 30),
         objective=Objective(omega_weights=(1.0,) * n), solver=SolverOptions())
     return Case(problem=problem, q=q, s=s, pattern=pattern, objective=pose_objective(problem, q, s, mb), mb=mb)
+
+
+def reactions_numpy(mb: Multibody, robot: Robot, q, s, Pvec, dtau=None, modes=None) -> np.ndarray:
+    """Omega~ per joint from numpy, not from the library's impulse model or backward pass.
+
+    Free (and IC2-actuated) joints: dv = M^-1 (J^T P + S^T dtau). Locked joints: the locked
+    coordinates' velocity jumps are 0 and the rest solve the reduced system. Then
+    N_i = sum_{k >= i} m_k dv_cm,k - P (momentum balance of the links outboard of joint i).
+    """
+    q = np.asarray(q, float)
+    M = np.array(mb.M(q))
+    _, J, _ = mb.point(robot.n)(q, [s, 0.0])
+    G_ = np.array(J).T @ np.asarray(Pvec, float)
+    if dtau is not None:
+        for j, dof in enumerate(robot.actuated):
+            G_[dof] += dtau[j]
+    free = [k for k in range(robot.nv) if k < 3 or modes is None or modes[k - 3] != "locked"]
+    dv = np.zeros(robot.nv)
+    dv[free] = np.linalg.solve(M[np.ix_(free, free)], G_[free])
+    omegas = []
+    for i in range(1, robot.n + 1):
+        mom = np.zeros(2)
+        for k in range(i, robot.n + 1):
+            link = robot.links[k - 1]
+            _, Jc, _ = mb.point(k)(q, [link.cm, link.cm_offset])
+            mom += link.mass * (np.array(Jc) @ dv)
+        omegas.append(np.linalg.norm(mom - Pvec) / np.linalg.norm(Pvec))
+    return np.array(omegas)
+
+
+def legacy_search(problem: PlanProblem, mb: Multibody):
+    """The search stage 1 had before issue 8 (the baseline): q_2..q_n all +90 or all -90 deg.
+
+    Elbow up / elbow down x the base attitude offsets; joint 1 turned so that the contact
+    point points from joint 1 towards the target, s at the CoP; the base moved to put the
+    system CM on its target for the ``cm`` placement. Returned as a
+    :class:`planner.pose_starts.Search` so that it can stand in for :func:`planner.pose.search`.
+    """
+    from planner import pose as P
+    from planner.pose_starts import Search, Start
+
+    robot, n = problem.robot, problem.robot.n
+    q0 = np.asarray(problem.initial.q, dtype=float)
+    lim = problem.limits
+    last = robot.links[-1]
+    s0 = float(np.clip(last.l_cop / math.cos(last.cm_angle), problem.contact.s_min, problem.contact.s_max))
+    xy = q0[0:2].copy()
+    if problem.base.position == "box":
+        xy = np.clip(xy, [b[0] for b in problem.base.box], [b[1] for b in problem.base.box])
+    tgt = np.asarray(problem.target.point_at(P.contact_time(problem)))
+    on_cm = problem.base.position == "cm"
+    cmt = P.cm_target(problem, mb)
+    starts = []
+    for label, sign in ((("elbow up", 1.0), ("elbow down", -1.0)) if n > 1 else (("single link", 1.0),)):
+        for off in problem.solver.base_starts_deg:
+            qj = np.zeros(n)
+            qj[1:] = sign * math.pi / 2
+            qj = np.clip(qj, np.asarray(lim.q_min) + 1e-6, np.asarray(lim.q_max) - 1e-6)
+            q = np.concatenate([xy, [q0[2] + math.radians(off)], qj])
+            if on_cm:
+                q[0:2] += cmt - np.array(mb.system_cm(q)).ravel()
+            r = np.array(mb.point(n)(q, [s0, 0.0])[0]).ravel()
+            j1 = np.array(mb.point(0)(q, list(robot.base.mount))[0]).ravel()
+            turn = q[3] + math.atan2(tgt[1] - j1[1], tgt[0] - j1[0]) - math.atan2(r[1] - j1[1], r[0] - j1[0])
+            q[3] = min(max(wrap(turn), lim.q_min[0] + 1e-6), lim.q_max[0] - 1e-6)
+            if on_cm:
+                q[0:2] += cmt - np.array(mb.system_cm(q)).ravel()
+            starts.append(Start(label=f"{label}, base {off:+g} deg", pattern=(), pruned="",
+                                guess=dict(base_xy=q[0:2].copy(), theta_b=float(q[2]), qj=q[3:].copy(), s=s0)))
+    return Search(starts=starts, families=2 if n > 1 else 1)
+
+
+def legacy_finds(problem: PlanProblem, mb: Multibody) -> bool:
+    """Whether a start of :func:`legacy_search`, solved alone on the hard problem, reaches a pose
+    that passes the independent verification (the old main search, one solve per start)."""
+    from planner import pose as P
+
+    nlp = P.build_nlp(problem, mb, stacked=False)
+    bounds = P._bounds(problem, nlp)
+    for st in legacy_search(problem, mb).starts:
+        run = P._solve_once(problem, nlp, nlp.x.pack(st.guess), bounds)
+        if run["status"] in P._CONVERGED and P._pose_result(problem, mb, run, st.label, {}).success:
+            return True
+    return False
