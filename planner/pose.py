@@ -325,6 +325,11 @@ def build_nlp(problem: PlanProblem, mb: Multibody | None = None, *, compile: boo
 STACK_SIZE = 8
 
 
+#: A chunk of at most this many starts is solved one start at a time on the hard problem
+#: instead (the stack would be mostly padding; one start alone needs no elastic slacks).
+SOLO_MAX = 2
+
+
 def _n_starts(problem: PlanProblem) -> int:
     """Copies K of the stacked NLP (:data:`STACK_SIZE`; the search solves its starts in chunks of K)."""
     return STACK_SIZE
@@ -545,7 +550,8 @@ def _stacked_runs(problem, nlp, starts, opened, weights, proj_bounds, cm, screen
     relaxed one): each copy is projected onto them (slacks that must be closed back to 0: at
     most round-off for a copy that closed them) and scored with their parameters. A copy is a
     ``candidate`` when every slack in ``screen`` stayed below :data:`ELASTIC_ZERO`; the
-    independent verification decides the rest. A chunk whose stacked solve does not converge
+    independent verification decides the rest. A chunk of at most :data:`SOLO_MAX` starts, or one
+    whose stacked solve does not converge,
     is re-solved one start at a time on ``proj_bounds``. ``stop(runs)``, called after each
     chunk, ends the pass early when it returns True (the caller resumes with the rest if needed).
 
@@ -553,15 +559,27 @@ def _stacked_runs(problem, nlp, starts, opened, weights, proj_bounds, cm, screen
     iterations, Ipopt solves).
     """
     k = nlp.batch_size
-    lbx, ubx, lbg, ubg, par = _bounds(problem, nlp, frozenset(opened), cm, ELASTIC_WEIGHT)
-    named = nlp.p.split(par)
-    for name, w in weights.items():
-        named[f"w_{name}"] = np.full(named[f"w_{name}"].size, w)
-    par = nlp.p.pack(named)
     lbx_h, ubx_h, _, _, par_h = proj_bounds
+    elastic = None
     runs, iters, solves = [], 0, 0
     for c0 in range(0, len(starts), k):
         chunk = starts[c0:c0 + k]
+        if len(chunk) <= SOLO_MAX:  # a stack would be mostly padding: solve these alone
+            for label, g in chunk:
+                run = _solve_once(problem, nlp, g, proj_bounds)
+                iters += run["iterations"]
+                solves += 1
+                runs.append((label, dict(run, candidate=True)))
+            if stop is not None and c0 + k < len(starts) and stop(runs):
+                break
+            continue
+        if elastic is None:
+            lbx, ubx, lbg, ubg, par = _bounds(problem, nlp, frozenset(opened), cm, ELASTIC_WEIGHT)
+            named = nlp.p.split(par)
+            for name, w in weights.items():
+                named[f"w_{name}"] = np.full(named[f"w_{name}"].size, w)
+            elastic = lbx, ubx, lbg, ubg, nlp.p.pack(named)
+        lbx, ubx, lbg, ubg, par = elastic
         guesses = [np.clip(g, lbx, ubx) for _, g in chunk]
         guesses += [guesses[-1]] * (k - len(guesses))  # padding: repeats, dropped below
         t0 = time.perf_counter()
@@ -723,7 +741,6 @@ def solve_pose(problem: PlanProblem, mb: Multibody | None = None, *, compile: bo
         solves = len(starts)
     start_log = [dict(start=lbl, ipopt_status=run["status"], iterations=run["iterations"], objective=run["f"],
                       time=run["time"], batched=run.get("batched", False)) for lbl, run in runs]
-    design = _design_misses(problem, mb)
 
     def polish(run):
         # The stacked pass stops at its own tolerance on a problem whose slack multipliers are
@@ -735,13 +752,17 @@ def solve_pose(problem: PlanProblem, mb: Multibody | None = None, *, compile: bo
 
     best, n_cand = _best_of(problem, mb, runs, timings, start_log, polish=polish) if runs else (None, 0)
     timings["solve"] = time.perf_counter() - t_solve
+    # Design guidelines do not depend on the pose: any verified report has them.
+    design = ([g for g in best.guidelines.values() if g.kind == "design" and g.hard and not g.met]
+              if best is not None else _design_misses(problem, mb))
     if best is not None and not design:
-        how = "stacked" if runs[0][1].get("batched") else "single-start"
+        how = (f"stacked in chunks of {nlp.batch_size}, the best polished alone"
+               if any(run.get("batched") for _, run in runs) else "one start at a time")
         early = "" if len(runs) == len(starts) else (f", the other {len(starts) - len(runs)} not needed: "
                                                       "the objective is at its floor")
-        best.message = (f"impact pose found: {n_cand} of {len(runs)} starts solved reached the hard guidelines "
-                        f"({found.summary()}{early}; {solves} {how} Ipopt solves; best polished, best and "
-                        "runner-up verified)")
+        best.message = (f"impact pose found: {n_cand} of {len(runs)} starts solved met the hard guidelines "
+                        f"({found.summary()}{early}; {solves} Ipopt solves, {how}; best and runner-up "
+                        "verified)")
         best.timings = dict(timings)
         best.iterations_total = total_iter
         best.search = dict(families=found.families, pruned=dict(found.pruned), starts=len(starts), solves=solves)

@@ -86,7 +86,7 @@ class Search:
         n_pruned = sum(self.pruned.values())
         why = ", ".join(f"{v} {k}" for k, v in sorted(self.pruned.items()))
         return (f"{self.families} sign-pattern families, {n_pruned} pruned" + (f" ({why})" if why else "")
-                + f", {len(self.candidates)} starts")
+                + f", {len(self.candidates)} start{'' if len(self.candidates) == 1 else 's'}")
 
 
 def _u(theta) -> np.ndarray:

@@ -117,7 +117,8 @@ def pose_objective(problem: PlanProblem, q, s, mb: Multibody) -> float:
 
 
 def generated_case(seed: int, n: int, base: str = "cm", mode: str = "free", cop_hard: bool | None = None,
-                   margin: float = 0.02, tol_deg: float = 0.01, perturb: float = 0.0, contact: str = "cop") -> Case:
+                   margin: float = 0.02, tol_deg: float = 0.01, perturb: float = 0.0, contact: str = "cop",
+                   robot: Robot | None = None) -> Case:
     """A problem built from a random feasible impact pose (module docstring), reproducible from ``seed``.
 
     Parameters
@@ -135,11 +136,16 @@ def generated_case(seed: int, n: int, base: str = "cm", mode: str = "free", cop_
         centre (it probes the family pruning's margins).
     contact : {"cop", "tip"}
         Contact at the last link's CoP (free segment around it) or at its tip (tip-only segment).
+    robot : Robot, optional
+        Use this robot (its joint limits are redrawn around the pose) instead of a random one:
+        many problems on one robot share one compiled NLP.
     """
     rng = np.random.default_rng(seed)
     dev = perturb * tol_deg * DEG
+    given = robot
     while True:
-        robot = random_robot(rng, n)
+        robot = given if given is not None else random_robot(rng, n)
+        n = robot.n
         mb = Multibody(robot)
         for _ in range(50):
             pattern = tuple(int(x) for x in rng.choice([-1, 1], size=n - 1))
@@ -162,9 +168,9 @@ def generated_case(seed: int, n: int, base: str = "cm", mode: str = "free", cop_
         else:
             continue
         break
-    # Joint limits around the pose.
+    # Joint limits around the pose (a given robot keeps its own; the pose is wrapped into them).
     q_min, q_max = [], []
-    for i in range(n):
+    for i in range(n if given is None else 0):
         qi = q[3 + i]
         r = rng.random()
         if r < 0.6:
@@ -174,9 +180,17 @@ def generated_case(seed: int, n: int, base: str = "cm", mode: str = "free", cop_
         else:
             lo, hi = qi - rng.uniform(0.02, 0.3), qi + rng.uniform(0.02, 0.3)
         q_min.append(float(min(lo, qi))), q_max.append(float(max(hi, qi)))
-    links = tuple(Link(**{**l.__dict__, "q_min": lo, "q_max": hi}) for l, lo, hi in zip(robot.links, q_min, q_max))
-    robot = Robot(name=robot.name, base=robot.base, links=links)
-    mb = Multibody(robot)
+    if given is None:
+        links = tuple(Link(**{**l.__dict__, "q_min": lo, "q_max": hi})
+                      for l, lo, hi in zip(robot.links, q_min, q_max))
+        robot = Robot(name=robot.name, base=robot.base, links=links)
+        mb = Multibody(robot)
+    else:
+        links = robot.links
+        q_min, q_max = [l.q_min for l in links], [l.q_max for l in links]
+        for i in range(n):
+            a = q[3 + i] + 2 * math.pi * round((0.5 * (q_min[i] + q_max[i]) - q[3 + i]) / (2 * math.pi))
+            q[3 + i] = min(max(a, q_min[i]), q_max[i])
     t_c = 0.5 * (T_MIN + T_MAX)
     # Initial state: other joint angles within the limits; the base placement consistent with the pose.
     qj0 = np.array([rng.uniform(lo, hi) for lo, hi in zip(q_min, q_max)])

@@ -40,7 +40,7 @@ def test_stage1_json(capsys):
     assert all(g[k]["met"] for k in ("normal_links", "normal_impact", "cop", "omega_bound", "base_jump"))
     assert g["joint_at_cop"]["met"] is False and g["joint_at_cop"]["kind"] == "design"
     assert len(s1["base_velocity_jump"]["linear_m_s"]) == 2 and len(s1["torque_impulses"]) == 3
-    assert len(s1["starts"]) >= 1 and all(s["batched"] for s in s1["starts"])
+    assert len(s1["starts"]) >= 1 and all(s["ipopt_status"] for s in s1["starts"])
 
 
 def test_text_report(capsys):
