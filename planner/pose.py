@@ -811,10 +811,12 @@ def _least_violation(problem, mb, nlp, found, timings, total_iter, design, start
     others are listed as ``alternatives``. When no single relaxation works, every hard guideline
     and the geometric constraints (reach, outside, IC2 limit) are relaxed together.
 
-    Each relaxation is searched as completely as the main search: a start of every family
-    (pruned ones too, unless the relaxation leaves their pruning proof intact), in the stacked
-    elastic NLP with the relaxed slacks at :data:`RELAX_WEIGHT` and the other hard guidelines
-    elastic at :data:`ELASTIC_WEIGHT`; a copy that had to open one of those is no answer.
+    The primary relaxation is searched as completely as the main search: a start of every
+    family (pruned ones too, unless the relaxation leaves their pruning proof intact), in the
+    stacked elastic NLP with the relaxed slacks at :data:`RELAX_WEIGHT` and the other hard
+    guidelines elastic at :data:`ELASTIC_WEIGHT`; a copy that had to open one of those is no
+    answer. The alternatives listed after it are searched from the unpruned families' starts
+    (all families when every one was pruned).
     """
     t0 = time.perf_counter()
     hard = [k for k, g in problem.guidelines.items() if g.hard and k not in DESIGN_GUIDELINES]
@@ -823,10 +825,12 @@ def _least_violation(problem, mb, nlp, found, timings, total_iter, design, start
     every_start = [(s.label, nlp.x.pack(s.guess)) for s in found.starts]
     cand_start = [(s.label, nlp.x.pack(s.guess)) for s in found.candidates]
 
-    def relaxed_solve(relax):
+    def relaxed_solve(relax, primary=True):
         nonlocal total_iter
         bounds = _bounds(problem, nlp, relax, cm)
-        starts = every_start if relax & _PRUNING_BASIS else cand_start
+        # The primary report searches every family its relaxation can reopen; the alternatives
+        # after it only the unpruned ones (when there are any), to keep the report quick.
+        starts = every_start if relax & _PRUNING_BASIS and (primary or not cand_start) else cand_start
         if not starts:
             return None
         if nlp.batch is not None:
@@ -856,7 +860,7 @@ def _least_violation(problem, mb, nlp, found, timings, total_iter, design, start
 
     single = []
     for h in hard:
-        r = relaxed_solve(frozenset([h]))
+        r = relaxed_solve(frozenset([h]), primary=not single)
         if r is not None and r.success and not design:
             # The relaxed solve met everything: the strict solves failed numerically, not on feasibility.
             r.update(message="impact pose found (after a relaxed re-solve)", starts=start_log,

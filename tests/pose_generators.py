@@ -118,7 +118,7 @@ def pose_objective(problem: PlanProblem, q, s, mb: Multibody) -> float:
 
 def generated_case(seed: int, n: int, base: str = "cm", mode: str = "free", cop_hard: bool | None = None,
                    margin: float = 0.02, tol_deg: float = 0.01, perturb: float = 0.0, contact: str = "cop",
-                   robot: Robot | None = None) -> Case:
+                   robot: Robot | None = None, limits: str = "random") -> Case:
     """A problem built from a random feasible impact pose (module docstring), reproducible from ``seed``.
 
     Parameters
@@ -136,6 +136,9 @@ def generated_case(seed: int, n: int, base: str = "cm", mode: str = "free", cop_
         centre (it probes the family pruning's margins).
     contact : {"cop", "tip"}
         Contact at the last link's CoP (free segment around it) or at its tip (tip-only segment).
+    limits : {"random", "full"}
+        Joint limits around the pose: 60 % full circle, 30 % 0.3-2.5 rad either side, 10 %
+        tight (0.02-0.3 rad either side); or all the full circle.
     robot : Robot, optional
         Use this robot (its joint limits are redrawn around the pose) instead of a random one:
         many problems on one robot share one compiled NLP.
@@ -173,7 +176,7 @@ def generated_case(seed: int, n: int, base: str = "cm", mode: str = "free", cop_
     for i in range(n if given is None else 0):
         qi = q[3 + i]
         r = rng.random()
-        if r < 0.6:
+        if r < 0.6 or limits == "full":
             lo, hi = -math.pi, math.pi
         elif r < 0.9:
             lo, hi = max(-math.pi, qi - rng.uniform(0.3, 2.5)), min(math.pi, qi + rng.uniform(0.3, 2.5))

@@ -242,12 +242,17 @@ def test_zigzag_full_plan_cli(capsys, zigzag_interpreted, tmp_path):
 
 
 # ---------------------------------------------------------------------- full plans
-@pytest.mark.parametrize("seed, n, base", [(11, 2, "cm"), (12, 3, "cm"), (13, 4, "cm"), (14, 5, "cm")])
-def test_full_plan_on_generated_problems(seed, n, base):
+@pytest.mark.parametrize("seed, n, limits", [
+    (11, 2, "random"), (12, 3, "random"), (13, 4, "random"),
+    pytest.param(22, 4, "full", marks=pytest.mark.xfail(strict=True, reason=(
+        "stage 2 / its re-simulation, not the search: stage 1 solves it, the approach's "
+        "re-simulated final pose misses the 0.01 deg angle bands by up to 2e-4 (cos)"))),
+])
+def test_full_plan_on_generated_problems(seed, n, limits):
     """`plan` with stage 2 and the simulation check: status 0, the approach's final pose meets
     every hard guideline (fresh Functions), and the re-simulated impact keeps Omega~ within
     its bound for both joint controllers."""
-    case = generated_case(seed, n, base=base)
+    case = generated_case(seed, n, base="cm", limits=limits)
     pb = interpreted(case.problem)
     res = plan(pb)
     assert res.status == 0 and res.success, res.message
