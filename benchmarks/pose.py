@@ -9,8 +9,9 @@ Every variant runs the whole of stage 1 (all starting points, the verification o
 chosen poses, the runner-up) on the same problem in this process, one after the other
 in each repeat so that a change of machine load hits them alike:
 
-* ``stacked, compiled``     the shipped path: every start in one stacked elastic NLP
-  (the single-start NLP mapped over the starts), C code compiled and disk-cached;
+* ``stacked, compiled``     the shipped path: the starts of the sign-pattern search in
+  chunks of a stacked elastic NLP (the single-start NLP mapped over the copies; a chunk of
+  one or two starts solved alone), C code compiled and disk-cached;
 * ``stacked, interpreted``  the same NLP, SX/MX interpreted (no code generation);
 * ``per start, compiled``   exact formulation, one Ipopt solve per start (stage 1
   before the stacked pass);
@@ -79,7 +80,7 @@ def main(argv=None) -> int:
 
     problem = problem_from_file(args.problem)
     mb = Multibody(problem.robot)
-    print(f"preimpact stage-1 benchmark: {Path(args.problem).name}, {P._n_starts(problem)} starts, "
+    print(f"preimpact stage-1 benchmark: {Path(args.problem).name}, {P.search(problem, mb).summary()}, "
           f"{args.repeat} repeats")
     print(f"  {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, load average "
           f"{' '.join(f'{x:.2f}' for x in os.getloadavg())}, python {platform.python_version()}")
@@ -107,7 +108,7 @@ def main(argv=None) -> int:
     print("  " + "-" * (len(head) - 2))
     for label in VARIANTS:
         r = last[label]
-        solves = 1 if all(s.get("batched") for s in r.starts) else len(r.starts)
+        solves = r.get("search", {}).get("solves", len(r.starts))
         cold, disk = builds[label]
         print(f"  {label:<32}{1e3 * med_w[label]:>9.1f}{1e3 * med_c[label]:>9.1f}{med_w[naive] / med_w[label]:>9.2f}"
               f"{med_c[naive] / med_c[label]:>12.2f}{solves:>13d}{r.iterations_total:>6d}{cold:>8.2f}{disk:>8.3f}"

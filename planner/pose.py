@@ -26,19 +26,28 @@ two files compiled in parallel and cached on disk by the structure
 (:mod:`planner.kernels`), and the single-start and stacked NLPs are MX graphs over them.
 One library serves every start, problem and robot of the structure.
 
-Speed (see the notes' "Stage-1 speed (batched starts)"): Ipopt's own per-iteration and
-per-solve overhead dominates this small NLP, so the exact formulation solves every start
-at once: one NLP made of K independent copies of the pose problem (a ``map`` of the
-single-start function over the starts, block-diagonal derivatives, objectives summed).
-Because one infeasible copy would make Ipopt declare the whole stack infeasible, the
-stacked pass is *elastic*: every hard guideline and the geometric constraints get an
-l1-penalised slack (weight :data:`ELASTIC_WEIGHT`, an exact penalty), so each copy either
-reaches a pose with zero slacks (a solution of the hard problem) or its least violation.
-The candidate copies are then re-verified independently exactly as a single-start
-solve's, in order of objective, until the best and the runner-up are found.
-If the stacked solve does not converge, the per-start solves run as before; the
-least-violation re-solves for infeasible problems stay per start. The ``naive``
-formulation (the benchmark baseline) is always one hard solve per start.
+Search (:mod:`planner.pose_starts`): one start in every family of sign patterns of the normal
+links (x the last link's two orientations along the target surface) that is not proven to hold
+no feasible pose; each start meets normal_links, normal_impact and the contact exactly.
+
+Speed: Ipopt's own per-iteration and per-solve overhead dominates this small NLP, so the exact
+formulation solves the starts in chunks of :data:`STACK_SIZE`: one NLP made of K independent
+copies of the pose problem (a ``map`` of the single-start function over the copies,
+block-diagonal derivatives, objectives summed), compiled once per robot structure whatever the
+number of starts (the last chunk is padded with repeats; a chunk of at most :data:`SOLO_MAX`
+starts is solved one start at a time instead). Because one infeasible copy would make Ipopt
+declare the whole stack infeasible, the stacked pass is *elastic*: every hard guideline and the
+geometric constraints get an l1-penalised slack (weight :data:`ELASTIC_WEIGHT`, an exact
+penalty), so each copy either reaches a pose with zero slacks (a solution of the hard problem)
+or its least violation. The candidate copies are re-verified independently exactly as a
+single-start solve's, in order of objective, until the best and the runner-up are found; the
+best is first re-solved alone on the hard problem (the stacked pass stops early: Ipopt scales
+its objective down by the gradient of the 1e5 slack weights, so Omega~^2 ~ 1e-12 lies below its
+stopping test). Once a verified pose's objective terms
+are at their floor (:data:`OBJECTIVE_FLOOR`), the chunks not yet solved are skipped. If a
+stacked solve does not converge, its starts are solved one at a time. The least-violation
+re-solves for infeasible problems are stacked the same way. The ``naive`` formulation (the
+benchmark baseline) is always one hard solve per start.
 """
 
 from __future__ import annotations
@@ -743,8 +752,8 @@ def solve_pose(problem: PlanProblem, mb: Multibody | None = None, *, compile: bo
                       time=run["time"], batched=run.get("batched", False)) for lbl, run in runs]
 
     def polish(run):
-        # The stacked pass stops at its own tolerance on a problem whose slack multipliers are
-        # large (ELASTIC_WEIGHT): its best copy is re-solved alone on the hard problem.
+        # The stacked pass's objective is scaled down by its ELASTIC_WEIGHT gradients (Omega~ then
+        # stops at ~1e-6): its best copy is re-solved alone on the hard problem.
         nonlocal total_iter, solves
         fine = _solve_once(problem, nlp, nlp.x.pack(run["x"]), bounds)
         total_iter, solves = total_iter + fine["iterations"], solves + 1

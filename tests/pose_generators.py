@@ -123,8 +123,9 @@ def generated_case(seed: int, n: int, base: str = "cm", mode: str = "free", cop_
 
     Parameters
     ----------
-    base : {"cm", "fixed", "free"}
-        Base placement of the problem (consistent with the pose).
+    base : {"cm", "fixed", "free", "box"}
+        Base placement of the problem (consistent with the pose; ``box``: a random box around
+        the pose's base position).
     mode : {"free", "ic2", "mixed"}
         Joint modes at impact; "mixed" locks a random non-empty subset of the joints (no
         Omega~ bound then: the reactions do not vanish).
@@ -206,6 +207,10 @@ def generated_case(seed: int, n: int, base: str = "cm", mode: str = "free", cop_
         q0[0:2] += c_pose - drift * t_c - np.array(mb.system_cm(q0)).ravel()
     elif base == "fixed":
         q0[0:2] = q[0:2]
+    placement = BasePlacement(base)
+    if base == "box":  # a box around the pose's base position, the initial one elsewhere
+        lo, hi = q[0:2] - rng.uniform(0.01, 0.3, size=2), q[0:2] + rng.uniform(0.01, 0.3, size=2)
+        placement = BasePlacement("box", ((float(lo[0]), float(hi[0])), (float(lo[1]), float(hi[1]))))
     if cop_hard is None:
         cop_hard = bool(rng.random() < 0.5)
     last = robot.links[-1]
@@ -238,7 +243,7 @@ def generated_case(seed: int, n: int, base: str = "cm", mode: str = "free", cop_
         contact=Contact(*seg), impact=Impact(1.0, 0.01), guidelines=gl, impact_mode=imode,
         limits=Limits(q_min=tuple(q_min), q_max=tuple(q_max), rate=tuple(l.rate_limit for l in links),
                       torque=tuple(l.torque_limit for l in links), wheel_torque=robot.base.wheel_torque_limit),
-        base=BasePlacement(base), horizon=Horizon(T_MIN, T_MAX, 30),
+        base=placement, horizon=Horizon(T_MIN, T_MAX, 30),
         objective=Objective(omega_weights=(1.0,) * n), solver=SolverOptions())
     return Case(problem=problem, q=q, s=s, pattern=pattern, objective=pose_objective(problem, q, s, mb), mb=mb)
 

@@ -69,6 +69,9 @@ def check_pose(case, res, *, omega_tiny: bool):
         assert np.allclose(np.array(mb.system_cm(q)).ravel(), P.cm_target(pb, mb), atol=1e-7)
     if pb.base.position == "fixed":
         assert np.allclose(q[0:2], pb.initial.q[0:2], atol=1e-12)
+    if pb.base.position == "box":
+        (xl, xh), (yl, yh) = pb.base.box
+        assert xl - 1e-9 <= q[0] <= xh + 1e-9 and yl - 1e-9 <= q[1] <= yh + 1e-9
     modes = pb.impact_mode.joint_modes(n)
     dtau = np.asarray(res.dtau).ravel() if pb.impact_mode.is_ic2 else None
     om = reactions_numpy(mb, pb.robot, q, s, np.asarray(pb.impulse_vector), dtau=dtau, modes=modes)
@@ -130,13 +133,13 @@ def test_generating_family_is_never_pruned(seed, n, base, tol_deg, perturb, cont
 
 # ---------------------------------------------------------------------- stage 1 on generated problems
 @settings(max_examples=30, deadline=None)
-@given(seed=st.integers(0, 10 ** 6), n=st.integers(2, 6), base=st.sampled_from(["cm", "fixed", "free"]),
+@given(seed=st.integers(0, 10 ** 6), n=st.integers(2, 6), base=st.sampled_from(["cm", "fixed", "free", "box"]),
        mode=st.sampled_from(["free", "free", "ic2", "mixed"]), perturb=st.sampled_from([0.0, 0.0, 0.9]))
 def test_stage1_finds_a_pose_as_good_as_the_generating_one(seed, n, base, mode, perturb):
     """Stage 1 succeeds, with an objective no worse than the generating pose's, on every
     problem built from a feasible pose; the pose passes the independent checks and, with free
     joints at the CoP, its exact reactions vanish."""
-    if mode == "mixed" and base == "free":
+    if mode == "mixed" and base in ("free", "box"):
         mode = "free"   # with the base free the family is a continuum: "no worse" is a local claim there
     case = generated_case(seed, n, base=base, mode=mode, perturb=perturb)
     res = P.solve_pose(interpreted(case.problem), case.mb)
