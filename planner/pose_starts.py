@@ -18,9 +18,12 @@ and the base attitude theta_b are left. The base placement removes most of those
   joint 1, so m_b R(theta_b) mount = M (w' - s u_n) with
   w' = target - v_0 - c* + sum_i m_i r_i / M: the same quadratic with radius
   |mount| m_b / M.
-* ``free`` and ``box`` bases: s at the CoP (the objective's preference), theta_b at the
-  base attitude offsets of ``solver.base_starts_deg`` (about the initial attitude, or
-  about the attitude that puts the base nearest the box centre).
+* ``free`` and ``box`` bases: s at the CoP (the objective's preference) and one start per
+  family: theta_b at the first base attitude offset of ``solver.base_starts_deg`` (about the
+  initial attitude, or about the attitude that puts the base nearest the box centre) whose
+  start meets the geometric constraints, else the least violating of those and of the
+  attitude that puts the base CM farthest out of the target. The attitude stays a variable
+  of the NLP, so the start only has to be in the right family.
 
 Each start built this way meets ``normal_links``, ``normal_impact`` and the contact at
 the target exactly (and the CM placement, and ``cop`` when s is at the CoP), so the NLP
