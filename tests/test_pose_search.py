@@ -5,9 +5,10 @@ Every problem here is generated from its answer (tests/pose_generators.py): a ra
 pattern, impact normal to the last link, contact at its CoP), the target placed on it and the
 base placement made consistent with it. The planner must then succeed with an objective no
 worse than the generating pose's, and its pose is checked with numpy and fresh Multibody
-Functions, not with the NLP. Random robots differ in their numbers, so the stage-1 NLP is
-interpreted here (``solver.compile: false``): a compiled build per robot would dominate the
-suite, and the compiled path is the same NLP (tests/test_pose.py runs it on Table 1).
+Functions, not with the NLP. The generated problems span many structures (2-6 links, free,
+IC2 and partly locked joints), each its own compiled build, so their stage-1 NLP is interpreted
+here (``solver.compile: false``); the compiled path is the same NLP, run by the zig-zag CLI
+tests below and by tests/test_pose.py.
 """
 
 import json
@@ -15,7 +16,6 @@ import math
 
 import numpy as np
 import pytest
-import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -147,6 +147,18 @@ def test_stage1_finds_a_pose_as_good_as_the_generating_one(seed, n, base, mode, 
     check_pose(case, res, omega_tiny=mode in ("free", "ic2") and perturb == 0.0)
 
 
+@settings(max_examples=10, deadline=None)
+@given(seed=st.integers(0, 10 ** 6), base=st.sampled_from(["cm", "fixed", "free"]))
+def test_stage1_compiled_on_random_robots_of_one_structure(seed, base):
+    """The shipped, compiled path on random 4-link robots: one build serves them all (the
+    robot's numbers are parameters) and every generated problem is solved as above."""
+    case = generated_case(seed, 4, base=base)
+    res = P.solve_pose(case.problem, case.mb)
+    assert res.timings["compiled"]
+    assert res.success and res.status == 0, res.message
+    check_pose(case, res, omega_tiny=True)
+
+
 def test_the_two_pattern_search_missed_these_problems():
     """The baseline's starts (all +90 or all -90 deg), each solved alone on the hard problem,
     miss some of these problems: the generated set does exercise the sign patterns it never saw."""
@@ -204,19 +216,10 @@ def test_target_out_of_reach_prunes_every_family_and_reports_reach():
 
 
 # ---------------------------------------------------------------------- the zig-zag case of issue 8
-@pytest.fixture(scope="module")
-def zigzag_interpreted(tmp_path_factory):
-    """problems/zigzag3_plan.yaml with solver.compile: false (a compiled build per test run is slow)."""
-    data = yaml.safe_load(ZIGZAG.read_text())
-    data["solver"]["compile"] = False
-    path = tmp_path_factory.mktemp("zigzag") / "zigzag3_plan.yaml"
-    path.write_text(yaml.safe_dump(data))
-    return path
-
-
-def test_zigzag_stage1_cli(capsys, zigzag_interpreted):
-    """`preimpact plan --stage1-only` exits 0 on the zig-zag pose; its exact reactions <= 1e-6 of the impulse."""
-    rc = main(["plan", str(zigzag_interpreted), "--stage1-only", "--json"])
+def test_zigzag_stage1_cli(capsys):
+    """`preimpact plan --stage1-only` exits 0 on the zig-zag pose (the shipped file, compiled);
+    its exact reactions are <= 1e-6 of the impulse."""
+    rc = main(["plan", str(ZIGZAG), "--stage1-only", "--json"])
     out = capsys.readouterr()
     assert rc == 0, out.err + out.out
     d = json.loads(out.out)["stage1"]
@@ -235,9 +238,10 @@ def test_zigzag_was_infeasible_to_the_two_pattern_search():
     assert not legacy_finds(pb, P._mb_for(pb))
 
 
-def test_zigzag_full_plan_cli(capsys, zigzag_interpreted, tmp_path):
-    """The full `preimpact plan` (stage 2 and the simulation check) exits 0 on the zig-zag case."""
-    rc = main(["plan", str(zigzag_interpreted), "--out", str(tmp_path)])
+def test_zigzag_full_plan_cli(capsys, tmp_path):
+    """The full `preimpact plan` (stage 2, its re-simulation and the simulation check) exits 0 on
+    the zig-zag case."""
+    rc = main(["plan", str(ZIGZAG), "--out", str(tmp_path)])
     out = capsys.readouterr()
     assert rc == 0, out.err + out.out
     d = json.loads((tmp_path / "result.json").read_text())
