@@ -535,8 +535,14 @@ def _solve_once(problem, nlp, x0, bounds):
     sol = nlp.solver(x0=np.clip(x0, lbx, ubx), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, p=par)
     dt = time.perf_counter() - t0
     st = nlp.solver.stats()
-    return dict(x=nlp.x.split(np.array(sol["x"]).ravel()), f=float(sol["f"]), status=st["return_status"],
-                iterations=int(st["iter_count"]), time=dt)
+    # Ipopt relaxes the bounds by bound_relax_factor, so a soft slack can end at -1e-10 and, with its
+    # weight of 1e3, make the reported objective of a CoP pose -2e-7; as for the stacked copies, the
+    # pose is the solution projected onto the bounds and its objective is evaluated there.
+    x = np.clip(np.array(sol["x"]).ravel(), lbx, ubx)
+    f = float(sol["f"])
+    if nlp.objective is not None:
+        f = float(np.array(nlp.objective(np.tile(x[:, None], (1, nlp.batch_size)), par)).ravel()[0])
+    return dict(x=nlp.x.split(x), f=f, status=st["return_status"], iterations=int(st["iter_count"]), time=dt)
 
 
 def _elastic_set(problem: PlanProblem) -> frozenset[str]:
