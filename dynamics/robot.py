@@ -359,8 +359,10 @@ def robot_from_node(node: Node) -> Robot:
     """Build and validate a :class:`Robot` from the mapping under ``node``."""
     node.mapping()
     kind = node.child("kind", "planar").string(("planar", "spatial"))
-    if kind == "spatial":
-        raise node.child("kind").error("planar (spatial robots are not supported yet)")
+    if kind == "spatial" or node.has("urdf"):
+        from .spatial.loader import spatial_robot_from_node  # noqa: PLC0415 - spatial robots: dynamics/spatial
+
+        return spatial_robot_from_node(node)
     name = _name_from(node.child("name", Path(node.source).stem[:MAX_NAME_CHARS] or "robot"))
     base = _base_from(node.child("base"))
     links_node = node.child("links")

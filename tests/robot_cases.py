@@ -150,8 +150,9 @@ ROBOT_CASES = [
     ("bad-actuation", _set("base.actuation", "jets"), "robot.base.actuation",
      "one of free, reaction_wheel, thrusters", r"'jets'"),
     ("bad-kind", _set("kind", "3d"), "robot.kind", "one of planar, spatial", r"'3d'"),
-    ("spatial-kind", _set("kind", "spatial"), "robot.kind", r"planar \(spatial robots are not supported yet\)",
-     r"'spatial'"),
+    # a planar file relabelled spatial is read by the spatial loader, which wants 3x3 tensors
+    ("spatial-kind", _set("kind", "spatial"), "robot.base.inertia", r"a 3x3 inertia tensor about the CM in kg m\^2",
+     r"50"),
     # physically insane numbers: every range is in dynamics.schema.RANGES
     ("link-mass-1e-300", _set("links[0].mass", 1e-300), "robot.links[0].mass", r"a number in \[0\.001, 1e\+07\] kg",
      r"1e-300"),

@@ -1,0 +1,166 @@
+"""``kind: spatial`` robot sections: a YAML chain, or a URDF arm imported through Pinocchio.
+
+YAML form (README.md, "Spatial robots")::
+
+    robot:
+      kind: spatial
+      base: {mass: 500, inertia: [[...], [...], [...]], mount: {xyz: [...], rpy_deg: [...]},
+             actuation: reaction_wheels}
+      links:
+        - {name: link1, axis: [0, 0, 1], mass: 4, cm: [...], inertia: [[...]...],
+           next: {xyz: [...], rpy_deg: [...]}, joint_limits_deg: [-170, 170]}
+        - ...                                   # the last link has ``tool:`` instead of ``next:``
+
+URDF form::
+
+    robot: {urdf: arm.urdf, base_link: ..., tip_link: ..., locked_joints: [...],
+            base: {mass: 500, inertia: [[...]...], mount: {xyz: [...], rpy_deg: [...]}}}
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from ..robot import inertia_tensor_problem
+from ..schema import Node
+from .model import SPATIAL_BASE_ACTUATION, SpatialBase, SpatialLink, SpatialRobot
+
+_UNIT = "m"
+
+
+def inertia_tensor(node: Node) -> tuple:
+    """A physical 3x3 inertia tensor about a CM, kg m^2 (symmetric, positive definite, triangle inequality)."""
+    v = node.value
+    if not (isinstance(v, list) and len(v) == 3 and all(isinstance(r, list) for r in v)):
+        raise node.error("a 3x3 inertia tensor about the CM in kg m^2 (a list of 3 rows of 3 numbers)")
+    rows = tuple(Node(r, node.source, f"{node.key}[{i}]").vector(3, unit="kg m^2") for i, r in enumerate(v))
+    why = inertia_tensor_problem(rows)
+    if why is not None:
+        raise node.error(f"a physical inertia tensor about the CM in kg m^2: {why}")
+    # Symmetrise within the tolerance inertia_tensor_problem accepted.
+    return tuple(tuple(0.5 * (rows[i][j] + rows[j][i]) for j in range(3)) for i in range(3))
+
+
+def unit_axis(node: Node) -> tuple:
+    """A joint axis: any non-zero 3-vector, normalised to unit length."""
+    a = node.vector(3, unit="(a direction, normalised)")
+    norm = math.sqrt(sum(x * x for x in a))
+    if not norm > 1e-12:
+        raise node.error("a non-zero joint axis (3 numbers, normalised on loading)")
+    return tuple(x / norm for x in a)
+
+
+def pose(node: Node | None) -> tuple:
+    """``{xyz: [m], rpy_deg: [deg]}`` (or ``rpy`` in rad); identity when absent."""
+    if node is None:
+        return (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+    node.mapping()
+    xyz_n = node.optional("xyz")
+    xyz = xyz_n.vector(3, unit="m") if xyz_n else (0.0, 0.0, 0.0)
+    deg, rad = node.optional("rpy_deg"), node.optional("rpy")
+    if deg is not None and rad is not None:
+        raise rad.error("either rpy (rad) or rpy_deg (deg), not both")
+    if deg is not None:
+        rpy = tuple(math.radians(x) for x in deg.vector(3, unit="deg"))
+    elif rad is not None:
+        rpy = rad.vector(3, unit="rad")
+    else:
+        rpy = (0.0, 0.0, 0.0)
+    node.done()
+    return xyz, rpy
+
+
+def _limits(node: Node) -> dict:
+    out = {}
+    lim = node.optional("joint_limits_deg")
+    if lim is not None:
+        lo, hi = lim.vector(2, unit="deg")
+        if not lo < hi:
+            raise lim.error("[min, max] in deg with min < max")
+        out.update(q_min=math.radians(lo), q_max=math.radians(hi))
+    tl = node.optional("torque_limit")
+    if tl is not None:
+        out["torque_limit"] = tl.number(unit="N m", positive=True)
+    rl = node.optional("rate_limit_deg")
+    if rl is not None:
+        out["rate_limit"] = math.radians(rl.number(unit="deg/s", positive=True))
+    return out
+
+
+def _base_options(node: Node) -> dict:
+    out = {"actuation": node.child("actuation", "free").string(SPATIAL_BASE_ACTUATION)}
+    wl = node.optional("wheel_torque_limit")
+    if wl is not None:
+        out["wheel_torque_limit"] = wl.number(unit="N m", positive=True)
+    tl = node.optional("thrust_limit")
+    if tl is not None:
+        out["thrust_limit"] = tl.number(unit="N", positive=True)
+    return out
+
+
+def _mass_inertia(node: Node) -> tuple:
+    mass = node.child("mass").number(unit="kg", positive=True)
+    if not node.has("inertia"):
+        raise _missing_inertia(node, "a CM without inertia (a point mass cannot carry the link's rotation)"
+                               if node.has("cm") else "nothing (missing required key)")
+    return mass, inertia_tensor(node.child("inertia"))
+
+
+def _missing_inertia(node: Node, what: str):
+    from ..errors import ConfigError  # noqa: PLC0415
+
+    return ConfigError(node.source, f"{node.key}.inertia", "a 3x3 inertia tensor about the CM in kg m^2",
+                       raw=f"expected a 3x3 inertia tensor about the CM in kg m^2, got {what}")
+
+
+def _yaml_base(node: Node) -> SpatialBase:
+    node.mapping()
+    mass, inertia = _mass_inertia(node)
+    xyz, rpy = pose(node.optional("mount"))
+    opts = _base_options(node)
+    node.done()
+    return SpatialBase(mass=mass, inertia=inertia, mount_xyz=xyz, mount_rpy=rpy, **opts)
+
+
+def _yaml_link(node: Node, i: int, last: bool) -> SpatialLink:
+    node.mapping()
+    name = node.child("name", f"link{i + 1}").string()
+    joint = node.child("joint", f"joint{i + 1}").string()
+    axis = unit_axis(node.child("axis"))
+    mass, inertia = _mass_inertia(node)
+    cm = node.child("cm").vector(3, unit="m")
+    if last:
+        if node.has("next"):
+            raise node.child("next").error("no next joint on the last link (its tool frame is `tool`)")
+        xyz, rpy = pose(node.child("tool"))
+    else:
+        if node.has("tool"):
+            raise node.child("tool").error("a tool frame on the last link only (this link has `next`)")
+        xyz, rpy = pose(node.child("next"))
+    lim = _limits(node)
+    node.done()
+    return SpatialLink(name=name, joint=joint, mass=mass, cm=cm, inertia=inertia, axis=axis,
+                       next_xyz=xyz, next_rpy=rpy, **lim)
+
+
+def spatial_robot_from_node(node: Node) -> SpatialRobot:
+    """Build and validate a :class:`SpatialRobot` from a ``robot:`` mapping with ``kind: spatial``
+    (or a ``urdf:`` key)."""
+    node.mapping()
+    kind = node.child("kind", "spatial")
+    if kind.value != "spatial":
+        raise kind.error("spatial (a robot with a urdf key is spatial)")
+    if node.has("urdf"):
+        from .urdf import robot_from_urdf_node  # noqa: PLC0415 - needs the optional Pinocchio
+
+        return robot_from_urdf_node(node)
+    name = node.child("name", Path(node.source).stem).string()
+    base = _yaml_base(node.child("base"))
+    links_node = node.child("links")
+    items = list(links_node.items())
+    if not items:
+        raise links_node.error("a list of at least one link")
+    links = tuple(_yaml_link(ln, i, i == len(items) - 1) for i, ln in enumerate(items))
+    node.done()
+    return SpatialRobot(name=name, base=base, links=links, source=node.source)
