@@ -215,3 +215,22 @@ class SpatialRobot:
                          f"{vec(l.axis, '.3g')}")
         lines.append(f"  total mass {self.total_mass:g} kg")
         return "\n".join(lines)
+
+
+def from_planar(robot) -> SpatialRobot:
+    """The spatial twin of a planar :class:`dynamics.robot.Robot`: every axis along z, the chain in
+    the z = 0 plane, link i's x axis along the link (the planar frames), inertias diag(I, I, I)
+    (only I_zz enters planar motion; the others keep the tensor physical). Base actuation
+    ``reaction_wheel`` becomes ``reaction_wheels`` and ``thrusters`` stays ``thrusters``."""
+    b = robot.base
+    act = {"free": "free", "reaction_wheel": "reaction_wheels", "thrusters": "thrusters"}[b.actuation]
+
+    def diag(I):
+        return ((I, 0.0, 0.0), (0.0, I, 0.0), (0.0, 0.0, I))
+
+    base = SpatialBase(mass=b.mass, inertia=diag(b.inertia), mount_xyz=(b.mount[0], b.mount[1], 0.0), actuation=act)
+    links = tuple(SpatialLink(name=l.name, joint=f"joint{i + 1}", mass=l.mass, cm=(l.cm, l.cm_offset, 0.0),
+                              inertia=diag(l.inertia), axis=(0.0, 0.0, 1.0), next_xyz=(l.joint_distance, 0.0, 0.0),
+                              q_min=l.q_min, q_max=l.q_max, torque_limit=l.torque_limit, rate_limit=l.rate_limit)
+                  for i, l in enumerate(robot.links))
+    return SpatialRobot(name=robot.name, base=base, links=links, source=robot.source)

@@ -128,6 +128,50 @@ class SpatialMultibody:
         return self._function("fd", [self.q, self.v, self.tau, self.w_ext], [vdot],
                               ["q", "v", "tau", "w_ext"], ["vdot"])
 
+    def fd_derivatives(self, chunk: int = 3) -> ca.Function:
+        """(q, v, tau, w_ext) -> vdot, dvdot_dq (nv x nq), dvdot_dv (nv x nv), dvdot_dtau (nv x n_act).
+
+        From the implicit form M vdot + h - S^T tau - Q_ext = ID(q, v, vdot) - S^T tau = 0:
+        d vdot = -M^-1 (dID/dq dq + dID/dv dv) + M^-1 S^T dtau, with dID the directional derivative
+        of the RNEA at vdot = fd(...). The Function is an MX graph of four small SX Functions (ABA,
+        CRBA, the RNEA tangent in ``chunk`` directions, an LDL^T solve of ``chunk`` columns) mapped
+        over the directions, so its generated code stays a few short C functions whatever the size
+        of the Jacobian (README, "Spatial robots": compile times).
+        """
+        key = ("fd_derivatives", chunk)
+        if key in self._cache:
+            return self._cache[key]
+        r, nq, nv = self.robot, self.robot.nq, self.robot.nv
+        th = [self.theta] if self.parametric else []
+        th_n = ["theta"] if self.parametric else []
+        a = ca.SX.sym("vdot", nv)
+        dq, dv = ca.SX.sym("dq", nq, chunk), ca.SX.sym("dv", nv, chunk)
+        ID, _ = _dy.rnea(self.model, self._kin, self.v, a, self.w_ext)
+        tangent = ca.Function("fd_rnea_tangent", [self.q, self.v, a, self.w_ext, *th, dq, dv],
+                              [ca.jtimes(ID, ca.vertcat(self.q, self.v), ca.vertcat(dq, dv))],
+                              ["q", "v", "vdot", "w_ext", *th_n, "dq", "dv"], ["dID"])
+        Ms, B = ca.SX.sym("M", nv, nv), ca.SX.sym("B", nv, chunk)
+        solve = ca.Function("fd_ldl_solve", [Ms, B], [_dy.ldl_solve_columns(_dy.ldl_factor(Ms), B)], ["M", "B"], ["X"])
+        # MX graph: the directions are the unit vectors of (q, v), then S^T for tau.
+        q, v = ca.MX.sym("q", nq), ca.MX.sym("v", nv)
+        tau, w = ca.MX.sym("tau", len(r.actuated)), ca.MX.sym("w_ext", 6, r.n + 1)
+        thm = [ca.MX.sym("theta", r.parameter_count)] if self.parametric else []
+        vdot = self.fd(q, v, tau, w, *thm)
+        M = self.M(q, *thm)
+        ndir = nq + nv
+        pad = -ndir % chunk
+        E = ca.DM.eye(ndir)
+        E = ca.horzcat(E, ca.DM.zeros(ndir, pad))
+        ncall = E.shape[1] // chunk
+        dID = tangent.map(ncall)(q, v, vdot, w, *thm, E[:nq, :], E[nq:, :])
+        nact = len(r.actuated)
+        rhs = ca.horzcat(-dID[:, :ndir], ca.DM(self.S.T), ca.DM.zeros(nv, -nact % chunk))
+        X = solve.map(rhs.shape[1] // chunk)(M, rhs)
+        f = ca.Function("fd_derivatives", [q, v, tau, w, *thm], [vdot, X[:, :nq], X[:, nq:ndir], X[:, ndir:ndir + nact]],
+                        ["q", "v", "tau", "w_ext", *th_n], ["vdot", "dvdot_dq", "dvdot_dv", "dvdot_dtau"])
+        self._cache[key] = f
+        return f
+
     @cached_property
     def inverse_dynamics(self) -> ca.Function:
         """(q, v, vdot, w_ext) -> Q, the generalized force M vdot + h - Q_ext (RNEA)."""
