@@ -13,6 +13,7 @@ needs new code.
 
 from __future__ import annotations
 
+import casadi as ca
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -173,3 +174,37 @@ def test_parameter_vector_round_trip():
     assert again.structure_key() == ("spatial", robot.n, robot.base.actuation)
     with pytest.raises(ValueError, match="must have"):
         robot.with_parameters([1.0])
+
+
+@pytest.mark.parametrize("seed", range(0, 100, 10))
+def test_fd_derivatives_match_pinocchio(seed):
+    """dvdot/dq, dvdot/dv, dvdot/dtau against Pinocchio's analytical ABA derivatives. Pinocchio
+    differentiates along the tangent q (+) delta, so our d/dq (coordinates, quaternion included) is
+    mapped by dq/ddelta = the (linear in v) configuration rate: qdot(q, e_i). Pinocchio holds
+    fext fixed in the joint frames while ours are fixed in the inertial frame, so the q-derivative
+    is compared without external wrenches; with them, against CasADi's AD of the ABA graph (a
+    different algorithm from the RNEA-tangent formula under test)."""
+    robot, q, v, a, tau, w = case(seed)
+    model = pin_model(robot)
+    data = model.createData()
+    mb = parametric(robot)
+    th = robot.parameter_values()
+    Q = np.zeros(robot.nv)
+    Q[list(robot.actuated)] = tau
+    dq_ddelta = np.hstack([np.array(mb.qdot(q=q, v=e, theta=th)["dq"]) for e in np.eye(robot.nv)])
+    zero = np.zeros_like(w)
+    out = mb.fd_derivatives()(q=q, v=v, tau=tau, w_ext=zero, theta=th)
+    ddq_dq, ddq_dv, ddq_dtau = pin.computeABADerivatives(model, data, q, v, Q)
+    assert rel(np.array(out["vdot"]).ravel(), pin.aba(model, data, q, v, Q)) < TOL
+    assert rel(np.array(out["dvdot_dq"]) @ dq_ddelta, ddq_dq) < TOL
+    assert rel(np.array(out["dvdot_dv"]), ddq_dv) < TOL
+    Minv = np.triu(ddq_dtau) + np.triu(ddq_dtau, 1).T
+    assert rel(np.array(out["dvdot_dtau"]), Minv[:, list(robot.actuated)]) < TOL
+
+    out = mb.fd_derivatives()(q=q, v=v, tau=tau, w_ext=w, theta=th)
+    fext = pin_fext(model, data, q, w)
+    _, ddq_dv, _ = pin.computeABADerivatives(model, data, q, v, Q, fext)
+    assert rel(np.array(out["dvdot_dv"]), ddq_dv) < TOL
+    vdot = mb.fd(mb.q, mb.v, mb.tau, mb.w_ext, mb.theta)
+    ad = ca.Function("ad", [mb.q, mb.v, mb.tau, mb.w_ext, mb.theta], [ca.jacobian(vdot, mb.q)])(q, v, tau, w, th)
+    assert rel(out["dvdot_dq"], ad) < TOL

@@ -165,7 +165,7 @@ class SpatialMultibody:
         ncall = E.shape[1] // chunk
         dID = tangent.map(ncall)(q, v, vdot, w, *thm, E[:nq, :], E[nq:, :])
         nact = len(r.actuated)
-        rhs = ca.horzcat(-dID[:, :ndir], ca.DM(self.S.T), ca.DM.zeros(nv, -nact % chunk))
+        rhs = ca.horzcat(-dID[:, :ndir], ca.DM(self.S.T), ca.DM.zeros(nv, -(ndir + nact) % chunk))
         X = solve.map(rhs.shape[1] // chunk)(M, rhs)
         f = ca.Function("fd_derivatives", [q, v, tau, w, *thm], [vdot, X[:, :nq], X[:, nq:ndir], X[:, ndir:ndir + nact]],
                         ["q", "v", "tau", "w_ext", *th_n], ["vdot", "dvdot_dq", "dvdot_dv", "dvdot_dtau"])
