@@ -209,10 +209,14 @@ class SpatialRobot:
                  f"base actuation: {b.actuation})",
                  f"  base: mass {b.mass:g} kg, CM {vec(b.cm)} m, principal inertias ({principal(b.inertia)}) kg m^2, "
                  f"joint 1 at {vec(b.mount_xyz)} m, rpy {vec(np.degrees(b.mount_rpy), '.4g')} deg",
-                 f"  {'link':<16}{'joint':<16}{'mass kg':>9}  {'CM (link frame) m':<26}{'principal I kg m2':<28}axis"]
+                 f"  {'link':<16}{'joint':<16}{'mass kg':>9}  {'CM (link frame) m':<30}{'principal I kg m2':<30}axis"]
         for l in self.links:
-            lines.append(f"  {l.name:<16}{l.joint:<16}{l.mass:>9.4g}  {vec(l.cm):<26}{'(' + principal(l.inertia) + ')':<28}"
+            lines.append(f"  {l.name:<16}{l.joint:<16}{l.mass:>9.4g}  {vec(l.cm):<30}{'(' + principal(l.inertia) + ')':<30}"
                          f"{vec(l.axis, '.3g')}")
+        from .cop import cop_summary  # noqa: PLC0415
+
+        lines.append("  CoP of each link about its own joint axis (link frame):")
+        lines += [f"  {l.name:<16}{cop_summary(l)}" for l in self.links]
         lines.append(f"  total mass {self.total_mass:g} kg")
         return "\n".join(lines)
 
