@@ -37,6 +37,14 @@ def _pin():
     return pinocchio
 
 
+def _pin_message(exc) -> str:
+    """The informative lines of a Pinocchio exception (its text starts with the C++ source location)."""
+    lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
+    if "message:" in lines:
+        lines = lines[lines.index("message:") + 1:]
+    return "; ".join(lines[:2]) or "unreadable"
+
+
 def _describe(shortname: str) -> str:
     return _KIND.get(shortname, f"an unsupported joint ({shortname})")
 
@@ -61,11 +69,18 @@ def robot_from_urdf_node(node: Node) -> SpatialRobot:
     bnode = node.optional("base")
     src = str(path)
     try:
-        model = pin.buildModelFromUrdf(src, True)
+        model = pin.buildModelFromUrdf(src, True)  # mimic=True: mimic joints become JointModelMimic
     except (RuntimeError, ValueError, OSError) as exc:
-        first = (str(exc).strip().splitlines() or ["unreadable"])[0]
-        raise ConfigError(src, "<file>", "a well-formed URDF file",
-                          raw=f"expected a well-formed URDF file, got a parse error ({first})") from None
+        try:
+            plain = pin.buildModelFromUrdf(src, False)
+        except (RuntimeError, ValueError, OSError):
+            raise ConfigError(src, "<file>", "a well-formed URDF file",
+                              raw=f"expected a well-formed URDF file, got a parse error ({_pin_message(exc)})") from None
+        # Only the mimic tags fail: Pinocchio cannot make a continuous joint mimic a revolute one.
+        cont = [plain.names[j] for j in range(1, plain.njoints) if plain.joints[j].shortname().startswith("JointModelRUB")]
+        raise ConfigError(src, f"joint {cont[0]!r}" if len(cont) == 1 else "<file>", "joints without mimic tags",
+                          raw=f"expected joints without mimic tags, got a continuous joint with a mimic tag "
+                              f"(one of {', '.join(cont) or 'the joints'}; {_pin_message(exc)})") from None
 
     # Lock what the user names (Pinocchio lumps the locked subtrees like fixed joints).
     ids = []
@@ -129,11 +144,9 @@ def robot_from_urdf_node(node: Node) -> SpatialRobot:
         body = group
         if not body.mass > 0:
             raise ConfigError(str(node.source), f"{node.key}.base", "a base section for the satellite",
-                              raw=f"expected a base section (mass, inertia, mount) for the satellite, got nothing "
-                                  f"and a massless URDF base link {base_link!r}")
-        why = inertia_tensor_problem(body.inertia)
-        if why is not None:
-            raise ConfigError(src, f"link {base_link!r}", "a physical inertia", raw=f"expected {why}, got the URDF's")
+                              raw=f"expected a base section (mass, inertia, mount) for the satellite, got no base "
+                                  f"section and a massless URDF base link {base_link!r}")
+        _check_inertia(src, base_link, body.inertia)
     root_in_base = frame_in_base * root_to_base.inverse()
     node.done()
 
@@ -149,10 +162,7 @@ def robot_from_urdf_node(node: Node) -> SpatialRobot:
             raise ConfigError(src, f"link {lname!r}", "a positive mass in kg",
                               raw=f"expected a positive mass in kg for the link moved by joint {jname!r} "
                                   f"(with every fixed child lumped in), got {Ij.mass!r}")
-        why = inertia_tensor_problem(Ij.inertia)
-        if why is not None:
-            raise ConfigError(src, f"link {lname!r}", "a physical inertia tensor",
-                              raw=f"expected a physical inertia tensor about the CM in kg m^2: {why}")
+        _check_inertia(src, lname, Ij.inertia)
         short = model.joints[j].shortname()
         axis = _REVOLUTE[short] or tuple(float(x) for x in model.joints[j].extract().axis)
         norm = math.sqrt(sum(x * x for x in axis))
@@ -178,6 +188,15 @@ def robot_from_urdf_node(node: Node) -> SpatialRobot:
     base = SpatialBase(mass=float(body.mass), inertia=tuple(tuple(float(x) for x in r) for r in 0.5 * (I0 + I0.T)),
                        mount_xyz=b_xyz, mount_rpy=b_rpy, cm=tuple(float(x) for x in body.lever), **opts)
     return SpatialRobot(name=name, base=base, links=tuple(links), source=node.source)
+
+
+def _check_inertia(src: str, link: str, inertia) -> None:
+    why = inertia_tensor_problem(inertia)
+    if why is not None:
+        values = [[float(f"{x:.6g}") for x in row] for row in inertia]
+        raise ConfigError(src, f"link {link!r}", "a physical inertia tensor",
+                          raw=f"expected a physical inertia tensor about the CM in kg m^2 ({why}), got {values} "
+                              f"(every fixed child lumped in)")
 
 
 def _np():
