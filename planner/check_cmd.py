@@ -10,6 +10,8 @@ with the usual one-line error (exit 2).
 
 from __future__ import annotations
 
+from dynamics.errors import ConfigError
+
 from .config import ProblemFile
 
 #: Sections read only by ``preimpact plan``.
@@ -54,8 +56,17 @@ def check(pf: ProblemFile) -> list[str]:
 
 
 def run(args) -> int:
-    pf = ProblemFile(args.file)
-    checked = check(pf)
+    pf = ProblemFile(args.file, spatial_ok=True)  # a spatial robot prints its own summary
+    if pf.robot.kind == "spatial":
+        # The other sections' readers are planar; refuse them rather than leave them unchecked.
+        other = [s for s in pf.sections() if s != "robot"]
+        if other:
+            raise ConfigError(str(pf.path), other[0], "only a robot section for a spatial robot",
+                              raw=f"expected only a robot section for a spatial robot (the commands reading "
+                                  f"{other[0]} are planar so far), got section {other[0]}")
+        checked = ["robot"]
+    else:
+        checked = check(pf)
     print(pf.robot.summary())
     print("checked: " + "; ".join(checked))
     return 0

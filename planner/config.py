@@ -37,7 +37,7 @@ SECTIONS = {
 class ProblemFile:
     """A loaded problem file: the validated robot and the raw sections as :class:`Node` objects."""
 
-    def __init__(self, path: str | Path):
+    def __init__(self, path: str | Path, *, spatial_ok: bool = False):
         self.path = Path(path)
         self.root = load_yaml(path).mapping()
         for key in self.root.value:
@@ -46,6 +46,11 @@ class ProblemFile:
                 raise ConfigError(str(self.path), self.root._child_key(key), f"a known section ({known})",  # noqa: SLF001
                                   raw=f"expected a known section ({known}), got {excerpt(key, 40)}")
         self.robot: Robot = robot_from_root(self.root)
+        if getattr(self.robot, "kind", "planar") == "spatial" and not spatial_ok:
+            # Spatial robots have their dynamics (dynamics.spatial) but no planner/analysis yet.
+            raise ConfigError(self.robot.source, "robot.kind", "a planar robot for this command",
+                              raw="expected a planar robot for this command (spatial robots: `preimpact check` "
+                                  "only so far), got kind spatial")
 
     def section(self, name: str) -> Node | None:
         """The section ``name`` as a Node, or None when the file has none."""

@@ -215,3 +215,10 @@ def test_cli_check_prints_spatial_summary(capsys):
     out = capsys.readouterr().out
     assert "spatial, 7 revolute joints" in out and "total mass 517.5 kg" in out
     assert "link7           no CoP: the CM lies on the joint axis" in out
+
+
+@pytest.mark.parametrize("command", ["analyze", "plan", "simulate"])
+def test_planar_commands_refuse_spatial_robots(capsys, command):
+    assert main([command, str(IIWA)]) == 2
+    err = capsys.readouterr().err
+    assert "robot.kind: expected a planar robot for this command" in err and err.count("\n") == 1
