@@ -142,18 +142,42 @@ def rnea(robot: SpatialRobot, kin: Kinematics, v, vdot, w_ext=None):
     return ca.vertcat(*tau), f
 
 
+def _sym3(A):
+    """The symmetric part of a 3x3 expression, built from its upper triangle (fewer operations
+    downstream than carrying both halves)."""
+    return ca.vertcat(ca.horzcat(A[0, 0], A[0, 1], A[0, 2]), ca.horzcat(A[0, 1], A[1, 1], A[1, 2]),
+                      ca.horzcat(A[0, 2], A[1, 2], A[2, 2]))
+
+
 def crba(robot: SpatialRobot, kin: Kinematics):
-    """Mass matrix (nv x nv) by composite rigid bodies."""
+    """Mass matrix (nv x nv) by composite rigid bodies.
+
+    A composite of rigid bodies is itself a rigid-body inertia, so it is carried as
+    (m, h = m c, I_O about the frame origin) and moved to the parent frame in closed form:
+    h' = R h + m p, I_O' = R I_O R^T - m [p]^2 - [p][R h] - [R h][p] (10 numbers, not 6x6).
+    """
     n, nv = robot.n, robot.nv
-    Ic = [I.matrix() for I in inertias(robot)]
-    X = [None] + [transform_matrix(kin.local[i]) for i in range(1, n + 1)]
+    comp = []
+    for I in inertias(robot):
+        C = skew(I.c)
+        comp.append([I.m, I.m * I.c, _sym3(I.Ic - I.m * (C @ C))])
     for i in range(n, 0, -1):
-        Ic[i - 1] = Ic[i - 1] + X[i].T @ Ic[i] @ X[i]
+        R, p = kin.local[i]
+        m, h, IO = comp[i]
+        Rh = R @ h
+        P, H = skew(p), skew(Rh)
+        IOp = _sym3(R @ IO @ R.T - m * (P @ P) - P @ H - H @ P)
+        mp, hp, IOpar = comp[i - 1]
+        comp[i - 1] = [mp + m, hp + Rh + m * p, IOpar + IOp]
     M = ca.SX.zeros(nv, nv)
-    M[0:6, 0:6] = Ic[0]
+    m0, h0, I0 = comp[0]
+    H0 = skew(h0)
+    M[0:6, 0:6] = ca.vertcat(ca.horzcat(m0 * ca.SX.eye(3), -H0), ca.horzcat(H0, I0))
     for i in range(1, n + 1):
-        F = Ic[i][:, 3:6] @ kin.axes[i - 1]
-        M[5 + i, 5 + i] = ca.dot(kin.axes[i - 1], F[3:6])
+        a = kin.axes[i - 1]
+        m, h, IO = comp[i]
+        F = ca.vertcat(ca.cross(a, h), IO @ a)
+        M[5 + i, 5 + i] = ca.dot(a, F[3:6])
         for j in range(i, 0, -1):
             F = force_act(kin.local[j], F)
             if j > 1:
@@ -163,8 +187,34 @@ def crba(robot: SpatialRobot, kin: Kinematics):
     return M
 
 
+def _blocks(I: Inertia):
+    """(A, B, C) blocks of a rigid body's 6x6 inertia [[A, B], [B^T, C]] ([linear; angular])."""
+    Cc = skew(I.c)
+    return [I.m * ca.SX.eye(3), -I.m * Cc, _sym3(I.Ic - I.m * (Cc @ Cc))]
+
+
+def _blocks_to_parent(pose, blocks):
+    """X^T [[A, B], [B^T, C]] X for the motion transform X of ``pose``, block by block:
+    A' = R A R^T, B' = R B R^T, C' = R C R^T; then [[A', B' - A'[p]], [., C' + [p](B' - A'[p]) - B'^T [p]]]."""
+    R, p = pose
+    A, B, C = blocks
+    Ap, Bp, Cp = _sym3(R @ A @ R.T), R @ B @ R.T, _sym3(R @ C @ R.T)
+    P = skew(p)
+    TR = Bp - Ap @ P
+    return [Ap, TR, _sym3(Cp + P @ TR - Bp.T @ P)]
+
+
+def _blocks_apply(blocks, m):
+    A, B, C = blocks
+    return ca.vertcat(A @ m[0:3] + B @ m[3:6], B.T @ m[0:3] + C @ m[3:6])
+
+
 def aba(robot: SpatialRobot, kin: Kinematics, v, Q, w_ext=None):
-    """Forward dynamics vdot (nv) for the generalized force Q (nv) and external wrenches."""
+    """Forward dynamics vdot (nv) for the generalized force Q (nv) and external wrenches.
+
+    Articulated inertias are carried as their three 3x3 blocks and moved to the parent in
+    closed form (:func:`_blocks_to_parent`); a revolute joint's D_i is a scalar.
+    """
     n = robot.n
     I = inertias(robot)
     S = [None] + [_joint_motion(kin.axes[i - 1]) for i in range(1, n + 1)]
@@ -174,7 +224,7 @@ def aba(robot: SpatialRobot, kin: Kinematics, v, Q, w_ext=None):
         vi = motion_inv(kin.local[i], vel[i - 1]) + S[i] * v[5 + i]
         vel.append(vi)
         c.append(motion_cross(vi, S[i] * v[5 + i]))
-    IA = [Ik.matrix() for Ik in I]
+    IA = [_blocks(Ik) for Ik in I]
     pA = [force_cross(vel[k], I[k].apply(vel[k])) for k in range(n + 1)]
     if w_ext is not None:
         pA = [pA[k] - external_local(kin, w_ext, k) for k in range(n + 1)]
@@ -182,15 +232,18 @@ def aba(robot: SpatialRobot, kin: Kinematics, v, Q, w_ext=None):
     U, D, u = [None] * (n + 1), [None] * (n + 1), [None] * (n + 1)
     for i in range(n, 0, -1):
         a = kin.axes[i - 1]
-        U[i] = IA[i][:, 3:6] @ a
+        A, B, C = IA[i]
+        U[i] = ca.vertcat(B @ a, C @ a)
         D[i] = ca.dot(a, U[i][3:6])
         u[i] = Q[5 + i] - ca.dot(a, pA[i][3:6])
-        Ia = IA[i] - (U[i] @ U[i].T) / D[i]
-        pa = pA[i] + Ia @ c[i] + U[i] * (u[i] / D[i])
-        X = transform_matrix(kin.local[i])
-        IA[i - 1] = IA[i - 1] + X.T @ Ia @ X
+        Ul, Ua = U[i][0:3], U[i][3:6]
+        Ia = [_sym3(A - (Ul @ Ul.T) / D[i]), B - (Ul @ Ua.T) / D[i], _sym3(C - (Ua @ Ua.T) / D[i])]
+        pa = pA[i] + _blocks_apply(Ia, c[i]) + U[i] * (u[i] / D[i])
+        Pb = _blocks_to_parent(kin.local[i], Ia)
+        IA[i - 1] = [IA[i - 1][k] + Pb[k] for k in range(3)]
         pA[i - 1] = pA[i - 1] + force_act(kin.local[i], pa)
-    acc = [ldl_solve(IA[0], -pA[0])]
+    A0, B0, C0 = IA[0]
+    acc = [ldl_solve(ca.vertcat(ca.horzcat(A0, B0), ca.horzcat(B0.T, C0)), -pA[0])]
     qdd = []
     for i in range(1, n + 1):
         ai = motion_inv(kin.local[i], acc[i - 1]) + c[i]

@@ -219,6 +219,33 @@ class SpatialMultibody:
             self._cache[key] = self._function(f"gjac_{k}", [self.q, p], [Jstar], ["q", "p"], ["J_star"])
         return self._cache[key]
 
+    def impact(self, k: int, modes="free") -> ca.Function:
+        """impact_k_<modes>: exact impulsive impact at the point p of body k (:mod:`dynamics.spatial.impulse`).
+
+        Inputs q, v (pre-impact), p (body-k frame, m), P (inertial impulse, N s), dtau (n_act, N m s:
+        applied by the base actuators and by the ``actuated`` joints). ``modes``: one of free,
+        locked, actuated, or one per joint. Outputs dv, N, N_local, T, T_local (reaction impulses,
+        3 x n), lam (brake impulses), T_before, T_after, dp, dL, dv_base_world, point.
+        """
+        from . import impulse as _imp  # noqa: PLC0415
+
+        self._check_body(k)
+        if isinstance(modes, str):
+            modes = (modes,) * self.robot.n
+        modes = tuple(modes)
+        if len(modes) != self.robot.n or any(m not in _imp.JOINT_MODES for m in modes):
+            raise ModelError(f"joint modes must be {self.robot.n} of {', '.join(_imp.JOINT_MODES)}, got {modes!r}")
+        key = ("impact", k, modes)
+        if key not in self._cache:
+            p, P = ca.SX.sym("p", 3), ca.SX.sym("P", 3)
+            dtau = ca.SX.sym("dtau", len(self.robot.actuated))
+            out = _imp.impact_response(self.model, self._kin, self.v, k, p, P, dtau, modes, self.S)
+            tag = "".join(m[0] for m in modes)
+            self._cache[key] = self._function(f"impact_{k}_{tag}", [self.q, self.v, p, P, dtau],
+                                              [out[nm] for nm in _imp.IMPACT_OUTPUTS],
+                                              ["q", "v", "p", "P", "dtau"], list(_imp.IMPACT_OUTPUTS))
+        return self._cache[key]
+
     def _check_body(self, k: int) -> None:
         if not (isinstance(k, int) and not isinstance(k, bool) and 0 <= k <= self.robot.n):
             raise ModelError(f"body index must be an integer in 0..{self.robot.n}, got {k!r}")
