@@ -93,3 +93,50 @@ def test_table1_as_spatial(table1):
 @given(robots(n_min=1, n_max=6), st.integers(0, 2**31))
 def test_random_planar_chains_as_spatial(robot, seed):
     compare(robot, seed)
+
+
+def compare_impact(robot, seed):
+    """The spatial impulse model reproduces the planar one (velocity jumps, reaction impulses, brake
+    impulses) for every joint mode, and the 3-D CoP of each link is the planar one."""
+    from dynamics.spatial.cop import link_cop  # noqa: PLC0415
+
+    rng = np.random.default_rng(seed)
+    n = robot.n
+    sp = from_planar(robot)
+    mp, ms = Multibody(robot), SpatialMultibody(sp)
+    q = np.r_[rng.normal(size=2), rng.uniform(-3, 3), rng.uniform(-3, 3, n)]
+    vp = rng.normal(size=3 + n)
+    th = q[2]
+    qs = np.r_[q[0], q[1], 0.0, 0.0, 0.0, np.sin(th / 2), np.cos(th / 2), q[3:]]
+    T, _ = T_of(n, th)
+    vs = T @ vp
+    modes = tuple(str(m) for m in rng.choice(["free", "locked", "actuated"], n))
+    k = int(rng.integers(1, n + 1))
+    p2 = rng.uniform(-0.5, 1.0, 2)
+    P2 = rng.normal(size=2) * 5
+    Qp = np.zeros(3 + n)
+    Qp[list(robot.actuated)] = rng.normal(size=len(robot.actuated))
+    dtau_p = Qp[list(robot.actuated)]
+    dtau_s = (T @ Qp)[list(sp.actuated)]
+    out_p = mp.impact(k, modes)(q=q, v=vp, p=p2, P=P2, dtau=dtau_p)
+    out_s = ms.impact(k, modes)(q=qs, v=vs, p=np.r_[p2, 0.0], P=np.r_[P2, 0.0], dtau=dtau_s)
+    assert rel(T.T @ np.array(out_s["dv"]).ravel(), np.array(out_p["dv"]).ravel()) < TOL
+    assert rel(np.array(out_s["N"])[0:2], out_p["N"]) < TOL
+    assert rel(np.array(out_s["N_local"])[0:2], out_p["N_local"]) < TOL
+    assert rel(np.array(out_s["T"])[2:3], out_p["T"]) < TOL
+    assert rel(out_s["lam"], out_p["lam"]) < TOL
+    assert rel(out_s["T_after"], out_p["T_after"]) < TOL
+    for link, slink in zip(robot.links, sp.links):
+        c = link_cop(slink)
+        assert c.exists and abs(c.l_n - link.l_cop) <= TOL * link.l_cop and abs(c.l_t) < TOL
+
+
+def test_table1_impact_as_spatial(table1):
+    for seed in range(6):
+        compare_impact(table1, seed)
+
+
+@settings(max_examples=15)
+@given(robots(n_min=1, n_max=6), st.integers(0, 2**31))
+def test_random_planar_impacts_as_spatial(robot, seed):
+    compare_impact(robot, seed)
