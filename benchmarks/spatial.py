@@ -68,6 +68,7 @@ def main(argv=None) -> int:
     ap.add_argument("--n", type=int, default=2000, help="number of random states (default 2000)")
     ap.add_argument("--repeat", type=int, default=3, help="timing repeats, best kept (default 3)")
     ap.add_argument("--flags", default="-O1", help="C compiler flags (default -O1)")
+    ap.add_argument("--cold", type=int, default=3, help="cold builds, median reported (default 3)")
     args = ap.parse_args(argv)
     n = args.n
     load0 = os.getloadavg()
@@ -84,15 +85,21 @@ def main(argv=None) -> int:
     sizes = {f.name(): f.n_instructions() for f in core + deriv}
     print(f"# graphs built in {t_graph:.2f} s; instructions: "
           + ", ".join(f"{k} {v}" for k, v in sizes.items()))
-    with empty_cache_dir():
-        cc, t_cold_core = build(core, "spatial_core", args.flags)
-        dd, t_cold_der = build(deriv, "spatial_fd_derivatives", args.flags)
-        _, t_warm_core = build(core, "spatial_core", args.flags)
-        _, t_warm_der = build(deriv, "spatial_fd_derivatives", args.flags)
+    cold_core, cold_der = [], []
+    for _ in range(args.cold):
+        with empty_cache_dir():
+            cc, t = build(core, "spatial_core", args.flags)
+            cold_core.append(t)
+            dd, t = build(deriv, "spatial_fd_derivatives", args.flags)
+            cold_der.append(t)
+            _, t_warm_core = build(core, "spatial_core", args.flags)
+            _, t_warm_der = build(deriv, "spatial_fd_derivatives", args.flags)
     cc.update(dd)
-    print(f"# build, cold (generate + compile): M/h/fd/reactions {t_cold_core:.1f} s, fd_derivatives "
-          f"{t_cold_der:.1f} s, fd + fd_derivatives {t_cold_der + t_cold_core:.1f} s; cached (generate + hash + load): "
-          f"{t_warm_core:.2f} s and {t_warm_der:.2f} s")
+    print(f"# cold builds (generate + compile, median of {args.cold}: "
+          f"{', '.join(f'{t:.1f}' for t in cold_der)} s): the fd_derivatives library (fd, M, the RNEA tangent and the "
+          f"LDL solve: fd and its derivatives) {np.median(cold_der):.1f} s; M/h/fd/reactions {np.median(cold_core):.1f} s; "
+          f"cached (generate + hash + load): {t_warm_der:.2f} s and {t_warm_core:.2f} s; "
+          f"load average now {os.getloadavg()[0]:.2f}")
 
     rng = np.random.default_rng(0)
     quat = rng.normal(size=(4, n))
