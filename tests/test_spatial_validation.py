@@ -136,6 +136,9 @@ def write_urdf_robot(tmp_path, text, base_link="base", tip_link="l3", base=BASE,
 def test_small_urdf_loads(tmp_path):
     robot = load_robot(write_urdf_robot(tmp_path, urdf()))
     assert robot.n == 3 and [l.axis for l in robot.links] == [(0, 0, 1), (0, 1, 0), (1, 0, 0)]
+    tilted = load_robot(write_urdf_robot(tmp_path, urdf(joints=[_joint("j1", "base", "l1", axis="0 3 4"),
+                                                                _joint("j2", "l1", "l2"), _joint("j3", "l2", "l3")])))
+    assert tilted.links[0].axis == pytest.approx((0.0, 0.6, 0.8), abs=1e-15)  # normalised
     assert robot.base.mass == pytest.approx(305.0) and robot.links[2].q_max == math.inf
     # a fixed joint: its child lumped into the parent link
     fixed = urdf(links=[_link("base", 5.0), _link("l1"), _link("l2"), _link("l3"), _link("tool", 1.0)],
@@ -166,6 +169,8 @@ URDF_CASES = [
                        joints=[_joint("j1", "base", "l1"), _joint("j2", "l1", "l2"), _joint("j3", "l2", "l3"),
                                _joint("f", "l3", "finger", "prismatic")]), {"tip_link": "l3"}, "urdf", "joint 'f'",
      r"only joints of the chain base -> l3", r"a prismatic joint off it \(list it under locked_joints"),
+    ("zero-axis", urdf(joints=[_joint("j1", "base", "l1"), _joint("j2", "l1", "l2", axis="0 0 0"), _joint("j3", "l2", "l3")]),
+     {}, "urdf", "joint 'j2'", "a non-zero joint axis", r"\[0.0, 0.0, 0.0\]"),
     ("zero-mass-link", urdf(links=[_link("base", 5.0), _link("l1"), _link("l2", mass=None), _link("l3")]), {}, "urdf",
      "link 'l2'", "a positive mass in kg for the link moved by joint 'j2'", "0.0"),
     ("cm-without-inertia", urdf(links=[_link("base", 5.0), _link("l1", inertia=(0, 0, 0)), _link("l2"), _link("l3")]), {},

@@ -166,6 +166,9 @@ def robot_from_urdf_node(node: Node) -> SpatialRobot:
         short = model.joints[j].shortname()
         axis = _REVOLUTE[short] or tuple(float(x) for x in model.joints[j].extract().axis)
         norm = math.sqrt(sum(x * x for x in axis))
+        if not (math.isfinite(norm) and norm > 1e-12):
+            raise ConfigError(src, f"joint {jname!r}", "a non-zero joint axis",
+                              raw=f"expected a non-zero joint axis (normalised on loading), got {list(axis)}")
         axis = tuple(x / norm for x in axis)
         nxt = placements[k + 1]
         iq, iv, nq = model.joints[j].idx_q, model.joints[j].idx_v, model.joints[j].nq
