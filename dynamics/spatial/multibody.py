@@ -133,8 +133,8 @@ class SpatialMultibody:
 
         From the implicit form M vdot + h - S^T tau - Q_ext = ID(q, v, vdot) - S^T tau = 0:
         d vdot = -M^-1 (dID/dq dq + dID/dv dv) + M^-1 S^T dtau, with dID the directional derivative
-        of the RNEA at vdot = fd(...). The Function is an MX graph of four small SX Functions (ABA,
-        CRBA, the RNEA tangent in ``chunk`` directions, an LDL^T solve of ``chunk`` columns) mapped
+        of the RNEA at vdot = fd(...). The Function is an MX graph of six small SX Functions (ABA,
+        CRBA, the RNEA tangents along q and along v in ``chunk`` directions, an LDL^T factor, a solve of ``chunk`` columns) mapped
         over the directions, so its generated code stays a few short C functions whatever the size
         of the Jacobian (README, "Spatial robots": compile times).
         """
@@ -147,27 +147,44 @@ class SpatialMultibody:
         a = ca.SX.sym("vdot", nv)
         dq, dv = ca.SX.sym("dq", nq, chunk), ca.SX.sym("dv", nv, chunk)
         ID, _ = _dy.rnea(self.model, self._kin, self.v, a, self.w_ext)
-        tangent = ca.Function("fd_rnea_tangent", [self.q, self.v, a, self.w_ext, *th, dq, dv],
-                              [ca.jtimes(ID, ca.vertcat(self.q, self.v), ca.vertcat(dq, dv))],
-                              ["q", "v", "vdot", "w_ext", *th_n, "dq", "dv"], ["dID"])
-        Ms, B = ca.SX.sym("M", nv, nv), ca.SX.sym("B", nv, chunk)
-        solve = ca.Function("fd_ldl_solve", [Ms, B], [_dy.ldl_solve_columns(_dy.ldl_factor(Ms), B)], ["M", "B"], ["X"])
-        # MX graph: the directions are the unit vectors of (q, v), then S^T for tau.
+        # Separate kernels for q and v directions: a v direction needs no tangent of the kinematics.
+        tangent_q = ca.Function("fd_rnea_tangent_q", [self.q, self.v, a, self.w_ext, *th, dq],
+                                [ca.jtimes(ID, self.q, dq)], ["q", "v", "vdot", "w_ext", *th_n, "dq"], ["dID"])
+        tangent_v = ca.Function("fd_rnea_tangent_v", [self.q, self.v, a, self.w_ext, *th, dv],
+                                [ca.jtimes(ID, self.v, dv)], ["q", "v", "vdot", "w_ext", *th_n, "dv"], ["dID"])
+        # M is factored once; the solve kernel takes the factor (L strictly lower, D) and a chunk of columns.
+        Ms = ca.SX.sym("M", nv, nv)
+        Lf, Df = _dy.ldl_factor(Ms)
+        Lm = ca.SX.zeros(nv, nv)
+        for r_ in range(nv):
+            for c_ in range(r_):
+                Lm[r_, c_] = Lf[r_][c_]
+        factor = ca.Function("fd_ldl_factor", [Ms], [Lm, ca.vertcat(*Df)], ["M"], ["L", "D"])
+        Ls, Ds, B = ca.SX.sym("L", nv, nv), ca.SX.sym("D", nv), ca.SX.sym("B", nv, chunk)
+        Lrows = [[Ls[r_, c_] for c_ in range(nv)] for r_ in range(nv)]
+        solve = ca.Function("fd_ldl_solve", [Ls, Ds, B], [_dy.ldl_solve_columns((Lrows, [Ds[i_] for i_ in range(nv)]), B)],
+                            ["L", "D", "B"], ["X"])
+        # MX graph. Directions: the unit vectors of q[3:] and v (the RNEA does not depend on the base
+        # position: wrenches are given at the body origins, so dvdot/dr_b = 0), then S^T for tau.
         q, v = ca.MX.sym("q", nq), ca.MX.sym("v", nv)
         tau, w = ca.MX.sym("tau", len(r.actuated)), ca.MX.sym("w_ext", 6, r.n + 1)
         thm = [ca.MX.sym("theta", r.parameter_count)] if self.parametric else []
         vdot = self.fd(q, v, tau, w, *thm)
-        M = self.M(q, *thm)
-        ndir = nq + nv
-        pad = -ndir % chunk
-        E = ca.DM.eye(ndir)
-        E = ca.horzcat(E, ca.DM.zeros(ndir, pad))
-        ncall = E.shape[1] // chunk
-        dID = tangent.map(ncall)(q, v, vdot, w, *thm, E[:nq, :], E[nq:, :])
+        L, D = factor(self.M(q, *thm))
+        nqd = nq - 3
+        ndir = nqd + nv
+        Eq = ca.DM.zeros(nq, nqd + (-nqd % chunk))
+        for c_ in range(nqd):
+            Eq[3 + c_, c_] = 1.0
+        Ev = ca.horzcat(ca.DM.eye(nv), ca.DM.zeros(nv, -nv % chunk))
+        dID_q = tangent_q.map(Eq.shape[1] // chunk)(q, v, vdot, w, *thm, Eq)
+        dID_v = tangent_v.map(Ev.shape[1] // chunk)(q, v, vdot, w, *thm, Ev)
+        dID = ca.horzcat(dID_q[:, :nqd], dID_v[:, :nv])
         nact = len(r.actuated)
         rhs = ca.horzcat(-dID[:, :ndir], ca.DM(self.S.T), ca.DM.zeros(nv, -(ndir + nact) % chunk))
-        X = solve.map(rhs.shape[1] // chunk)(M, rhs)
-        f = ca.Function("fd_derivatives", [q, v, tau, w, *thm], [vdot, X[:, :nq], X[:, nq:ndir], X[:, ndir:ndir + nact]],
+        X = solve.map(rhs.shape[1] // chunk)(L, D, rhs)
+        f = ca.Function("fd_derivatives", [q, v, tau, w, *thm],
+                        [vdot, ca.horzcat(ca.DM.zeros(nv, 3), X[:, :nqd]), X[:, nqd:ndir], X[:, ndir:ndir + nact]],
                         ["q", "v", "tau", "w_ext", *th_n], ["vdot", "dvdot_dq", "dvdot_dv", "dvdot_dtau"])
         self._cache[key] = f
         return f
