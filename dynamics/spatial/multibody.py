@@ -133,8 +133,8 @@ class SpatialMultibody:
 
         From the implicit form M vdot + h - S^T tau - Q_ext = ID(q, v, vdot) - S^T tau = 0:
         d vdot = -M^-1 (dID/dq dq + dID/dv dv) + M^-1 S^T dtau, with dID the directional derivative
-        of the RNEA at vdot = fd(...). The Function is an MX graph of six small SX Functions (ABA,
-        CRBA, the RNEA tangents along q and along v in ``chunk`` directions, an LDL^T factor, a solve of ``chunk`` columns) mapped
+        of the RNEA at vdot = fd(...). The Function is an MX graph of five small SX Functions (ABA,
+        CRBA, the RNEA tangent in ``chunk`` directions, an LDL^T factor, a solve of ``chunk`` columns) mapped
         over the directions, so its generated code stays a few short C functions whatever the size
         of the Jacobian (README, "Spatial robots": compile times).
         """
@@ -147,11 +147,9 @@ class SpatialMultibody:
         a = ca.SX.sym("vdot", nv)
         dq, dv = ca.SX.sym("dq", nq, chunk), ca.SX.sym("dv", nv, chunk)
         ID, _ = _dy.rnea(self.model, self._kin, self.v, a, self.w_ext)
-        # Separate kernels for q and v directions: a v direction needs no tangent of the kinematics.
-        tangent_q = ca.Function("fd_rnea_tangent_q", [self.q, self.v, a, self.w_ext, *th, dq],
-                                [ca.jtimes(ID, self.q, dq)], ["q", "v", "vdot", "w_ext", *th_n, "dq"], ["dID"])
-        tangent_v = ca.Function("fd_rnea_tangent_v", [self.q, self.v, a, self.w_ext, *th, dv],
-                                [ca.jtimes(ID, self.v, dv)], ["q", "v", "vdot", "w_ext", *th_n, "dv"], ["dID"])
+        tangent = ca.Function("fd_rnea_tangent", [self.q, self.v, a, self.w_ext, *th, dq, dv],
+                              [ca.jtimes(ID, ca.vertcat(self.q, self.v), ca.vertcat(dq, dv))],
+                              ["q", "v", "vdot", "w_ext", *th_n, "dq", "dv"], ["dID"])
         # M is factored once; the solve kernel takes the factor (L strictly lower, D) and a chunk of columns.
         Ms = ca.SX.sym("M", nv, nv)
         Lf, Df = _dy.ldl_factor(Ms)
@@ -173,13 +171,10 @@ class SpatialMultibody:
         L, D = factor(self.M(q, *thm))
         nqd = nq - 3
         ndir = nqd + nv
-        Eq = ca.DM.zeros(nq, nqd + (-nqd % chunk))
-        for c_ in range(nqd):
-            Eq[3 + c_, c_] = 1.0
-        Ev = ca.horzcat(ca.DM.eye(nv), ca.DM.zeros(nv, -nv % chunk))
-        dID_q = tangent_q.map(Eq.shape[1] // chunk)(q, v, vdot, w, *thm, Eq)
-        dID_v = tangent_v.map(Ev.shape[1] // chunk)(q, v, vdot, w, *thm, Ev)
-        dID = ca.horzcat(dID_q[:, :nqd], dID_v[:, :nv])
+        E = ca.DM.zeros(nq + nv, ndir + (-ndir % chunk))
+        for c_ in range(ndir):
+            E[3 + c_, c_] = 1.0
+        dID = tangent.map(E.shape[1] // chunk)(q, v, vdot, w, *thm, E[:nq, :], E[nq:, :])
         nact = len(r.actuated)
         rhs = ca.horzcat(-dID[:, :ndir], ca.DM(self.S.T), ca.DM.zeros(nv, -(ndir + nact) % chunk))
         X = solve.map(rhs.shape[1] // chunk)(L, D, rhs)
