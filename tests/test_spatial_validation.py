@@ -9,8 +9,6 @@ from __future__ import annotations
 import copy
 import math
 import re
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest

@@ -104,9 +104,3 @@ class Inertia:
         m = self.m
         return ca.vertcat(ca.horzcat(m * ca.SX.eye(3), -m * C), ca.horzcat(m * C, self.Ic - m * (C @ C)))
 
-
-def transform_matrix(pose):
-    """6x6 matrix X of :func:`motion_inv` (child motion = X parent motion); X^T maps child forces to the parent."""
-    R, p = pose
-    Rt = R.T
-    return ca.vertcat(ca.horzcat(Rt, -Rt @ skew(p)), ca.horzcat(ca.SX.zeros(3, 3), Rt))

@@ -20,7 +20,7 @@ import casadi as ca
 
 from ..motion import ldl_solve
 from .algebra import (Inertia, axis_angle, compose, force_act, force_cross, mat3, motion_cross, motion_inv,
-                      quat_matrix, rpy_matrix, skew, transform_matrix, vec3)
+                      quat_matrix, rpy_matrix, skew, vec3)
 from .model import SpatialRobot
 
 

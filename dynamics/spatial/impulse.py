@@ -24,7 +24,7 @@ from . import dynamics as _dy
 JOINT_MODES = ("free", "locked", "actuated")
 
 
-def impact_response(robot, kin, v, k: int, p, P, dtau, modes, S) -> dict:
+def impact_response(robot, kin, v, k: int, p, P, dtau, modes) -> dict:
     """Expressions of the impact of the impulse P (inertial, N s) at the point p (body-k frame, m).
 
     Returns a dict: dv, N, N_local, T, T_local (3 x n reaction impulses), lam (one per joint:

@@ -26,8 +26,6 @@ from ..robot import inertia_tensor_problem
 from ..schema import Node
 from .model import SPATIAL_BASE_ACTUATION, SpatialBase, SpatialLink, SpatialRobot
 
-_UNIT = "m"
-
 
 def inertia_tensor(node: Node) -> tuple:
     """A physical 3x3 inertia tensor about a CM, kg m^2 (symmetric, positive definite, triangle inequality)."""

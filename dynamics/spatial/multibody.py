@@ -251,7 +251,7 @@ class SpatialMultibody:
         if key not in self._cache:
             p, P = ca.SX.sym("p", 3), ca.SX.sym("P", 3)
             dtau = ca.SX.sym("dtau", len(self.robot.actuated))
-            out = _imp.impact_response(self.model, self._kin, self.v, k, p, P, dtau, modes, self.S)
+            out = _imp.impact_response(self.model, self._kin, self.v, k, p, P, dtau, modes)
             tag = "".join(m[0] for m in modes)
             self._cache[key] = self._function(f"impact_{k}_{tag}", [self.q, self.v, p, P, dtau],
                                               [out[nm] for nm in _imp.IMPACT_OUTPUTS],

@@ -11,7 +11,6 @@ What remains must be one chain of revolute/continuous joints from
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 from ..errors import ConfigError
 from ..robot import inertia_tensor_problem
