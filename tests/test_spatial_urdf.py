@@ -133,3 +133,12 @@ def test_urdf_limits_and_names(tmp_path):
     assert robot.links[3].q_max == pytest.approx(-0.0698, abs=1e-4) and robot.links[0].torque_limit == 87.0
     jaco = load_robot(write_robot(tmp_path, "kinova"))
     assert jaco.links[0].q_min == -math.inf and jaco.links[0].q_max == math.inf  # continuous joint
+
+
+def test_cli_check_prints_a_urdf_arm(tmp_path, capsys):
+    from planner.cli import main  # noqa: PLC0415
+
+    assert main(["check", str(write_robot(tmp_path, "panda"))]) == 0
+    out = capsys.readouterr().out
+    assert "spatial, 7 revolute joints" in out and "panda_link7     panda_joint7" in out
+    assert out.count("CoP line through") + out.count("no zero-reaction CoP") + out.count("no CoP:") == 7
