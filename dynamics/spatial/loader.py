@@ -22,8 +22,9 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from ..robot import inertia_tensor_problem
-from ..schema import Node
+from ..errors import ConfigError
+from ..robot import MAX_LINKS, MAX_NAME_CHARS, _name_from, inertia_tensor_problem
+from ..schema import RANGES, Node
 from .model import SPATIAL_BASE_ACTUATION, SpatialBase, SpatialLink, SpatialRobot
 
 
@@ -32,7 +33,9 @@ def inertia_tensor(node: Node) -> tuple:
     v = node.value
     if not (isinstance(v, list) and len(v) == 3 and all(isinstance(r, list) for r in v)):
         raise node.error("a 3x3 inertia tensor about the CM in kg m^2 (a list of 3 rows of 3 numbers)")
-    rows = tuple(Node(r, node.source, f"{node.key}[{i}]").vector(3, unit="kg m^2") for i, r in enumerate(v))
+    bound = RANGES["inertia"].hi  # products of inertia may be negative or zero; entries are bounded
+    rows = tuple(Node(r, node.source, f"{node.key}[{i}]").vector(3, unit="kg m^2", lo=-bound, hi=bound)
+                 for i, r in enumerate(v))
     why = inertia_tensor_problem(rows)
     if why is not None:
         raise node.error(f"a physical inertia tensor about the CM in kg m^2: {why}")
@@ -42,7 +45,7 @@ def inertia_tensor(node: Node) -> tuple:
 
 def unit_axis(node: Node) -> tuple:
     """A joint axis: any non-zero 3-vector, normalised to unit length."""
-    a = node.vector(3, unit="(a direction, normalised)")
+    a = node.vector(3, unit="(a direction, normalised)", lo=-1e6, hi=1e6)
     norm = math.sqrt(sum(x * x for x in a))
     if not norm > 1e-12:
         raise node.error("a non-zero joint axis (3 numbers, normalised on loading)")
@@ -55,14 +58,14 @@ def pose(node: Node | None) -> tuple:
         return (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
     node.mapping()
     xyz_n = node.optional("xyz")
-    xyz = xyz_n.vector(3, unit="m") if xyz_n else (0.0, 0.0, 0.0)
+    xyz = xyz_n.vector(3, "body_offset") if xyz_n else (0.0, 0.0, 0.0)
     deg, rad = node.optional("rpy_deg"), node.optional("rpy")
     if deg is not None and rad is not None:
         raise rad.error("either rpy (rad) or rpy_deg (deg), not both")
     if deg is not None:
-        rpy = tuple(math.radians(x) for x in deg.vector(3, unit="deg"))
+        rpy = tuple(math.radians(x) for x in deg.vector(3, "angle"))
     elif rad is not None:
-        rpy = rad.vector(3, unit="rad")
+        rpy = rad.vector(3, unit="rad", lo=-2 * math.pi, hi=2 * math.pi)
     else:
         rpy = (0.0, 0.0, 0.0)
     node.done()
@@ -73,41 +76,55 @@ def _limits(node: Node) -> dict:
     out = {}
     lim = node.optional("joint_limits_deg")
     if lim is not None:
-        lo, hi = lim.vector(2, unit="deg")
+        lo, hi = lim.vector(2, "angle")
         if not lo < hi:
             raise lim.error("[min, max] in deg with min < max")
         out.update(q_min=math.radians(lo), q_max=math.radians(hi))
     tl = node.optional("torque_limit")
     if tl is not None:
-        out["torque_limit"] = tl.number(unit="N m", positive=True)
+        out["torque_limit"] = tl.number("torque", positive=True)
     rl = node.optional("rate_limit_deg")
     if rl is not None:
-        out["rate_limit"] = math.radians(rl.number(unit="deg/s", positive=True))
+        out["rate_limit"] = math.radians(rl.number("rate", positive=True))
     return out
 
 
 def _base_options(node: Node) -> dict:
-    out = {"actuation": node.child("actuation", "free").string(SPATIAL_BASE_ACTUATION)}
+    act = node.child("actuation", "free").string(SPATIAL_BASE_ACTUATION)
+    for key, option in (("wheel_torque_limit", "reaction_wheels"), ("thrust_limit", "thrusters")):
+        if act != option:
+            node.reject(key, f"unless actuation is {option} (this base's actuation is {act})")
+    out = {"actuation": act}
     wl = node.optional("wheel_torque_limit")
     if wl is not None:
-        out["wheel_torque_limit"] = wl.number(unit="N m", positive=True)
+        out["wheel_torque_limit"] = wl.number("torque", positive=True)
     tl = node.optional("thrust_limit")
     if tl is not None:
-        out["thrust_limit"] = tl.number(unit="N", positive=True)
+        out["thrust_limit"] = tl.number("force", positive=True)
     return out
 
 
 def _mass_inertia(node: Node) -> tuple:
-    mass = node.child("mass").number(unit="kg", positive=True)
+    mass = node.child("mass").number("mass")
     if not node.has("inertia"):
         raise _missing_inertia(node, "a CM without inertia (a point mass cannot carry the link's rotation)"
                                if node.has("cm") else "nothing (missing required key)")
     return mass, inertia_tensor(node.child("inertia"))
 
 
-def _missing_inertia(node: Node, what: str):
-    from ..errors import ConfigError  # noqa: PLC0415
+def _unique_names(items: list, links) -> None:
+    """Link names and joint names label report rows: each must be unique."""
+    for attr in ("name", "joint"):
+        first: dict[str, int] = {}
+        for i, link in enumerate(links):
+            value = getattr(link, attr)
+            if value in first:
+                raise ConfigError(items[i].source, f"{items[i].key}.{attr}",
+                                  f"a {attr} no other link has (links[{first[value]}] has {value!r} too)", value)
+            first[value] = i
 
+
+def _missing_inertia(node: Node, what: str):
     return ConfigError(node.source, f"{node.key}.inertia", "a 3x3 inertia tensor about the CM in kg m^2",
                        raw=f"expected a 3x3 inertia tensor about the CM in kg m^2, got {what}")
 
@@ -123,11 +140,11 @@ def _yaml_base(node: Node) -> SpatialBase:
 
 def _yaml_link(node: Node, i: int, last: bool) -> SpatialLink:
     node.mapping()
-    name = node.child("name", f"link{i + 1}").string()
-    joint = node.child("joint", f"joint{i + 1}").string()
+    name = _name_from(node.child("name", f"link{i + 1}"))
+    joint = _name_from(node.child("joint", f"joint{i + 1}"))
     axis = unit_axis(node.child("axis"))
     mass, inertia = _mass_inertia(node)
-    cm = node.child("cm").vector(3, unit="m")
+    cm = node.child("cm").vector(3, "body_offset")
     if last:
         if node.has("next"):
             raise node.child("next").error("no next joint on the last link (its tool frame is `tool`)")
@@ -153,12 +170,16 @@ def spatial_robot_from_node(node: Node) -> SpatialRobot:
         from .urdf import robot_from_urdf_node  # noqa: PLC0415 - needs the optional Pinocchio
 
         return robot_from_urdf_node(node)
-    name = node.child("name", Path(node.source).stem).string()
+    name = _name_from(node.child("name", Path(node.source).stem[:MAX_NAME_CHARS] or "robot"))
     base = _yaml_base(node.child("base"))
     links_node = node.child("links")
+    if isinstance(links_node.value, list) and len(links_node.value) > MAX_LINKS:
+        raise ConfigError(node.source, links_node.key, f"a list of at most {MAX_LINKS} links",
+                          raw=f"expected a list of at most {MAX_LINKS} links, got {len(links_node.value)} links")
     items = list(links_node.items())
     if not items:
         raise links_node.error("a list of at least one link")
     links = tuple(_yaml_link(ln, i, i == len(items) - 1) for i, ln in enumerate(items))
+    _unique_names(items, links)
     node.done()
     return SpatialRobot(name=name, base=base, links=links, source=node.source)

@@ -13,10 +13,13 @@ from __future__ import annotations
 import math
 
 from ..errors import ConfigError
-from ..robot import inertia_tensor_problem
+from ..robot import MAX_LINKS, MAX_NAME_CHARS, _name_from, inertia_tensor_problem
 from ..schema import Node
 from .loader import _base_options, _mass_inertia, pose
 from .model import SpatialBase, SpatialLink, SpatialRobot
+
+#: Largest URDF file read (meshes are not read; a URDF of an arm is tens of kB).
+MAX_URDF_BYTES = 16 * 2**20
 
 _REVOLUTE = {"JointModelRX": (1.0, 0.0, 0.0), "JointModelRY": (0.0, 1.0, 0.0), "JointModelRZ": (0.0, 0.0, 1.0),
              "JointModelRUBX": (1.0, 0.0, 0.0), "JointModelRUBY": (0.0, 1.0, 0.0), "JointModelRUBZ": (0.0, 0.0, 1.0),
@@ -59,12 +62,15 @@ def robot_from_urdf_node(node: Node) -> SpatialRobot:
                               "a system without the pinocchio module")
     if not path.is_file():
         raise urdf_node.error("a readable URDF file (relative to the robot file)", f"{rel} (no such file)")
+    if path.stat().st_size > MAX_URDF_BYTES:
+        raise urdf_node.error(f"a URDF file of at most {MAX_URDF_BYTES // 2**20} MiB",
+                              f"{rel} ({path.stat().st_size} bytes)")
     base_n = node.child("base_link")
     tip_n = node.child("tip_link")
     base_link, tip_link = base_n.string(), tip_n.string()
     locked_n = node.optional("locked_joints")
     locked = [ln.string() for ln in locked_n.items()] if locked_n else []
-    name = node.child("name", path.stem).string()
+    name = _name_from(node.child("name", path.stem[:MAX_NAME_CHARS] or "robot"))
     bnode = node.optional("base")
     src = str(path)
     try:
@@ -106,6 +112,8 @@ def robot_from_urdf_node(node: Node) -> SpatialRobot:
     if j != fb.parentJoint or not chain:
         raise tip_n.error(f"a link beyond at least one joint outboard of base_link {base_link!r}")
     chain.reverse()
+    if len(chain) > MAX_LINKS:
+        raise tip_n.error(f"a tip_link at most {MAX_LINKS} joints from base_link", f"{tip_link} ({len(chain)} joints)")
     for j in chain:
         short = model.joints[j].shortname()
         if short not in _REVOLUTE:
