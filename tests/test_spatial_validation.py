@@ -79,6 +79,10 @@ YAML_CASES = [
     ("unknown-key", _set("links[0].colour", "red"), "robot.links[0].colour", r"one of the known keys", "unknown key 'colour'"),
     ("mount-xyz", _set("base.mount.xyz", [1, 2]), "robot.base.mount.xyz", "a list of 3 finite numbers in m", ""),
     ("limits", _set("links[0].joint_limits_deg", [10, -10]), "robot.links[0].joint_limits_deg", r"\[min, max\]", ""),
+    ("contact-point", _set("links[6].contact", {"from": [0, 0, 0.1], "to": [0, 0, 0.1]}), "robot.links[6].contact.to",
+     "a segment end different from its start", ""),
+    ("contact-radius", _set("links[6].contact", {"from": [0, 0, 0], "to": [0, 0, 0.1], "radius": -1}),
+     "robot.links[6].contact.radius", r"a number in \[0, 100\] m", "-1"),
     ("no-links", _set("links", []), "robot.links", "a list of at least one link", r"\[\]"),
 ]
 
@@ -102,6 +106,13 @@ def test_bad_spatial_yaml(tmp_path, case_id, edit, key, expected, got):
 def test_axis_is_normalised(tmp_path):
     robot = load_robot(write_yaml(tmp_path, _set("links[0].axis", [0, 0, 2.5])))
     assert robot.links[0].axis == (0.0, 0.0, 1.0)
+
+
+def test_contact_segment(tmp_path):
+    robot = load_robot(write_yaml(tmp_path, _set("links[6].contact", {"from": [0, 0, 0], "to": [0, 0, 0.12],
+                                                                     "radius": 0.04})))
+    assert robot.links[6].contact_segment == ((0.0, 0.0, 0.0), (0.0, 0.0, 0.12)) and robot.links[6].contact_radius == 0.04
+    assert load_robot(IIWA).links[1].contact_segment == ((0.0, 0.0, 0.0), (0.0, 0.2045, 0.0))  # default: to next joint
 
 
 def test_shipped_example_loads():

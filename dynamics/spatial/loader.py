@@ -10,6 +10,7 @@ YAML form (README.md, "Spatial robots")::
         - {name: link1, axis: [0, 0, 1], mass: 4, cm: [...], inertia: [[...]...],
            next: {xyz: [...], rpy_deg: [...]}, joint_limits_deg: [-170, 170]}
         - ...                                   # the last link has ``tool:`` instead of ``next:``
+        # optional on any link: contact: {from: [m], to: [m], radius: m}, the struck segment
 
 URDF form::
 
@@ -154,9 +155,26 @@ def _yaml_link(node: Node, i: int, last: bool) -> SpatialLink:
             raise node.child("tool").error("a tool frame on the last link only (this link has `next`)")
         xyz, rpy = pose(node.child("next"))
     lim = _limits(node)
+    lim.update(_contact(node.optional("contact")))
     node.done()
     return SpatialLink(name=name, joint=joint, mass=mass, cm=cm, inertia=inertia, axis=axis,
                        next_xyz=xyz, next_rpy=rpy, **lim)
+
+
+def _contact(node: Node | None) -> dict:
+    """``contact: {from: [m], to: [m], radius: m}``: the struck part of the link, link frame."""
+    if node is None:
+        return {}
+    node.mapping()
+    a = node.child("from").vector(3, "body_offset")
+    b_node = node.child("to")
+    b = b_node.vector(3, "body_offset")
+    if a == b:
+        raise b_node.error("a segment end different from its start (from)")
+    r_node = node.optional("radius")
+    radius = r_node.number("body_offset", nonneg=True) if r_node else 0.0
+    node.done()
+    return {"contact": (a, b), "contact_radius": radius}
 
 
 def spatial_robot_from_node(node: Node) -> SpatialRobot:

@@ -94,6 +94,16 @@ class SpatialLink:
     """Joint motor torque limit, N m."""
     rate_limit: float = math.inf
     """Joint rate limit, rad/s."""
+    contact: tuple | None = None
+    """Contact segment (start, end) in the link frame, m: where the link may be struck. None: from
+    the joint origin to the next joint's origin (the tool point on the last link)."""
+    contact_radius: float = 0.0
+    """Radius of the contact capsule around that segment, m (0: a line)."""
+
+    @property
+    def contact_segment(self) -> tuple:
+        """(start, end) of the contact segment, link frame, m (the default filled in)."""
+        return self.contact if self.contact is not None else ((0.0, 0.0, 0.0), tuple(self.next_xyz))
 
 
 @dataclass(frozen=True)
@@ -191,7 +201,8 @@ class SpatialRobot:
     def fingerprint(self) -> str:
         """Short hash of every physical parameter (not the names or the file)."""
         return hashlib.sha256(repr((self.structure_key(), self.parameter_values(),
-                                    [(l.q_min, l.q_max, l.torque_limit, l.rate_limit) for l in self.links],
+                                    [(l.q_min, l.q_max, l.torque_limit, l.rate_limit, l.contact, l.contact_radius)
+                                     for l in self.links],
                                     (self.base.wheel_torque_limit, self.base.thrust_limit))).encode()).hexdigest()[:16]
 
     def summary(self) -> str:
