@@ -32,6 +32,7 @@ from dynamics.errors import PreimpactError  # noqa: E402
 from dynamics.multibody import Multibody  # noqa: E402
 
 from .analysis import AnalysisResult  # noqa: E402
+from .outputs import save_figure  # noqa: E402
 
 
 def _folded_phi_deg(phi: float) -> float:
@@ -181,7 +182,7 @@ def write_plots(result: AnalysisResult, outdir: Path, mb: Multibody | None = Non
 def _save(fig, path: Path) -> Path:
     fig.tight_layout()
     try:
-        fig.savefig(path, dpi=110)
+        save_figure(fig, path, dpi=110)
     except OSError as exc:
         raise PreimpactError(f"--plot: cannot write {str(path)!r} ({exc.strerror})") from None
     finally:

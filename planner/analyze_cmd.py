@@ -10,8 +10,6 @@ a heat map of the exact Omega~ at each joint over impact location x angle.
 from __future__ import annotations
 
 import dataclasses
-import json
-import sys
 from pathlib import Path
 
 from .analysis import OPTIONS, analyze, impact_input
@@ -46,8 +44,9 @@ def run(args) -> int:
         files = write_plots(result, Path(args.plot))
         result = dataclasses.replace(result, files=tuple(str(f) for f in files))
     if args.json:
-        json.dump(result.to_dict(), sys.stdout, indent=2)
-        sys.stdout.write("\n")
+        from .result import dumps  # noqa: PLC0415
+
+        print(dumps(result.to_dict()))
     else:
         print(result.table())
         for f in result.files:

@@ -3,14 +3,18 @@
 Exit codes: 0 success, 2 bad input (one line on stderr naming file, key,
 expected and got), 3 a plan that cannot meet its guidelines, 1 a computation
 that failed (integrator, compiler) or an internal error (one line, never a
-traceback).
+traceback), 130 interrupted (Ctrl-C), 141 stdout closed by the reader
+(``preimpact plan ... --json | head``: 128 + SIGPIPE, as a C tool killed by
+SIGPIPE reports; nothing is printed).
+
+Start-up is kept short: only the module of the command that runs is imported
+(``preimpact --help`` imports none, ``check`` no CasADi, SciPy or matplotlib).
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
-import importlib.util
 import os
 import sys
 
@@ -23,7 +27,14 @@ COMMANDS = {
     "plan": ("planner.plan_cmd", "plan the impact pose and the approach trajectory"),
     "simulate": ("planner.simulate_cmd", "simulate the impact under free joints, CTC, IC2..."),
     "reproduce": ("planner.reproduce_cmd", "regenerate the paper's tables and figures"),
+    "cache": ("planner.cache_cmd", "show (info) or remove (clear) the compiled-code cache"),
 }
+
+#: Output options checked before a command runs (planner.outputs): directories, then files.
+OUTPUT_DIRS = ("out", "plot", "animate")
+OUTPUT_FILES = ("values",)
+
+EXIT_INTERRUPTED, EXIT_PIPE = 130, 141
 
 
 class _Parser(argparse.ArgumentParser):
@@ -31,23 +42,59 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"preimpact: error: {message}\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def _selected(argv: list[str]) -> str | None:
+    """The command named on the command line (the first word that is not an option)."""
+    for a in argv:
+        if not a.startswith("-"):
+            return a if a in COMMANDS else None
+    return None
+
+
+def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
+    """The argument parser; with ``argv``, only the module of the command in ``argv`` is imported
+    (the others get a placeholder sub-parser that carries their help line)."""
     parser = _Parser(prog="preimpact", description="Centre-of-Percussion impact planning for space robots")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    wanted = _selected(argv) if argv is not None else None
     for name, (mod, help_) in COMMANDS.items():
-        if importlib.util.find_spec(mod) is None:
-            continue
-        p = sub.add_parser(name, help=help_)
-        importlib.import_module(mod).add_arguments(p)
+        p = sub.add_parser(name, help=help_, description=help_)
+        if argv is None or name == wanted:
+            importlib.import_module(mod).add_arguments(p)
         p.set_defaults(_module=mod)
     return parser
 
 
+def check_outputs(args) -> None:
+    """Check every output option of ``args`` (see :data:`OUTPUT_DIRS`) before any work starts."""
+    from .outputs import output_dir, output_file  # noqa: PLC0415
+
+    for dest in OUTPUT_DIRS:
+        if getattr(args, dest, None) is not None:
+            output_dir(getattr(args, dest), "--" + dest)
+    for dest in OUTPUT_FILES:
+        if getattr(args, dest, None) is not None:
+            output_file(getattr(args, dest), "--" + dest)
+
+
+def _stdout_closed() -> int:
+    """The reader of stdout went away: stop quietly (no flush error at exit)."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):
+        pass
+    return EXIT_PIPE
+
+
 def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault("MPLBACKEND", "Agg")
-    args = build_parser().parse_args(argv)
+    argv = list(sys.argv[1:] if argv is None else argv)
     try:
-        return int(importlib.import_module(args._module).run(args))
+        args = build_parser(argv).parse_args(argv)
+        check_outputs(args)
+        rc = int(importlib.import_module(args._module).run(args))
+        sys.stdout.flush()  # a closed pipe shows here, not at interpreter exit
+        return rc
     except SolverError as exc:
         print(f"preimpact: failed: {exc}", file=sys.stderr)
         return 1
@@ -56,9 +103,12 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except KeyboardInterrupt:
         print("preimpact: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
+    except BrokenPipeError:
+        return _stdout_closed()
     except Exception as exc:  # noqa: BLE001 - the CLI never shows a traceback
-        print(f"preimpact: internal error: {type(exc).__name__}: {exc}", file=sys.stderr)
+        msg = " ".join(str(exc).split())
+        print(f"preimpact: internal error: {type(exc).__name__}: {msg[:300]}", file=sys.stderr)
         return 1
 
 

@@ -36,7 +36,8 @@ from dynamics.robot import Robot  # noqa: E402
 from dynamics.schema import RANGES, Node  # noqa: E402
 
 from .config import ProblemFile  # noqa: E402
-from .simulation import ForcePulse, Scenario, simulate_many  # noqa: E402
+from .outputs import atomic_open, save_figure  # noqa: E402
+from .simulation import ForcePulse, Scenario, check_work, simulate_many  # noqa: E402
 
 FIGURE_IDS = ("table1", "fig4", "fig5", "fig6", "fig10a", "fig10b", "fig10c", "fig11", "fig12")
 CONTROLLERS = ("free", "ic2", "ic2-eq51", "ic2-ref")
@@ -66,7 +67,7 @@ class Artifact:
 # --------------------------------------------------------------------------- output helpers
 def _write_csv(path: Path, header: list[str], rows) -> Path:
     """Write ``rows`` under ``header`` (each entry ``name [unit]``); floats round-trip exactly (repr)."""
-    with open(path, "w", newline="") as fh:
+    with atomic_open(path, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(header)
         for row in rows:
@@ -76,8 +77,10 @@ def _write_csv(path: Path, header: list[str], rows) -> Path:
 
 def _save(fig, path: Path) -> Path:
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    try:
+        save_figure(fig, path, dpi=110)
+    finally:
+        plt.close(fig)
     return path
 
 
@@ -213,6 +216,10 @@ def _impact_spec(pf: ProblemFile, expected_id: str) -> ImpactSpec:
         sweep = "point" if len(points) > 1 else "none"
         a = angles[0]
         cases = [ImpactCase("CoP %.4g m" % l if cop else f"{l:g} m", l, math.radians(a), cop) for l, cop in points]
+    # every case under every controller: bounded before the first run (planner.simulation.check_work)
+    probe = Scenario(q0=(), v0=(), t_end=t_end, dt_out=step, source=str(pf.path),
+                     impact=ForcePulse(link=k, s=0.0, magnitude=force, duration=duration, t0=start))
+    check_work(robot, probe, runs=len(cases) * len(ctrl), key="figure.t_end")
     return ImpactSpec(tuple(math.radians(x) for x in q), k, tuple(cases), sweep, force, start, duration, ctrl, rj,
                       t_end, step)
 

@@ -14,6 +14,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from .outputs import save_figure  # noqa: E402
 from .problem import PlanProblem  # noqa: E402
 
 
@@ -72,7 +73,7 @@ def plot_pose(result, problem: PlanProblem, path: Path, mb) -> Path:
                  fontsize=9)
     ax.legend(loc="best", fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return path
 
@@ -103,7 +104,7 @@ def plot_trajectories(ap, path: Path, names) -> Path:
         ax.set_xlabel("t (s)")
     fig.suptitle("approach trajectory")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return path
 
@@ -122,7 +123,7 @@ def plot_torques(ap, path: Path) -> Path:
     ax.legend(fontsize=8)
     ax.set_title("actuator torques")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return path
 

@@ -15,12 +15,14 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import OptimizeResult
 
+from .outputs import atomic_open, atomic_write_text
+
 #: Plan status codes (also the meaning of PlanResult.status).
 STATUS_OK, STATUS_INFEASIBLE, STATUS_FAILED = 0, 1, 2
 
 
 def jsonable(x):
-    """Numbers, arrays and nested containers as plain JSON types (inf/nan as strings)."""
+    """Numbers, arrays and nested containers as plain JSON types; inf and nan become None (JSON null)."""
     if isinstance(x, dict):
         return {str(k): jsonable(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
@@ -29,12 +31,18 @@ def jsonable(x):
         return jsonable(x.tolist())
     if isinstance(x, (np.floating, float)):
         x = float(x)
-        return x if math.isfinite(x) else str(x)
+        return x if math.isfinite(x) else None
     if isinstance(x, (np.integer,)):
         return int(x)
     if isinstance(x, (np.bool_,)):
         return bool(x)
     return x
+
+
+def dumps(obj, **kw) -> str:
+    """``json.dumps`` of :func:`jsonable` ``obj`` (indent 2); never writes NaN or Infinity."""
+    kw.setdefault("indent", 2)
+    return json.dumps(jsonable(obj), allow_nan=False, **kw)
 
 
 class PoseResult(OptimizeResult):
@@ -149,14 +157,13 @@ class PlanResult(OptimizeResult):
         return jsonable(d)
 
     def to_json(self) -> str:
-        return json.dumps(self.to_dict(), indent=2)
+        return dumps(self.to_dict())
 
     def write(self, out_dir: str | Path) -> list[Path]:
         """Write result.json and (when stage 2 ran) trajectory.csv into ``out_dir``."""
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
-        paths = [out / "result.json"]
-        paths[0].write_text(self.to_json() + "\n")
+        paths = [atomic_write_text(out / "result.json", self.to_json() + "\n")]
         if self.approach is not None and self.approach.get("t") is not None:
             p = out / "trajectory.csv"
             write_trajectory_csv(self.approach, p, names=self.get("q_names"))
@@ -204,7 +211,7 @@ def write_trajectory_csv(res, path: Path, names=None) -> None:
     nv = q.shape[0]
     qn = list(res.get("q_names") or names or [f"q{i}" for i in range(nv)])
     tn = list(res.get("tau_names") or [f"tau{i}" for i in range(tau.shape[0])])
-    with open(path, "w", newline="") as fh:
+    with atomic_open(path, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(["t_s"] + [f"{n}" for n in qn] + [f"d{n}" for n in qn] + tn)
         for k in range(len(t)):

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -20,8 +21,8 @@ from dynamics.schema import load_json
 
 from .config import ProblemFile
 from .controllers import CONTROLLERS, controllers_from_node
-from .result import jsonable
-from .simulation import scenario_from_node, simulate, validate
+from .result import dumps, jsonable
+from .simulation import PROGRESS_AFTER, check_work, scenario_from_node, simulate, validate
 
 ALL = ("free", "locked", "ctc", "ic2", "ic2-hold")
 
@@ -214,8 +215,15 @@ def run(args) -> int:
     ctrls = controllers_from_node(pf.section("controllers"), _controller_names(args.controller))
     if args.plan:
         sc = apply_plan(args.plan, robot, sc)
+    est = check_work(robot, sc, runs=len(ctrls))
+    progress = est["time"] > PROGRESS_AFTER
+    if progress:
+        print(f"preimpact simulate: {len(ctrls)} runs of {est['samples']:.3g} samples each, estimated "
+              f"{est['time']:.0f} s", file=sys.stderr, flush=True)
     runs = {}
-    for c in ctrls:
+    for i, c in enumerate(ctrls):
+        if progress:
+            print(f"preimpact simulate: run {i + 1} of {len(ctrls)} ({c.name})", file=sys.stderr, flush=True)
         res = simulate(robot, sc, c)
         if res.get("metrics") is None:
             raise ConfigError(str(pf.path), "simulation", "a run with an impact", res.message)
@@ -226,7 +234,7 @@ def run(args) -> int:
         for name, res in runs.items():
             out["controllers"][name] = {"metrics": jsonable(res.metrics), "impact_window": res.impact_window,
                                         "timings": res.timings, "message": res.message}
-        print(json.dumps(out, indent=2))
+        print(dumps(out))
     else:
         print(f"preimpact simulate: {pf.path} (robot {robot.name!r}); {_describe(robot, sc)}")
         w = runs[next(iter(runs))].impact_window

@@ -489,6 +489,66 @@ def _segment_grid(ta: float, tb: float, dt: float) -> int:
     return max(2, int(math.ceil((tb - ta) / dt - 1e-9)))
 
 
+# ---------------------------------------------------------------------- work bounds
+#: Estimated memory of the held time histories, all runs of one command together, bytes.
+MAX_MEMORY = 2 * 1024**3
+#: Estimated wall time of one command's runs together, s.
+MAX_TIME = 600.0
+#: Above this estimated wall time (s) a progress line goes to stderr.
+PROGRESS_AFTER = 5.0
+#: Cost model, measured on the Table 1 robot (2 links) on a loaded 2-core machine (README, Limits):
+#: resident memory 1.2-1.6 kB per output sample, i.e. about 4 copies of the 47 doubles a sample
+#: holds (states and outputs), doubles per sample ~ 12 n + 24; wall time 27-72 us per output
+#: sample, plus 2.7 ms per simulated second with free joints (a tumbling robot keeps the
+#: integrator's steps short; controlled joints cost ~20x less).
+BYTES_PER_DOUBLE_HELD = 8 * 4
+SECONDS_PER_SAMPLE = 75e-6
+SECONDS_PER_SIMULATED_SECOND = 3e-3
+
+
+def samples_estimate(sc: Scenario) -> int:
+    """Output samples of one run of ``sc`` (the pulse window sampled at min(dt_out, duration / 200))."""
+    if sc.is_pulse:
+        d = sc.impact.duration
+        inner = (d / min(sc.dt_out, d / 200)) if d > 0 else 0.0
+        return int(min(1e18, max(0.0, sc.t_end - d) / sc.dt_out + inner + 3))
+    return int(min(1e18, sc.t_end / sc.dt_out + 3))  # the contact window's finer samples are few
+
+
+def work_estimate(robot: Robot, sc: Scenario, runs: int = 1) -> dict:
+    """Estimated cost of ``runs`` runs of ``sc``: samples (per run), memory (bytes, all runs held), time (s)."""
+    samples = samples_estimate(sc)
+    doubles = 12 * robot.n + 24
+    memory = float(samples) * doubles * BYTES_PER_DOUBLE_HELD * runs
+    seconds = (float(samples) * SECONDS_PER_SAMPLE * max(1.0, robot.n / 2)
+               + sc.t_end * SECONDS_PER_SIMULATED_SECOND) * runs
+    return {"samples": samples, "memory": memory, "time": seconds, "runs": runs}
+
+
+def _gib(x: float) -> str:
+    return f"{x / 1024**3:.3g} GiB"
+
+
+def check_work(robot: Robot, sc: Scenario, runs: int = 1, key: str = "simulation.t_end") -> dict:
+    """Refuse a simulation whose estimated memory or time exceeds :data:`MAX_MEMORY` / :data:`MAX_TIME`.
+
+    Returns the estimate (see :func:`work_estimate`).
+
+    Raises
+    ------
+    ConfigError
+        Naming ``key``, the estimate and the limit, before any work starts.
+    """
+    est = work_estimate(robot, sc, runs)
+    if est["memory"] > MAX_MEMORY or est["time"] > MAX_TIME:
+        what = (f"t_end = {sc.t_end:g} s at dt_out = {sc.dt_out:g} s: {est['samples']:.3g} samples per run x "
+                f"{runs} run{'s' if runs > 1 else ''}, about {_gib(est['memory'])} and {est['time']:.3g} s")
+        raise ConfigError(sc.source, key, "a run within the limits",
+                          raw=f"expected a run within {_gib(MAX_MEMORY)} and {MAX_TIME:g} s (estimated), got {what}; "
+                              "shorten t_end or raise dt_out")
+    return est
+
+
 def simulate(robot: Robot, sc: Scenario, controller: str | Controller = "ic2") -> SimulationResult:
     """Simulate scenario ``sc`` under ``controller``; returns a :class:`SimulationResult`.
 
@@ -501,6 +561,7 @@ def simulate(robot: Robot, sc: Scenario, controller: str | Controller = "ic2") -
     """
     ctrl = as_controller(controller, sc.source)
     validate(robot, sc)
+    check_work(robot, sc)
     timings = {}
     tic = time.perf_counter()
     loop = closed_loop(robot, ctrl, sc)
@@ -694,22 +755,30 @@ class _ContactRun(_Run):
         return segs
 
 
+#: Output samples evaluated per mapped call in _assemble (bounds the temporary memory of long runs).
+OUT_CHUNK = 2048
+
+
 def _assemble(robot: Robot, sc: Scenario, ctrl: Controller, loop: ClosedLoop, segs) -> SimulationResult:
     n = robot.n
     X = loop.X
     ts, xs, phases, outs = [], [], [], {k: [] for k in loop.out_names}
     out_f = loop.outputs(sc.compiled)
-    for phase, pv, t, x in segs:
-        key = (id(out_f), t.size)
-        if key not in loop._maps:
-            loop._maps[key] = out_f.map(t.size)
-        y = np.asarray(loop._maps[key](t.reshape(1, -1), x, pv))
-        row = 0
-        for k, (r, c) in zip(loop.out_names, loop.out_shapes):
-            # column-major vec of an r x c output, per sample -> r x (c * samples), as Function.map lays it out
-            blk = y[row:row + r * c]
-            outs[k].append(blk.reshape(c, r, t.size).transpose(1, 2, 0).reshape(r, t.size * c) if c > 1 else blk)
-            row += r * c
+    for phase, pv, t_seg, x_seg in segs:
+        # in chunks of OUT_CHUNK samples: a map over a whole long run holds its work arrays at once
+        for a in range(0, t_seg.size, OUT_CHUNK):
+            t, x = t_seg[a:a + OUT_CHUNK], x_seg[:, a:a + OUT_CHUNK]
+            key = (id(out_f), t.size)
+            if key not in loop._maps:
+                loop._maps[key] = out_f.map(t.size)
+            y = np.asarray(loop._maps[key](t.reshape(1, -1), x, pv))
+            row = 0
+            for k, (r, c) in zip(loop.out_names, loop.out_shapes):
+                # column-major vec of an r x c output, per sample -> r x (c * samples), as Function.map lays it out
+                blk = y[row:row + r * c]
+                outs[k].append(blk.reshape(c, r, t.size).transpose(1, 2, 0).reshape(r, t.size * c) if c > 1 else blk)
+                row += r * c
+        t, x = t_seg, x_seg
         ts.append(t)
         xs.append(x)
         phases.append(np.full(t.size, phase))

@@ -11,6 +11,8 @@ import matplotlib  # noqa: E402
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
+from .outputs import save_figure  # noqa: E402
+
 
 def _shade(ax, res):
     w = res.get("impact_window")
@@ -40,7 +42,7 @@ def plot_runs(runs: dict, out_dir: str | Path, title: str = "") -> list[Path]:
     fig.suptitle(f"Joint reaction forces in the child link's frame {title}")
     fig.tight_layout()
     paths.append(out / "reactions.png")
-    fig.savefig(paths[-1], dpi=110)
+    save_figure(fig, paths[-1], dpi=110)
     plt.close(fig)
 
     n_act = first.tau.shape[0]
@@ -57,7 +59,7 @@ def plot_runs(runs: dict, out_dir: str | Path, title: str = "") -> list[Path]:
     fig.suptitle(f"Motor and wheel torques {title}")
     fig.tight_layout()
     paths.append(out / "torques.png")
-    fig.savefig(paths[-1], dpi=110)
+    save_figure(fig, paths[-1], dpi=110)
     plt.close(fig)
 
     fig, axes = plt.subplots(3, 1, figsize=(9, 6.5), sharex=True)
@@ -72,6 +74,6 @@ def plot_runs(runs: dict, out_dir: str | Path, title: str = "") -> list[Path]:
     fig.suptitle(f"Base velocity {title}")
     fig.tight_layout()
     paths.append(out / "base.png")
-    fig.savefig(paths[-1], dpi=110)
+    save_figure(fig, paths[-1], dpi=110)
     plt.close(fig)
     return paths

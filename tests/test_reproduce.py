@@ -424,4 +424,4 @@ def test_out_that_is_a_file_is_one_line_exit_2(tmp_path, capsys):
     target.write_text("x")
     assert main(["reproduce", "--out", str(target), "--only", "table1"]) == 2
     err = capsys.readouterr().err
-    assert len(err.strip().splitlines()) == 1 and "--out: cannot create" in err
+    assert len(err.strip().splitlines()) == 1 and "--out: expected a directory" in err
