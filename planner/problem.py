@@ -478,6 +478,12 @@ def _base(node: Node | None, robot: Robot) -> tuple[Robot, BasePlacement]:
     return robot, placement
 
 
+#: Largest stage-2 ``horizon.intervals``: Table 1's stage-2 build + solve grows from 4-14 s at 30-120
+#: intervals to 61 s at 240 and 207 s at 480 (Ipopt iterations 7 -> 67 -> 174; 2 loaded cores,
+#: README "Limits"), so 1000 did not finish in 400 s.
+MAX_INTERVALS = 200
+
+
 def _horizon(node: Node | None) -> Horizon:
     if node is None:
         return Horizon(10.0, 10.0, 40)
@@ -485,7 +491,7 @@ def _horizon(node: Node | None) -> Horizon:
     t = node.optional("time")
     t_lo = node.optional("t_min")
     t_hi = node.optional("t_max")
-    intervals = node.child("intervals", 40).integer(lo=2, hi=1000)
+    intervals = node.child("intervals", 40).integer(lo=2, hi=MAX_INTERVALS)
     node.done()
     if t is not None:
         if t_lo is not None or t_hi is not None:
