@@ -62,6 +62,21 @@ def warn(message: str) -> None:
     print(f"preimpact: warning: {message}", file=sys.stderr)
 
 
+def progress(message: str) -> None:
+    """A progress line on stderr when someone watches it (a terminal, or PREIMPACT_PROGRESS=1).
+
+    Compiling takes seconds to a minute on a first run; scripts that parse stderr keep
+    it clean unless they ask.
+    """
+    forced = os.environ.get("PREIMPACT_PROGRESS", "") not in ("", "0")
+    try:
+        tty = sys.stderr.isatty()
+    except (AttributeError, ValueError):
+        tty = False
+    if forced or tty:
+        print(f"preimpact: {message}", file=sys.stderr, flush=True)
+
+
 # ---------------------------------------------------------------------- location
 _RESOLVED: dict[tuple, Path] = {}
 _TEMP_DIRS: list[Path] = []
@@ -310,6 +325,7 @@ def build_library(src: Path, lib: Path, *, flags: str = "-O2") -> Path:
         raise CompileError("no C compiler found to compile CasADi functions (set CC, install gcc, or set "
                            "solver.compile: false); "
                            "a warm cache needs none")
+    progress(f"compiling {lib.name} ({flags}; once per model, then loaded from {lib.parent})")
     with tempfile.TemporaryDirectory(prefix="preimpact-build-") as tmp:
         out = Path(tmp) / lib.name
         cmd = [cc, "-shared", "-fPIC", *flags.split(), str(src), "-o", str(out), "-lm"]

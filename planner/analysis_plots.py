@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 from pathlib import Path
 
 os.environ.setdefault("MPLBACKEND", "Agg")
@@ -112,6 +113,14 @@ def feasible_region(result: AnalysisResult, path: Path) -> Path:
     return _save(fig, path)
 
 
+#: Heat-map cost, measured on the Table 1 robot (2 links, 2 loaded cores): 24 s and 460 MB more
+#: for 1001 x 1001 impacts than for 81 x 73, i.e. about 25 us and 0.5 kB per impact. The grid's
+#: bound (1001 x 1001, analysis.grid) keeps it under a minute and 1 GB; above a few seconds a
+#: progress line goes to stderr.
+GRID_SECONDS_PER_POINT = 25e-6
+PROGRESS_AFTER = 5.0
+
+
 def omega_grid(result: AnalysisResult, mb: Multibody | None = None):
     """Exact and eq. (7) Omega~ over impact location x angle on the last link.
 
@@ -131,6 +140,10 @@ def omega_grid(result: AnalysisResult, mb: Multibody | None = None):
     phi = np.radians(np.linspace(2.0, 178.0, n_phi))
     S, PHI = np.meshgrid(s, phi)
     joints = result.input.joints
+    seconds = S.size * GRID_SECONDS_PER_POINT * max(1.0, n / 2)
+    if seconds > PROGRESS_AFTER:
+        print(f"preimpact analyze: heat map of {n_s} x {n_phi} impacts, estimated {seconds:.0f} s",
+              file=sys.stderr, flush=True)
     scan = mb.impact_scan(n, joints).map(S.size)
     out = scan(q=result.input.q, v=result.input.v, s=S.ravel()[None, :], phi=PHI.ravel()[None, :],
                impulse=result.impulse_norm, dtau=result.input.dtau if joints != "ic2" else np.zeros(len(robot.actuated)))
