@@ -57,6 +57,8 @@ def _problem_files(directory: Path) -> dict[str, ProblemFile]:
 
 
 def run(args) -> int:
+    from dynamics.codegen import progress
+
     from .paper import FIGURE_IDS, generate
 
     directory = Path(args.problems) if args.problems else default_problems()
@@ -78,7 +80,9 @@ def run(args) -> int:
         raise ConfigError("<command line>", "--out", "a writable directory",
                           raw=f"cannot create {out} ({exc.strerror})") from None
     rows = []
-    for fid in wanted:
+    for i, fid in enumerate(wanted):
+        if len(wanted) > 1:
+            progress(f"reproduce: {fid} ({i + 1} of {len(wanted)})")
         t0 = time.perf_counter()
         art = generate(files[fid], out)
         rows.append((art, time.perf_counter() - t0))
