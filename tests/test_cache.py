@@ -14,6 +14,7 @@ import errno
 import json
 import os
 import shutil
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -241,9 +242,8 @@ def test_pose_nlp_damaged_library_is_rebuilt_and_warm_load_needs_no_compiler(cac
     """The stage-1 NLP library (planner.pose._compiled) goes through the same verification."""
     from planner import pose as P
     from planner.problem import problem_from_file
-    from tests.conftest import PROBLEMS
 
-    problem = problem_from_file(PROBLEMS / "table1_plan.yaml")
+    problem = problem_from_file(Path(__file__).resolve().parents[1] / "problems" / "table1_plan.yaml")
     monkeypatch.setattr(P, "_MEMORY", {})
     first = P.build_nlp(problem)
     assert first.compiled and not first.cache_hit

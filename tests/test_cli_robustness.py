@@ -234,3 +234,12 @@ def test_horizon_intervals_bound(n, ok, tmp_path, capsys):
     else:
         with pytest.raises(ValueError, match=r"horizon\.intervals.*200"):
             problem_from_file(p)
+
+
+@pytest.mark.parametrize("data", [b"\xff\xfe{\x00}\x00", bytes(range(256)), b"[1, 2]", b'{"stage1": NaN'],
+                         ids=["utf16", "binary", "list", "truncated"])
+def test_simulate_plan_that_is_not_a_plan_is_one_line(data, tmp_path, capsys):
+    plan = tmp_path / "plan.json"
+    plan.write_bytes(data)
+    code, out, err = _run(["simulate", SIM, "--plan", plan], capsys)
+    assert code == 2 and out == "" and len(err.strip().splitlines()) == 1 and "plan.json: " in err, err

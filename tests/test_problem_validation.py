@@ -167,7 +167,7 @@ ERRORS = [
     ("limits.torque_limits", [10, 0], r"limits.torque_limits\[1\]: expected a number in \[1e-09, 1e\+06\] N m, got 0"),
     ("limits.wheel_torque_limit", 0, r"limits.wheel_torque_limit: expected a number in \[1e-09, 1e\+06\] N m, got 0"),
     ("base.position", {"box": [[0, 1], [0, 1]], "grid": 1}, r"base.position.grid: expected one of the known keys"),
-    ("horizon.intervals", 1001, r"horizon.intervals: expected an integer <= 1000"),
+    ("horizon.intervals", 201, r"horizon.intervals: expected an integer <= 200"),
     ("horizon.t_min", -1.0, r"horizon.t_min: expected a number in \[1e-09, 1e\+06\] s, got -1.0"),
     ("objective.time", -1.0, r"objective.time: expected a number in \[0, 1e\+12\], got -1.0"),
     # physically sane ranges (dynamics.schema.RANGES), with the full key path and the range in the message
