@@ -261,3 +261,44 @@ def test_pose_nlp_damaged_library_is_rebuilt_and_warm_load_needs_no_compiler(cac
     monkeypatch.setattr(codegen, "compiler", lambda: None)
     warm = P.build_nlp(problem)
     assert warm.cache_hit and capsys.readouterr().err == ""
+
+
+def test_sigint_during_a_real_compile_leaves_nothing_behind(tmp_path):
+    """Ctrl-C while the C compiler runs: exit 130, one line, no ``*.part`` in the cache and no
+    build directory left in TMPDIR. The compiler is a wrapper that signals when it has started
+    and then waits, so the interrupt lands inside the compile, not before or after it."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    real_cc = shutil.which(codegen.compiler())
+    started = tmp_path / "started"
+    cc = tmp_path / "slowcc"
+    # one process (no shell with a sleeping child that would outlive the kill)
+    cc.write_text(f"#!{sys.executable}\nimport os, sys, time\n"
+                  f"if sys.argv[1:] != ['--version']:\n    open({str(started)!r}, 'w').close()\n    time.sleep(60)\n"
+                  f"os.execv({real_cc!r}, [{real_cc!r}] + sys.argv[1:])\n")
+    cc.chmod(0o755)
+    cache, tmpdir = tmp_path / "cache", tmp_path / "tmp"
+    tmpdir.mkdir()
+    root = Path(__file__).resolve().parents[1]
+    env = dict(os.environ, CC=str(cc), PREIMPACT_CACHE=str(cache), TMPDIR=str(tmpdir), PYTHONPATH=str(root),
+               MPLBACKEND="Agg")
+    proc = subprocess.Popen([sys.executable, "-m", "planner", "plan", str(root / "problems" / "table1_plan.yaml"),
+                             "--stage1-only"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env, cwd=root,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    try:
+        deadline = time.monotonic() + 120
+        while not started.exists():
+            assert proc.poll() is None and time.monotonic() < deadline, proc.stderr.read()
+            time.sleep(0.05)
+        proc.send_signal(signal.SIGINT)
+        err = proc.stderr.read().decode()
+        code = proc.wait(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert code == 130 and err.strip().splitlines() == ["preimpact: interrupted"], (code, err)
+    assert not list(cache.glob("*.part")) and not list(cache.glob("*.so"))
+    assert not [p for p in tmpdir.iterdir() if p.name.startswith("preimpact-build-")]
