@@ -464,7 +464,9 @@ class ClosedLoop:
             p = ca.vertcat(self._dae["p"], ta, tb)
             dae = {"t": tau, "x": self._dae["x"], "p": p, "ode": ode}
             grid = list(np.linspace(0.0, 1.0, n_out + 1))
-            opts = {"abstol": atol, "reltol": rtol, "max_num_steps": 200000}
+            opts = {"abstol": atol, "reltol": rtol, "max_num_steps": 200000,
+                    # failures become one SimulationError line, not SUNDIALS' and CasADi's own prints
+                    "disable_internal_warnings": True, "show_eval_warnings": False}
             self._integrators[key] = ca.integrator("sim_cvodes", "cvodes", dae, 0.0, grid, opts)
         return self._integrators[key]
 
