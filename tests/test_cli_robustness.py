@@ -243,3 +243,16 @@ def test_simulate_plan_that_is_not_a_plan_is_one_line(data, tmp_path, capsys):
     plan.write_bytes(data)
     code, out, err = _run(["simulate", SIM, "--plan", plan], capsys)
     assert code == 2 and out == "" and len(err.strip().splitlines()) == 1 and "plan.json: " in err, err
+
+
+def test_integrator_failure_is_one_line(tmp_path, capsys):
+    """A force the integrator cannot take (1e308 N) fails in one line: no SUNDIALS or CasADi prints.
+    (Exit 1 today; 2 once forces have a physically sane range.)"""
+    data = yaml.safe_load((PROBLEMS / "paper" / "fig12.yaml").read_text())
+    data["robot"] = str(PROBLEMS / "table1_planar.yaml")
+    data["figure"]["impact"]["force"] = 1.0e308
+    d = tmp_path / "figs"
+    d.mkdir()
+    (d / "fig12.yaml").write_text(yaml.safe_dump(data))
+    code, out, err = _run(["reproduce", "--out", tmp_path / "o", "--problems", d, "--only", "fig12"], capsys)
+    assert code in (1, 2) and out == "" and len(err.strip().splitlines()) == 1, err
