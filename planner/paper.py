@@ -18,6 +18,8 @@ from __future__ import annotations
 import csv
 import math
 import os
+import sys
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -76,9 +78,12 @@ def _write_csv(path: Path, header: list[str], rows) -> Path:
 
 
 def _save(fig, path: Path) -> Path:
-    fig.tight_layout()
     try:
-        save_figure(fig, path, dpi=110)
+        with warnings.catch_warnings():
+            # long curves (many samples): matplotlib's note that placing the legend takes time
+            warnings.filterwarnings("ignore", message="Creating legend with loc=\"best\"")
+            fig.tight_layout()
+            save_figure(fig, path, dpi=110)
     finally:
         plt.close(fig)
     return path
@@ -90,6 +95,24 @@ def _number_list(node: Node, kind: str, *, positive=False) -> tuple[float, ...]:
     if not vals:
         raise node.error(f"a non-empty list of numbers in {RANGES[kind].unit}")
     return vals
+
+
+#: Fig. 4's derivative curves cost about 31 us per point (AD of eq. 7 per sample): 11 curves of
+#: 100001 samples took 36 s (2 loaded cores); bounded like a simulation's estimated time.
+FIG4_SECONDS_PER_POINT = 35e-6
+
+
+def _check_points(pf: ProblemFile, points: int, seconds_per_point: float, what: str) -> None:
+    """Refuse a figure whose estimated time exceeds planner.simulation.MAX_TIME; progress line above 5 s."""
+    from .simulation import MAX_TIME, PROGRESS_AFTER  # noqa: PLC0415
+
+    seconds = points * seconds_per_point
+    if seconds > MAX_TIME:
+        raise ConfigError(str(pf.path), "figure.samples", "a figure within the limits",
+                          raw=f"expected a figure within {MAX_TIME:g} s (estimated), got {what}: about "
+                              f"{seconds:.3g} s; use fewer samples or curves")
+    if seconds > PROGRESS_AFTER:
+        print(f"preimpact reproduce: {what}, estimated {seconds:.0f} s", file=sys.stderr, flush=True)
 
 
 def _samples(fig: Node, default: int) -> int:
@@ -311,6 +334,8 @@ def table1(pf: ProblemFile, out: Path) -> Artifact:
 def fig4(pf: ProblemFile, out: Path) -> Artifact:
     """Fig. 4: dOmega~/dphi against phi per C_ID (4a) and dOmega~/dC_ID against C_ID per phi (4b)."""
     cids, phis, ns = _fig4_spec(pf)
+    _check_points(pf, ns * (len(cids) + len(phis)), FIG4_SECONDS_PER_POINT,
+                  f"{len(cids)} + {len(phis)} curves x {ns} samples")
     art = Artifact("fig4", str(pf.path))
     phi_grid = np.linspace(0.0, 180.0, ns)
     cid_grid = np.linspace(0.0, 2.0, ns)

@@ -256,3 +256,17 @@ def test_integrator_failure_is_one_line(tmp_path, capsys):
     (d / "fig12.yaml").write_text(yaml.safe_dump(data))
     code, out, err = _run(["reproduce", "--out", tmp_path / "o", "--problems", d, "--only", "fig12"], capsys)
     assert code in (1, 2) and out == "" and len(err.strip().splitlines()) == 1, err
+
+
+def test_fig4_over_the_work_limit_is_refused(tmp_path, capsys):
+    data = yaml.safe_load((PROBLEMS / "paper" / "fig4.yaml").read_text())
+    data["robot"] = str(PROBLEMS / "table1_planar.yaml")
+    data["figure"]["samples"] = 100001
+    data["figure"]["c_id"] = [0.01 * i for i in range(200)]
+    d = tmp_path / "figs"
+    d.mkdir()
+    (d / "fig4.yaml").write_text(yaml.safe_dump(data))
+    code, out, err = _run(["reproduce", "--out", tmp_path / "o", "--problems", d, "--only", "fig4"], capsys)
+    lines = err.strip().splitlines()
+    assert code == 2 and out == "" and len(lines) == 1, err
+    assert "figure.samples" in lines[0] and "200 + 5 curves x 100001 samples" in lines[0] and "600 s" in lines[0]
