@@ -100,6 +100,8 @@ def _number_list(node: Node, kind: str, *, positive=False) -> tuple[float, ...]:
 #: Fig. 4's derivative curves cost about 31 us per point (AD of eq. 7 per sample): 11 curves of
 #: 100001 samples took 36 s (2 loaded cores); bounded like a simulation's estimated time.
 FIG4_SECONDS_PER_POINT = 35e-6
+#: Fig. 6's constant-angle lines: 6 lines of 100001 samples took 2.6 s more than at 401 (about 4.3 us per point).
+FIG6_SECONDS_PER_POINT = 5e-6
 
 
 def _check_points(pf: ProblemFile, points: int, seconds_per_point: float, what: str) -> None:
@@ -402,6 +404,7 @@ def fig5(pf: ProblemFile, out: Path) -> Artifact:
 def fig6(pf: ProblemFile, out: Path) -> Artifact:
     """Fig. 6: Omega~(C_ID) on constant-angle lines, and the Section 3.3 example points."""
     w, phis, ex, k, ns = _fig6_spec(pf)
+    _check_points(pf, ns * len(phis), FIG6_SECONDS_PER_POINT, f"{len(phis)} lines x {ns} samples")
     pmin = pc.phi_min(w)
     art = Artifact("fig6", str(pf.path))
     link = pf.robot.links[k - 1]
