@@ -38,6 +38,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -306,6 +307,37 @@ def _install(built: Path, lib: Path, manifest: dict) -> None:
                 p.unlink()
 
 
+_ACTIVE: set = set()
+_ACTIVE_LOCK = threading.Lock()
+
+
+def _run_compiler(cmd: list[str]) -> tuple[int, str]:
+    """Run one compiler process (registered so :func:`abort_builds` can stop it); (return code, stderr)."""
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    with _ACTIVE_LOCK:
+        _ACTIVE.add(proc)
+    try:
+        _, err = proc.communicate()
+    except BaseException:
+        proc.kill()
+        proc.wait()
+        raise
+    finally:
+        with _ACTIVE_LOCK:
+            _ACTIVE.discard(proc)
+    return proc.returncode, err or ""
+
+
+def abort_builds() -> None:
+    """Kill every compiler process this process started (Ctrl-C while builds run in threads:
+    the main thread's interrupt does not reach the compilers the worker threads wait for)."""
+    with _ACTIVE_LOCK:
+        procs = list(_ACTIVE)
+    for proc in procs:
+        with contextlib.suppress(OSError):
+            proc.kill()
+
+
 def build_library(src: Path, lib: Path, *, flags: str = "-O2") -> Path:
     """Compile the C file ``src`` into the cache entry ``lib``; returns the path to load.
 
@@ -329,9 +361,9 @@ def build_library(src: Path, lib: Path, *, flags: str = "-O2") -> Path:
     with tempfile.TemporaryDirectory(prefix="preimpact-build-") as tmp:
         out = Path(tmp) / lib.name
         cmd = [cc, "-shared", "-fPIC", *flags.split(), str(src), "-o", str(out), "-lm"]
-        res = subprocess.run(cmd, capture_output=True, text=True)
-        if res.returncode != 0:
-            last = (res.stderr.strip().splitlines() or ["no message"])[-1]
+        code, err = _run_compiler(cmd)
+        if code != 0:
+            last = (err.strip().splitlines() or ["no message"])[-1] if code > 0 else f"stopped by signal {-code}"
             raise CompileError(f"C compiler {cc} failed on {Path(src).name}: {last}")
         manifest = {"format": MANIFEST_FORMAT, "file": lib.name, "size": out.stat().st_size,
                     "sha256": _sha256(out), "flags": flags, "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),

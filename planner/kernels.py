@@ -86,7 +86,8 @@ def load_kernels(units: list[tuple[tuple[str, ...], str]], build: Callable[[str]
     """
     key = hashlib.sha256((key + repr([f for _, f in units])).encode()).hexdigest()[:16]
     libs = [codegen.cache_dir() / f"{tag}_{key}_{i}.so" for i in range(len(units))]
-    missing = [i for i, lib in enumerate(libs) if not lib.exists()]
+    # a verified entry loads without a compiler; a damaged one is rebuilt (codegen.lookup says so)
+    missing = [i for i, lib in enumerate(libs) if not codegen.lookup(lib)]
     info = {"compiled": len(missing), "cached": not missing, "generate": 0.0, "compile": 0.0, "bytes": {},
             "units": [(list(names), flags) for names, flags in units], "libraries": [str(p) for p in libs]}
     if missing:
@@ -105,10 +106,15 @@ def load_kernels(units: list[tuple[tuple[str, ...], str]], build: Callable[[str]
                 cg.generate(tmp + os.sep)
                 src = Path(tmp) / f"{name}.c"
                 info["bytes"][i] = src.stat().st_size
-                running.append(pool.submit(codegen.build_library, src, libs[i], flags=units[i][1]))
+                running.append((i, pool.submit(codegen.build_library, src, libs[i], flags=units[i][1])))
             info["generate"] = time.perf_counter() - t0
-            for fut in running:
-                fut.result()
+            try:
+                for i, fut in running:
+                    libs[i] = fut.result()  # the cache entry, or a temporary copy when the cache is full
+            except BaseException:
+                codegen.abort_builds()  # Ctrl-C: stop the compilers now, not when they finish
+                raise
             info["compile"] = time.perf_counter() - t0 - info["generate"]
+    info["libraries"] = [str(p) for p in libs]
     kernels = {k: ca.external(k, str(lib)) for (names, _), lib in zip(units, libs) for k in names}
     return kernels, info

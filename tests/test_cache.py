@@ -189,7 +189,7 @@ def test_interrupted_build_leaves_no_part_file(cache, monkeypatch, where):
     if where == "compile":
         def interrupt(*a, **k):
             raise KeyboardInterrupt
-        monkeypatch.setattr(codegen.subprocess, "run", interrupt)
+        monkeypatch.setattr(codegen, "_run_compiler", interrupt)
         monkeypatch.setattr(codegen, "compiler_version", lambda cc: "test")
     else:
         real = os.replace
@@ -238,8 +238,8 @@ def test_cache_command_rejects_an_unknown_action(capsys):
     assert exc.value.code == 2 and len(capsys.readouterr().err.strip().splitlines()) == 1
 
 
-def test_pose_nlp_damaged_library_is_rebuilt_and_warm_load_needs_no_compiler(cache, monkeypatch, capsys):
-    """The stage-1 NLP library (planner.pose._compiled) goes through the same verification."""
+def test_pose_kernel_damaged_library_is_rebuilt_and_warm_load_needs_no_compiler(cache, monkeypatch, capsys):
+    """The stage-1 kernel libraries (planner.kernels.load_kernels) go through the same verification."""
     from planner import pose as P
     from planner.problem import problem_from_file
 
@@ -247,7 +247,7 @@ def test_pose_nlp_damaged_library_is_rebuilt_and_warm_load_needs_no_compiler(cac
     monkeypatch.setattr(P, "_MEMORY", {})
     first = P.build_nlp(problem)
     assert first.compiled and not first.cache_hit
-    lib = next(cache.glob("pose_nlp_*.so"))
+    lib = sorted(cache.glob("pose_*.so"))[0]
     _truncate(4096)(lib)
     codegen._VERIFIED.clear()
     monkeypatch.setattr(P, "_MEMORY", {})
@@ -294,11 +294,14 @@ def test_sigint_during_a_real_compile_leaves_nothing_behind(tmp_path):
             assert proc.poll() is None and time.monotonic() < deadline, proc.stderr.read()
             time.sleep(0.05)
         proc.send_signal(signal.SIGINT)
+        t_int = time.monotonic()
         err = proc.stderr.read().decode()
         code = proc.wait(timeout=60)
+        waited = time.monotonic() - t_int
     finally:
         if proc.poll() is None:
             proc.kill()
     assert code == 130 and err.strip().splitlines() == ["preimpact: interrupted"], (code, err)
+    assert waited < 30, waited  # the compilers were stopped, not waited for (they sleep 60 s)
     assert not list(cache.glob("*.part")) and not list(cache.glob("*.so"))
     assert not [p for p in tmpdir.iterdir() if p.name.startswith("preimpact-build-")]
