@@ -478,9 +478,9 @@ def _base(node: Node | None, robot: Robot) -> tuple[Robot, BasePlacement]:
     return robot, placement
 
 
-#: Largest stage-2 ``horizon.intervals``: Table 1's stage-2 build + solve grows from 4-14 s at 30-120
-#: intervals to 61 s at 240 and 207 s at 480 (Ipopt iterations 7 -> 67 -> 174; 2 loaded cores,
-#: README "Limits"), so 1000 did not finish in 400 s.
+#: Largest stage-2 ``horizon.intervals``: Table 1's stage 2 takes 9 s at 200 intervals (build 1.9 s,
+#: 46 Ipopt iterations), 80 s at 480 (204 iterations) and did not finish in 300 s at 1000 (2 loaded
+#: cores; README "Limits"): the iteration count grows with N.
 MAX_INTERVALS = 200
 
 
