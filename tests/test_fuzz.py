@@ -37,15 +37,12 @@ THOROUGH = 80
 #: Wall-clock limit of one command on one mutant, s (a hang is a failure, not a stuck suite).
 PER_RUN_LIMIT = 60
 
-#: Failures that belong to the YAML/validation layer another branch is replacing (issue 9
-#: item 3: decode errors of binary/UTF-16/latin-1 files, 400-digit integers, deep nesting;
-#: a 1e308 N force that reaches the integrator). They are tolerated, matched on the mutant id
-#: or on the error in the failure line; when that layer lands both lists should become empty.
+#: Failures tolerated while a fix is pending, matched on the mutant id, on the error class in the
+#: failure line, or on the mutated value. Empty: with the input layer of issue 9 item 3 (UTF-8
+#: decoding, YAML 1.2, number ranges) every mutant keeps the contract (6800 runs at 80 per file).
 KNOWN_INPUT_LAYER: set[str] = set()
-KNOWN_INPUT_LAYER_ERRORS = ("UnicodeDecodeError", "OverflowError", "RecursionError")
-#: Extreme finite numbers that pass today's checks and overflow in the solvers (no physically
-#: sane ranges yet: a 1e308 kg mass or N force, a 1e-300 N force).
-KNOWN_INPUT_LAYER_VALUES = ("='1e+308'", "='-1e+308'", "='1e-300'", "=1e308", "=1e-10")
+KNOWN_INPUT_LAYER_ERRORS: tuple[str, ...] = ()
+KNOWN_INPUT_LAYER_VALUES: tuple[str, ...] = ()
 
 ODD_VALUES = [None, True, "abc", "", [], {}, [1, 2, 3], {"a": 1}, "1:30", "0x1e", "1e308", "~", "nan",
               1e308, -1e308, 1e-300, -1e-300, 0, -1, -5, 3.5, 10 ** 400, math.nan, math.inf, -math.inf,
