@@ -519,19 +519,30 @@ def _objective(node: Node | None, robot: Robot) -> Objective:
     return Objective(omega_weights=weights, **kw)
 
 
+#: Largest ``solver.max_iter`` / ``solver.stage2_max_iter`` (Ipopt iterations).
+MAX_ITERATIONS = 5000
+#: Most entries of ``solver.base_starts_deg``.
+MAX_BASE_STARTS = 24
+
+
 def _solver(node: Node | None) -> SolverOptions:
     if node is None:
         return SolverOptions()
     node.mapping()
     d = SolverOptions()
-    max_iter = node.child("max_iter", d.max_iter).integer(lo=1, hi=100000)
+    # Iteration and start counts scale the solve time: an Ipopt iteration of the largest stage-2 NLP
+    # (200 intervals) takes about 0.15 s, so 5000 iterations bound a solve to minutes, not hours.
+    max_iter = node.child("max_iter", d.max_iter).integer(lo=1, hi=MAX_ITERATIONS)
     tol = _opt_number(node, "tol", d.tol, kind="tolerance", positive=True)
     starts_node = node.optional("base_starts_deg")
     starts = starts_node.number_list("angle") if starts_node is not None else d.base_starts_deg
     if not starts:
         raise starts_node.error("a non-empty list of base attitude offsets in deg")  # type: ignore[union-attr]
+    if len(starts) > MAX_BASE_STARTS:
+        raise starts_node.error(f"at most {MAX_BASE_STARTS} base attitude offsets in deg "  # type: ignore[union-attr]
+                                f"(each one multiplies the starts of the pose search)", f"{len(starts)} offsets")
     comp = _opt_bool(node, "compile", d.compile)
-    s2 = node.child("stage2_max_iter", d.stage2_max_iter).integer(lo=1, hi=100000)
+    s2 = node.child("stage2_max_iter", d.stage2_max_iter).integer(lo=1, hi=MAX_ITERATIONS)
     node.done()
     return SolverOptions(max_iter=max_iter, tol=tol, base_starts_deg=tuple(starts), compile=comp, stage2_max_iter=s2)
 

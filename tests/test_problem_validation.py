@@ -168,6 +168,11 @@ ERRORS = [
     ("limits.wheel_torque_limit", 0, r"limits.wheel_torque_limit: expected a number in \[1e-09, 1e\+06\] N m, got 0"),
     ("base.position", {"box": [[0, 1], [0, 1]], "grid": 1}, r"base.position.grid: expected one of the known keys"),
     ("horizon.intervals", 201, r"horizon.intervals: expected an integer <= 200"),
+    ("solver.max_iter", 5001, r"solver.max_iter: expected an integer <= 5000, got 5001"),
+    ("solver.stage2_max_iter", 10**6, r"solver.stage2_max_iter: expected an integer <= 5000, got 1000000"),
+    ("solver.base_starts_deg", list(range(25)), r"solver.base_starts_deg: expected at most 24 base attitude "
+                                                r"offsets in deg .*, got '25 offsets'"),
+    ("solver.base_starts_deg", [0, 400], r"solver.base_starts_deg\[1\]: expected .*-360, 360.*, got 400"),
     ("horizon.t_min", -1.0, r"horizon.t_min: expected a number in \[1e-09, 1e\+06\] s, got -1.0"),
     ("objective.time", -1.0, r"objective.time: expected a number in \[0, 1e\+12\], got -1.0"),
     # physically sane ranges (dynamics.schema.RANGES), with the full key path and the range in the message
