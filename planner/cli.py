@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
+import re
 import sys
 
 from dynamics.errors import PreimpactError, SolverError
@@ -86,9 +87,28 @@ def _stdout_closed() -> int:
     return EXIT_PIPE
 
 
+def _attach_negative_values(argv: list[str]) -> list[str]:
+    """``--q-deg -90,90`` -> ``--q-deg=-90,90``.
+
+    argparse takes a value that starts with '-' for an option unless it is a single negative
+    number, so a negative list (``-90,90``, ``-1,0.5``) after a long option was rejected as a
+    missing argument. No option name starts with '-' and a digit, so such a token is a value.
+    """
+    out: list[str] = []
+    for a in argv:
+        if out and _NEGATIVE_VALUE.match(a) and out[-1].startswith("--") and "=" not in out[-1]:
+            out[-1] = f"{out[-1]}={a}"
+        else:
+            out.append(a)
+    return out
+
+
+_NEGATIVE_VALUE = re.compile(r"^-\.?\d")
+
+
 def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault("MPLBACKEND", "Agg")
-    argv = list(sys.argv[1:] if argv is None else argv)
+    argv = _attach_negative_values(list(sys.argv[1:] if argv is None else argv))
     try:
         args = build_parser(argv).parse_args(argv)
         check_outputs(args)

@@ -116,6 +116,23 @@ def test_overrides_change_what_they_say(capsys):
     assert rc == 0 and "IC2" in out
 
 
+@pytest.mark.parametrize("argv", [
+    ["--q-deg", "-60,45", "--direction", "-1,0.5"],
+    ["--q-deg", "-60,45", "--direction", "-.5,.25"],
+])
+def test_negative_option_values_need_no_equals_sign(capsys, argv):
+    """``--q-deg -60,45`` means what ``--q-deg=-60,45`` means (argparse alone took it for an option)."""
+    rc, out, err = run_cli(capsys, FILE, "--json", *argv)
+    assert rc == 0 and err == ""
+    joined = [f"{argv[i]}={argv[i + 1]}" for i in range(0, len(argv), 2)]
+    rc2, out2, _ = run_cli(capsys, FILE, "--json", *joined)
+    assert rc2 == 0 and json.loads(out) == json.loads(out2)
+    res = json.loads(out)
+    assert res["q"][3:] == pytest.approx([math.radians(-60), math.radians(45)], abs=1e-15)
+    rc, out, _ = run_cli(capsys, FILE, "--json", "--angle-deg", "-80")
+    assert rc == 0 and json.loads(out) == json.loads(run_cli(capsys, FILE, "--json", "--angle-deg=-80")[1])
+
+
 def test_direction_and_force_duration_are_equivalent_forms(tmp_path):
     ref = analyze_file(FILE, {"angle_deg": "60"})
     doc = base_doc()
