@@ -34,8 +34,8 @@ def generalized_wrench_force(robot: Robot, q, w_ext):
     return Q
 
 
-def ldl_solve(A, b):
-    """Solve A x = b for symmetric positive definite A by an unrolled LDL^T.
+def ldl_factor(A):
+    """Unrolled LDL^T of a symmetric positive definite matrix: (L as nested lists, D).
 
     Unrolled on SX so that the generated code is a short straight line with
     no pivoting or branching (M is always SPD).
@@ -47,6 +47,13 @@ def ldl_solve(A, b):
         D[j] = A[j, j] - sum((L[j][k] ** 2 * D[k] for k in range(j)), 0)
         for i in range(j + 1, n):
             L[i][j] = (A[i, j] - sum((L[i][k] * L[j][k] * D[k] for k in range(j)), 0)) / D[j]
+    return L, D
+
+
+def ldl_substitute(factor, b):
+    """x with L D L^T x = b, for the factor of :func:`ldl_factor` (forward, diagonal, backward)."""
+    L, D = factor
+    n = len(D)
     y = [None] * n
     for i in range(n):
         y[i] = b[i] - sum((L[i][k] * y[k] for k in range(i)), 0)
@@ -54,3 +61,8 @@ def ldl_solve(A, b):
     for i in reversed(range(n)):
         x[i] = y[i] / D[i] - sum((L[k][i] * x[k] for k in range(i + 1, n)), 0)
     return ca.vertcat(*x)
+
+
+def ldl_solve(A, b):
+    """Solve A x = b for symmetric positive definite A by an unrolled LDL^T (:func:`ldl_factor`)."""
+    return ldl_substitute(ldl_factor(A), b)

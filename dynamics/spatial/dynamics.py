@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import casadi as ca
 
-from ..motion import ldl_solve
+from ..motion import ldl_solve, ldl_substitute
 from .algebra import (Inertia, axis_angle, compose, force_act, force_cross, mat3, motion_cross, motion_inv,
                       quat_matrix, rpy_matrix, skew, vec3)
 from .model import SpatialRobot
@@ -301,30 +301,6 @@ def configuration_rate(q, v):
     return ca.vertcat(R @ v[0:3], dquat, v[6:])
 
 
-def ldl_factor(A):
-    """Unrolled LDL^T of a symmetric positive definite matrix: (L as nested lists, D)."""
-    n = A.shape[0]
-    L = [[None] * n for _ in range(n)]
-    D = [None] * n
-    for j in range(n):
-        D[j] = A[j, j] - sum((L[j][k] ** 2 * D[k] for k in range(j)), 0)
-        for i in range(j + 1, n):
-            L[i][j] = (A[i, j] - sum((L[i][k] * L[j][k] * D[k] for k in range(j)), 0)) / D[j]
-    return L, D
-
-
 def ldl_solve_columns(factor, B):
-    """Solve A X = B column by column with the factor of :func:`ldl_factor`."""
-    L, D = factor
-    n = len(D)
-    cols = []
-    for c in range(B.shape[1]):
-        b = B[:, c]
-        y = [None] * n
-        for i in range(n):
-            y[i] = b[i] - sum((L[i][k] * y[k] for k in range(i)), 0)
-        x = [None] * n
-        for i in reversed(range(n)):
-            x[i] = y[i] / D[i] - sum((L[k][i] * x[k] for k in range(i + 1, n)), 0)
-        cols.append(ca.vertcat(*x))
-    return ca.horzcat(*cols)
+    """Solve A X = B column by column with the factor of :func:`dynamics.motion.ldl_factor`."""
+    return ca.horzcat(*[ldl_substitute(factor, B[:, c]) for c in range(B.shape[1])])

@@ -22,6 +22,7 @@ from functools import cached_property
 import casadi as ca
 
 from ..errors import ModelError
+from ..motion import ldl_factor
 from . import dynamics as _dy
 from .model import SpatialRobot
 
@@ -152,7 +153,7 @@ class SpatialMultibody:
                               ["q", "v", "vdot", "w_ext", *th_n, "dq", "dv"], ["dID"])
         # M is factored once; the solve kernel takes the factor (L strictly lower, D) and a chunk of columns.
         Ms = ca.SX.sym("M", nv, nv)
-        Lf, Df = _dy.ldl_factor(Ms)
+        Lf, Df = ldl_factor(Ms)
         Lm = ca.SX.zeros(nv, nv)
         for r_ in range(nv):
             for c_ in range(r_):
