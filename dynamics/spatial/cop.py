@@ -84,3 +84,14 @@ def cop_summary(link: SpatialLink) -> str:
         return f"CoP line through ({pt}) m, impulse along s = ({s})"
     return (f"no zero-reaction CoP (I^c_st = {c.I_st:.3g} kg m^2); zero-force plane l_n = {c.l_n:.4g} m, "
             f"impulse along s = ({s})")
+
+
+def eq35_printed_l_n(link: SpatialLink) -> float:
+    """l_n as eq. (35) is printed, with I^o_tt in place of I^c_tt: rho + I^o_tt / (m rho)
+    = l_n + rho (nan when rho = 0). Shown next to :func:`link_cop`'s corrected l_n."""
+    c = link_cop(link)
+    if c.rho == 0.0:
+        return math.nan
+    R = np.asarray(c.frame)
+    I_tt = float(R[:, 2] @ np.asarray(link.inertia, float) @ R[:, 2])
+    return c.rho + (I_tt + link.mass * c.rho ** 2) / (link.mass * c.rho)

@@ -259,6 +259,35 @@ class SpatialMultibody:
                                               ["q", "v", "p", "P", "dtau"], list(_imp.IMPACT_OUTPUTS))
         return self._cache[key]
 
+    @cached_property
+    def ic2(self) -> ca.Function:
+        """ic2: (q, p, P) -> dtau, couple, P_s, s, omega, cop: the closed-form spatial IC2 rule for the impulse P
+        (inertial, N s) at the point p of the last link (its frame, m) (:mod:`dynamics.spatial.ic2`).
+        Apply dtau with :meth:`impact` (last link, every joint ``actuated``). Needs an actuated base
+        and the last link's CM off its axis (rho > 0): otherwise the outputs are nan."""
+        from . import ic2 as _ic2  # noqa: PLC0415
+
+        p, P = ca.SX.sym("p", 3), ca.SX.sym("P", 3)
+        out = _ic2.ic2_couple(self.model, self._kin, p, P)
+        return self._function("ic2", [self.q, p, P], [out[nm] for nm in _ic2.IC2_OUTPUTS], ["q", "p", "P"],
+                              list(_ic2.IC2_OUTPUTS))
+
+    def ic2_ls(self, k: int) -> ca.Function:
+        """ic2_ls_k: (q, v, p, P, mu) -> dtau, objective, objective_free and the :meth:`impact` outputs:
+        the actuator impulses (every joint and base actuator) minimising sum |F_i|^2 + mu |dtau|^2
+        (mu > 0, 1/m^2) for the impulse P at the point p of body k (:mod:`dynamics.spatial.ic2`)."""
+        from . import ic2 as _ic2  # noqa: PLC0415
+
+        self._check_body(k)
+        key = ("ic2_ls", k)
+        if key not in self._cache:
+            p, P, mu = ca.SX.sym("p", 3), ca.SX.sym("P", 3), ca.SX.sym("mu")
+            out = _ic2.least_squares(self.model, self._kin, self.v, k, p, P, mu)
+            self._cache[key] = self._function(f"ic2_ls_{k}", [self.q, self.v, p, P, mu],
+                                              [out[nm] for nm in _ic2.LS_OUTPUTS], ["q", "v", "p", "P", "mu"],
+                                              list(_ic2.LS_OUTPUTS))
+        return self._cache[key]
+
     def _check_body(self, k: int) -> None:
         if not (isinstance(k, int) and not isinstance(k, bool) and 0 <= k <= self.robot.n):
             raise ModelError(f"body index must be an integer in 0..{self.robot.n}, got {k!r}")
