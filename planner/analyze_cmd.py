@@ -34,8 +34,12 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
-    pf = ProblemFile(args.file)
+    pf = ProblemFile(args.file, spatial_ok=True)
     overrides = {name: getattr(args, name) for name in OPTIONS}
+    if getattr(pf.robot, "kind", "planar") == "spatial":
+        from .spatial_analysis import run_spatial  # noqa: PLC0415
+
+        return run_spatial(pf, overrides, args)
     inp = impact_input(pf, overrides)
     result = analyze(pf.robot, inp)
     if args.plot:

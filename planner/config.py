@@ -50,7 +50,7 @@ class ProblemFile:
             # Spatial robots have their dynamics (dynamics.spatial) but no planner/analysis yet.
             raise ConfigError(self.robot.source, "robot.kind", "a planar robot for this command",
                               raw="expected a planar robot for this command (spatial robots: `preimpact check` "
-                                  "only so far), got kind spatial")
+                                  "and `preimpact analyze` only so far), got kind spatial")
 
     def section(self, name: str) -> Node | None:
         """The section ``name`` as a Node, or None when the file has none."""

@@ -72,6 +72,7 @@ robot:
       cm: [0.0, 0.0, 0.02]
       inertia: [[0.001, 0, 0], [0, 0.001, 0], [0, 0, 0.001]]
       tool: {xyz: [0, 0, 0.045]}    # the flange
+      contact: {from: [0, 0, 0], to: [0, 0, 0.045], radius: 0.05}   # the struck flange capsule
       joint_limits_deg: [-175, 175]
       torque_limit: 40
       rate_limit_deg: 135
