@@ -1,0 +1,260 @@
+"""``preimpact analyze`` on spatial robots (planner.spatial_analysis): the report against Pinocchio's
+impulse response, the 3-D CoP and IC2 proven on the PUMA-like example, conservation, the mapped
+ratio scan against single calls, the iiwa's missing CoP, JSON/plots, the README commands and the
+bad-input table (one line, exit 2)."""
+
+from __future__ import annotations
+
+import copy
+import json
+import re
+import shlex
+
+import numpy as np
+import pytest
+import yaml
+
+from dynamics.errors import ConfigError
+from planner.cli import main
+from planner.config import ProblemFile
+from planner.spatial_analysis import analyze_spatial, spatial_impact_input
+from conftest import PROBLEMS
+from test_spatial_impulse import reference
+
+IIWA = PROBLEMS / "spatial_iiwa_analyze.yaml"
+PUMA = PROBLEMS / "spatial_puma_analyze.yaml"
+TOL = 1e-9
+
+
+def run_cli(capsys, *argv):
+    rc = main(["analyze", *map(str, argv)])
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def result(path, **overrides):
+    pf = ProblemFile(path, spatial_ok=True)
+    return analyze_spatial(pf.robot, spatial_impact_input(pf, overrides))
+
+
+def check_against_pinocchio(res):
+    inp = res.input
+    modes = tuple(res.modes)
+    dv, f, tau, C, *_ = reference(res.robot, np.array(inp.q), np.array(inp.v), inp.link, res.point_local,
+                                  res.impulse, res.dtau, modes)
+    scale = max(1.0, res.impulse_norm)
+    assert np.abs(res.dv - dv).max() <= TOL * scale
+    assert np.abs(res.N_local - f[0:3]).max() <= TOL * scale and np.abs(res.T_local - f[3:6]).max() <= TOL * scale
+    assert np.abs(res.point - C).max() <= TOL
+    # world axes are the joint axes rotated; the axial moment is the joint impulse Pinocchio returns
+    assert np.allclose(np.linalg.norm(res.N, axis=0), np.linalg.norm(f[0:3], axis=0), atol=TOL * scale)
+    for i, m in enumerate(modes):
+        if m != "locked":
+            assert abs(res.axial[i] - tau[6 + i]) <= TOL * scale
+    # conservation: dp = P, dL = r_C x P + base torques (wheels, base axes -> inertial)
+    R0 = np.asarray(res.pose["R"])[:, 0:3]
+    base_torque = np.zeros(3)
+    for d, x in zip(res.robot.actuated, res.dtau):
+        if 3 <= d < 6:
+            base_torque += R0[:, d - 3] * x
+    assert np.allclose(res.dp, res.impulse, atol=TOL * scale)
+    assert np.allclose(res.dL, np.cross(res.point, res.impulse) + base_torque, atol=TOL * scale)
+
+
+@pytest.mark.parametrize("overrides", [{}, {"at": "tip", "joints": "locked"}, {"joints": "free,locked,1.5,free,locked,free"},
+                                       {"at": "tip", "joints": "ic2"}, {"at": "tip", "joints": "ls"},
+                                       {"link": "3", "at": "cop", "direction": "s"}])
+def test_puma_report_matches_pinocchio(overrides):
+    check_against_pinocchio(result(PUMA, **overrides))
+
+
+def test_iiwa_report_matches_pinocchio():
+    check_against_pinocchio(result(IIWA))
+    check_against_pinocchio(result(IIWA, at="0.01,0.02,0.03", joints="ls"))
+
+
+def test_puma_cop_impact_sends_nothing_through_any_joint():
+    res = result(PUMA)
+    assert res.input.at == "cop"
+    assert np.abs(res.N).max() <= 1e-12 * res.impulse_norm and np.abs(res.T).max() <= 1e-12
+    assert np.abs(res.dv[:6 + res.robot.n - 1]).max() <= 1e-12   # inboard bodies do not move
+    # anywhere else on the bar: a reaction (free joints), taken out again by IC2
+    tip = result(PUMA, at="tip")
+    assert tip.ratio > 0.05
+    ic2 = result(PUMA, at="tip", joints="ic2")
+    assert np.abs(ic2.N).max() <= 1e-12 and ic2.best_ratio <= 1e-9
+    ls = result(PUMA, at="tip", joints="ls")
+    assert ls.ratio < tip.ratio
+
+
+def test_ratio_map_is_one_call_of_the_single_impact_and_the_best_point_is_no_worse():
+    res = result(IIWA)
+    pts, r = res.grid_points, res.grid_ratio
+    assert pts.shape[1] == np.prod(res.input.grid) and r.shape == (pts.shape[1],)
+    for j in (0, 17, pts.shape[1] - 1):
+        single = result(IIWA, at=",".join(repr(float(x)) for x in pts[:, j]))
+        assert abs(single.ratio - r[j]) <= 1e-12
+    assert res.best_ratio <= r.min() + 1e-15
+    # at: best is that point, and it lies on the flange capsule
+    assert np.allclose(res.point_local, res.best_point) and abs(res.ratio - res.best_ratio) <= 1e-12
+    link = res.robot.links[-1]
+    a, b = (np.asarray(x) for x in link.contact_segment)
+    t = np.clip((res.best_point - a) @ (b - a) / ((b - a) @ (b - a)), 0, 1)
+    assert abs(np.linalg.norm(res.best_point - (a + t * (b - a))) - link.contact_radius) <= 1e-9
+
+
+def test_iiwa_table_says_there_is_no_cop_and_shows_the_best_point(capsys):
+    rc, out, err = run_cli(capsys, IIWA)
+    assert rc == 0 and err == ""
+    assert "link 7 has NO CoP: its CM lies on its joint axis" in out
+    assert "at best" in out and "least over link 7's contact capsule" in out
+    rows = [l for l in out.splitlines() if re.match(r"\s+\d\s+free\s", l)]
+    assert len(rows) == 7
+
+
+def test_puma_table_prints_eq35_printed_and_corrected(capsys):
+    rc, out, _ = run_cli(capsys, PUMA)
+    assert rc == 0
+    m = re.search(r"l_n = ([\d.]+) m \(eq\. 35 as printed, with I\^o_tt: ([\d.]+) m\)", out)
+    assert m and float(m.group(2)) == pytest.approx(float(m.group(1)) + 0.06, abs=1e-4)
+
+
+def test_json_and_plots(capsys, tmp_path):
+    rc, out, _ = run_cli(capsys, PUMA, "--at", "tip", "--joints", "ic2", "--json", "--plot", tmp_path / "plots")
+    assert rc == 0
+    d = json.loads(out)
+    assert d["kind"] == "spatial" and d["joint_modes"] == "ic2" and len(d["joints"]) == 6
+    j = d["joints"][0]
+    for key in ("reaction_Ns", "reaction_local_Ns", "moment_Nms", "moment_local_Nms", "axial_moment_Nms",
+                "bearing_moment_Nms", "omega_tilde", "rate_jump_rad_s"):
+        assert key in j
+    assert set(d["base"]) >= {"velocity_jump_m_s", "angular_velocity_jump_rad_s"}
+    assert d["cop"][5]["cop_exists"] and d["cop"][0]["l_n_m"] is None
+    assert d["actuator_mean_torques"]["joint6"] == pytest.approx(d["actuator_impulses"]["joint6"] / 0.02)
+    assert [p.rsplit("/", 1)[1] for p in d["files"]] == ["pose_3d.png", "ratio_map.png"]
+    assert all((tmp_path / "plots" / f).stat().st_size > 10_000 for f in ("pose_3d.png", "ratio_map.png"))
+
+
+def readme_commands():
+    text = (PROBLEMS.parent / "README.md").read_text()
+    sec = text[text.index("### Spatial analysis walk-through"):]
+    sec = sec[:sec.index("\n## ")]
+    return [line[2:].strip() for line in sec.splitlines() if line.startswith("$ preimpact ")]
+
+
+def test_readme_spatial_walkthrough_commands_run(capsys, monkeypatch, tmp_path):
+    cmds = readme_commands()
+    assert len(cmds) >= 3
+    monkeypatch.chdir(PROBLEMS.parent)
+    for cmd in cmds:
+        argv = shlex.split(cmd)[1:]
+        argv = [str(tmp_path / a) if a.startswith("/tmp/") else a for a in argv]
+        rc = main(argv)
+        out, err = capsys.readouterr()
+        assert rc == 0 and err == "", (cmd, err)
+
+
+# --------------------------------------------------------------------------- bad input
+def base_doc() -> dict:
+    doc = yaml.safe_load(PUMA.read_text())
+    doc["robot"] = str(PROBLEMS / "spatial_puma_satellite.yaml")
+    return doc
+
+
+YAML_CASES = [
+    ({"q_deg": [1, 2]}, r"impact\.q_deg: expected a list of 6 finite numbers in deg"),
+    ({"q_deg": [0, 0, 0, 0, 0, 400]}, r"impact\.q_deg\[5\]: expected a number in \[-360, 360\] deg, got 400"),
+    ({"q_deg": [0, 0, 0, 0, 150, 0]}, r"impact\.q_deg: expected joint 5 within its limits \[-100, 100\] deg, got 150"),
+    ({"q_deg": None}, r"impact\.q_deg: expected this required key, got nothing"),
+    ({"link": 7}, r"impact\.link: expected a link number in 1\.\.6, got 7"),
+    ({"at": "middle"}, r"impact\.at: expected tip, cop, best, or \[x, y, z\]"),
+    ({"at": [0.1, 0.0]}, r"impact\.at: expected a list of 3 finite numbers in m"),
+    ({"at": [500, 0, 0]}, r"impact\.at\[0\]: expected a number in \[-100, 100\] m"),
+    ({"link": 1, "direction": [1, 0, 0]}, r"impact\.at: expected tip, best or a point: link 1 \(waist\) has no CoP"),
+    ({"link": 5, "at": "tip"}, r"impact\.direction: expected a direction \[dx, dy, dz\]: link 5 \(wrist_pitch\) has no CoP"),
+    ({"link": 3, "at": "best"}, r"impact\.at: expected tip, cop or a point for link 3 \(best searches the last link, 6\)"),
+    ({"direction": [0, 0, 0]}, r"impact\.direction: expected a non-zero direction"),
+    ({"direction": "up"}, r"impact\.direction: expected a direction \[dx, dy, dz\] or s"),
+    ({"direction": [1, 0]}, r"impact\.direction: expected a list of 3 finite numbers"),
+    ({"direction_axes": "link"}, r"impact\.direction_axes: expected no direction_axes with direction: s"),
+    ({"direction": [1, 0, 0], "direction_axes": "body"}, r"impact\.direction_axes: expected one of world, link"),
+    ({"angle_deg": 90}, r"impact\.angle_deg: expected no angle_deg key for a spatial robot"),
+    ({"impulse": 0}, r"impact\.impulse: expected a number in \[1e-09, 1e\+06\] N s, got 0"),
+    ({"impulse": None}, r"impact\.impulse: expected impulse \(N s\) or force \(N\) with duration \(s\)"),
+    ({"force": 10}, r"impact\.force: expected either impulse or force"),
+    ({"joints": "stiff"}, r"impact\.joints: expected one of free, locked, ic2, ls, got 'stiff'"),
+    ({"joints": ["free"]}, r"impact\.joints: expected a list of 6 joint modes"),
+    ({"joints": ["free"] * 5 + ["braked"]}, r"impact\.joints\[5\]: expected one of free, locked, got 'braked'"),
+    ({"joints": "ic2", "link": 3}, r"impact\.joints: expected free, locked or ls for an impact on link 3"),
+    ({"regularization": 0.1}, r"impact\.regularization: expected no regularization unless joints: ls"),
+    ({"joints": "ls", "regularization": 0}, r"impact\.regularization: expected a number in \[1e-09, 1e\+12\] 1/m\^2"),
+    ({"base_impulse": [1, 2]}, r"impact\.base_impulse: expected a list of 3 finite numbers in N m s"),
+    ({"joints": "ic2", "base_impulse": [0, 0, 1]}, r"impact\.base_impulse: expected no base_impulse with joints: ic2"),
+    ({"base_rpy_deg": [0, 0]}, r"impact\.base_rpy_deg: expected a list of 3 finite numbers in deg"),
+    ({"base_velocity": [0, 0, 1000]}, r"impact\.base_velocity\[2\]: expected a number in \[-100, 100\] m/s"),
+    ({"spin": 3}, r"impact\.spin: .*unknown key"),
+]
+
+
+def mutated(tmp_path, changes, analysis=None):
+    doc = base_doc()
+    for key, value in changes.items():
+        if value is None:
+            doc["impact"].pop(key, None)
+        else:
+            doc["impact"][key] = value
+    if analysis is not None:
+        doc["analysis"] = analysis
+    path = tmp_path / "case.yaml"
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    return path
+
+
+@pytest.mark.parametrize("changes,match", YAML_CASES)
+def test_bad_spatial_impact_cli(tmp_path, capsys, changes, match):
+    path = mutated(tmp_path, changes)
+    rc, out, err = run_cli(capsys, path)
+    assert rc == 2 and out == ""
+    assert err.count("\n") == 1 and err.startswith("preimpact: error: ") and str(path) in err
+    assert re.search(match, err), err
+
+
+@pytest.mark.parametrize("analysis,match", [
+    ({"grid": [2, 5]}, r"analysis\.grid: expected \[n_along, n_around\]"),
+    ({"grid": [10, 1000]}, r"analysis\.grid: expected \[n_along, n_around\]"),
+    ({"grid": "fine"}, r"analysis\.grid: expected \[n_along, n_around\]"),
+    ({"omega_bound": 0.4}, r"analysis\.omega_bound: .*unknown key"),
+])
+def test_bad_spatial_analysis_section(tmp_path, capsys, analysis, match):
+    rc, out, err = run_cli(capsys, mutated(tmp_path, {}, analysis))
+    assert rc == 2 and out == "" and err.count("\n") == 1 and re.search(match, err), err
+
+
+@pytest.mark.parametrize("argv,match", [
+    (["--angle-deg", "90"], r"--angle-deg: expected no --angle-deg for a spatial robot"),
+    (["--omega-bound", "0.3"], r"--omega-bound: expected no --omega-bound for a spatial robot"),
+    (["--at", "1,2"], r"--at: expected a list of 3 finite numbers"),
+    (["--at", "x,y,z"], r"--at: expected tip, cop, best, or a point X,Y,Z"),
+    (["--direction", "1,0"], r"--direction: expected a list of 3 finite numbers"),
+    (["--joints", "ic3"], r"--joints: expected one of free, locked, ic2, ls"),
+    (["--link", "two"], r"--link: expected an integer link number"),
+])
+def test_bad_spatial_options(capsys, argv, match):
+    rc, out, err = run_cli(capsys, PUMA, *argv)
+    assert rc == 2 and out == "" and err.count("\n") == 1 and re.search(match, err), err
+
+
+def test_iiwa_refuses_ic2_and_cop(capsys):
+    for argv, match in ((["--joints", "ic2"], r"impact\.joints|--joints: expected free, locked or ls: the IC2 rule needs a "
+                                               r"CoP on the last link and link7 has its CM on its joint axis"),
+                        (["--at", "cop"], r"--at: expected tip, best or a point: link 7 \(link7\) has no CoP")):
+        rc, out, err = run_cli(capsys, IIWA, *argv)
+        assert rc == 2 and err.count("\n") == 1 and re.search(match, err), err
+
+
+def test_api_raises_config_errors(tmp_path):
+    pf = ProblemFile(mutated(tmp_path, {"link": 9}), spatial_ok=True)
+    with pytest.raises(ConfigError, match=r"impact\.link: expected a link number in 1\.\.6"):
+        spatial_impact_input(pf)
+    doc = copy.deepcopy(base_doc())
+    assert doc["impact"]["direction"] == "s"
