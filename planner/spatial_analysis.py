@@ -49,7 +49,7 @@ import numpy as np
 
 from dynamics.errors import ConfigError
 from dynamics.schema import RANGES, Node
-from dynamics.spatial import SpatialMultibody, SpatialRobot
+from dynamics.spatial import SpatialRobot, parametric
 from dynamics.spatial.cop import eq35_printed_l_n, link_cop
 
 from .analysis import CLI, OPTIONS, _cli_floats, _number_or_text
@@ -230,8 +230,8 @@ def spatial_impact_input(pf: ProblemFile, overrides: dict | None = None) -> Spat
     dn = pick("direction", required=True)
     axes_node = sec.optional("direction_axes")
     axes = axes_node.string(("world", "link")) if axes_node is not None else "world"
-    fk = SpatialMultibody(robot).fk(q)  # plain numbers: cheap, and checks the pose once
-    R_k = np.asarray(fk[0])[:, 3 * k:3 * k + 3]
+    R_all = parametric(robot).fk(q=q, theta=robot.parameter_values())["R"]
+    R_k = np.asarray(R_all)[:, 3 * k:3 * k + 3]
     if dn.value == "s":
         if cop.rho == 0.0:
             raise dn.error(f"a direction [dx, dy, dz]: link {k} ({link.name}) has no CoP direction s (its CM "
@@ -405,30 +405,32 @@ def _ring_axes(axis):
 
 
 class _Model:
-    """The Functions one analysis uses, built once per robot."""
+    """The Functions one analysis uses: the parametric model of the robot's structure (its numbers
+    are the ``theta`` input, so another robot of the same structure reuses every Function)."""
 
     def __init__(self, robot: SpatialRobot):
         self.robot = robot
-        self.mb = SpatialMultibody(robot)
+        self.mb = parametric(robot)
+        self.theta = ca.DM(robot.parameter_values())
 
     def response(self, k: int, joints):
         """(q, v, p, P, dtau, mu) -> impact outputs + dtau_applied, for the mode ``joints``."""
-        mb, n = self.mb, self.robot.n
+        mb, n, th = self.mb, self.robot.n, self.theta
         q, v = ca.MX.sym("q", self.robot.nq), ca.MX.sym("v", self.robot.nv)
         p, P = ca.MX.sym("p", 3), ca.MX.sym("P", 3)
         dtau, mu = ca.MX.sym("dtau", len(self.robot.actuated)), ca.MX.sym("mu")
         names = list(mb.impact(k, "free").name_out())
         if joints == "ls":
-            out = mb.ic2_ls(k)(q=q, v=v, p=p, P=P, mu=mu)
+            out = mb.ic2_ls(k)(q=q, v=v, p=p, P=P, mu=mu, theta=th)
             applied = out["dtau"]
         else:
             if joints == "ic2":
-                applied = dtau + mb.ic2(q=q, p=p, P=P)["dtau"]
+                applied = dtau + mb.ic2(q=q, p=p, P=P, theta=th)["dtau"]
                 modes = ("actuated",) * n
             else:
                 modes = joints
                 applied = dtau
-            out = mb.impact(k, modes)(q=q, v=v, p=p, P=P, dtau=applied)
+            out = mb.impact(k, modes)(q=q, v=v, p=p, P=P, dtau=applied, theta=th)
             mask = [1.0 if d < 6 or modes[d - 6] == "actuated" else 0.0 for d in self.robot.actuated]
             applied = ca.DM(mask) * applied
         F = out["N"]
@@ -614,13 +616,9 @@ class SpatialAnalysisResult:
         return "\n".join(lines)
 
 
-_MODELS: dict = {}
-
-
 def analyze_spatial(robot: SpatialRobot, inp: SpatialImpactInput) -> SpatialAnalysisResult:
     """Evaluate the exact 3-D impulse model for ``inp`` and scan the last link for the least reaction ratio."""
-    key = robot.fingerprint()
-    model = _MODELS.get(key) or _MODELS.setdefault(key, _Model(robot))
+    model = _Model(robot)
     n, k = robot.n, inp.link
     P = inp.impulse
     # The map over the last link's capsule: one mapped call (same direction and joint modes).
@@ -639,8 +637,7 @@ def analyze_spatial(robot: SpatialRobot, inp: SpatialImpactInput) -> SpatialAnal
     ax = np.array([np.asarray(l.axis) / np.linalg.norm(l.axis) for l in robot.links]).T
     axial = np.sum(Tl * ax, axis=0)
     bearing = np.linalg.norm(Tl - ax * axial, axis=0)
-    fk = model.mb.fk(inp.q)
-    pose = {nm: np.array(x) for nm, x in zip(model.mb.fk.name_out(), fk)}
+    pose = {nm: np.array(x) for nm, x in model.mb.fk(q=inp.q, theta=model.theta).items()}
     modes = ("actuated",) * n if isinstance(inp.joints, str) else tuple(inp.joints)
     return SpatialAnalysisResult(
         robot=robot, input=inp, point_local=point_local, point=a["point"].ravel(), impulse=P, modes=modes,

@@ -5,7 +5,6 @@ bad-input table (one line, exit 2)."""
 
 from __future__ import annotations
 
-import copy
 import json
 import re
 import shlex
@@ -256,5 +255,3 @@ def test_api_raises_config_errors(tmp_path):
     pf = ProblemFile(mutated(tmp_path, {"link": 9}), spatial_ok=True)
     with pytest.raises(ConfigError, match=r"impact\.link: expected a link number in 1\.\.6"):
         spatial_impact_input(pf)
-    doc = copy.deepcopy(base_doc())
-    assert doc["impact"]["direction"] == "s"
