@@ -143,3 +143,23 @@ def test_printed_eq35_is_off_by_rho_and_leaves_a_reaction(table1):
     for l_n, expect in ((c.l_n, 0.0), (eq35_printed_l_n(link), 0.419)):
         w = l_n / I_o                      # unit impulse normal to the joint-CM line, fixed pivot
         assert abs(m * rho * w - 1.0) == pytest.approx(expect, abs=5e-4)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_corrected_l_n_is_the_eq34_closed_form_and_meets_the_corrected_eq35(seed):
+    """dynamics.percussion's closed forms (eq. 34, the corrected eq. 35) agree with link_cop's l_n; the printed
+    form with I^o_tt is l_n + rho and fails the corrected eq. (35) by m rho^2 / m = rho^2."""
+    import dynamics.percussion as pc  # noqa: PLC0415
+
+    rng = np.random.default_rng(40 + seed)
+    link = random_robot(rng, n=3).links[1]
+    c = link_cop(link)
+    R = np.asarray(c.frame)
+    r_b = R.T @ np.asarray(link.cm)
+    r_p = np.r_[r_b[0], r_b[1], 0.0]                     # the CM projected on the {ns} plane
+    I_o = np.asarray(pc.parallel_axis_3d(R.T @ np.asarray(link.inertia) @ R, link.mass, r_p))
+    l34 = np.asarray(pc.l_cop_3d(I_o, link.mass, r_p)).ravel()
+    assert abs(l34[0] - c.l_n) <= 1e-12 * c.l_n and abs(l34[1]) <= 1e-12
+    for l_n, residual in ((c.l_n, 0.0), (eq35_printed_l_n(link), c.rho ** 2)):
+        res = pc.cop_residuals_3d(I_o, link.mass, r_p, [l_n, 0, 0], [l_n, 0, 0], [0, 1, 0])
+        assert float(res.eq35) == pytest.approx(residual, abs=1e-12)
