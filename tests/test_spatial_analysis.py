@@ -255,3 +255,13 @@ def test_api_raises_config_errors(tmp_path):
     pf = ProblemFile(mutated(tmp_path, {"link": 9}), spatial_ok=True)
     with pytest.raises(ConfigError, match=r"impact\.link: expected a link number in 1\.\.6"):
         spatial_impact_input(pf)
+
+
+def test_direction_in_link_axes_is_rotated_to_the_world(tmp_path):
+    """PUMA link 6's s is (0, 1, 0) in its axes: [0, 1, 0] with direction_axes: link is direction: s."""
+    s_res = result(PUMA)
+    pf = ProblemFile(mutated(tmp_path, {"direction": [0, 2.0, 0], "direction_axes": "link"}), spatial_ok=True)
+    link_res = analyze_spatial(pf.robot, spatial_impact_input(pf))
+    assert np.allclose(link_res.impulse, s_res.impulse, atol=1e-15)
+    world = result(PUMA, direction=",".join(repr(float(x)) for x in s_res.impulse))
+    assert np.allclose(world.impulse, s_res.impulse, atol=1e-15)
