@@ -95,11 +95,21 @@ RATE_MARGIN = 1e-3
 #: When the re-simulation still misses one, :meth:`ApproachSolver.solve_verified` widens that
 #: guideline's margin by the drift it saw and re-solves, at most MAX_RESOLVES times.
 GUIDELINE_MARGIN = 1e-3
-MAX_RESOLVES = 3
+MAX_RESOLVES = 4
 #: A re-solve holds the planned residual this many drifts (re-simulated - planned residual) inside
 #: the tolerance; a margin beyond MAX_MARGIN of the band is not tried (the drift is the band's size).
 DRIFT_SAFETY = 2.0
 MAX_MARGIN = 0.9
+#: A joint held more than this inside its angle limits (rad) is not tried: refine the mesh instead.
+MAX_ANGLE_MARGIN = 1e-2
+#: When neither margins nor planning against the drift absorb the misses, the re-solve refines the
+#: mesh: N -> k N intervals (k = 2 .. MAX_REFINE, from the drift and the stage order d + 1 of the
+#: collocation, a conservative exponent: Radau IIA is of order 2d - 1 at the nodes), at most
+#: MAX_INTERVALS; the drift then is measured on the new mesh afresh. The ratio of the drift to
+#: REFINE_MARGIN of the band is the target of the choice of k.
+REFINE_MARGIN = 0.5
+MAX_REFINE = 4
+MAX_INTERVALS = 1000
 
 
 
@@ -279,8 +289,11 @@ class Formulation:
         for g in st.soft:
             xs[f"slack:{g}"] = (sizes[g], 1)
         soft_contact = st.least_violation == "all"
+        #: IC2 mode: the torque impulses that IC2 applies at impact are bounded at the terminal pose
+        #: (problem.ic2_impulse_limit, the pulse's peak within the torque limit), as in stage 1.
+        self.ic2 = problem.impact_mode.is_ic2
         self.lv_groups = (_limit_groups(robot, soft_contact) + [f"guideline:{g}" for g in st.hard]
-                          if st.least_violation else [])
+                          + (["ic2_limit"] if self.ic2 else []) if st.least_violation else [])
         for g in self.lv_groups:
             xs[f"lv:{g}"] = (1, 1)
         self.x = Blocks(xs)
@@ -305,6 +318,8 @@ class Formulation:
                     gs[f"contact_velocity_{side}"] = (2, 1)
                 for g in st.hard:
                     gs[f"guideline:{g}_{side}"] = (sizes[g], 1)
+                if self.ic2:
+                    gs[f"ic2_limit_{side}"] = (nu, 1)
             if not soft_contact:
                 gs.update({"contact_position": (2, 1), "contact_velocity": (2, 1)})
         else:
@@ -312,6 +327,8 @@ class Formulation:
                        "contact_velocity": (2, 1)})
             for g in st.hard:
                 gs[f"guideline:{g}"] = (sizes[g], 1)
+            if self.ic2:
+                gs["ic2_limit"] = (nu, 1)
         for g in st.soft:
             gs[f"soft:{g}_hi"] = (sizes[g], 1)
             if g not in BOUND_GUIDELINES:
@@ -363,7 +380,7 @@ class Formulation:
 
     def terminal_names(self) -> list[str]:
         """The terminal conditions, in the order of the terminal kernel's output vector."""
-        return ["position", "velocity"] + list(self.st.hard) + list(self.st.soft)
+        return ["position", "velocity"] + list(self.st.hard) + list(self.st.soft) + (["ic2_limit"] if self.ic2 else [])
 
     def terminal_function(self) -> ca.Function:
         """SX Function of the terminal conditions: contact position and velocity, guideline residuals,
@@ -379,15 +396,18 @@ class Formulation:
         pos = r_c - (tgt + tv * T)
         # relative contact velocity must be -speed * normal: along the normal, no tangential part
         vel = J_c @ vT - (tv - speed * nrm)
-        gres, _ = _gl.residual_expressions(pmb, self.problem, qT, s, normal=nrm, impulse=imp)
+        gres, terms = _gl.residual_expressions(pmb, self.problem, qT, s, normal=nrm, impulse=imp)
         outs = [pos, vel] + [_guideline_expr(gres, g) for g in list(st.hard) + list(st.soft)]
+        if self.ic2:  # IC2's torque impulses at the contact, robot.actuated order (N m s)
+            outs.append(terms["dtau"])
         opts = {"cse": True} if st.dynamics == "implicit" else {}
         return ca.Function("approach_terminal", [ca.vertcat(qT, vT, s, T), ca.vertcat(tgt, tv, nrm, speed, imp, pmb.theta)],
                            [ca.vertcat(*outs)], ["z", "pt"], ["y"], opts)
 
     def _terminal_sizes(self) -> dict[str, int]:
         sizes = _guideline_sizes(self.robot)
-        return {"position": 2, "velocity": 2, **{g: sizes[g] for g in list(self.st.hard) + list(self.st.soft)}}
+        return {"position": 2, "velocity": 2, **{g: sizes[g] for g in list(self.st.hard) + list(self.st.soft)},
+                **({"ic2_limit": self.nu} if self.ic2 else {})}
 
     def nlp(self) -> dict:
         """The NLP dict {x, p, f, g} on casadi symbols (SX or MX, per the structure)."""
@@ -449,6 +469,8 @@ class Formulation:
             g.update({"joint_angle": angles, "joint_rate": rates, "contact_position": pos, "contact_velocity": vel})
             for name in st.hard:
                 g[f"guideline:{name}"] = _guideline_expr(gres, name)
+            if self.ic2:
+                g["ic2_limit"] = term["ic2_limit"]
         else:
             # One slack per group bounds every element's excess; the objective sums them, scaled.
             lv = {k: x[f"lv:{k}"] for k in self.lv_groups}
@@ -468,6 +490,8 @@ class Formulation:
                     g.update({"contact_position": pos, "contact_velocity": vel})
                 for name in st.hard:
                     g[f"guideline:{name}_{side}"] = _guideline_expr(gres, name) + sgn * lv[f"guideline:{name}"]
+                if self.ic2:
+                    g[f"ic2_limit_{side}"] = term["ic2_limit"] + sgn * lv["ic2_limit"]
             lvv = ca.vertcat(*[lv[k] for k in self.lv_groups])
             f = ca.dot(lvv, 1.0 / p["lv_scale"]) + 1e-6 * f
         y = self._k("approach_terminal")(zt, pt)
@@ -686,13 +710,17 @@ def _lv_scales(form: Formulation, problem: PlanProblem) -> np.ndarray:
             out.append(1e-2)
         elif kind == "contact_velocity":
             out.append(problem.target.approach_speed)
+        elif kind == "ic2_limit":
+            lim = problem.ic2_impulse_limit
+            out.append(lim if math.isfinite(lim) and lim > 0 else 1.0)
         else:  # guideline
             gl = problem.guidelines[name]
             out.append(max(gl.tolerance, 1e-3) * (max(gl.bound) if gl.bound else 1.0))
     return np.array(out)
 
 
-def _bounds(form: Formulation, problem: PlanProblem, margins: dict | None = None) -> tuple[np.ndarray, ...]:
+def _bounds(form: Formulation, problem: PlanProblem, margins: dict | None = None,
+            offsets: dict | None = None) -> tuple[np.ndarray, ...]:
     """lbx, ubx, lbg, ubg; ``margins`` (hard guideline name -> fraction of its band held free,
     ``joint_rate:<link>`` -> fraction of that joint's rate limit) overrides GUIDELINE_MARGIN and
     RATE_MARGIN for the ones named."""
@@ -722,6 +750,11 @@ def _bounds(form: Formulation, problem: PlanProblem, margins: dict | None = None
     qlo, qhi = np.array(lim.q_min)[:, None], np.array(lim.q_max)[:, None]
     rate = np.array([[r * (1.0 - margins.get(f"joint_rate:{l.name}", RATE_MARGIN))]
                      for r, l in zip(lim.rate, robot.links)])
+    # IC2 torque impulses at contact: held GUIDELINE_MARGIN (or margins["ic2_impulse"]) inside the limit
+    ic2_lim = problem.ic2_impulse_limit * (1.0 - margins.get("ic2_impulse", GUIDELINE_MARGIN))
+    # joint_angle:<link> margins are absolute (rad): the NLP holds the angle that far inside its limits
+    shrink = np.array([[margins.get(f"joint_angle:{l.name}", 0.0)] for l in robot.links])
+    qlo, qhi = qlo + shrink, qhi - shrink
     lg, ug = {}, {}
     for k in ("dynamics", "continuity_q", "continuity_v"):
         lg[k], ug[k] = 0.0, 0.0
@@ -730,7 +763,10 @@ def _bounds(form: Formulation, problem: PlanProblem, margins: dict | None = None
         k = 1.0 - margins.get(name, GUIDELINE_MARGIN) if g.hard else 1.0
         if name in BOUND_GUIDELINES:
             return -inf, k * (np.array(g.bound) + g.tolerance) ** 2
-        return -k * g.tolerance, k * g.tolerance
+        # an offset (the drift plan -> re-simulation) moves the band of the planned residual so that
+        # the re-simulated one lands in the tolerance band
+        off = np.asarray((offsets or {}).get(name, 0.0), dtype=float).reshape(-1, 1) if g.hard else 0.0
+        return -k * g.tolerance - off, k * g.tolerance - off
 
     if not st.least_violation:
         lg["joint_angle"], ug["joint_angle"] = np.tile(qlo, (1, Ra * N)), np.tile(qhi, (1, Ra * N))
@@ -742,6 +778,8 @@ def _bounds(form: Formulation, problem: PlanProblem, margins: dict | None = None
         for name in st.hard:
             lo, hi = gl_bounds(name)
             lg[f"guideline:{name}"], ug[f"guideline:{name}"] = lo, hi
+        if form.ic2:
+            lg["ic2_limit"], ug["ic2_limit"] = -ic2_lim, ic2_lim
     else:
         tlf = np.where(np.isfinite(tl), tl, inf)[:, None]
         pairs = {"torque": (np.tile(-tlf, (1, N)), np.tile(tlf, (1, N))),
@@ -754,6 +792,8 @@ def _bounds(form: Formulation, problem: PlanProblem, margins: dict | None = None
             lg["contact_velocity"] = ug["contact_velocity"] = 0.0
         for name in st.hard:
             pairs[f"guideline:{name}"] = gl_bounds(name)
+        if form.ic2:
+            pairs["ic2_limit"] = (-ic2_lim, ic2_lim)
         for k, (lo, hi) in pairs.items():
             lg[f"{k}_hi"], ug[f"{k}_hi"] = -inf, hi
             lg[f"{k}_lo"], ug[f"{k}_lo"] = lo, inf
@@ -831,7 +871,7 @@ _STATUS_OK = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 def _report_violations(form: Formulation, problem: PlanProblem, xs: dict) -> list[dict]:
     out = []
     units = {"torque": "N m", "joint_angle": "rad", "joint_rate": "rad/s", "contact_position": "m",
-             "contact_velocity": "m/s"}
+             "contact_velocity": "m/s", "ic2_limit": "N m s"}
     scales = _lv_scales(form, problem)
     for g, sc in zip(form.lv_groups, scales):
         e = float(xs[f"lv:{g}"][0, 0])
@@ -857,6 +897,9 @@ def _describe(v: dict, problem: PlanProblem) -> str:
         return f"contact point misses the target by {amt:.4g} m (per axis)"
     if kind == "contact_velocity":
         return f"contact velocity misses -approach_speed*normal by {amt:.4g} m/s (per axis)"
+    if kind == "ic2_limit":
+        return (f"the IC2 torque impulse at contact exceeds its limit {problem.ic2_impulse_limit:.4g} N m s "
+                f"by {amt:.4g} N m s")
     return f"guideline {name} misses its tolerance by {amt:.4g} {v['unit']}"
 
 
@@ -887,7 +930,9 @@ class ApproachSolver:
         self.solver, self.form, self.build_info = build_solver(mb, problem, self.st, compile=self.compile,
                                                                flags=flags, hessian=hessian, opts=first)
         self._robust = None if fast else self.solver
+        self._fast = fast
         self._lv: dict = {}
+        self._refined_solvers: dict = {}
 
     def _robust_solver(self) -> ca.Function:
         """The same NLP with Ipopt's adaptive barrier and gradient scaling (IPOPT_OPTIONS)."""
@@ -909,7 +954,8 @@ class ApproachSolver:
         return self._lv[mode]
 
     def solve(self, problem: PlanProblem, pose, *, x0: np.ndarray | None = None,
-              least_violation_on_failure: bool = True, margins: dict | None = None) -> ApproachResult:
+              least_violation_on_failure: bool = True, margins: dict | None = None,
+              offsets: dict | None = None) -> ApproachResult:
         """Solve the approach OCP of ``problem`` warm-started from the stage-1 ``pose`` (.q, .s or (q, s)).
 
         ``x0`` replaces the warm start (a previous result's ``x``); ``margins`` (hard guideline
@@ -927,7 +973,7 @@ class ApproachSolver:
         form = self.form
         guess = initial_guess(self.mb, problem, form, q_pose, s_pose, T_guess) if x0 is None else x0
         pv = _parameters(form, problem, q_pose, T_guess)
-        lbx, ubx, lbg, ubg = _bounds(form, problem, margins)
+        lbx, ubx, lbg, ubg = _bounds(form, problem, margins, offsets)
         guess = np.clip(guess, lbx, ubx)
         ts = time.perf_counter()
         solver = self.solver
@@ -946,7 +992,8 @@ class ApproachSolver:
         res.retried_with_adaptive_barrier = retried
         res.x = x
         res.margins = {g: (margins or {}).get(g, GUIDELINE_MARGIN) for g in self.st.hard}
-        res.margins.update({k: v for k, v in (margins or {}).items() if k.startswith("joint_rate:")})
+        res.margins.update({k: v for k, v in (margins or {}).items() if k.startswith(("joint_", "ic2_"))})
+        res.offsets = {k: np.asarray(v, dtype=float).ravel().copy() for k, v in (offsets or {}).items()}
         ok = ipopt_status in _STATUS_OK
         if ok:
             res.update(success=True, status=0, message=f"approach solved ({ipopt_status}, {res.iterations} iterations)",
@@ -981,6 +1028,9 @@ class ApproachSolver:
         rounds: list[dict] = []
         t_solve, t_sim, note = res.timings["solve"], 0.0, ""
         misses: list[dict] = []
+        solver, cur = self, problem          # the solver (mesh) of the current answer and its problem
+        refined_from = None                  # (intervals, drift ratio) before the last refinement
+        drifts: dict = {}                    # hard equality guideline -> drift of the last solve on this mesh
         while res.status == 0:
             ts = time.perf_counter()
             sim = sim_fn(self.mb, problem, res)
@@ -988,19 +1038,48 @@ class ApproachSolver:
             misses = _resim.check(problem, sim)
             res.resim = sim
             rounds.append(dict(margins=dict(res.margins), misses=misses, ipopt_status=res.ipopt_status,
-                               iterations=res.iterations))
+                               iterations=res.iterations, intervals=solver.st.N))
             if not misses or len(rounds) > max_resolves:
                 break
             margins, why = _tightened_margins(problem, res, sim, misses)
-            if margins is None:
+            offsets = res.offsets
+            if margins is None:  # a drift larger than the band: plan against the drift itself
+                margins, offsets, why2 = _drift_compensation(problem, res, sim, misses, drifts)
+                why = why2 or why
+            for name in solver.st.hard:
+                if name not in BOUND_GUIDELINES:
+                    drifts[name] = _drift(res, sim, name)
+            worst = _drift_ratio(problem, res, sim, misses)
+            k = 1 if margins is not None else _refinement(res, worst)
+            if k > 1 and refined_from is not None and not worst <= 0.5 * refined_from[1]:
+                note = (f"no re-solve: {why or 'the misses need a finer mesh'}; the drift did not shrink when the "
+                        f"mesh was refined from {refined_from[0]} to {solver.st.N} intervals, so it is not the "
+                        f"collocation's discretisation error")
+                break
+            if k > 1:
+                n_new = solver.st.N * k
+                refined_from = (solver.st.N, worst)
+                if n_new > MAX_INTERVALS:
+                    note = (f"no re-solve: the drift between plan and re-simulation needs {n_new} intervals "
+                            f"(at most {MAX_INTERVALS})" + (f"; {why}" if why else ""))
+                    break
+                solver, cur = self._refined(problem, n_new)
+                ts = time.perf_counter()
+                x0 = refined_guess(self.mb, cur, solver.form, res, k)
+                t_sim += time.perf_counter() - ts
+                drifts = {}          # a new mesh, a new drift
+                nxt = solver.solve(cur, pose, x0=x0, margins={k_: v for k_, v in res.margins.items()
+                                                               if k_ not in solver.st.hard})
+            elif margins is None:
                 note = f"no re-solve: {why}"
                 break
-            nxt = self.solve(problem, pose, x0=res.x, margins=margins)
+            else:
+                nxt = solver.solve(cur, pose, x0=res.x, margins=margins, offsets=offsets)
             t_solve += nxt.timings["solve"]
             if nxt.status != 0:
-                note = f"the re-solve with tightened margins failed ({nxt.message})"
+                note = f"the re-solve {'on the refined mesh' if k > 1 else 'with tightened margins'} failed ({nxt.message})"
                 rounds.append(dict(margins=dict(nxt.margins), misses=None, ipopt_status=nxt.ipopt_status,
-                                   iterations=nxt.iterations))
+                                   iterations=nxt.iterations, intervals=solver.st.N))
                 break
             res = nxt
         if res.status != 0:      # the first solve failed: nothing to verify
@@ -1008,9 +1087,15 @@ class ApproachSolver:
         res.timings.update(solve=t_solve, resimulate=t_sim)
         n_re = sum(1 for r in rounds[1:] if r["misses"] is not None)
         res.verification = dict(verified=not misses, misses=misses, resolves=n_re, margins=dict(res.margins),
-                                rounds=rounds)
-        tight = ", ".join(f"{k} {v:.3g} of its {'limit' if k.startswith('joint_rate:') else 'band'}"
-                          for k, v in res.margins.items() if k.startswith("joint_rate:") or v != GUIDELINE_MARGIN)
+                                rounds=rounds, intervals=int(res.structure.N),
+                                offsets={k: v.tolist() for k, v in res.offsets.items()})
+        tight = ", ".join(_margin_phrase(k, v) for k, v in res.margins.items()
+                          if k.startswith(("joint_rate:", "joint_angle:")) or v != GUIDELINE_MARGIN)
+        if res.offsets:
+            tight = (f"planned against the re-simulation drift of {', '.join(res.offsets)}"
+                     + (f", {tight}" if tight else ""))
+        if res.structure.N != self.st.N:
+            tight = f"mesh refined to {res.structure.N} intervals" + (f", {tight}" if tight else "")
         if misses:
             parts = [_resim.describe(m) for m in misses]
             if n_re:
@@ -1023,6 +1108,18 @@ class ApproachSolver:
         elif n_re:
             res.message += f"; re-solved {n_re} time(s) with tightened margins ({tight}) until the re-simulation met them"
         return res
+
+    def _refined(self, problem: PlanProblem, intervals: int):
+        """(solver, problem) of ``problem`` on ``intervals`` intervals: same kernels (compiled ones come
+        from the cache, N is not in their key), a new MX graph; built once per N."""
+        from .problem import replace  # noqa: PLC0415
+
+        if intervals not in self._refined_solvers:
+            pb = replace(problem, horizon=replace(problem.horizon, intervals=intervals))
+            self._refined_solvers[intervals] = (
+                ApproachSolver(self.mb, pb, compile=self.compile, hessian=self.hessian, d=self.d, flags=self.flags,
+                               fast=self._fast, **self._structure_kw), pb)
+        return self._refined_solvers[intervals]
 
     def _explain(self, problem, res, guess, q_pose, T_guess):
         """Least-violation re-solve: which constraint group has to give, and by how much.
@@ -1105,17 +1202,30 @@ def _tightened_margins(problem: PlanProblem, res, sim, misses: list[dict]) -> tu
     new = dict(res.margins)
     for m in misses:
         if not ((m["kind"] == "guideline" and m["name"] in new)
-                or (m["kind"] == "limit" and m["name"].startswith("joint_rate:"))):
-            return None, f"{m['name']} is not a guideline or joint rate that a tighter margin can absorb"
+                or (m["kind"] == "limit" and m["name"].startswith(("joint_rate:", "joint_angle:", "ic2_impulse")))):
+            return None, f"{m['name']} is not a guideline or limit that a tighter margin can absorb"
     for m in misses:
         name = m["name"]
+        if m["kind"] == "limit" and name.startswith("joint_angle:"):
+            margin = 2.0 * (new.get(name, 0.0) + sim.limit_excess[name])
+            if not margin <= MAX_ANGLE_MARGIN:
+                return None, f"the angle of {name} overshoots its limit by {sim.limit_excess[name]:.3g} rad"
+            new[name] = margin
+            continue
+        if m["kind"] == "limit" and name == "ic2_impulse":
+            lim = problem.ic2_impulse_limit
+            margin = 2.0 * (new.get(name, GUIDELINE_MARGIN) + sim.limit_excess[name] / lim)
+            if not margin <= MAX_MARGIN:
+                return None, f"the IC2 torque impulse overshoots its limit by {sim.limit_excess[name]:.3g} N m s"
+            new[name] = margin
+            continue
         if m["kind"] == "limit":
             j = [f"joint_rate:{l.name}" for l in problem.robot.links].index(name)
             L = problem.limits.rate[j]
             old = new.get(name, RATE_MARGIN)
             margin = 2.0 * (old + sim.limit_excess[name] / L)
             if not margin <= MAX_MARGIN:
-                return None, f"the rate of {name} overshoots by {sim.limit_excess[name]:.3g} rad/s: refine horizon.intervals"
+                return None, f"the rate of {name} overshoots by {sim.limit_excess[name]:.3g} rad/s"
             new[name] = margin
             continue
         g = problem.guidelines[name]
@@ -1130,9 +1240,133 @@ def _tightened_margins(problem: PlanProblem, res, sim, misses: list[dict]) -> tu
         if not margin <= MAX_MARGIN:
             return None, (f"the drift of {name} between plan and re-simulation ({float(np.max(drift)):.3g} "
                           f"{_gl.UNITS.get(name, '-')}) needs a margin of {margin:.3g} of its tolerance band "
-                          f"(at most {MAX_MARGIN:g}): refine horizon.intervals")
+                          f"(at most {MAX_MARGIN:g})")
         new[name] = margin
     return new, ""
+
+
+def _margin_phrase(name: str, value: float) -> str:
+    if name.startswith("joint_rate:"):
+        return f"{name} {value:.3g} of its limit"
+    if name.startswith("joint_angle:"):
+        return f"{name} {value:.3g} rad inside its limits"
+    return f"{name} {value:.3g} of its {'limit' if name == 'ic2_impulse' else 'band'}"
+
+
+def _drift_ratio(problem: PlanProblem, res, sim, misses: list[dict]) -> float:
+    """Largest DRIFT_SAFETY x |re-simulated - planned residual| / band over the missed hard guidelines."""
+    worst = 0.0
+    for m in misses:
+        if m["kind"] != "guideline" or m["name"] not in res.guidelines:
+            continue
+        g = problem.guidelines[m["name"]]
+        drift = np.abs(np.asarray(sim.guidelines[m["name"]].residual, float)
+                       - np.asarray(res.guidelines[m["name"]].residual, float))
+        band = (np.asarray(g.bound, float) + g.tolerance) if m["name"] in BOUND_GUIDELINES else g.tolerance
+        worst = max(worst, float(np.max(DRIFT_SAFETY * drift / np.maximum(band, 1e-300))))
+    return worst
+
+
+def _drift(res, sim, name: str) -> np.ndarray:
+    """Re-simulated minus planned residual of guideline ``name`` at the terminal state."""
+    return (np.asarray(sim.guidelines[name].residual, dtype=float)
+            - np.asarray(res.guidelines[name].residual, dtype=float))
+
+
+def _drift_compensation(problem: PlanProblem, res, sim, misses: list[dict],
+                        drifts: dict) -> tuple[dict | None, dict, str]:
+    """Margins and offsets for a re-solve on the same mesh when the drift is wider than the band.
+
+    The re-solve plans a missed equality guideline's residual r against the drift d = r_sim - r
+    of this answer: its band becomes [-(1 - m) tol - d, (1 - m) tol - d], so that r + d, the
+    re-simulated residual if the drift stays, is inside the tolerance. The drift does move with
+    the answer: the margin m holds DRIFT_SAFETY x its change since the previous solve on this
+    mesh (a quarter of the band before a change was seen). None (refine the mesh) when that
+    change needs more than MAX_MARGIN, or a miss is of another kind than a guideline of this
+    kind or a limit :func:`_tightened_margins` handles.
+    """
+    new, off = dict(res.margins), {k: v.copy() for k, v in res.offsets.items()}
+    limits = [m for m in misses if m["kind"] == "limit"]
+    if limits:
+        lim_margins, why = _tightened_margins(problem, res, sim, limits)
+        if lim_margins is None:
+            return None, off, why
+        new.update({k: v for k, v in lim_margins.items() if k not in problem.guidelines})
+    for m in misses:
+        if m["kind"] == "limit":
+            continue
+        name = m["name"]
+        if m["kind"] != "guideline" or name in BOUND_GUIDELINES or name not in res.guidelines:
+            return None, off, f"{name} cannot be planned against the drift"
+        tol = problem.guidelines[name].tolerance
+        d = _drift(res, sim, name)
+        if name in drifts:
+            margin = max(new[name], DRIFT_SAFETY * float(np.max(np.abs(d - drifts[name]))) / max(tol, 1e-300))
+        else:
+            margin = max(new[name], 0.25)
+        if not margin <= MAX_MARGIN:
+            return None, off, (f"the drift of {name} between plan and re-simulation ({float(np.max(np.abs(d))):.3g} "
+                               f"{_gl.UNITS.get(name, '-')}) changes by {float(np.max(np.abs(d - drifts[name]))):.3g} "
+                               f"between re-solves: more than the band can absorb")
+        new[name], off[name] = margin, d
+    return new, off, ""
+
+
+def _refinement(res, worst: float) -> int:
+    """The factor k of a mesh refinement, when neither margins nor the drift compensation absorb
+    the misses (a miss of the contact, of the terminal pose, a drift that changes by the band
+    between re-solves: the collocation's discretisation error then is the size of the band). The error of a Radau
+    IIA solution falls at least like h^(d+1) (the stage order; 2d - 1 at the nodes), so k is the
+    smallest integer that brings the largest drift to a quarter of what REFINE_MARGIN absorbs
+    (at least 2, at most MAX_REFINE). An integer k keeps the planned piecewise-constant torques
+    representable on the new mesh (:func:`refined_guess`). ``worst``: :func:`_drift_ratio`.
+    """
+    ratio = worst / (0.25 * REFINE_MARGIN)
+    order = res.structure.d + 1
+    k = math.ceil(ratio ** (1.0 / order)) if ratio > 1.0 else 2
+    return int(min(max(k, 2), MAX_REFINE))
+
+
+def refined_guess(mb: Multibody, problem: PlanProblem, form: Formulation, res, k: int) -> np.ndarray:
+    """Warm start on the mesh of k x as many intervals: the planned torques (each interval's held on
+    its k sub-intervals) integrated from the initial state (solve_ivp on the explicit dynamics, as
+    planner/resim.py does), the nodes and stage accelerations read off that trajectory, the contact
+    distance and T of ``res``. Dynamically consistent up to the new mesh's own (smaller) error."""
+    from scipy.integrate import solve_ivp  # noqa: PLC0415
+
+    robot, st = problem.robot, form.st
+    nv, d, c = robot.nv, st.d, np.asarray(form.c)
+    tk, tau = np.asarray(res.t, float), np.asarray(res.tau, float)
+    N = tau.shape[1]
+    fd = mb.fd
+    w0 = np.zeros((3, robot.n + 1))
+
+    def acc(q, v, u):
+        return np.asarray(fd(q, v, u, w0)).ravel()
+
+    def rhs(_t, y, u):
+        return np.concatenate([y[nv:], acc(y[:nv], y[nv:], u)])
+
+    Q, V = np.zeros((nv, N * k + 1)), np.zeros((nv, N * k + 1))
+    A = np.zeros((nv, d * N * k))
+    y = np.concatenate([problem.initial.q, problem.initial.v])
+    for K in range(N):
+        t0, t1 = tk[K], tk[K + 1]
+        sol = solve_ivp(rhs, (t0, t1), y, method="DOP853", rtol=1e-10, atol=1e-12, dense_output=True,
+                        args=(tau[:, K],))
+        h = (t1 - t0) / k
+        for j in range(k):
+            i = K * k + j
+            Q[:, i], V[:, i] = np.split(sol.sol(t0 + j * h) if j else y, 2)
+            for l, cl in enumerate(c):
+                z = sol.sol(min(t0 + (j + cl) * h, t1))
+                A[:, d * i + l] = acc(z[:nv], z[nv:], tau[:, K])
+        y = sol.y[:, -1]
+    Q[:, -1], V[:, -1] = y[:nv], y[nv:]
+    vals = {"q": Q, "v": V, "a": A, "tau": np.repeat(tau, k, axis=1), "s": res.s}
+    if st.free_time:
+        vals["T"] = res.T
+    return form.x.pack(vals)
 
 
 _SOLVERS: dict = {}

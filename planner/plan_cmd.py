@@ -77,7 +77,9 @@ def plan(problem: PlanProblem, *, stage1_only: bool = False, verify: bool = True
     guideline margins until it does (planner.approach.ApproachSolver.solve_verified), else the
     plan is infeasible (status 1, exit 3) with what the re-simulation misses and by how much.
     ``verify`` runs the simulation check of the impact (planner.simulation.verify_plan), which
-    strikes from the re-simulated final state at the approach's contact distance s.
+    strikes from the re-simulated final state at the approach's contact distance s; a check whose
+    IC2 pulse saturates a joint torque makes the plan infeasible (status 1), although stage 2 bounds
+    the IC2 torque impulse at its contact (the peak-corrected problem.ic2_impulse_limit).
 
     Returns
     -------
@@ -117,10 +119,26 @@ def plan(problem: PlanProblem, *, stage1_only: bool = False, verify: bool = True
         verification, note = _verify(problem, mb, pose, approach)
         if note:
             notes.append(note)
+        sat = _saturation(verification)
+        if sat:
+            status, message = STATUS_INFEASIBLE, f"{message}; but the simulation check contradicts it: {sat}"
     timings["total"] = time.perf_counter() - t0
     return PlanResult(status=status, success=status == STATUS_OK, message=message, problem=problem.source,
                       pose=pose, approach=approach, notes=notes, timings=timings, verification=verification,
                       q_names=_q_names(problem), robot=problem.robot)
+
+
+def _saturation(verification: dict | None) -> str:
+    """What the simulation check's IC2 pulse saturates ("" when nothing): its commanded torques
+    must stay within the limits, the plan having bounded the IC2 torque impulse at contact."""
+    it = (verification or {}).get("ic2_torque")
+    if not it:
+        return ""
+    ratio, frac = float(it.get("ratio", math.nan)), float(it.get("saturated_fraction", 0.0))
+    if (math.isfinite(ratio) and ratio > 1.0) or frac > 0.0:
+        return (f"its IC2 pulse peaks at {ratio:.6g} x the joint torque limit and saturates on "
+                f"{100.0 * frac:.3g} % of the pulse samples")
+    return ""
 
 
 def _q_names(problem: PlanProblem) -> list[str]:

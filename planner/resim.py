@@ -45,7 +45,9 @@ class ResimResult(OptimizeResult):
     (nv x len(t)), qT, vT (simulated terminal state), contact_point (m), contact_error (m, norm),
     pose_error_deg (max over theta_b and the joints, deg), base_position_error (m),
     contact_velocity_error (m/s), momentum_error (relative, linear), angular_momentum_error
-    (relative, robot + wheel; NaN with thrusters), limit_excess {name: largest excess (SI), <= 0 when respected},
+    (relative, robot + wheel; NaN with thrusters), limit_excess {name: largest excess (SI), <= 0 when respected;
+    in IC2 mode ``ic2_impulse``: the largest |IC2 torque impulse| at the re-simulated contact minus
+    problem.ic2_impulse_limit, N m s},
     guidelines (name -> GuidelineReport at the simulated contact), nfev, timings, settings
     (solve_ivp method, rtol, atol). :func:`check` turns it into the list of what the plan misses.
     """
@@ -157,7 +159,11 @@ def resimulate(mb: Multibody, problem: PlanProblem, plan, *, rtol: float = 1e-10
 
     qplan = np.asarray(plan.q)[:, -1]
     gl = _gl.evaluate(problem, qT, s, mb)
-    gl.pop("_terms", None)
+    terms = gl.pop("_terms", None)
+    if problem.impact_mode.is_ic2 and terms is not None:
+        # IC2's torque impulses at the re-simulated contact against stage 1's (peak-corrected) bound
+        lim_ic2 = problem.ic2_impulse_limit
+        excess["ic2_impulse"] = float(np.max(np.abs(np.asarray(terms["dtau"], float)))) - lim_ic2
     return ResimResult(
         success=ok, message=msg, t=t, q=q, v=v, qT=qT, vT=vT, contact_point=r_c, target_point_T=target_T,
         contact_error=float(np.linalg.norm(r_c - target_T)),
@@ -219,7 +225,8 @@ def check(problem: PlanProblem, sim: ResimResult) -> list[dict]:
     for name, e in sim.limit_excess.items():
         if not e <= LIMIT_TOLERANCE:
             kind, _, who = name.partition(":")
-            unit = {"joint_angle": "rad", "joint_rate": "rad/s"}.get(kind, "N" if who.startswith("thrust") else "N m")
+            unit = {"joint_angle": "rad", "joint_rate": "rad/s", "ic2_impulse": "N m s"}.get(
+                kind, "N" if who.startswith("thrust") else "N m")
             out.append(dict(kind="limit", name=name, amount=e - LIMIT_TOLERANCE, unit=unit, tolerance=LIMIT_TOLERANCE,
                             residual=[e]))
     return out
@@ -242,4 +249,7 @@ def describe(miss: dict) -> str:
     if k == "pose":
         return (f"the re-simulated pose is {miss['residual'][0]:.3g} deg from the planned one "
                 f"(> {POSE_TOLERANCE_DEG:g} deg)")
+    if name == "ic2_impulse":
+        return (f"the IC2 torque impulse at the re-simulated contact exceeds its limit by "
+                f"{miss['residual'][0]:.3g} {unit} (its pulse would saturate the joint torques)")
     return f"limit {name} exceeded by {miss['residual'][0]:.3g} {unit} in the re-simulation"

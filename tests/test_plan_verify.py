@@ -30,6 +30,7 @@ from planner.problem import ImpactMode, problem_from_file, replace
 from planner.simulation import ForcePulse, verify_impact, verify_plan
 
 from conftest import PROBLEMS
+from pose_generators import generated_case
 
 PLAN = PROBLEMS / "table1_plan.yaml"
 TIP = PROBLEMS / "table1_tip.yaml"
@@ -215,20 +216,35 @@ def _biased_resim(delta: float):
     return fake
 
 
-#: bias (rad), exit code, re-solves, what stderr must say
+def _erratic_resim(delta: float):
+    """Like :func:`_biased_resim`, -delta first, the bias flipping its sign at every call: not a drift
+    that stays."""
+    calls, up, down = [], _biased_resim(delta), _biased_resim(-delta)
+
+    def fake(mb, problem, plan, **kw):
+        calls.append(1)
+        return (down if len(calls) % 2 else up)(mb, problem, plan, **kw)
+    return fake
+
+
+#: bias (rad), exit code, re-solves, what the report must say
 FAULTS = [
-    (-4e-5, 0, 1, None),
-    (-3e-4, 3, 0, r"hard guideline normal_links misses its tolerance 0.0001745 by 0.0003 - "
-                  r"\(re-simulated residual \[0.0004744\]\)"),
-    (6e-4, 3, 0, r"hard guideline normal_impact misses its tolerance 0.0001745 by 0.000251 - "),
+    # inside the band: the margin widened by twice the drift absorbs it
+    (-4e-5, 0, 1, r"re-solved 1 time\(s\) with tightened margins \(normal_\w+ 0.4\d+ of its band"),
+    # a drift that stays, wider than the band: the re-solve plans against it
+    (-3e-4, 0, 1, r"re-solved 1 time\(s\) with tightened margins \(planned against the re-simulation drift of "
+                  r"normal_links, normal_impact, normal_links 0.25 of its band, normal_impact 0.25 of its band"),
+    (6e-4, 0, 1, r"re-solved 1 time\(s\) with tightened margins \(planned against the re-simulation drift of "
+                 r"normal_links, normal_impact, normal_links 0.25 of its band, normal_impact 0.25 of its band"),
 ]
 
 
 @pytest.mark.parametrize("delta, rc_want, resolves, match", FAULTS)
 def test_resimulation_fault_tightens_or_exits_3(capsys, monkeypatch, tmp_path, delta, rc_want, resolves, match):
     """A re-simulated final state off by a bias: a small one is absorbed by one re-solve with the
-    guideline's margin widened by twice the drift; one larger than the tolerance band exits 3
-    naming the guideline and the amount (stderr, text report and JSON)."""
+    guideline's margin widened by twice the drift; one larger than the tolerance band by one
+    re-solve whose band is moved by the drift (the fault stays, so the re-simulation then lands
+    inside: what a systematic discretisation error does)."""
     monkeypatch.setattr(resim_module, "resimulate", _biased_resim(delta))
     out_dir = tmp_path / "out"
     rc = main(["plan", str(PLAN), "--no-verify", "--out", str(out_dir)])
@@ -245,7 +261,7 @@ def test_resimulation_fault_tightens_or_exits_3(capsys, monkeypatch, tmp_path, d
         name = first[0]["name"]
         assert r["margins"][name] > 2 * GUIDELINE_MARGIN and r["margins"][name] <= MAX_MARGIN
         assert all(g["met"] for g in r["guidelines"].values() if g["hard"] and g["kind"] != "design")
-        assert re.search(r"re-solved 1 time\(s\) with tightened margins \(normal_\w+ 0.4\d+ of its band", cap.out)
+        assert re.search(match, cap.out), cap.out
     else:
         assert not d["success"] and d["status"] == 1
         err = cap.err.strip().splitlines()
@@ -258,6 +274,31 @@ def test_resimulation_fault_tightens_or_exits_3(capsys, monkeypatch, tmp_path, d
         g = r["guidelines"][miss["name"]]
         assert miss["amount"] == pytest.approx(max(abs(x) for x in g["residual"]) - g["tolerance"], rel=1e-12)
         assert "NOT verified" in cap.out and "misses: hard guideline" in cap.out
+
+
+def test_erratic_resimulation_fault_exits_3(capsys, monkeypatch, tmp_path):
+    """A fault of 3e-4 rad that flips its sign at every re-simulation: planning against the drift
+    cannot follow it, nor can a finer mesh (the drift does not shrink): exit 3 naming the guideline
+    it misses, by how much, and why no re-solve is tried."""
+    monkeypatch.setattr(resim_module, "resimulate", _erratic_resim(3e-4))
+    out_dir = tmp_path / "out"
+    rc = main(["plan", str(PLAN), "--no-verify", "--out", str(out_dir)])
+    cap = capsys.readouterr()
+    assert rc == 3, cap.out + cap.err
+    d = json.loads((out_dir / "result.json").read_text())
+    r = d["resimulation"]
+    assert not d["success"] and d["status"] == 1 and not r["verified"] and r["resolves"] >= 2
+    assert any(rd["intervals"] > r["rounds"][0]["intervals"] for rd in r["rounds"])     # a refinement was tried
+    err = cap.err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("preimpact: infeasible: stage 2 (approach)")
+    assert "independent re-simulation fails" in err[0]
+    assert re.search(r"hard guideline normal_links misses its tolerance 0.0001745 by 0.000\d+", err[0]), err[0]
+    assert re.search(r"no re-solve: .*the drift did not shrink when the mesh was refined from \d+ to \d+ intervals",
+                     err[0]), err[0]
+    miss = r["misses"][0]
+    g = r["guidelines"][miss["name"]]
+    assert miss["amount"] == pytest.approx(max(abs(x) for x in g["residual"]) - g["tolerance"], rel=1e-12)
+    assert "NOT verified" in cap.out and "misses: hard guideline" in cap.out
 
 
 # ---------------------------------------------------------------------- a 4-link robot, real discretisation error
@@ -317,18 +358,154 @@ def test_four_links_tightened_resolve_meets_the_tolerance(tmp_path):
     assert resim_module.check(problem, again) == []
 
 
-def test_four_links_too_coarse_is_not_a_success(tmp_path):
+def test_four_links_too_coarse_is_planned_against_its_drift(tmp_path):
     """T = 4 s, 6 intervals: the drift is larger than the whole tolerance band (and a rate limit is
-    passed between the check points): no margin can absorb it, the result names both misses."""
+    passed between the check points): no margin can absorb it, so the re-solve plans the terminal
+    residuals against the drift the re-simulation measured (or refines the mesh); the independent
+    re-simulation of the answer meets every hard guideline."""
     problem, mb, pose = _four_links(tmp_path, 4.0, 6)
-    res = ApproachSolver(mb, problem, compile=False).solve_verified(problem, pose)
-    assert not res.success and res.status == 1
-    names = {m["name"] for m in res.verification["misses"]}
+    solver = ApproachSolver(mb, problem, compile=False)
+    first = solver.solve(problem, pose)
+    miss0 = resim_module.check(problem, resim_module.resimulate(mb, problem, first))
+    names = {m["name"] for m in miss0}
     assert "normal_links" in names and any(n.startswith("joint_rate:") for n in names)
-    assert res.verification["resolves"] == 0
-    assert "hard guideline normal_links misses its tolerance 0.0001745 by" in res.message
-    assert re.search(r"no re-solve: the drift of normal_links between plan and re-simulation \(0.00\d+ -\) needs a "
-                     r"margin of \d+\.\d+ of its tolerance band \(at most 0.9\): refine horizon.intervals", res.message)
+    assert approach_module._tightened_margins(problem, first, resim_module.resimulate(mb, problem, first),
+                                              miss0)[0] is None
+    res = solver.solve_verified(problem, pose)
+    assert res.success and res.status == 0, res.message
+    v = res.verification
+    assert v["verified"] and v["rounds"][0]["intervals"] == 6 and v["resolves"] >= 1
+    assert "normal_links" in v["offsets"] or v["intervals"] > 6
+    assert v["intervals"] % 6 == 0 and res.tau.shape[1] == v["intervals"]
+    again = resim_module.resimulate(mb, problem, res)
+    assert resim_module.check(problem, again) == []
+    tol = problem.guidelines["normal_links"].tolerance
+    assert np.max(np.abs(again.guidelines["normal_links"].residual)) <= tol
+    assert "planned against the re-simulation drift of" in res.message or "mesh refined to" in res.message
+
+
+def test_refined_guess_is_the_planned_trajectory_on_the_finer_mesh(tmp_path):
+    """The warm start of a refinement: the planned torques held on k sub-intervals; its nodes are
+    the re-simulated trajectory (solve_ivp), so the last node is the re-simulated final state, and
+    only the stage rows of the finer mesh carry a (small) collocation defect."""
+    problem, mb, pose = _four_links(tmp_path, 4.0, 6)
+    res = ApproachSolver(mb, problem, compile=False).solve(problem, pose)
+    sim = resim_module.resimulate(mb, problem, res)
+    fine, pb = ApproachSolver(mb, problem, compile=False)._refined(problem, 18)
+    x0 = approach_module.refined_guess(mb, pb, fine.form, res, 3)
+    xs = fine.form.x.unpack(x0)
+    np.testing.assert_allclose(xs["q"][:, -1], sim.qT, atol=1e-8)
+    np.testing.assert_allclose(xs["v"][:, -1], sim.vT, atol=1e-8)
+    np.testing.assert_array_equal(xs["tau"], np.repeat(res.tau, 3, axis=1))
+    g = fine.form.g.unpack(np.array(ca_eval(fine, pb, pose, x0)).ravel())
+    # the nodes are an exact trajectory; the stage rows carry the finer mesh's own collocation error
+    assert np.max(np.abs(g["continuity_q"])) < 1e-6 and np.max(np.abs(g["continuity_v"])) < 1e-6
+    assert np.max(np.abs(g["dynamics"])) < 1e-5 * np.max(approach_module.torque_limits(problem))
+
+
+def ca_eval(solver, problem, pose, x):
+    """The constraint rows of the solver's NLP at x (fresh casadi Function of its source)."""
+    import casadi as ca  # noqa: PLC0415
+
+    nlp = solver.build_info["source"]
+    q_pose, _ = approach_module._pose_of(pose, problem)
+    pv = approach_module._parameters(solver.form, problem, q_pose, problem.horizon.t_min)
+    return ca.Function("g", [nlp["x"], nlp["p"]], [nlp["g"]])(x, pv)
+
+
+# ---------------------------------------------------------------------- IC2 torque impulse at the approach's contact
+@pytest.fixture(scope="module")
+def ic2_free_contact():
+    """IC2, soft CoP guideline: the stage-1 pose has an IC2 torque impulse of ~1e-8 N m s, but the
+    approach (no IC2 torque limit) ends with its contact s moved off the CoP (IC2 impulse D ~ 1e-3)."""
+    case = generated_case(5, 3, base="cm", mode="ic2", cop_hard=False, limits="full")
+    pb = replace(case.problem, solver=dataclasses.replace(case.problem.solver, compile=False))
+    pose = solve_pose(pb, case.mb)
+    assert pose.success, pose.message
+    free = ApproachSolver(case.mb, pb, compile=False).solve(pb, pose)
+    assert free.success, free.message
+    D = float(np.max(np.abs(np.array(case.mb.ic2(free.q[:, -1], [free.s, 0.0], list(pb.impulse_vector))))))
+    return case, pb, pose, D
+
+
+def _ic2_limited(pb, impulse_limit):
+    return replace(pb, impact_mode=ImpactMode("ic2", torque_limit=impulse_limit * pb.impact.peak_factor
+                                              / pb.impact.duration))
+
+
+def test_approach_bounds_the_ic2_torque_impulse_at_contact(ic2_free_contact):
+    """With the IC2 torque limit set so that stage 1's bound is D / 2 (the pose meets it by far),
+    the approach's terminal IC2 torque impulse (fresh Multibody Function at its q, s) is held
+    (1 - m) x the bound, m the margin (GUIDELINE_MARGIN, or wider after a re-solve), and the
+    constraint is active; the re-simulated contact meets it too; the limit is a bound of the NLP
+    (same kernels: same cache key)."""
+    case, pb, pose, D = ic2_free_contact
+    assert D > 1e3 * np.max(np.abs(pose.dtau))               # the approach moved s off the pose's
+    p2 = _ic2_limited(pb, 0.5 * D)
+    lim = p2.ic2_impulse_limit
+    assert approach_module._model_hash(p2, approach_module.structure_of(p2)) == \
+        approach_module._model_hash(pb, approach_module.structure_of(pb))
+    res = ApproachSolver(case.mb, p2, compile=False).solve_verified(p2, pose)
+    assert res.success, res.message
+    m = res.margins.get("ic2_impulse", GUIDELINE_MARGIN)      # widened when the re-simulation drifted past it
+    assert GUIDELINE_MARGIN <= m <= MAX_MARGIN
+    dtau = np.abs(np.array(case.mb.ic2(res.q[:, -1], [res.s, 0.0], list(p2.impulse_vector))).ravel())
+    assert np.max(dtau) <= lim * (1 - m) * (1 + 1e-7)
+    assert np.max(dtau) >= lim * (1 - m) * (1 - 1e-5)      # active: the bound moved s
+    sim = resim_module.resimulate(case.mb, p2, res)
+    assert sim.limit_excess["ic2_impulse"] <= resim_module.LIMIT_TOLERANCE
+    assert resim_module.check(p2, sim) == []
+
+
+def test_ic2_limit_no_pose_can_meet_is_named(ic2_free_contact):
+    """The contact held 5 cm beyond the CoP (IC2 then needs about 0.05 |P| N m s, eq. 53) and a bound
+    of 1e-3 N m s: stage 2 alone (warm-started from the pose) reports the IC2 torque impulse limit,
+    with its excess, from the least-violation solve."""
+    case, pb, pose, D = ic2_free_contact
+    s_off = float(pose.s) + 0.05
+    p2 = replace(_ic2_limited(pb, 1e-3), contact=dataclasses.replace(pb.contact, s_min=s_off, s_max=s_off))
+    res = ApproachSolver(case.mb, p2, compile=False).solve(p2, pose)
+    assert res.status == 1 and not res.success
+    viol = {v["constraint"]: v for v in res.violations}
+    assert "ic2_limit" in viol, res.message
+    assert viol["ic2_limit"]["amount"] > 0.01 and viol["ic2_limit"]["unit"] == "N m s"
+    assert "IC2 torque impulse at contact exceeds its limit" in res.message
+
+
+def test_resim_check_names_an_ic2_impulse_over_the_limit(ic2_free_contact):
+    """The unlimited approach checked against a bound of D / 2: the re-simulation's check names
+    ic2_impulse with the excess D - D / 2 (within the re-simulation drift)."""
+    case, pb, pose, D = ic2_free_contact
+    free = ApproachSolver(case.mb, pb, compile=False).solve(pb, pose)
+    p2 = _ic2_limited(pb, 0.5 * D)
+    miss = [m for m in resim_module.check(p2, resim_module.resimulate(case.mb, p2, free)) if m["name"] == "ic2_impulse"]
+    assert len(miss) == 1 and miss[0]["residual"][0] == pytest.approx(0.5 * D, rel=0.05)
+    assert "IC2 torque impulse at the re-simulated contact exceeds its limit" in resim_module.describe(miss[0])
+
+
+def test_plan_whose_check_saturates_is_not_a_success(ic2_free_contact, monkeypatch):
+    """The full plan with the bound at D / 2 succeeds and its simulation check does not saturate;
+    the same plan whose check saturates (a stand-in verify_plan reporting the 1.57 peak of the
+    mean bound) is infeasible, with the ratio and the saturated share in the message."""
+    case, pb, pose, D = ic2_free_contact
+    p2 = _ic2_limited(pb, 0.5 * D)
+    ok = plan(p2)
+    assert ok.status == 0 and ok.success, ok.message
+    it = ok.verification["ic2_torque"]
+    assert it["ratio"] <= 1.0 and it["saturated_fraction"] == 0.0
+    import planner.simulation as sim_module  # noqa: PLC0415
+    real = sim_module.verify_plan
+
+    def saturating(*a, **kw):
+        out = real(*a, **kw)
+        out["ic2_torque"] = dict(out["ic2_torque"], ratio=math.pi / 2, saturated_fraction=0.35)
+        return out
+
+    monkeypatch.setattr(sim_module, "verify_plan", saturating)
+    bad = plan(p2)
+    assert bad.status == 1 and not bad.success
+    assert "the simulation check contradicts it: its IC2 pulse peaks at 1.5708 x the joint torque limit and " \
+           "saturates on 35 % of the pulse samples" in bad.message
 
 
 def test_plan_approach_without_verification_is_resimulated(monkeypatch):

@@ -21,6 +21,7 @@ from hypothesis import strategies as st
 
 from planner import guidelines as G
 from planner import pose as P
+from planner import resim as resim_module
 from planner.cli import main
 from planner.plan_cmd import plan
 from planner.pose_starts import search_starts, wrap_into
@@ -251,21 +252,22 @@ def test_zigzag_full_plan_cli(capsys, tmp_path):
 # ---------------------------------------------------------------------- full plans
 @pytest.mark.parametrize("seed, n, limits", [
     (11, 2, "random"), (12, 3, "random"), (13, 4, "random"),
-    pytest.param(22, 4, "full", marks=pytest.mark.xfail(strict=True, reason=(
-        "stage 2 / its re-simulation, not the search: stage 1 solves it, the approach's "
-        "re-simulated final pose misses the 0.01 deg angle bands by up to 2e-4 (cos)"))),
+    (22, 4, "full"),          # was a strict xfail: the re-simulated pose missed the 0.01 deg bands
+    (500, 5, "full"), (605, 6, "full"),
 ])
 def test_full_plan_on_generated_problems(seed, n, limits):
-    """`plan` with stage 2 and the simulation check: status 0, the approach's final pose meets
-    every hard guideline (fresh Functions), and the re-simulated impact keeps Omega~ within
-    its bound for both joint controllers."""
+    """`plan` with stage 2 and the simulation check: status 0; the approach's re-simulated final
+    state (planner.resim: solve_ivp under the planned torques) meets every hard guideline, on
+    fresh Functions, and every limit; the re-simulated impact keeps Omega~ within its bound for
+    both joint controllers."""
     case = generated_case(seed, n, base="cm", limits=limits)
     pb = interpreted(case.problem)
     res = plan(pb)
     assert res.status == 0 and res.success, res.message
     ap = res.approach
-    qT = np.asarray(ap["q"])[:, -1]
-    rep = G.evaluate(pb, qT, ap["s"], case.mb)
+    sim = resim_module.resimulate(case.mb, pb, ap)              # independent of the loop's own call
+    assert resim_module.check(pb, sim) == []
+    rep = G.evaluate(pb, sim.qT, ap["s"], case.mb)
     rep.pop("_terms")
     assert all(g.met for g in rep.values() if g.hard), {k: g.residual for k, g in rep.items() if not g.met}
     bound = np.asarray(pb.guidelines["omega_bound"].bound)
