@@ -1009,17 +1009,22 @@ class ApproachSolver:
                        resimulate=None) -> ApproachResult:
         """:meth:`solve`, then the independent re-simulation (planner/resim.py) of the answer.
 
-        While the re-simulated final state misses a hard guideline (or the re-simulated rate of a
-        joint overshoots its limit), that guideline's (joint's) margin is widened by the drift the
-        re-simulation showed (:func:`_tightened_margins`) and the OCP is re-solved from the
-        previous answer, at most ``max_resolves`` times. A plan whose
-        re-simulation still misses something comes back with status 1 (success False) and a
-        message naming what it misses and by how much.
+        While the re-simulated final state misses something, the OCP is re-solved, at most
+        ``max_resolves`` times, in the first way that applies: (1) a missed hard guideline's
+        margin widened by the drift the re-simulation showed, a joint rate's, angle's or the IC2
+        torque impulse's margin by its excess (:func:`_tightened_margins`), from the previous
+        answer; (2) a drift wider than the band planned against: the guideline's band shifted by
+        the drift, the margin from its change between solves (:func:`_drift_compensation`);
+        (3) the mesh refined to k N intervals (:func:`_refinement`, :func:`refined_guess`), unless
+        the drift did not shrink at the last refinement. A plan whose re-simulation still misses
+        something comes back with status 1 (success False) and a message naming what it misses
+        and by how much.
 
         ``resimulate`` replaces :func:`planner.resim.resimulate` (same signature; tests inject
         faults with it). The result gets ``resim`` (the last ResimResult) and ``verification``:
-        ``verified``, ``misses`` (planner.resim.check's entries), ``resolves``, ``margins`` and
-        ``rounds`` (margins, misses, Ipopt status and iterations of every solve).
+        ``verified``, ``misses`` (planner.resim.check's entries), ``resolves``, ``margins``,
+        ``offsets`` (guideline -> drift planned against), ``intervals`` (of the final mesh) and
+        ``rounds`` (margins, misses, Ipopt status, iterations and intervals of every solve).
         """
         from . import resim as _resim  # noqa: PLC0415 - resim imports this module's limits
 
@@ -1381,7 +1386,9 @@ def plan_approach(mb: Multibody, problem: PlanProblem, pose, *, verify: bool = T
     disk, so repeated calls only solve. ``kw`` goes to :class:`ApproachSolver`.
     """
     key = (id(mb), structure_of(problem, d=kw.get("d", 3)), tuple(sorted(kw.items())),
-           repr((problem.robot.base, problem.robot.links)), problem.solver)
+           repr((problem.robot.base, problem.robot.links)), problem.solver,
+           # the terminal kernel depends on the joint modes (impact model) and on IC2 (its torque-impulse row)
+           problem.impact_mode.joint_modes(problem.robot.n), problem.impact_mode.is_ic2)
     if key not in _SOLVERS:
         _SOLVERS[key] = ApproachSolver(mb, problem, **kw)
     solver = _SOLVERS[key]
