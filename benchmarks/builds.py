@@ -188,9 +188,9 @@ def _child(n: int, path: Path, repeat: int, flags_study: bool) -> dict:
     sources = Path(tempfile.mkdtemp(prefix="kernels_"))
     original = codegen.build_library
 
-    def keep(src, lib, flags="-O2"):  # keep the generated files for the flags study
+    def keep(src, lib, *args, **kw):  # keep the generated files for the flags study
         shutil.copy(src, sources / src.name)
-        original(src, lib, flags=flags)
+        return original(src, lib, *args, **kw)  # the path to load (the cache may have moved it)
 
     codegen.build_library = keep
     problem = problem_from_file(path)
