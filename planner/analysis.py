@@ -325,21 +325,12 @@ def _point(node: Node, robot: Robot, k: int) -> tuple[tuple[float, float], str]:
     return (x, y), label
 
 
-def _joints(node: Node, robot: Robot, k: int) -> tuple[str | tuple[str, ...], tuple[float, ...]]:
-    n = robot.n
-    if isinstance(node.value, str):
-        mode = node.string(JOINT_CHOICES)
-        if mode == "ic2":
-            if k != n:
-                raise node.error(f"free or locked for an impact on link {k} (IC2 compensates impacts on the "
-                                 f"last link, {n})")
-            if robot.base.actuation == "free":
-                raise node.error("free or locked for this robot (IC2 puts the same torque impulse on the base "
-                                 "through a reaction wheel or thrusters; the base's actuation is free)")
-            return "ic2", (0.0,) * n
-        return (mode,) * n, (0.0,) * n
+def joint_mode_list(node: Node, n: int, choices: tuple[str, ...]) -> tuple[tuple[str, ...], tuple[float, ...]]:
+    """Modes and torque impulses (N m s) of a per-joint ``joints:`` list: ``free``, ``locked``, or a
+    number (that joint ``actuated`` with that torque impulse); ``choices`` are the whole-robot words
+    the message offers instead of a list."""
     if not isinstance(node.value, list):
-        raise node.error(f"one of {', '.join(JOINT_CHOICES)}, or a list of {n} entries (free, locked, or a "
+        raise node.error(f"one of {', '.join(choices)}, or a list of {n} entries (free, locked, or a "
                          "torque impulse in N m s)")
     entries = list(node.items())
     if len(entries) != n:
@@ -353,6 +344,22 @@ def _joints(node: Node, robot: Robot, k: int) -> tuple[str | tuple[str, ...], tu
             dtau.append(e.number("torque_impulse", unit="N m s (or free, locked)"))
             modes.append("actuated")
     return tuple(modes), tuple(dtau)
+
+
+def _joints(node: Node, robot: Robot, k: int) -> tuple[str | tuple[str, ...], tuple[float, ...]]:
+    n = robot.n
+    if isinstance(node.value, str):
+        mode = node.string(JOINT_CHOICES)
+        if mode == "ic2":
+            if k != n:
+                raise node.error(f"free or locked for an impact on link {k} (IC2 compensates impacts on the "
+                                 f"last link, {n})")
+            if robot.base.actuation == "free":
+                raise node.error("free or locked for this robot (IC2 puts the same torque impulse on the base "
+                                 "through a reaction wheel or thrusters; the base's actuation is free)")
+            return "ic2", (0.0,) * n
+        return (mode,) * n, (0.0,) * n
+    return joint_mode_list(node, n, JOINT_CHOICES)
 
 
 def _base_impulse(node: Node | None, robot: Robot, joints) -> tuple[float, ...]:

@@ -52,7 +52,7 @@ from dynamics.schema import RANGES, Node
 from dynamics.spatial import SpatialRobot, parametric
 from dynamics.spatial.cop import eq35_printed_l_n, link_cop
 
-from .analysis import CLI, OPTIONS, _cli_floats, _number_or_text
+from .analysis import CLI, OPTIONS, _cli_floats, _number_or_text, joint_mode_list
 from .config import ProblemFile
 
 JOINT_CHOICES = ("free", "locked", "ic2", "ls")
@@ -316,21 +316,7 @@ def _joints(node: Node, robot: SpatialRobot, k: int):
                                  f"{robot.links[-1].name} has its CM on its joint axis")
             return mode, (0.0,) * n
         return (mode,) * n, (0.0,) * n
-    if not isinstance(node.value, list):
-        raise node.error(f"one of {', '.join(JOINT_CHOICES)}, or a list of {n} entries (free, locked, or a "
-                         "torque impulse in N m s)")
-    entries = list(node.items())
-    if len(entries) != n:
-        raise node.error(f"a list of {n} joint modes (free, locked, or a torque impulse in N m s)")
-    modes, dtau = [], []
-    for e in entries:
-        if isinstance(e.value, str):
-            modes.append(e.string(("free", "locked")))
-            dtau.append(0.0)
-        else:
-            dtau.append(e.number("torque_impulse", unit="N m s (or free, locked)"))
-            modes.append("actuated")
-    return tuple(modes), tuple(dtau)
+    return joint_mode_list(node, n, JOINT_CHOICES)
 
 
 def _base_impulse(node: Node | None, robot: SpatialRobot, joints) -> tuple[float, ...]:

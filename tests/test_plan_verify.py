@@ -108,7 +108,7 @@ def test_check_at_the_stage1_bound_does_not_saturate(tip_ic2, shape):
     it = ver["ic2_torque"]
     assert it["saturated_fraction"] == 0.0
     assert ver["controllers"]["ic2"]["saturated_fraction"] == 0.0
-    assert 1 - 1e-6 <= it["ratio"] <= 1.0                      # reaches the limit, does not pass it
+    assert it["ratio"] >= 1.0 - 1e-6 and it["ratio"] <= 1.0     # reaches the limit, does not pass it
     np.testing.assert_allclose(it["peak"], it["predicted_peak"], rtol=1e-6)
     assert it["limit"] == [pytest.approx(p.impact_mode.torque_limit, rel=1e-15)] * 3
 
