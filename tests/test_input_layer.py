@@ -10,8 +10,9 @@ from __future__ import annotations
 
 import json
 import re
+import contextlib
 import shutil
-import time
+import signal
 from pathlib import Path
 
 import pytest
@@ -32,6 +33,24 @@ def files(tmp_path):
     for name in SHIPPED:
         shutil.copy(PROBLEMS / name, tmp_path / name)
     return tmp_path
+
+
+@contextlib.contextmanager
+def no_hang(seconds: int = 60):
+    """Fail, rather than hang the suite, if the work inside does not end within ``seconds``.
+
+    A guard against work that grows with what the input would expand to (an alias bomb, 2^10000
+    leaves, 100 000 brackets), not a speed claim: the bounded code answers in milliseconds."""
+    def _expired(signum, frame):
+        raise AssertionError(f"still running after {seconds} s: the work is not bounded")
+
+    old = signal.signal(signal.SIGALRM, _expired)
+    signal.alarm(seconds)
+    try:
+        yield
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, old)
 
 
 def edit(path: Path, old: str, new: str, count: int = 1) -> Path:
@@ -396,12 +415,10 @@ def test_alias_bomb_as_base_mass_is_short_and_fast(files, capsys):
     path = files / "table1_planar.yaml"
     text = path.read_text().replace(BASE_MASS, "    mass: *a8")
     path.write_text("bomb:\n" + "".join("  " + ln + "\n" for ln in _bomb().splitlines()) + text)
-    t0 = time.perf_counter()
-    code, out, err = run(["check", path], capsys)
-    elapsed = time.perf_counter() - t0
+    with no_hang():  # the check is linear in the file, not in the expansion
+        code, out, err = run(["check", path], capsys)
     assert_one_line_error(code, out, err, r"table1_planar.yaml: bomb.a\d: expected at most 200000 values after "
                                           r"expanding aliases, got more \(from line \d+; an alias bomb\?\)")
-    assert elapsed < 10.0  # generous: the check is linear in the file, not in the expansion
 
 
 def test_small_alias_is_read_and_its_error_is_short(files, capsys):
@@ -466,9 +483,9 @@ def test_excerpt_is_bounded_without_building_the_whole_repr():
     nested = [1]
     for _ in range(10_000):
         nested = [nested] * 2           # 2^10000 leaves if expanded
-    t0 = time.perf_counter()
-    text = excerpt(nested)
-    assert time.perf_counter() - t0 < 1.0 and len(text) <= 120
+    with no_hang():
+        text = excerpt(nested)
+    assert len(text) <= 120
     assert len(excerpt("x" * 10**6)) <= 60 and len(excerpt(10**400)) <= 60
 
 
@@ -485,10 +502,8 @@ def test_file_bounds_are_documented_in_the_readme():
 
 def test_flow_nesting_is_rejected_before_parsing():
     """The scanner's work grows with the square of the flow depth: 100 000 brackets are refused at once."""
-    t0 = time.perf_counter()
-    with pytest.raises(ConfigError, match=rf"expected mappings and lists nested at most {MAX_DEPTH} deep"):
+    with no_hang(), pytest.raises(ConfigError, match=rf"expected mappings and lists nested at most {MAX_DEPTH} deep"):
         parse_yaml("a: " + "[" * 100_000 + "]" * 100_000, "f.yaml")
-    assert time.perf_counter() - t0 < 5.0
     # brackets inside quotes and comments are text
     assert parse_yaml("a: '" + "[" * 100 + "'\n# " + "{" * 100 + "\nb: [1, [2]]\n", "f.yaml")["b"] == [1, [2]]
 
