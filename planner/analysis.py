@@ -147,6 +147,33 @@ OPTIONS = {"q_deg": "--q-deg", "link": "--link", "at": "--at", "angle_deg": "--a
            "direction": "--direction", "impulse": "--impulse", "joints": "--joints", "omega_bound": "--omega-bound"}
 
 
+def impulse_magnitude(sec: Node, imp_cli: Node | None) -> tuple[float, float]:
+    """(impulse magnitude N s, duration s or NaN) of an ``impact:`` section: ``impulse``, or ``force``
+    with ``duration``; ``imp_cli`` (a command-line ``--impulse``) overrides both file keys, which are
+    consumed even then."""
+    imp_file, force_file = sec.optional("impulse"), sec.optional("force")     # consumed even when overridden
+    imp_node = imp_cli if imp_cli is not None else imp_file
+    force_node = None if imp_cli is not None else force_file
+    dur_node = sec.optional("duration")
+    duration = dur_node.number("duration") if dur_node is not None else math.nan
+    if imp_node is not None and force_node is not None:
+        raise force_node.error("either impulse or force (with duration), not both")
+    if imp_node is not None:
+        magnitude = imp_node.number("impulse", positive=True)
+    elif force_node is not None:
+        f = force_node.number("force", positive=True)
+        if dur_node is None:
+            raise ConfigError(sec.source, sec._child_key("duration"), "duration (s) together with force",  # noqa: SLF001
+                              raw="expected duration (s) together with force, got nothing (missing required key: "
+                                  "the impulse is force x duration)")
+        magnitude = f * duration
+    else:
+        raise ConfigError(sec.source, sec._child_key("impulse"),  # noqa: SLF001
+                          "impulse (N s) or force (N) with duration (s)",
+                          raw="expected impulse (N s) or force (N) with duration (s), got nothing (missing required key)")
+    return magnitude, duration
+
+
 def impact_input(pf: ProblemFile, overrides: dict | None = None) -> ImpactInput:
     """Validate the problem file's ``impact:`` section with command-line overrides applied.
 
@@ -251,26 +278,7 @@ def impact_input(pf: ProblemFile, overrides: dict | None = None) -> ImpactInput:
 
     # impulse
     imp_cli = _cli_node(overrides, "impulse", OPTIONS["impulse"])
-    imp_file, force_file = sec.optional("impulse"), sec.optional("force")     # consumed even when overridden
-    imp_node = imp_cli if imp_cli is not None else imp_file
-    force_node = None if imp_cli is not None else force_file
-    dur_node = sec.optional("duration")
-    duration = dur_node.number("duration") if dur_node is not None else math.nan
-    if imp_node is not None and force_node is not None:
-        raise force_node.error("either impulse or force (with duration), not both")
-    if imp_node is not None:
-        magnitude = imp_node.number("impulse", positive=True)
-    elif force_node is not None:
-        f = force_node.number("force", positive=True)
-        if dur_node is None:
-            raise ConfigError(sec.source, sec._child_key("duration"), "duration (s) together with force",  # noqa: SLF001
-                              raw="expected duration (s) together with force, got nothing (missing required key: "
-                                  "the impulse is force x duration)")
-        magnitude = f * duration
-    else:
-        raise ConfigError(sec.source, sec._child_key("impulse"),  # noqa: SLF001
-                          "impulse (N s) or force (N) with duration (s)",
-                          raw="expected impulse (N s) or force (N) with duration (s), got nothing (missing required key)")
+    magnitude, duration = impulse_magnitude(sec, imp_cli)
     P = (magnitude * u[0], magnitude * u[1])
 
     # joint modes and actuator impulses

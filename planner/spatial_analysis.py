@@ -52,7 +52,7 @@ from dynamics.schema import RANGES, Node
 from dynamics.spatial import SpatialRobot, parametric
 from dynamics.spatial.cop import eq35_printed_l_n, link_cop
 
-from .analysis import CLI, OPTIONS, _cli_floats, _number_or_text, joint_mode_list
+from .analysis import CLI, OPTIONS, _cli_floats, _number_or_text, impulse_magnitude, joint_mode_list
 from .config import ProblemFile
 
 JOINT_CHOICES = ("free", "locked", "ic2", "ls")
@@ -250,26 +250,7 @@ def spatial_impact_input(pf: ProblemFile, overrides: dict | None = None) -> Spat
 
     # impulse
     imp_cli = cli["impulse"]
-    imp_file, force_file = sec.optional("impulse"), sec.optional("force")
-    imp_node = imp_cli if imp_cli is not None else imp_file
-    force_node = None if imp_cli is not None else force_file
-    dur_node = sec.optional("duration")
-    duration = dur_node.number("duration") if dur_node is not None else math.nan
-    if imp_node is not None and force_node is not None:
-        raise force_node.error("either impulse or force (with duration), not both")
-    if imp_node is not None:
-        magnitude = imp_node.number("impulse", positive=True)
-    elif force_node is not None:
-        f = force_node.number("force", positive=True)
-        if dur_node is None:
-            raise ConfigError(sec.source, sec._child_key("duration"), "duration (s) together with force",  # noqa: SLF001
-                              raw="expected duration (s) together with force, got nothing (missing required key: "
-                                  "the impulse is force x duration)")
-        magnitude = f * duration
-    else:
-        raise ConfigError(sec.source, sec._child_key("impulse"),  # noqa: SLF001
-                          "impulse (N s) or force (N) with duration (s)",
-                          raw="expected impulse (N s) or force (N) with duration (s), got nothing (missing required key)")
+    magnitude, duration = impulse_magnitude(sec, imp_cli)
 
     # joints, actuator impulses
     jn = pick("joints", "free")
