@@ -51,6 +51,7 @@ import numpy as np  # noqa: E402
 
 from dynamics import Multibody  # noqa: E402
 from dynamics.codegen import empty_cache_dir  # noqa: E402
+from dynamics.store import STORE  # noqa: E402
 from planner.approach import ApproachSolver  # noqa: E402
 from planner.problem import Horizon, problem_from_file, replace  # noqa: E402
 
@@ -119,7 +120,7 @@ def main(argv=None) -> int:
     stage1_naive = None
     if solve_pose is not None:
         def stage1_build(**kw):  # planner.pose also keeps built NLPs in memory: time the disk path
-            getattr(pose_mod, "_MEMORY", {}).clear()
+            STORE.clear("pose_nlp")
             return build_nlp(problem, mb, **kw)
 
         cold1, cached1 = _cold_and_cached(lambda: stage1_build(compile=True))

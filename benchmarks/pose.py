@@ -42,6 +42,7 @@ if not __package__:  # run as a file: benchmarks/ on sys.path would shadow the p
 
 from dynamics import Multibody  # noqa: E402
 from dynamics.codegen import empty_cache_dir  # noqa: E402
+from dynamics.store import STORE  # noqa: E402
 from planner import pose as P  # noqa: E402
 from planner.problem import problem_from_file  # noqa: E402
 
@@ -55,20 +56,18 @@ VARIANTS = {
 
 def _builds(problem, mb, kw):
     """Cold build into an empty cache directory, then a rebuild that loads from disk (s)."""
-    saved = dict(P._MEMORY)
     with empty_cache_dir():
         try:
-            P._MEMORY.clear()
+            STORE.clear("pose_nlp")
             t0 = time.perf_counter()
             P.build_nlp(problem, mb, **kw)
             cold = time.perf_counter() - t0
-            P._MEMORY.clear()
+            STORE.clear("pose_nlp")
             t0 = time.perf_counter()
             P.build_nlp(problem, mb, **kw)
             disk = time.perf_counter() - t0
         finally:
-            P._MEMORY.clear()
-            P._MEMORY.update(saved)
+            STORE.clear("pose_nlp")  # nothing built against the temporary cache is reused
     return cold, disk
 
 

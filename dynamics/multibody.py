@@ -281,14 +281,10 @@ class Multibody:
         return modes
 
 
-_PARAMETRIC: dict = {}
-
-
 def parametric(robot: Robot) -> Multibody:
     """The parametric :class:`Multibody` of ``robot``'s structure, shared by every robot with the
     same :meth:`Robot.structure_key` (its Functions take the numbers as the ``theta`` input; the
     ``robot`` it holds only fixes the structure)."""
-    key = robot.structure_key()
-    if key not in _PARAMETRIC:
-        _PARAMETRIC[key] = Multibody(robot, parametric=True)
-    return _PARAMETRIC[key]
+    from .store import STORE  # noqa: PLC0415
+
+    return STORE.get("multibody", robot.structure_key(), lambda: Multibody(robot, parametric=True))

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .errors import ConfigError, excerpt
+from .naming import Actuator, Named
 from .schema import RANGES, Node, load_yaml
 
 BASE_ACTUATION = ("free", "reaction_wheel", "thrusters")
@@ -120,7 +121,7 @@ class Link:
 
 
 @dataclass(frozen=True)
-class Robot:
+class Robot(Named):
     """A free-floating robot: a base and a serial chain of links."""
 
     name: str
@@ -152,17 +153,25 @@ class Robot:
     def total_mass(self) -> float:
         return self.base.mass + sum(l.mass for l in self.links)
 
-    @property
-    def actuated(self) -> tuple[int, ...]:
-        """Indices of the actuated generalized coordinates, in q order."""
-        joints = tuple(range(3, 3 + self.n))
-        return {"free": (), "reaction_wheel": (2,), "thrusters": (0, 1, 2)}[self.base.actuation] + joints
+    # ------------------------------------------------------------ names (dynamics.naming)
+    def _joint_name(self, i: int) -> str:
+        return f"joint{i + 1}"
 
-    @property
-    def actuator_names(self) -> tuple[str, ...]:
-        """Labels of the entries of tau, in ``actuated`` order: thrust_x, thrust_y, wheel, joint1.. ."""
-        base = {0: "thrust_x", 1: "thrust_y", 2: "wheel"}
-        return tuple(base[d] if d < 3 else f"joint{d - 2}" for d in self.actuated)
+    def _base_q(self) -> tuple[tuple[str, str], ...]:
+        return (("base_x", "m"), ("base_y", "m"), ("base_theta", "rad"))
+
+    def _base_v(self) -> tuple[tuple[str, str], ...]:
+        return (("base_x", "m_s"), ("base_y", "m_s"), ("base_theta", "rad_s"))
+
+    def _base_actuators(self) -> tuple[Actuator, ...]:
+        b = self.base
+        if b.actuation == "reaction_wheel":
+            return (Actuator("wheel", 2, "Nm", float(b.wheel_torque_limit)),)
+        if b.actuation == "thrusters":
+            return (Actuator("thrust_x", 0, "N", float(b.thrust_limit)),
+                    Actuator("thrust_y", 1, "N", float(b.thrust_limit)),
+                    Actuator("thrust_torque", 2, "Nm", float(b.wheel_torque_limit)))
+        return ()
 
     # ------------------------------------------------------------ parameter vector
     def parameter_names(self) -> tuple[str, ...]:

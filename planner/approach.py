@@ -59,6 +59,7 @@ import numpy as np
 from scipy.optimize import OptimizeResult
 
 from dynamics.errors import PreimpactError
+from dynamics.store import STORE
 from dynamics.multibody import Multibody, parametric
 
 from . import guidelines as _gl
@@ -1374,9 +1375,6 @@ def refined_guess(mb: Multibody, problem: PlanProblem, form: Formulation, res, k
     return form.x.pack(vals)
 
 
-_SOLVERS: dict = {}
-
-
 def plan_approach(mb: Multibody, problem: PlanProblem, pose, *, verify: bool = True, **kw) -> ApproachResult:
     """Stage 2: plan the approach of ``problem`` warm-started from the stage-1 ``pose``.
 
@@ -1385,11 +1383,9 @@ def plan_approach(mb: Multibody, problem: PlanProblem, pose, *, verify: bool = T
     Keeps one :class:`ApproachSolver` per (robot, structure) in memory, and the compiled NLP on
     disk, so repeated calls only solve. ``kw`` goes to :class:`ApproachSolver`.
     """
-    key = (id(mb), structure_of(problem, d=kw.get("d", 3)), tuple(sorted(kw.items())),
+    key = (mb.robot, structure_of(problem, d=kw.get("d", 3)), tuple(sorted(kw.items())),
            repr((problem.robot.base, problem.robot.links)), problem.solver,
            # the terminal kernel depends on the joint modes (impact model) and on IC2 (its torque-impulse row)
            problem.impact_mode.joint_modes(problem.robot.n), problem.impact_mode.is_ic2)
-    if key not in _SOLVERS:
-        _SOLVERS[key] = ApproachSolver(mb, problem, **kw)
-    solver = _SOLVERS[key]
+    solver = STORE.get("approach_solver", key, lambda: ApproachSolver(mb, problem, **kw))
     return solver.solve_verified(problem, pose) if verify else solver.solve(problem, pose)

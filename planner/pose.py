@@ -60,6 +60,7 @@ import casadi as ca
 import numpy as np
 
 from dynamics.errors import PreimpactError
+from dynamics.store import STORE
 from dynamics.kinematics import body_origins, body_point
 from dynamics.multibody import Multibody, parametric
 
@@ -168,9 +169,6 @@ class PoseNLP:
     build_info: dict | None = None
 
 
-_MEMORY: dict = {}
-
-
 def _structure_key(problem: PlanProblem) -> tuple:
     """What the pose NLP's graph depends on: the robot's structure and the joint modes, never its numbers
     (those are the ``robot`` parameter block)."""
@@ -235,8 +233,8 @@ def build_nlp(problem: PlanProblem, mb: Multibody | None = None, *, compile: boo
     # Ipopt options are part of the in-memory key; the compiled code (on disk) does not depend on them.
     n_starts = _n_starts(problem) if formulation == "exact" and stacked else 0
     key = _structure_key(problem) + (compile, formulation, problem.solver.max_iter, problem.solver.tol, n_starts)
-    if key in _MEMORY:
-        nlp = _MEMORY[key]
+    if STORE.has("pose_nlp", key):
+        nlp = STORE.get("pose_nlp", key, None)
         return PoseNLP(nlp.solver, nlp.x, nlp.p, nlp.g, 0.0, nlp.compiled, True, nlp.batch, nlp.batch_size,
                        nlp.objective, nlp.build_info)
     t0 = time.perf_counter()
@@ -324,8 +322,7 @@ def build_nlp(problem: PlanProblem, mb: Multibody | None = None, *, compile: boo
             objective = ca.Function("pose_objective", [nlp["x"], nlp["p"]], [f], ["x", "p"], ["f"]).map(
                 n_starts, [False, True], [False], {})
     built = PoseNLP(solver, x, p, g, time.perf_counter() - t0, compiled, hit, batch, n_starts, objective, info)
-    _MEMORY[key] = built
-    return built
+    return STORE.get("pose_nlp", key, lambda: built)
 
 
 #: Copies in the stacked NLP. The starts are solved in chunks of this many (the last chunk
@@ -502,14 +499,8 @@ def contact_time(problem: PlanProblem) -> float:
     return h.t_min if h.fixed else 0.5 * (h.t_min + h.t_max)
 
 
-_MB: dict = {}
-
-
 def _mb_for(problem: PlanProblem) -> Multibody:
-    key = (repr(problem.robot.links), repr(problem.robot.base))
-    if key not in _MB:
-        _MB[key] = Multibody(problem.robot)
-    return _MB[key]
+    return STORE.get("multibody_numeric", problem.robot, lambda: Multibody(problem.robot))
 
 
 def search(problem: PlanProblem, mb: Multibody | None = None) -> Search:

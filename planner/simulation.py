@@ -34,6 +34,7 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import OptimizeResult
 
 from dynamics.errors import ConfigError, SolverError
+from dynamics.store import STORE
 from dynamics.impulse import contact_wrench
 from dynamics.kinematics import body_angles, rot
 from dynamics.multibody import Multibody
@@ -315,14 +316,9 @@ class _Struct:
 
 
 # ---------------------------------------------------------------------- closed loop
-_MB: dict = {}
-
-
 def multibody(robot: Robot) -> Multibody:
     """One Multibody per robot (the Functions are built once)."""
-    if robot not in _MB:
-        _MB[robot] = Multibody(robot)
-    return _MB[robot]
+    return STORE.get("multibody_numeric", robot, lambda: Multibody(robot))
 
 
 class ClosedLoop:
@@ -471,15 +467,10 @@ class ClosedLoop:
         return self._integrators[key]
 
 
-_LOOPS: dict = {}
-
-
 def closed_loop(robot: Robot, controller: Controller, sc: Scenario) -> ClosedLoop:
     key = (robot, controller.structure, sc.is_pulse, sc.link, sc.friction, sc.saturate)
-    if key not in _LOOPS:
-        _LOOPS[key] = ClosedLoop(robot, controller, pulse=sc.is_pulse, link=sc.link, friction=sc.friction,
-                                 saturate=sc.saturate)
-    return _LOOPS[key]
+    return STORE.get("closed_loop", key, lambda: ClosedLoop(robot, controller, pulse=sc.is_pulse, link=sc.link,
+                                                           friction=sc.friction, saturate=sc.saturate))
 
 
 # ---------------------------------------------------------------------- result

@@ -49,3 +49,14 @@ def table1():
 def table1_mb(table1):
     """Multibody Functions of the Table 1 robot, built once per session."""
     return Multibody(table1)
+
+
+@pytest.fixture
+def fresh_store():
+    """An empty in-memory model store for one test (and emptied again after it, so nothing built
+    against that test's temporary cache directory is reused by another test)."""
+    from dynamics.store import STORE  # noqa: PLC0415
+
+    STORE.clear()
+    yield STORE
+    STORE.clear()

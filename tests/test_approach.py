@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from dynamics import Multibody, codegen
-from planner import approach as approach_module
+from dynamics.store import STORE
 from planner.approach import RATE_MARGIN, ApproachError, ApproachResult, ApproachSolver, plan_approach
 from planner.pose import solve_pose
 from planner.problem import Horizon, problem_from_file, replace
@@ -187,9 +187,9 @@ def test_compiled_solver_is_cached_and_agrees(table1_plan, monkeypatch):
     assert first.build_info["library"] == again.build_info["library"]
     # plan_approach (what `preimpact plan` calls) keeps the solver in memory
     a = plan_approach(mb, problem, pose)
-    n_solvers = len(approach_module._SOLVERS)
+    n_solvers = STORE.info()["approach_solver"]["entries"]
     b = plan_approach(mb, problem, pose)
-    assert a.success and b.success and len(approach_module._SOLVERS) == n_solvers
+    assert a.success and b.success and STORE.info()["approach_solver"]["entries"] == n_solvers
     assert np.array_equal(a.q, b.q)     # the same solver object, the same warm start: the same answer
 
 

@@ -238,26 +238,27 @@ def test_cache_command_rejects_an_unknown_action(capsys):
     assert exc.value.code == 2 and len(capsys.readouterr().err.strip().splitlines()) == 1
 
 
-def test_pose_kernel_damaged_library_is_rebuilt_and_warm_load_needs_no_compiler(cache, monkeypatch, capsys):
+def test_pose_kernel_damaged_library_is_rebuilt_and_warm_load_needs_no_compiler(cache, fresh_store, monkeypatch,
+                                                                                 capsys):
     """The stage-1 kernel libraries (planner.kernels.load_kernels) go through the same verification."""
     from planner import pose as P
     from planner.problem import problem_from_file
 
     problem = problem_from_file(Path(__file__).resolve().parents[1] / "problems" / "table1_plan.yaml")
-    monkeypatch.setattr(P, "_MEMORY", {})
+    fresh_store.clear()
     first = P.build_nlp(problem)
     assert first.compiled and not first.cache_hit
     lib = sorted(cache.glob("pose_*.so"))[0]
     _truncate(4096)(lib)
     codegen._VERIFIED.clear()
-    monkeypatch.setattr(P, "_MEMORY", {})
+    fresh_store.clear()
     capsys.readouterr()
     again = P.build_nlp(problem)
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and lib.name in err[0] and "rebuilding" in err[0], err
     assert again.compiled and codegen.verify(lib) is None
     codegen._VERIFIED.clear()
-    monkeypatch.setattr(P, "_MEMORY", {})
+    fresh_store.clear()
     monkeypatch.setattr(codegen, "compiler", lambda: None)
     warm = P.build_nlp(problem)
     assert warm.cache_hit and capsys.readouterr().err == ""

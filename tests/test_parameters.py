@@ -95,13 +95,11 @@ def _perturbed(problem):
     return replace(problem, robot=dataclasses.replace(robot.with_parameters(theta * scale), name="perturbed"))
 
 
-def test_perturbed_robot_reuses_the_compiled_libraries(tmp_path, monkeypatch):
+def test_perturbed_robot_reuses_the_compiled_libraries(fresh_store, tmp_path, monkeypatch):
     """Plan Table 1 compiled into an empty cache; then a robot with other masses, inertias and lengths
     plans with the C compiler unavailable (any call raises), the libraries on disk untouched, and its
     compiled pose and approach equal those of an interpreted (solver.compile: false) build."""
     monkeypatch.setenv("PREIMPACT_CACHE", str(tmp_path))
-    monkeypatch.setattr(P, "_MEMORY", {})
-    monkeypatch.setattr(A, "_SOLVERS", {})
     base = problem_from_file(PROBLEMS / "table1_plan.yaml")
     first = P.solve_pose(base)
     assert first.success, first.message
@@ -114,7 +112,7 @@ def test_perturbed_robot_reuses_the_compiled_libraries(tmp_path, monkeypatch):
 
     monkeypatch.setattr(codegen, "build_library", no_compiler)
     monkeypatch.setattr(codegen, "compiler", no_compiler)
-    monkeypatch.setattr(P, "_MEMORY", {})  # the disk cache, not the in-memory one, must serve it
+    fresh_store.clear()  # the disk cache, not the in-memory one, must serve it
     problem = _perturbed(base)
     assert problem.robot.parameter_values() != base.robot.parameter_values()
     assert P._structure_key(problem) == P._structure_key(base)

@@ -241,14 +241,13 @@ def test_solver_options_reach_ipopt(plan_problem):
     assert not res.success and res.status in (1, 2)
 
 
-def test_compiled_nlp_is_cached_on_disk(plan_problem, tmp_path, monkeypatch):
+def test_compiled_nlp_is_cached_on_disk(fresh_store, plan_problem, tmp_path, monkeypatch):
     """A second build with an empty in-memory cache loads the library from disk without compiling.
 
     Proven by the compiler being unavailable for the second build (not by timing it): any call to
     build_library raises, and the libraries on disk are the same files, untouched.
     """
     monkeypatch.setenv("PREIMPACT_CACHE", str(tmp_path))
-    monkeypatch.setattr(P, "_MEMORY", {})
     first = P.build_nlp(plan_problem)
     assert first.compiled and not first.cache_hit
     assert len(list(tmp_path.glob("pose_*.so"))) == len(P.POSE_UNITS)
@@ -259,7 +258,7 @@ def test_compiled_nlp_is_cached_on_disk(plan_problem, tmp_path, monkeypatch):
 
     monkeypatch.setattr(codegen, "build_library", no_compiler)
     monkeypatch.setattr(codegen, "compiler", no_compiler)
-    monkeypatch.setattr(P, "_MEMORY", {})
+    fresh_store.clear()
     second = P.build_nlp(plan_problem)
     assert second.compiled and second.cache_hit
     assert {f: f.stat().st_mtime_ns for f in tmp_path.glob("*.so")} == libs

@@ -21,6 +21,8 @@ import hashlib
 import math
 from dataclasses import dataclass
 
+from ..naming import Actuator, Named
+
 SPATIAL_BASE_ACTUATION = ("free", "reaction_wheels", "thrusters")
 
 Vec3 = tuple[float, float, float]
@@ -107,7 +109,7 @@ class SpatialLink:
 
 
 @dataclass(frozen=True)
-class SpatialRobot:
+class SpatialRobot(Named):
     """A free-floating spatial robot: a 6-DOF base and a serial chain of revolute links.
 
     q = [r_b (3), quaternion x, y, z, w (4), q_1..q_n] and v = [v_b (3), omega_b (3), dq_1..dq_n]
@@ -145,17 +147,28 @@ class SpatialRobot:
     def total_mass(self) -> float:
         return self.base.mass + sum(l.mass for l in self.links)
 
-    @property
-    def actuated(self) -> tuple[int, ...]:
-        """Indices into v of the actuated DOFs, in tau order."""
-        joints = tuple(range(6, 6 + self.n))
-        return {"free": (), "reaction_wheels": (3, 4, 5), "thrusters": (0, 1, 2, 3, 4, 5)}[self.base.actuation] + joints
+    # ------------------------------------------------------------ names (dynamics.naming)
+    def _joint_name(self, i: int) -> str:
+        return self.links[i].joint
 
-    @property
-    def actuator_names(self) -> tuple[str, ...]:
-        """Labels of the entries of tau: thrust_x..z, wheel_x..z (base axes), then the joint names."""
-        base = {0: "thrust_x", 1: "thrust_y", 2: "thrust_z", 3: "wheel_x", 4: "wheel_y", 5: "wheel_z"}
-        return tuple(base[d] if d < 6 else self.links[d - 6].joint for d in self.actuated)
+    def _base_q(self) -> tuple[tuple[str, str], ...]:
+        return (("base_x", "m"), ("base_y", "m"), ("base_z", "m"),
+                ("base_qx", ""), ("base_qy", ""), ("base_qz", ""), ("base_qw", ""))
+
+    def _base_v(self) -> tuple[tuple[str, str], ...]:
+        return (("base_vx", "m_s"), ("base_vy", "m_s"), ("base_vz", "m_s"),
+                ("base_wx", "rad_s"), ("base_wy", "rad_s"), ("base_wz", "rad_s"))
+
+    def _base_actuators(self) -> tuple[Actuator, ...]:
+        b = self.base
+        wheels = tuple(Actuator(f"wheel_{c}", 3 + k, "Nm", float(b.wheel_torque_limit)) for k, c in enumerate("xyz"))
+        if b.actuation == "reaction_wheels":
+            return wheels
+        if b.actuation == "thrusters":
+            return (tuple(Actuator(f"thrust_{c}", k, "N", float(b.thrust_limit)) for k, c in enumerate("xyz"))
+                    + tuple(Actuator(f"thrust_torque_{c}", 3 + k, "Nm", float(b.wheel_torque_limit))
+                            for k, c in enumerate("xyz")))
+        return ()
 
     # ------------------------------------------------------------ parameter vector
     def parameter_names(self) -> tuple[str, ...]:

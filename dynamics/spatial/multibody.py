@@ -293,12 +293,8 @@ class SpatialMultibody:
             raise ModelError(f"body index must be an integer in 0..{self.robot.n}, got {k!r}")
 
 
-_PARAMETRIC: dict = {}
-
-
 def parametric(robot: SpatialRobot) -> SpatialMultibody:
     """The parametric :class:`SpatialMultibody` shared by every robot of ``robot``'s structure."""
-    key = robot.structure_key()
-    if key not in _PARAMETRIC:
-        _PARAMETRIC[key] = SpatialMultibody(robot, parametric=True)
-    return _PARAMETRIC[key]
+    from ..store import STORE  # noqa: PLC0415
+
+    return STORE.get("spatial_multibody", robot.structure_key(), lambda: SpatialMultibody(robot, parametric=True))
