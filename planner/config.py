@@ -16,6 +16,7 @@ from dynamics.schema import Node, load_yaml
 #: Top-level sections of a problem file, and the command that reads each.
 SECTIONS = {
     "robot": "every command",
+    "state": "preimpact analyze, preimpact plan, preimpact simulate",
     "impact": "preimpact analyze, preimpact plan",
     "analysis": "preimpact analyze",
     "initial": "preimpact plan",
@@ -59,3 +60,9 @@ class ProblemFile:
     def sections(self) -> list[str]:
         """The sections this file holds (besides ``robot``), in file order."""
         return [k for k in self.root.value if k != "robot"]
+
+
+def load_problem(path: str | Path) -> ProblemFile:
+    """Read and validate the problem file at ``path`` (planar or spatial robot): the library's
+    entry point, e.g. ``planner.analyze(planner.load_problem(path))``."""
+    return ProblemFile(path, spatial_ok=True)
