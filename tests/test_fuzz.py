@@ -10,7 +10,7 @@ the command line: exit code 0, 2 or 3, no traceback, no Python warning, and exac
 stderr line for exit 2.
 
 The quick variant (in the suite) draws :data:`QUICK` mutants per file; the ``slow``
-variant (``pytest -m slow``) draws :data:`THOROUGH`. Mutant ids describe the mutation
+variant (``pytest -m thorough``) draws :data:`THOROUGH`. Mutant ids describe the mutation
 (file, operation, key path, value) so a failure can be replayed from its id alone.
 """
 
@@ -264,7 +264,7 @@ def test_fuzz_every_file_every_command(tmp_path):
     _check(failures)
 
 
-@pytest.mark.slow
+@pytest.mark.thorough
 def test_fuzz_thorough(tmp_path):
     failures, runs = problems_with_contract_broken(THOROUGH, tmp_path)
     _check(failures)

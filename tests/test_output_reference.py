@@ -1,0 +1,132 @@
+"""Every key a command emits is in README.md's output reference, with one name per quantity.
+
+Each command runs on the shipped problems; its JSON is flattened into dotted key paths
+(list items as ``[]``), its CSV headers into column names, and each must match a key of
+the reference table of that command's README section (``## Outputs`` -> ``### `cmd```),
+where robot-dependent parts are written ``<joint>``, ``<link>``, ``<actuator>``,
+``<q_key>``, ``<v_key>``, ``<controller>``, ``<guideline>``, ``<axis>``.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import pytest
+
+from planner.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+PROBLEMS = ROOT / "problems"
+README = (ROOT / "README.md").read_text()
+
+GUIDELINES = ("normal_links", "normal_impact", "cop", "joint_at_cop", "omega_bound", "base_jump", "base_rate_jump")
+CONTROLLERS = ("free", "locked", "pd", "ctc", "ic2", "ls")
+#: Names that must not appear as keys any more (one name per quantity: VOCAB).
+BANNED = re.compile(r"(^|\.)(omega|T|s|base_dv|theta_b|x_b|y_b|q_\d+|q\d+|q_link\d+|dq_link\d+|"
+                    r"peak_impact|actuator_impulses)$")
+
+
+def section(title: str) -> str:
+    """The README text of ``### `title``` under ``## Outputs`` (up to the next heading of level <= 3)."""
+    out = README.split("\n## Outputs", 1)[1]
+    m = re.search(rf"^### `{re.escape(title)}`.*?$(.*?)(?=^##? |^### |\Z)", out, re.MULTILINE | re.DOTALL)
+    assert m, f"README.md has no '### `{title}`' section under '## Outputs'"
+    return m.group(1)
+
+
+def documented(title: str) -> list[str]:
+    """The keys of the reference tables of a section: backticked names in each row's first cell."""
+    keys = []
+    for line in section(title).splitlines():
+        if line.startswith("|") and not set(line) <= set("|- "):
+            first = line.split("|")[1]
+            keys += re.findall(r"`([^`]+)`", first)
+    return keys
+
+
+def _alternation(names) -> str:
+    return "(?:" + "|".join(re.escape(n) for n in sorted(set(names), key=len, reverse=True)) + ")"
+
+
+def patterns(keys: list[str], robot) -> list[re.Pattern]:
+    subs = {"<joint>": robot.joint_names, "<link>": robot.link_names, "<actuator>": robot.actuator_names,
+            "<q_key>": robot.q_keys, "<v_key>": robot.v_keys, "<controller>": CONTROLLERS,
+            "<guideline>": GUIDELINES, "<axis>": ("x", "y", "z"),
+            "<actuator_key>": tuple(a.key for a in robot.actuators)}
+    out = []
+    for k in keys:
+        rx = re.escape(k)
+        for ph, names in subs.items():
+            rx = rx.replace(re.escape(ph), _alternation(names))
+        out.append(re.compile(rx + r"\Z"))
+    return out
+
+
+def flatten(obj, prefix: str = "") -> list[str]:
+    """Dotted key paths of a JSON document: every mapping key, ``[]`` for list items."""
+    out = []
+    if isinstance(obj, dict):
+        for k, v in obj.items():
+            path = f"{prefix}.{k}" if prefix else str(k)
+            out.append(path)
+            out += flatten(v, path)
+    elif isinstance(obj, list):
+        for item in obj:
+            if isinstance(item, (dict, list)):
+                out += flatten(item, f"{prefix}[]")
+    return list(dict.fromkeys(out))
+
+
+def run_json(argv: list[str], capsys) -> dict:
+    rc = main(argv)
+    captured = capsys.readouterr()
+    assert rc in (0, 3), f"{argv} exited {rc}: {captured.err[:400]}"
+    return json.loads(captured.out)
+
+
+def check_keys(title: str, emitted: list[str], robot) -> None:
+    pats = patterns(documented(title), robot)
+    missing = [k for k in emitted if not any(p.match(k) for p in pats)]
+    assert not missing, f"README '### `{title}`' does not list {len(missing)} emitted keys: {missing[:15]}"
+    banned = [k for k in emitted if BANNED.search(k)]
+    assert not banned, f"{title}: keys with an old or ambiguous name: {banned[:10]}"
+
+
+def _robot(problem: Path):
+    from planner.config import load_problem  # noqa: PLC0415
+
+    return load_problem(problem).robot
+
+
+def _header(doc: dict, kind: str) -> None:
+    assert doc["schema_version"] == 1 and doc["kind"] == kind and doc["preimpact_version"]
+
+
+ANALYZE = ["table1_analyze.yaml", "spatial_iiwa_analyze.yaml", "spatial_puma_analyze.yaml"]
+
+
+@pytest.mark.parametrize("name", ANALYZE)
+def test_analyze_keys_are_documented(name, capsys):
+    doc = run_json(["analyze", str(PROBLEMS / name), "--json"], capsys)
+    _header(doc, "analysis")
+    check_keys("analyze", flatten(doc), _robot(PROBLEMS / name))
+
+
+def test_plan_keys_and_trajectory_columns_are_documented(tmp_path, capsys):
+    problem = PROBLEMS / "table1_plan.yaml"
+    doc = run_json(["plan", str(problem), "--json", "--out", str(tmp_path)], capsys)
+    _header(doc, "plan")
+    robot = _robot(problem)
+    check_keys("plan", flatten(doc), robot)
+    columns = (tmp_path / "trajectory.csv").read_text().splitlines()[0].split(",")
+    check_keys("plan", columns, robot)
+    assert json.loads((tmp_path / "result.json").read_text()).keys() == doc.keys()
+
+
+def test_simulate_keys_are_documented(capsys):
+    problem = PROBLEMS / "table1_simulate.yaml"
+    doc = run_json(["simulate", str(problem), "--json", "--controller", "all"], capsys)
+    _header(doc, "simulation")
+    check_keys("simulate", flatten(doc), _robot(problem))
