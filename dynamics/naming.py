@@ -40,7 +40,40 @@ def unit_key(name: str, unit: str) -> str:
 
 
 class Named:
-    """Name properties shared by the planar and the spatial robot (see the module docstring)."""
+    """What the planar and the spatial robot share: sizes, names (see the module docstring) and
+    the labels of the robot parameter vector (``parameter_values()``: the numbers the compiled
+    code takes as an input, so a robot with other numbers never recompiles)."""
+
+    # Supplied by the robot class: the fields of the base and of each link that enter the
+    # parameter vector, in order.
+    _PARAMETERS_BASE: tuple[str, ...] = ()
+    _PARAMETERS_LINK: tuple[str, ...] = ()
+
+    @property
+    def n(self) -> int:
+        """Number of revolute joints."""
+        return len(self.links)
+
+    @property
+    def total_mass(self) -> float:
+        """Base plus link masses, kg."""
+        return self.base.mass + sum(link.mass for link in self.links)
+
+    def parameter_names(self) -> tuple[str, ...]:
+        """Labels of ``parameter_values()``: ``base.<field>`` for the base fields, then
+        ``links[i].<field>`` for i = 0..n-1 (units as the fields' docstrings say)."""
+        return (tuple(f"base.{f}" for f in self._PARAMETERS_BASE)
+                + tuple(f"links[{i}].{f}" for i in range(self.n) for f in self._PARAMETERS_LINK))
+
+    @property
+    def parameter_count(self) -> int:
+        """Length of the robot parameter vector (4 + 6 n planar, 16 + 19 n spatial)."""
+        return len(self._PARAMETERS_BASE) + len(self._PARAMETERS_LINK) * self.n
+
+    def structure_key(self) -> tuple:
+        """What the symbolic graphs depend on besides the parameter vector: kind, number of
+        links and base actuation (equal keys: one compiled library serves both robots)."""
+        return (self.kind, self.n, self.base.actuation)
 
     # Supplied by the robot class: ((name, unit), ...) of the base coordinates and velocities, and
     # the base actuators as (name, v index, unit, limit).

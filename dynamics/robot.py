@@ -135,10 +135,8 @@ class Robot(Named):
     source: str = "<dict>"
     """File the description was read from."""
 
-    @property
-    def n(self) -> int:
-        """Number of revolute joints."""
-        return len(self.links)
+    _PARAMETERS_BASE = BASE_PARAMETERS
+    _PARAMETERS_LINK = LINK_PARAMETERS
 
     @property
     def nq(self) -> int:
@@ -148,10 +146,6 @@ class Robot(Named):
     @property
     def nv(self) -> int:
         return self.nq
-
-    @property
-    def total_mass(self) -> float:
-        return self.base.mass + sum(l.mass for l in self.links)
 
     # ------------------------------------------------------------ names (dynamics.naming)
     def _joint_name(self, i: int) -> str:
@@ -174,18 +168,6 @@ class Robot(Named):
         return ()
 
     # ------------------------------------------------------------ parameter vector
-    def parameter_names(self) -> tuple[str, ...]:
-        """Labels of :meth:`parameter_values`: ``base.mass``, ``base.inertia``, ``base.mount_x``,
-        ``base.mount_y``, then ``links[i].mass``, ``.inertia``, ``.cm``, ``.cm_offset``,
-        ``.joint_distance``, ``.length`` for i = 0..n-1 (units as the fields': kg, kg m^2, m)."""
-        return (tuple(f"base.{f}" for f in BASE_PARAMETERS)
-                + tuple(f"links[{i}].{f}" for i in range(self.n) for f in LINK_PARAMETERS))
-
-    @property
-    def parameter_count(self) -> int:
-        """Length of the robot parameter vector: 4 + 6 n."""
-        return len(BASE_PARAMETERS) + len(LINK_PARAMETERS) * self.n
-
     def parameter_values(self) -> tuple[float, ...]:
         """Every number of the robot that the dynamics and the guidelines use, in
         :meth:`parameter_names` order. The compiled NLPs take it as a parameter, so a robot
@@ -215,11 +197,6 @@ class Robot(Named):
             links.append(dataclasses.replace(l, **dict(zip(LINK_PARAMETERS, t[k:k + len(LINK_PARAMETERS)]))))
             k += len(LINK_PARAMETERS)
         return dataclasses.replace(self, base=base, links=tuple(links))
-
-    def structure_key(self) -> tuple:
-        """What the symbolic graphs depend on besides the parameter vector: kind, number of
-        links and base actuation (equal keys: one compiled library serves both robots)."""
-        return (self.kind, self.n, self.base.actuation)
 
     def fingerprint(self) -> str:
         """Short hash of every physical parameter (not the name or the file): equal for the same robot."""
@@ -336,6 +313,20 @@ def _name_from(node: Node) -> str:
     return name
 
 
+def robot_name(node: Node) -> str:
+    """The robot's ``name`` (default: the file's stem), checked as a table label."""
+    return _name_from(node.child("name", Path(node.source).stem[:MAX_NAME_CHARS] or "robot"))
+
+
+def link_list(node: Node) -> tuple[Node, list[Node]]:
+    """The ``links`` node and its items, at most :data:`MAX_LINKS` of them (checked before any is read)."""
+    links_node = node.child("links")
+    if isinstance(links_node.value, list) and len(links_node.value) > MAX_LINKS:
+        raise ConfigError(node.source, links_node.key, f"a list of at most {MAX_LINKS} links",
+                          raw=f"expected a list of at most {MAX_LINKS} links, got {len(links_node.value)} links")
+    return links_node, list(links_node.items())
+
+
 def _link_from(node: Node, index: int) -> Link:
     node.mapping()
     name = _name_from(node.child("name", f"link{index + 1}"))
@@ -372,13 +363,9 @@ def robot_from_node(node: Node) -> Robot:
         from .spatial.loader import spatial_robot_from_node  # noqa: PLC0415 - spatial robots: dynamics/spatial
 
         return spatial_robot_from_node(node)
-    name = _name_from(node.child("name", Path(node.source).stem[:MAX_NAME_CHARS] or "robot"))
+    name = robot_name(node)
     base = _base_from(node.child("base"))
-    links_node = node.child("links")
-    if isinstance(links_node.value, list) and len(links_node.value) > MAX_LINKS:
-        raise ConfigError(node.source, links_node.key, f"a list of at most {MAX_LINKS} links",
-                          raw=f"expected a list of at most {MAX_LINKS} links, got {len(links_node.value)} links")
-    link_nodes = list(links_node.items())
+    links_node, link_nodes = link_list(node)
     links = tuple(_link_from(ln, i) for i, ln in enumerate(link_nodes))
     if not links:
         raise links_node.error("a list of at least one link")

@@ -21,10 +21,9 @@ URDF form::
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 from ..errors import ConfigError
-from ..robot import MAX_LINKS, MAX_NAME_CHARS, _name_from, inertia_tensor_problem
+from ..robot import _name_from, inertia_tensor_problem, link_list, robot_name
 from ..schema import RANGES, Node
 from .model import SPATIAL_BASE_ACTUATION, SpatialBase, SpatialLink, SpatialRobot
 
@@ -188,13 +187,9 @@ def spatial_robot_from_node(node: Node) -> SpatialRobot:
         from .urdf import robot_from_urdf_node  # noqa: PLC0415 - needs the optional Pinocchio
 
         return robot_from_urdf_node(node)
-    name = _name_from(node.child("name", Path(node.source).stem[:MAX_NAME_CHARS] or "robot"))
+    name = robot_name(node)
     base = _yaml_base(node.child("base"))
-    links_node = node.child("links")
-    if isinstance(links_node.value, list) and len(links_node.value) > MAX_LINKS:
-        raise ConfigError(node.source, links_node.key, f"a list of at most {MAX_LINKS} links",
-                          raw=f"expected a list of at most {MAX_LINKS} links, got {len(links_node.value)} links")
-    items = list(links_node.items())
+    links_node, items = link_list(node)
     if not items:
         raise links_node.error("a list of at least one link")
     links = tuple(_yaml_link(ln, i, i == len(items) - 1) for i, ln in enumerate(items))

@@ -128,10 +128,8 @@ class SpatialRobot(Named):
     kind: str = "spatial"
     """Always ``spatial`` (a planar robot is a :class:`dynamics.robot.Robot`)."""
 
-    @property
-    def n(self) -> int:
-        """Number of revolute joints."""
-        return len(self.links)
+    _PARAMETERS_BASE = BASE_PARAMETERS
+    _PARAMETERS_LINK = LINK_PARAMETERS
 
     @property
     def nq(self) -> int:
@@ -142,10 +140,6 @@ class SpatialRobot(Named):
     def nv(self) -> int:
         """Velocity size: 6 + n."""
         return 6 + self.n
-
-    @property
-    def total_mass(self) -> float:
-        return self.base.mass + sum(l.mass for l in self.links)
 
     # ------------------------------------------------------------ names (dynamics.naming)
     def _joint_name(self, i: int) -> str:
@@ -171,17 +165,6 @@ class SpatialRobot(Named):
         return ()
 
     # ------------------------------------------------------------ parameter vector
-    def parameter_names(self) -> tuple[str, ...]:
-        """Labels of :meth:`parameter_values`: ``base.<f>`` for f in BASE_PARAMETERS, then
-        ``links[i].<f>`` for f in LINK_PARAMETERS (kg, m, kg m^2, rad; the axis unitless)."""
-        return (tuple(f"base.{f}" for f in BASE_PARAMETERS)
-                + tuple(f"links[{i}].{f}" for i in range(self.n) for f in LINK_PARAMETERS))
-
-    @property
-    def parameter_count(self) -> int:
-        """Length of the robot parameter vector: 16 + 19 n."""
-        return len(BASE_PARAMETERS) + len(LINK_PARAMETERS) * self.n
-
     def parameter_values(self) -> tuple[float, ...]:
         """Every number the dynamics use, in :meth:`parameter_names` order."""
         b = self.base
@@ -206,10 +189,6 @@ class SpatialRobot(Named):
                                              axis=tuple(s[10:13]), next_xyz=tuple(s[13:16]), next_rpy=tuple(s[16:19])))
             k += len(LINK_PARAMETERS)
         return dataclasses.replace(self, base=base, links=tuple(links))
-
-    def structure_key(self) -> tuple:
-        """What the symbolic graphs depend on besides the parameter vector."""
-        return (self.kind, self.n, self.base.actuation)
 
     def fingerprint(self) -> str:
         """Short hash of every physical parameter (not the names or the file)."""
