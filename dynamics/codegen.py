@@ -406,17 +406,6 @@ def compile_functions(functions: list[ca.Function], tag: str, *, flags: str = "-
     return {f.name(): ca.external(f.name(), str(lib)) for f in functions}
 
 
-def generate_nlp_source(solver: ca.Function, directory: Path, name: str) -> Path:
-    """Write the C code of an nlpsol's NLP functions into ``directory``; returns the file."""
-    cwd = os.getcwd()
-    try:
-        os.chdir(directory)  # generate_dependencies writes into the working directory
-        solver.generate_dependencies(f"{name}.c")
-    finally:
-        os.chdir(cwd)
-    return Path(directory) / f"{name}.c"
-
-
 def compile_function(f: ca.Function, tag: str | None = None, *, flags: str = "-O2") -> ca.Function:
     """Compile one Function (see :func:`compile_functions`)."""
     return compile_functions([f], tag or f.name(), flags=flags)[f.name()]

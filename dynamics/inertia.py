@@ -36,14 +36,6 @@ def mass_matrix(robot: Robot, q):
     return M
 
 
-def cm_bias_accelerations(robot: Robot, q, v) -> list:
-    """dJv_k/dt v: the CM acceleration of each body at zero vdot (2-vectors)."""
-    out = []
-    for Jv in cm_jacobians(robot, q):
-        out.append(ca.jtimes(Jv @ v, q, v))
-    return out
-
-
 def nonlinear_effects(robot: Robot, q, v):
     """Coriolis/centrifugal generalized force h(q, v) (no gravity in orbit)."""
     masses, _ = _bodies(robot)

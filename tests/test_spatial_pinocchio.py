@@ -88,7 +88,7 @@ def test_random_chain_matches_pinocchio(seed):
     out = mb.reactions(q=q, v=v, vdot=a, w_ext=w, theta=th)
     f_pin = np.array([data.f[j].vector for j in range(2, model.njoints)]).T
     assert rel(np.vstack([np.array(out["N_local"]), np.array(out["T_local"])]), f_pin) < TOL
-    pin.forwardKinematics(model, data, q)  # rnea leaves data.oMi as it was (notes/physics-3d.md)
+    pin.forwardKinematics(model, data, q)  # rnea does not update data.oMi
     world = np.hstack([np.r_[data.oMi[j].rotation @ data.f[j].linear, data.oMi[j].rotation @ data.f[j].angular][:, None]
                        for j in range(2, model.njoints)])
     assert rel(np.vstack([np.array(out["N"]), np.array(out["T"])]), world) < TOL
