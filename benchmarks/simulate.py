@@ -23,7 +23,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from dynamics import load_robot  # noqa: E402
 from planner.friction import Friction  # noqa: E402
-from planner.simulation import ForcePulse, Scenario, simulate  # noqa: E402
+from planner.simulation import ForcePulse, Scenario, run_scenario  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -41,15 +41,15 @@ def bench(robot, base, repeat, title):
     for label, kw in VARIANTS:
         sc = replace(base, **kw)
         tic = time.perf_counter()
-        simulate(robot, sc, "ic2")           # builds, compiles, creates integrators
+        run_scenario(robot, sc, "ic2")           # builds, compiles, creates integrators
         setup = time.perf_counter() - tic
         integ, total = [], []
         for _ in range(repeat):
-            res = simulate(robot, sc, "ic2")
-            integ.append(res.timings["integrate"])
-            total.append(res.timings["integrate"] + res.timings["outputs"])
+            res = run_scenario(robot, sc, "ic2")
+            integ.append(res.timings["integrate_s"])
+            total.append(res.timings["integrate_s"] + res.timings["outputs_s"])
         ti, tt = statistics.median(integ), statistics.median(total)
-        peaks = res.metrics["peak_impact"]
+        peaks = res.metrics.peak("impact")
         if ref is None:
             ref = (ti, tt, peaks)
         rows.append((label, setup, sc.t_end / ti, sc.t_end / tt, ref[0] / ti, ref[1] / tt, res.nfev,

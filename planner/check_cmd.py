@@ -33,15 +33,16 @@ def check(pf: ProblemFile) -> list[str]:
 
         problem_from_file(pf.path)
         done.append("plan (" + ", ".join(s for s in pf.sections() if s in PLAN_SECTIONS or s == "impact") + ")")
-    if "analysis" in held or ("impact" in held and not plan):
+    simulation = "simulation" in held
+    if "analysis" in held or ("impact" in held and not plan and not simulation):
         from .analysis import impact_input  # noqa: PLC0415
 
         impact_input(pf)
         done.append("analysis (" + ", ".join(s for s in ("impact", "analysis") if s in held) + ")")
-    if "simulation" in held:
-        from .simulation import scenario_from_node  # noqa: PLC0415
+    if simulation:
+        from .scenario import scenario_from_problem  # noqa: PLC0415
 
-        scenario_from_node(pf.root.child("simulation"), pf.robot)  # a null section is not a mapping
+        scenario_from_problem(pf)  # state:, impact: and simulation:
         done.append("simulation")
     if "controllers" in held:
         from .controllers import controllers_from_node  # noqa: PLC0415

@@ -17,7 +17,7 @@ from dynamics.schema import Node, load_yaml
 SECTIONS = {
     "robot": "every command",
     "state": "preimpact analyze, preimpact plan, preimpact simulate",
-    "impact": "preimpact analyze, preimpact plan",
+    "impact": "preimpact analyze, preimpact plan, preimpact simulate",
     "analysis": "preimpact analyze",
     "initial": "preimpact plan",
     "target": "preimpact plan",

@@ -42,7 +42,6 @@ The IC2 laws use the estimate robot (masses, CMs and CoPs known by design, scale
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field, replace
 
 import casadi as ca
@@ -375,21 +374,6 @@ def controller_torque(c: Controller, ctx: LoopContext):
             "free": lambda: ca.SX.zeros(n_act)}[c.post]()
     tau = ca.if_else(ctx.phase < 0.5, hold, ca.if_else(ctx.phase < 1.5, during, post))
     return tau, True
-
-
-def torque_limits(robot: Robot) -> list[float]:
-    """Saturation level of each actuated coordinate (inf when not limited), N or N m."""
-    lim = []
-    for dof in robot.actuated:
-        if dof >= 3:
-            lim.append(robot.links[dof - 3].torque_limit)
-        elif dof == 2 and robot.base.actuation == "reaction_wheel":
-            lim.append(robot.base.wheel_torque_limit)
-        elif dof == 2:
-            lim.append(math.inf)
-        else:
-            lim.append(robot.base.thrust_limit)
-    return lim
 
 
 # ---------------------------------------------------------------------- problem-file section

@@ -118,3 +118,37 @@ def friction_estimate(fr: Friction, qd, z=None):
     """
     tau_f, _ = friction_torque(fr, qd, z)
     return fr.compensation * tau_f
+
+
+#: Parameters of ``simulation.friction`` per key: (kind of number, unit, must be positive).
+FRICTION_KEYS = {
+    "coulomb": ("torque", "N m", False), "viscous": ("gain", "N m s/rad", False),
+    "eps": ("rate_rad", "rad/s", True), "stiction": ("torque", "N m", False),
+    "stribeck": ("rate_rad", "rad/s", True), "sigma0": ("gain", "N m/rad", True),
+    "sigma1": ("gain", "N m s/rad", True), "compensation": ("ratio", "-", False)}
+#: The parameters each model uses (the others are refused for it).
+MODEL_KEYS = {"none": (), "smooth": ("coulomb", "viscous", "eps", "compensation"),
+              "lugre": ("coulomb", "viscous", "stiction", "stribeck", "sigma0", "sigma1", "compensation")}
+
+
+def friction_from_node(node) -> Friction:
+    """The ``simulation.friction`` block (README "simulation:"); ``Friction()`` (none) when absent.
+
+    With the block, the model defaults to ``smooth``; a parameter of another model is refused."""
+    if node is None:
+        return Friction()
+    node.mapping()
+    src = node.source
+    model = node.child("model", "smooth").string(FRICTION_MODELS)
+    kw = {"model": model}
+    for key, (kind, unit, pos) in FRICTION_KEYS.items():
+        if key not in MODEL_KEYS[model]:
+            node.reject(key, f"for friction model {model} (it uses {', '.join(MODEL_KEYS[model]) or 'no parameters'})")
+            continue
+        c = node.optional(key)
+        if c is not None:
+            kw[key] = c.number(kind, unit=unit, positive=pos, nonneg=True, hi=10.0 if key == "compensation" else None)
+    node.done()
+    if model == "lugre" and kw.get("stiction", 0.0) < kw.get("coulomb", 0.0):
+        raise node.child("stiction", 0.0).error(f"a static level >= coulomb ({kw['coulomb']:g} N m) in N m")
+    return Friction(source=src, **kw)

@@ -39,7 +39,8 @@ from dynamics.schema import RANGES, Node  # noqa: E402
 
 from .config import ProblemFile  # noqa: E402
 from .outputs import atomic_open, save_figure  # noqa: E402
-from .simulation import ForcePulse, Scenario, check_work, simulate_many  # noqa: E402
+from .simulation import PHASES, ForcePulse, Scenario, check_work, simulate_many  # noqa: E402
+from .vocabulary import Phase  # noqa: E402
 
 FIGURE_IDS = ("table1", "fig4", "fig5", "fig6", "fig10a", "fig10b", "fig10c", "fig11", "fig12")
 CONTROLLERS = ("free", "ic2", "ic2-eq51", "ic2-ref")
@@ -505,7 +506,7 @@ class CaseResult:
 
     def window(self, spec: ImpactSpec) -> np.ndarray:
         """Samples inside the pulse (the simulation's phase 1), as a boolean mask."""
-        return np.asarray(self.sim.phase) == 1
+        return np.asarray(self.sim.phase) == Phase.IMPACT
 
     def reaction(self, j: int) -> np.ndarray:
         """Local reaction force at joint j over time, 2 x N, N."""
@@ -517,7 +518,7 @@ class CaseResult:
 
     def mean_impact(self, spec: ImpactSpec, j: int) -> float:
         """|reaction impulse over the pulse| / duration, N (the simulation's own window integral)."""
-        return float(np.asarray(self.sim.metrics["reaction_impulse"]).ravel()[j - 1]) / spec.duration
+        return float(self.sim.metrics.reaction_impulse_magnitude_Ns[j - 1]) / spec.duration
 
 
 def _impact_figure(pf: ProblemFile, out: Path, fid: str) -> tuple[Artifact, ImpactSpec, list[CaseResult]]:
@@ -562,7 +563,7 @@ def _time_series_csv(path: Path, spec: ImpactSpec, results: list[CaseResult], jo
     rows = []
     for r in results:
         t = np.asarray(r.sim.t)
-        cols = [t, np.asarray(r.sim.phase)]
+        cols = [t, np.array([PHASES.index(p) for p in r.sim.phase], float)]
         for j in joints:
             n = r.reaction(j)
             cols += [n[0], n[1], np.linalg.norm(n, axis=0)]
@@ -681,7 +682,7 @@ def fig11(pf: ProblemFile, out: Path) -> Artifact:
         for ctrl in spec.controllers:
             r = by_ctrl[ctrl]
             pk, mn = r.peak_impact(spec, j), r.mean_impact(spec, j)
-            post = float(np.asarray(r.sim.metrics["peak_post"]).ravel()[j - 1])
+            post = float(r.sim.metrics.peak("post_impact")[j - 1])
             # After the pulse the reactions depend on the controller's post-impact mode: CSV only.
             art.values.update({f"{ctrl}_peak_{j}": pk, f"{ctrl}_mean_{j}": mn})
             row += [pk, mn, post]

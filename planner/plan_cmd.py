@@ -228,20 +228,7 @@ def report(result: PlanResult, problem: PlanProblem) -> str:
         lines += resim_lines(ap)
     ver = result.get("verification")
     if ver:
-        shape = {"half_sine": "half-sine", "rect": "rectangular"}.get(ver.get("shape"), ver.get("shape"))
-        lines.append(f"simulation check ({shape} pulse of {ver['duration'] * 1e3:.3g} ms at s = {ver['s']:.6f} m, "
-                     f"from the {ver['state']}):")
-        for name, m in ver["controllers"].items():
-            lines.append(f"  {name:<6} peak |N| during impact {_fmt(m.get('peak_impact', []), '{:.4g}')} N, "
-                         f"Omega~ {_fmt(m.get('omega', []), '{:.3g}')}")
-        if ver.get("reduction") is not None:
-            lines.append(f"  IC2 reduction of the peak reaction vs free joints {_fmt(ver['reduction'], '{:.3g}')}")
-        it = ver.get("ic2_torque")
-        if it:
-            lines.append(f"  IC2 peak torque {_fmt(it['peak'], '{:.4g}')} N m against the limit "
-                         f"{_fmt(it['limit'], '{:.4g}')} N m (ratio {it['ratio']:.6g}; the impulse model predicts "
-                         f"{_fmt(it['predicted_peak'], '{:.4g}')}), saturated on "
-                         f"{100 * it['saturated_fraction']:.3g} % of the pulse samples")
+        lines += ver.report_lines()
     for n in result.notes:
         lines.append(f"note: {n}")
     return "\n".join(lines)

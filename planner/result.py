@@ -137,8 +137,8 @@ class PlanResult(OptimizeResult):
         E.g. "stage 2 unavailable: ...".
     timings : dict
         build/solve per stage, s.
-    verification : dict or None
-        planner.simulation.verify_plan's output (time-domain impact under IC2 and free joints,
+    verification : ImpactCheck or None
+        planner.simulation.verify_plan's result (time-domain impact under IC2 and free joints,
         struck from the re-simulated final state at the approach's s).
 
     The approach's independent re-simulation (``approach.resim``, ``approach.verification``) goes
@@ -153,7 +153,8 @@ class PlanResult(OptimizeResult):
                  stage1_runner_up=self.pose.runner_up.summary_dict() if self.pose.get("runner_up") else None)
         d["stage2"] = approach_dict(self.approach) if self.approach is not None else None
         d["resimulation"] = resim_dict(self.approach) if self.approach is not None else None
-        d["verification"] = self.get("verification")
+        ver = self.get("verification")
+        d["verification"] = ver.to_dict() if ver is not None else None
         return jsonable(d)
 
     def to_json(self) -> str:

@@ -1,14 +1,14 @@
 """``preimpact simulate FILE``: simulate the impact under several controllers and compare them.
 
-The problem file's ``simulation:`` section gives the initial state, the impact (force pulse or
-compliant contact) and the plant; ``controllers:`` the controllers to run and their settings.
-``--plan result.json`` (written by ``preimpact plan --out``) replaces the initial state and the
-impact point by the plan's.
+The problem file's ``state:`` gives the initial state, ``impact:`` the impact (force pulse or
+compliant contact), ``simulation:`` the plant and the integrator, ``controllers:`` the
+controllers to run and their settings. ``--plan result.json`` (written by ``preimpact plan
+--out``) replaces the initial state and the impact point by the plan's. The work is
+:func:`planner.simulation.simulate`; this module parses the arguments and prints.
 """
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 from dataclasses import replace
@@ -20,22 +20,22 @@ from dynamics.errors import ConfigError, excerpt
 from dynamics.schema import load_json
 
 from .config import ProblemFile
-from .controllers import CONTROLLERS, controllers_from_node
-from .result import dumps, jsonable
-from .simulation import PROGRESS_AFTER, check_work, scenario_from_node, simulate, validate
+from .controllers import CONTROLLERS
+from .result import dumps
+from .simulation import simulate, validate
 
 ALL = ("free", "locked", "ctc", "ic2", "ic2-hold")
 
 
 def add_arguments(p) -> None:
-    p.add_argument("file", help="problem YAML file with robot and simulation sections")
+    p.add_argument("file", help="problem YAML file with robot, state, impact and simulation sections")
     p.add_argument("--plan", metavar="RESULT_JSON",
                    help="start from a plan's impact state and point (preimpact plan --out)")
     p.add_argument("--controller", metavar="NAME",
                    help="free|locked|pd|ctc|ic2 (or a variant: " + ", ".join(k for k in CONTROLLERS if "-" in k)
                    + "), a comma-separated list, or 'all' (" + ", ".join(ALL)
                    + "); default: the file's controllers.run")
-    p.add_argument("--json", action="store_true", help="print the metrics as JSON")
+    p.add_argument("--json", action="store_true", help="print the result as JSON (README 'Outputs / simulate')")
     p.add_argument("--plot", metavar="DIR", help="write reactions.png, torques.png and base.png into DIR")
 
 
@@ -155,103 +155,69 @@ def apply_plan(path: str, robot, sc):
     return new
 
 
-ROWS = [
-    ("peak_impact", "peak |N{j}| during impact (N)"),
-    ("peak_post", "peak |N{j}| after impact (N)"),
-    ("peak_total", "peak |N{j}| whole run (N)"),
-    ("reaction_impulse", "|int N{j} dt| over impact (N s)"),
-    ("omega", "Omega~{j} (eq. 9)"),
-]
-
-
-def _describe(robot, sc) -> str:
-    imp = sc.impact
-    if sc.is_pulse:
-        d = (f"direction ({imp.direction[0]:g}, {imp.direction[1]:g})" if imp.direction is not None
-             else f"{math.degrees(imp.angle):g} deg from the link axis")
-        return (f"{imp.shape} pulse {imp.magnitude:g} N for {imp.duration:g} s at t = {imp.t0:g} s on "
-                f"{robot.links[imp.link - 1].name} at s = {imp.s:g} m, {d} ({imp.frame} frame)")
-    return (f"compliant contact ({imp.law}) with a {imp.mass:g} kg target at {robot.links[sc.link - 1].name} "
-            f"s = {sc.point_local[0]:g} m")
-
-
 def table(robot, runs: dict) -> list[str]:
+    """The side-by-side report: one row per metric and joint or actuator, one column per controller."""
     names = list(runs)
     w = max(12, *(len(n) + 2 for n in names))
-    lines = [f"{'metric':<36}" + "".join(f"{n:>{w}}" for n in names)]
+    lines = [f"{'metric':<40}" + "".join(f"{n:>{w}}" for n in names)]
 
     def row(label, vals):
-        lines.append(f"{label:<36}" + "".join(f"{v:>{w}.4g}" if isinstance(v, float) else f"{v:>{w}}" for v in vals))
+        lines.append(f"{label:<40}" + "".join(f"{float(v):>{w}.4g}" for v in vals))
 
-    for key, lab in ROWS:
-        for j in range(robot.n):
-            row(lab.format(j=j + 1), [float(runs[n].metrics[key][j]) for n in names])
-    for j, lab in enumerate(("x (m/s)", "y (m/s)", "rate (rad/s)")):
-        row(f"base velocity change {lab}", [float(runs[n].metrics["base_dv"][j]) for n in names])
-    tn = runs[names[0]].tau_names
-    for j, nm in enumerate(tn):
-        row(f"peak |{nm} torque| (N m)", [float(runs[n].metrics["peak_torque"][j]) for n in names])
-    row("samples saturated during impact", [float(runs[n].metrics["saturated_fraction"]) for n in names])
-    if "separation_velocity" in runs[names[0]].metrics:
-        row("separation velocity (m/s)", [float(runs[n].metrics["separation_velocity"]) for n in names])
-    row("simulated s per wall s", [float(_speed(runs[n])) for n in names])
+    ms = {k: r.metrics for k, r in runs.items()}
+    for j, joint in enumerate(robot.joint_names):
+        row(f"peak |N| {joint} during impact (N)", [ms[k].peak("impact")[j] for k in names])
+        row(f"peak |N| {joint} after impact (N)", [ms[k].peak("post_impact")[j] for k in names])
+        row(f"peak |N| {joint} whole run (N)", [ms[k].peak("total")[j] for k in names])
+        row(f"|reaction impulse| {joint} (N s)", [ms[k].reaction_impulse_magnitude_Ns[j] for k in names])
+        row(f"omega_tilde {joint} (eq. 9)", [ms[k].omega_tilde[j] for k in names])
+    for j, axis in enumerate("xy"):
+        row(f"base velocity jump {axis} (m/s)", [ms[k].base_velocity_jump_m_s[j] for k in names])
+    row("base rate jump (rad/s)", [ms[k].base_rate_jump_rad_s for k in names])
+    for j, a in enumerate(robot.actuators):
+        unit = "N m" if a.unit == "Nm" else a.unit
+        row(f"peak |{a.name}| ({unit})", [ms[k].peak_torque[j] for k in names])
+    row("share of impact samples saturated", [ms[k].saturated_fraction for k in names])
+    if ms[names[0]].separation_velocity_m_s is not None:
+        row("separation velocity (m/s)", [ms[k].separation_velocity_m_s for k in names])
+    row("simulated s per wall s", [_speed(runs[k]) for k in names])
     return lines
 
 
 def _speed(res) -> float:
-    wall = res.timings["integrate"] + res.timings["outputs"]
+    wall = res.timings["integrate_s"] + res.timings["outputs_s"]
     return (res.t[-1] - res.t[0]) / wall if wall > 0 else math.inf
+
+
+def _progress(line: str) -> None:
+    print(f"preimpact simulate: {line}", file=sys.stderr, flush=True)
 
 
 def run(args) -> int:
     pf = ProblemFile(args.file)
-    robot = pf.robot
-    node = pf.section("simulation")
-    if node is None:
-        raise ConfigError(str(pf.path), "simulation", "a simulation section (initial state, impact, t_end)",
-                          raw="expected a simulation section (initial state, impact, t_end), "
-                              "got nothing (missing required section)")
-    sc = scenario_from_node(node, robot)
-    ctrls = controllers_from_node(pf.section("controllers"), _controller_names(args.controller))
-    if args.plan:
-        sc = apply_plan(args.plan, robot, sc)
-    est = check_work(robot, sc, runs=len(ctrls))
-    progress = est["time"] > PROGRESS_AFTER
-    if progress:
-        print(f"preimpact simulate: {len(ctrls)} runs of {est['samples']:.3g} samples each, estimated "
-              f"{est['time']:.0f} s", file=sys.stderr, flush=True)
-    runs = {}
-    for i, c in enumerate(ctrls):
-        if progress:
-            print(f"preimpact simulate: run {i + 1} of {len(ctrls)} ({c.name})", file=sys.stderr, flush=True)
-        res = simulate(robot, sc, c)
-        if res.get("metrics") is None:
-            raise ConfigError(str(pf.path), "simulation", "a run with an impact", res.message)
-        runs[c.name] = res
+    result = simulate(pf, _controller_names(args.controller), args.plan, progress=_progress)
+    if not result.success:
+        raise ConfigError(result.file, "impact", "a run with an impact", result.message)
+    robot, runs, sc = result.robot, result.runs, result.scenario
     if args.json:
-        out = {"file": str(pf.path), "robot": robot.name, "scenario": _describe(robot, sc),
-               "plan": args.plan, "controllers": {}}
-        for name, res in runs.items():
-            out["controllers"][name] = {"metrics": jsonable(res.metrics), "impact_window": res.impact_window,
-                                        "timings": res.timings, "message": res.message}
-        print(dumps(out))
+        print(dumps(result.to_dict()))
     else:
-        print(f"preimpact simulate: {pf.path} (robot {robot.name!r}); {_describe(robot, sc)}")
-        w = runs[next(iter(runs))].impact_window
+        print(f"preimpact simulate: {result.file} (robot {robot.name!r}); {sc.describe(robot)}")
+        w = runs[next(iter(runs))].impact_window_s
         print(f"impact window {w[0]:.6g} .. {w[1]:.6g} s, run 0 .. {sc.t_end:g} s")
         print("\n".join(table(robot, runs)))
         if "free" in runs:
-            for name in runs:
+            free = runs["free"].metrics
+            for name, r in runs.items():
                 if name == "free":
                     continue
-                mine, free = runs[name].metrics, runs["free"].metrics
-                red = [1 - a / b for a, b in zip(mine["peak_impact"], free["peak_impact"])]
-                tot = [1 - a / b for a, b in zip(mine["peak_total"], free["peak_total"])]
+                red = 1 - r.metrics.peak("impact") / free.peak("impact")
+                tot = 1 - r.metrics.peak("total") / free.peak("total")
                 print(f"{name} vs free: peak reaction during impact {_pct(red)}, whole run {_pct(tot)} lower")
     if args.plot:
         from .simulation_plots import plot_runs  # noqa: PLC0415 - matplotlib only when asked
 
-        paths = plot_runs(runs, args.plot, title=f"({robot.name})")
+        paths = plot_runs(robot, runs, args.plot, title=f"({robot.name})")
         if not args.json:
             print("wrote " + ", ".join(str(p) for p in paths))
     return 0

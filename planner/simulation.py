@@ -6,26 +6,30 @@ The closed loop (plant forward dynamics + joint friction + saturation + controll
     rhs(t, x, p) -> xdot        out(t, x, p) -> vdot, tau, F, point, N, N_local, T, ...
 
 The state x holds q, v, the LuGre bristle states (if any), the target body's state (compliant
-contact), and two quadratures: the integral of every joint reaction force and of the applied
-contact force, so reaction impulses come out of the integrator at its own accuracy.
+contact, planner/contact.py), and two quadratures: the integral of every joint reaction force and
+of the applied contact force, so reaction impulses come out of the integrator at its own accuracy.
 
 The run is integrated piecewise: before the impact, during it, after it. For a prescribed force
 pulse the pieces are [0, t0], [t0, t0 + d], [t0 + d, t_end]; for compliant contact the pieces end
 at the events gap = 0 (touch, separation) and, for a spring-damper law, at the instant the contact
-force would turn into tension. The phase (0 before, 1 during, 2 after) is a parameter of each piece:
-it is what IC2's force sensor reports and where the rectangular pulse switches, so no integrator
-ever steps across a discontinuity.
+force would turn into tension. The phase (before, during, after: :class:`~planner.vocabulary.Phase`
+``approach``, ``impact``, ``post_impact``) is a parameter of each piece: it is what IC2's force
+sensor reports and where the rectangular pulse switches, so no integrator ever steps across a
+discontinuity.
 
 Integrators: ``cvodes`` (CasADi's SUNDIALS interface; the whole loop runs in compiled code) for
 force pulses, ``scipy`` (solve_ivp, with events, for contact; the right-hand side is compiled to C
 by dynamics/codegen.py when ``compiled``).
+
+:func:`simulate` runs a problem file's scenario under its controllers (``preimpact simulate``);
+:func:`run_scenario` one :class:`~planner.scenario.Scenario` under one controller;
+:func:`verify_plan` the simulation check of a plan.
 """
 
 from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
 from dataclasses import replace as replace_dc
 
 import casadi as ca
@@ -34,250 +38,31 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import OptimizeResult
 
 from dynamics.errors import ConfigError, SolverError
-from dynamics.store import STORE
 from dynamics.impulse import contact_wrench
 from dynamics.kinematics import body_angles, rot
 from dynamics.multibody import Multibody
 from dynamics.robot import Robot
-from dynamics.schema import Literal
+from dynamics.store import STORE
 
-from .controllers import (Controller, LoopContext, as_controller, controller_torque, estimate_robot,
-                          torque_limits)
+from . import contact as contact_law_module
+from .contact import ContactTarget
+from .controllers import Controller, LoopContext, as_controller, controller_torque, estimate_robot
 from .friction import Friction, friction_estimate, friction_torque
+from .scenario import SHAPES, ForcePulse, Scenario, pulse_magnitude, scenario_from_problem, validate
+from .series import TimeSeries
+from .simulation_metrics import compute as compute_metrics, impact_window
+from .vocabulary import Phase, Status, header
 
-SHAPES = ("rect", "half_sine")
-FRAMES = ("space", "link")
-CONTACT_LAWS = ("hunt_crossley", "spring_damper")
-INTEGRATORS = ("auto", "cvodes", "scipy")
+__all__ = ["ContactTarget", "ForcePulse", "Scenario", "SimulationError", "SimulationResult", "SimulationRuns",
+           "ImpactCheck", "simulate", "run_scenario", "simulate_many", "verify_impact", "verify_plan",
+           "check_work", "work_estimate", "validate"]
+
+#: The phase of a sample by the closed loop's phase parameter (0, 1, 2).
+PHASES = (Phase.APPROACH, Phase.IMPACT, Phase.POST_IMPACT)
 
 
 class SimulationError(SolverError):
     """The integrator failed."""
-
-
-# ---------------------------------------------------------------------- scenario
-@dataclass(frozen=True)
-class ForcePulse:
-    """A prescribed impact force (the paper's Sections 6.1-6.2).
-
-    Attributes
-    ----------
-    link : int
-        Impacted link (1..n).
-    s : float
-        Impact point along the link axis from the link's joint, m (point [s, offset] in the link frame).
-    magnitude : float
-        Force magnitude, N (the peak of a half-sine).
-    duration : float
-        Pulse duration d, s.
-    t0 : float
-        Start time, s.
-    angle : float
-        Force direction from the link axis at t0, counter-clockwise, rad (pi/2: normal, local +y).
-        Ignored when ``direction`` is given.
-    direction : tuple or None
-        Inertial direction at t0 (any non-zero 2-vector); overrides ``angle``.
-    shape : str
-        ``rect`` or ``half_sine``.
-    frame : str
-        ``space``: the direction stays fixed in space from t0; ``link``: it turns with the link.
-    offset : float
-        Lateral offset of the impact point (local y), m.
-    """
-
-    link: int
-    s: float
-    magnitude: float
-    duration: float
-    t0: float = 0.0
-    angle: float = math.pi / 2
-    direction: tuple | None = None
-    shape: str = "rect"
-    frame: str = "space"
-    offset: float = 0.0
-
-    @property
-    def impulse(self) -> float:
-        """Magnitude of the applied impulse, N s."""
-        return self.magnitude * self.duration * (2 / math.pi if self.shape == "half_sine" else 1.0)
-
-    @property
-    def t1(self) -> float:
-        return self.t0 + self.duration
-
-
-@dataclass(frozen=True)
-class ContactTarget:
-    """A free-floating target body met through a compliant contact.
-
-    The target has a flat face whose outward normal is the -x axis of the target frame, at
-    ``depth`` from its CM. The robot's contact point meets the face; the normal force follows the
-    penetration delta (m) and its rate:
-
-    * ``spring_damper``: F_n = max(0, k delta + c delta_dot),
-    * ``hunt_crossley``: F_n = max(0, k delta^e (1 + c delta_dot))  (c in s/m),
-
-    frictionless, so it acts along the face normal: +F_n n on the robot point, -F_n n on the target.
-
-    Attributes
-    ----------
-    mass, inertia : float
-        Target mass (kg) and inertia about its CM (kg m^2).
-    position : tuple
-        Target CM at t = 0 (inertial, m).
-    angle : float
-        Target attitude at t = 0, rad.
-    velocity : tuple
-        Target CM velocity (m/s).
-    rate : float
-        Target angular rate (rad/s).
-    depth : float
-        Distance from the target CM to its face, m.
-    law : str
-        ``hunt_crossley`` or ``spring_damper``.
-    stiffness : float
-        k, N/m (spring-damper) or N/m^e (Hunt-Crossley).
-    damping : float
-        c, N s/m (spring-damper) or s/m (Hunt-Crossley).
-    exponent : float
-        e of the Hunt-Crossley law (1.5 for Hertzian contact).
-    """
-
-    mass: float
-    inertia: float
-    position: tuple
-    angle: float = 0.0
-    velocity: tuple = (0.0, 0.0)
-    rate: float = 0.0
-    depth: float = 0.0
-    law: str = "hunt_crossley"
-    stiffness: float = 1e6
-    damping: float = 0.2
-    exponent: float = 1.5
-
-
-@dataclass(frozen=True)
-class Scenario:
-    """One simulation run.
-
-    Attributes
-    ----------
-    q0, v0 : tuple
-        Initial state (nv each; m, rad, m/s, rad/s).
-    t_end : float
-        End time, s.
-    impact : ForcePulse or ContactTarget
-    contact_link, contact_s, contact_offset
-        Robot contact point for a ContactTarget (link index, m along the axis, m lateral).
-    friction : Friction
-        Joint friction of the plant.
-    saturate : bool
-        Clip motor torques at the links' ``torque_limit`` and the wheel at ``wheel_torque_limit``.
-    dt_out : float
-        Output sample step, s (inside the impact window the step is at most duration / 200).
-    rtol, atol : float
-        Integrator tolerances.
-    integrator : str
-        ``auto`` (cvodes for a pulse, scipy for contact), ``cvodes`` or ``scipy``.
-    method : str
-        solve_ivp method for the scipy integrator.
-    compiled : bool
-        Compile the right-hand side to C (scipy integrator).
-    q_ref : tuple or None
-        Reference pose of the PD and CTC controllers (nv; its actuated entries are used); the
-        reference moves as q_ref + v0 t. Default: q0.
-    source : str
-        File the scenario came from (named in error messages).
-    """
-
-    q0: tuple
-    v0: tuple
-    t_end: float
-    impact: ForcePulse | ContactTarget
-    contact_link: int | None = None
-    contact_s: float | None = None
-    contact_offset: float = 0.0
-    friction: Friction = field(default_factory=Friction)
-    saturate: bool = True
-    dt_out: float = 1e-3
-    rtol: float = 1e-9
-    atol: float = 1e-10
-    integrator: str = "auto"
-    method: str = "DOP853"
-    compiled: bool = True
-    q_ref: tuple | None = None
-    source: str = "<Scenario>"
-
-    @property
-    def is_pulse(self) -> bool:
-        return isinstance(self.impact, ForcePulse)
-
-    @property
-    def link(self) -> int:
-        return self.impact.link if self.is_pulse else self.contact_link
-
-    @property
-    def point_local(self) -> tuple[float, float]:
-        if self.is_pulse:
-            return (self.impact.s, self.impact.offset)
-        return (self.contact_s, self.contact_offset)
-
-
-def validate(robot: Robot, sc: Scenario) -> None:
-    """Check a scenario against its robot; ConfigError naming the key on the first bad value."""
-    src = sc.source
-
-    def bad(key, expected, got):
-        raise ConfigError(src, f"simulation.{key}", expected, got)
-
-    for name in ("q0", "v0", "q_ref"):
-        val = getattr(sc, name)
-        if val is None and name == "q_ref":
-            continue
-        if len(val) != robot.nv or not all(math.isfinite(float(x)) for x in val):
-            bad(name, f"{robot.nv} finite numbers (x_b, y_b, theta_b, q_1..q_{robot.n})", list(val))
-    if not (math.isfinite(sc.t_end) and sc.t_end > 0):
-        bad("t_end", "a positive time in s", sc.t_end)
-    if not sc.dt_out > 0:
-        bad("dt_out", "a positive time step in s", sc.dt_out)
-    if sc.integrator not in INTEGRATORS:
-        bad("integrator", "one of " + ", ".join(INTEGRATORS), sc.integrator)
-    if not (sc.rtol > 0 and sc.atol > 0):
-        bad("rtol", "positive tolerances", (sc.rtol, sc.atol))
-    link = sc.link
-    if not (isinstance(link, int) and not isinstance(link, bool) and 1 <= link <= robot.n):
-        bad("impact.link", f"a link index in 1..{robot.n}", link)
-    L = robot.links[link - 1].length
-    s = sc.point_local[0]
-    if not (isinstance(s, (int, float)) and 0.0 <= s <= L):
-        bad("impact.point", f"a distance along link {link} in [0, {L:g}] m", s)
-    if isinstance(sc.impact, ForcePulse):
-        p = sc.impact
-        if not (p.duration > 0 and math.isfinite(p.duration)):
-            bad("impact.duration", "a positive duration in s", p.duration)
-        if not (p.magnitude >= 0 and math.isfinite(p.magnitude)):
-            bad("impact.force", "a non-negative force in N", p.magnitude)
-        if not p.t0 >= 0:
-            bad("impact.start", "a non-negative start time in s", p.t0)
-        if p.t1 > sc.t_end + 1e-12:
-            bad("impact.duration", f"a pulse that ends by t_end = {sc.t_end:g} s (start + duration)", p.duration)
-        if p.shape not in SHAPES:
-            bad("impact.shape", "one of " + ", ".join(SHAPES), p.shape)
-        if p.frame not in FRAMES:
-            bad("impact.frame", "one of " + ", ".join(FRAMES), p.frame)
-        if p.direction is not None and (len(p.direction) != 2 or math.hypot(*p.direction) == 0):
-            bad("impact.direction", "a non-zero 2-vector", p.direction)
-    elif isinstance(sc.impact, ContactTarget):
-        c = sc.impact
-        for key in ("mass", "inertia", "stiffness", "exponent"):
-            if not getattr(c, key) > 0:
-                bad(f"target.{key}", "a positive number", getattr(c, key))
-        if not c.damping >= 0:
-            bad("target.damping", "a non-negative number", c.damping)
-        if c.law not in CONTACT_LAWS:
-            bad("target.law", "one of " + ", ".join(CONTACT_LAWS), c.law)
-    else:
-        bad("impact", "a ForcePulse or a ContactTarget", type(sc.impact).__name__)
 
 
 # ---------------------------------------------------------------------- named vectors
@@ -335,7 +120,7 @@ class ClosedLoop:
         X = _Struct("x")
         q, v = X.add("q", nv), X.add("v", nv)
         z = X.add("z", n) if friction.n_states else None
-        tgt = None if pulse else X.add("target", 6)
+        tgt = None if pulse else X.add("target", contact_law_module.TARGET_STATES)
         X.add("IN", 2 * n)
         X.add("IF", 2)
         P = _Struct("p")
@@ -356,29 +141,10 @@ class ClosedLoop:
             direction = ca.if_else(follow > 0.5, d_link, dir_space)
             F = ca.if_else(in_impact, mag * shape, 0.0) * direction
         else:
-            m_t, I_t, depth = P.add("t_mass", 1), P.add("t_inertia", 1), P.add("t_depth", 1)
-            k_c, c_c, e_c, hc = P.add("k", 1), P.add("c", 1), P.add("e", 1), P.add("hunt_crossley", 1)
-            c_t, th_t, vc_t, w_t = tgt[0:2], tgt[2], tgt[3:5], tgt[5]
-            r_p = mb.point(link)(q, p_local)[0]
-            nrm = rot(th_t) @ ca.DM([-1.0, 0.0])
-            face = c_t + rot(th_t) @ ca.vertcat(-depth, 0)
-            gap = ca.dot(nrm, r_p - face)
-            pos = ca.vertcat(q, tgt[0:3])
-            vel = ca.vertcat(v, tgt[3:6])
-            gap_dot = ca.jtimes(gap, pos, vel)
-            delta, delta_dot = -gap, -gap_dot
-            dpos = ca.fmax(delta, 0)
-            raw_sd = k_c * delta + c_c * delta_dot
-            raw_hc = k_c * dpos**e_c * (1 + c_c * delta_dot)
-            fn_raw = ca.if_else(hc > 0.5, raw_hc, raw_sd)
-            fn = ca.if_else(delta > 0, ca.fmax(fn_raw, 0), 0)
-            F = fn * nrm
-            F_t = -F
-            a_t = F_t / m_t
-            alpha_t = (ca.cross(ca.vertcat(r_p - c_t, 0), ca.vertcat(F_t, 0))[2]) / I_t
-            tgt_dot = ca.vertcat(vc_t, w_t, a_t, alpha_t)
-            # relative normal velocity of the robot point away from the face (> 0: separating)
-            extra = {"gap": gap, "fn_raw": fn_raw, "sep_vel": gap_dot}
+            law = contact_law_module.contact_law({name: P.add(name, 1) for name in contact_law_module.PARAMETERS},
+                                                 q, v, tgt, mb.point(link)(q, p_local)[0])
+            F, tgt_dot = law.force, law.target_dot
+            extra = {"gap": law.gap, "fn_raw": law.force_raw, "sep_vel": law.separation_velocity}
         w_ext = contact_wrench(robot, q, link, p_local, F)
         tau_f, zdot = friction_torque(friction, v[3:], z)
         n_fr = friction_estimate(friction, v[3:], z)
@@ -389,9 +155,8 @@ class ClosedLoop:
         self.limited = bool(sat)
         tau = tau_cmd
         if sat and saturate:
-            lim = torque_limits(robot)
             tau = ca.vertcat(*[tau_cmd[i] if math.isinf(l) else ca.fmin(ca.fmax(tau_cmd[i], -l), l)
-                               for i, l in enumerate(lim)])
+                               for i, l in enumerate(robot.torque_limits)])
         fric_gen = ca.vertcat(*[(-tau_f[dof - 3] if dof >= 3 else 0) for dof in robot.actuated])
         vdot = mb.fd(q, v, tau + fric_gen, w_ext)
         N, N_local, T = mb.reactions(q, v, vdot, w_ext)
@@ -475,7 +240,47 @@ def closed_loop(robot: Robot, controller: Controller, sc: Scenario) -> ClosedLoo
 
 # ---------------------------------------------------------------------- result
 class SimulationResult(OptimizeResult):
-    """Time histories and metrics of one run (README.md, "Outputs", lists the keys)."""
+    """One run: its time histories and impact metrics.
+
+    Attributes
+    ----------
+    controller : str
+        Name of the controller.
+    status : Status
+        ``success``, or ``failed`` when the run never reached the impact (``message`` says so).
+    success : bool
+    message : str
+    series : TimeSeries
+        t, q, v, tau, the inertial joint reactions and the phase of every sample, labelled by the
+        robot (``robot.q_keys``, ``v_keys``, actuator keys, joint names).
+    metrics : SimulationMetrics
+        What the run says about the impact (planner/simulation_metrics.py).
+    impact_window_s : tuple or None
+        First and last time of the first impact window, s.
+    timings : dict
+        ``build_s``, ``integrator_setup_s``, ``integrate_s``, ``outputs_s`` (wall time, s).
+    nfev : int
+        Right-hand-side evaluations.
+    t, phase, q, v, vdot, tau, tau_cmd, tau_fric, F, point, N, N_local, T_joint, p, L, energy, x
+        The raw channels, one column per sample (SI; ``N`` and ``N_local`` are (2, n, samples),
+        ``phase`` holds :class:`~planner.vocabulary.Phase` members); ``target`` and ``gap`` for a
+        compliant contact.
+    """
+
+    def peak_commanded_impact(self) -> np.ndarray:
+        """Per actuator, the largest commanded effort |tau_cmd| during the impact (before saturation)."""
+        during = self.phase == Phase.IMPACT
+        cmd = np.atleast_2d(np.asarray(self.tau_cmd))
+        if not during.any() or cmd.size == 0:
+            return np.full(cmd.shape[0], math.nan)
+        return np.abs(cmd[:, during]).max(axis=1)
+
+    def to_dict(self) -> dict:
+        """JSON form (README "Outputs / simulate": ``controllers.<controller>``)."""
+        w = self.impact_window_s
+        return {"status": self.status.value, "message": self.message,
+                "impact_window_s": None if w is None else [float(w[0]), float(w[1])],
+                "metrics": self.metrics.to_dict(), "timings": {k: float(v) for k, v in self.timings.items()}}
 
 
 def _segment_grid(ta: float, tb: float, dt: float) -> int:
@@ -500,7 +305,7 @@ SECONDS_PER_SIMULATED_SECOND = 3e-3
 
 
 def samples_estimate(sc: Scenario) -> int:
-    """Output samples of one run of ``sc`` (the pulse window sampled at min(dt_out, duration / 200))."""
+    """Output samples of one run of ``sc`` (the pulse window sampled at min(output step, duration / 200))."""
     if sc.is_pulse:
         d = sc.impact.duration
         inner = (d / min(sc.dt_out, d / 200)) if d > 0 else 0.0
@@ -534,15 +339,15 @@ def check_work(robot: Robot, sc: Scenario, runs: int = 1, key: str = "simulation
     """
     est = work_estimate(robot, sc, runs)
     if est["memory"] > MAX_MEMORY or est["time"] > MAX_TIME:
-        what = (f"t_end = {sc.t_end:g} s at dt_out = {sc.dt_out:g} s: {est['samples']:.3g} samples per run x "
+        what = (f"t_end = {sc.t_end:g} s at output_step_s = {sc.dt_out:g} s: {est['samples']:.3g} samples per run x "
                 f"{runs} run{'s' if runs > 1 else ''}, about {_gib(est['memory'])} and {est['time']:.3g} s")
         raise ConfigError(sc.source, key, "a run within the limits",
                           raw=f"expected a run within {_gib(MAX_MEMORY)} and {MAX_TIME:g} s (estimated), got {what}; "
-                              "shorten t_end or raise dt_out")
+                              "shorten t_end or raise output_step_s")
     return est
 
 
-def simulate(robot: Robot, sc: Scenario, controller: str | Controller = "ic2") -> SimulationResult:
+def run_scenario(robot: Robot, sc: Scenario, controller: str | Controller = "ic2") -> SimulationResult:
     """Simulate scenario ``sc`` under ``controller``; returns a :class:`SimulationResult`.
 
     Raises
@@ -566,27 +371,26 @@ def simulate(robot: Robot, sc: Scenario, controller: str | Controller = "ic2") -
     if integ == "scipy" and sc.compiled:
         loop.compiled()
     loop.outputs(sc.compiled)
-    timings["build"] = time.perf_counter() - tic
+    timings["build_s"] = time.perf_counter() - tic
     tic = time.perf_counter()
-    runner = _PulseRun if sc.is_pulse else _ContactRun
-    runner_obj = runner(robot, sc, ctrl, loop, integ)
-    segs = runner_obj.run()
-    timings["integrator_setup"] = runner_obj.setup
-    timings["integrate"] = time.perf_counter() - tic - runner_obj.setup
+    runner = (_PulseRun if sc.is_pulse else _ContactRun)(robot, sc, ctrl, loop, integ)
+    segs = runner.run()
+    timings["integrator_setup_s"] = runner.setup
+    timings["integrate_s"] = time.perf_counter() - tic - runner.setup
     tic = time.perf_counter()
     res = _assemble(robot, sc, ctrl, loop, segs)
-    timings["outputs"] = time.perf_counter() - tic
+    timings["outputs_s"] = time.perf_counter() - tic
     res["timings"] = timings
-    res["nfev"] = runner_obj.nfev
+    res["nfev"] = runner.nfev
     return res
 
 
 def simulate_many(robot: Robot, sc: Scenario, controllers) -> dict[str, SimulationResult]:
-    """simulate() for several controllers (names or Controller objects), keyed by name."""
+    """:func:`run_scenario` for several controllers (names or Controller objects), keyed by name."""
     out = {}
     for c in controllers:
         ctrl = as_controller(c, sc.source)
-        out[ctrl.name] = simulate(robot, sc, ctrl)
+        out[ctrl.name] = run_scenario(robot, sc, ctrl)
     return out
 
 
@@ -606,8 +410,7 @@ class _Run:
         X = loop.X
         vals = {"q": q0, "v": v0}
         if X.has("target"):
-            tg = sc.impact
-            vals["target"] = [tg.position[0], tg.position[1], tg.angle, tg.velocity[0], tg.velocity[1], tg.rate]
+            vals["target"] = sc.impact.initial_state()
         self.x0 = X.pack(vals)
 
     def integrate(self, ta, tb, x0, pvec, dt, events=None):
@@ -719,8 +522,7 @@ class _ContactRun(_Run):
 
     def run(self):
         sc, tg = self.sc, self.sc.impact
-        vals = {"t_mass": tg.mass, "t_inertia": tg.inertia, "t_depth": tg.depth, "k": tg.stiffness,
-                "c": tg.damping, "e": tg.exponent, "hunt_crossley": 1.0 if tg.law == "hunt_crossley" else 0.0}
+        vals = tg.parameters()
         segs = []
         x, t, phase = self.x0, 0.0, 0
         dt_in = min(sc.dt_out, 1e-4)
@@ -781,74 +583,27 @@ def _assemble(robot: Robot, sc: Scenario, ctrl: Controller, loop: ClosedLoop, se
     o = {k: np.hstack(v) for k, v in outs.items()}
     N = _unflatten(o["N"], n)
     N_local = _unflatten(o["N_local"], n)
-    res = SimulationResult(success=True, status=0, message="ok", controller=ctrl.name, t=t, phase=phase,
-                           q=x[slice(*X.parts["q"])],
-                           v=x[slice(*X.parts["v"])], vdot=o["vdot"], tau=o["tau"], tau_cmd=o["tau_cmd"],
-                           tau_names=list(robot.actuator_names), F=o["F"], point=o["point"], N=N, N_local=N_local,
+    q, v = x[slice(*X.parts["q"])], x[slice(*X.parts["v"])]
+    phase_of = np.array([PHASES[int(k)] for k in phase], dtype=object)
+    contact = X.has("target")
+    metrics = compute_metrics(robot, t=t, phase=phase, N=N, N_local=N_local, IN=x[slice(*X.parts["IN"])],
+                              IF=x[slice(*X.parts["IF"])], p_lin=o["p_lin"], v=v, tau=o["tau"], tau_cmd=o["tau_cmd"],
+                              energy=o["E"].ravel(), limited=loop.limited,
+                              separation=o["sep_vel"].ravel() if contact else None)
+    win = impact_window(phase == 1)
+    status, message = (Status.SUCCESS, "ok") if win else (Status.FAILED, "no contact during the run")
+    series = TimeSeries.of(robot, t, q.T, v.T, tau=o["tau"].T, reactions=N.transpose(2, 1, 0), phase=phase_of)
+    res = SimulationResult(success=status.ok, status=status, message=message, controller=ctrl.name, series=series,
+                           metrics=metrics,
+                           impact_window_s=None if win is None else (float(t[win[0]]), float(t[win[1]])),
+                           t=t, phase=phase_of, q=q, v=v, vdot=o["vdot"], tau=o["tau"], tau_cmd=o["tau_cmd"],
+                           tau_fric=o["tau_fric"], F=o["F"], point=o["point"], N=N, N_local=N_local,
                            T_joint=_unflatten(o["T"], n)[0], p=o["p_lin"], L=o["L"].ravel(), energy=o["E"].ravel(),
-                           tau_fric=o["tau_fric"], x=x)
-    IN, IF = x[slice(*X.parts["IN"])], x[slice(*X.parts["IF"])]
-    if X.has("target"):
+                           x=x)
+    if contact:
         res["target"] = x[slice(*X.parts["target"])]
         res["gap"] = o["gap"].ravel()
-    imp = np.flatnonzero(phase == 1)
-    if imp.size == 0:
-        res.update(impact_window=None, metrics=_no_contact_metrics(robot), message="no contact during the run")
-        return res
-    # the first impact window: contiguous phase-1 samples
-    a = imp[0]
-    b = a
-    while b + 1 < phase.size and phase[b + 1] == 1:
-        b += 1
-    res["impact_window"] = (float(t[a]), float(t[b]))
-    mag = np.linalg.norm(N, axis=0)          # n x N
-    post = phase == 2
-    dP = IF[:, b] - IF[:, a]
-    dIN = (IN[:, b] - IN[:, a]).reshape(2, n, order="F")
-    Pn = float(np.linalg.norm(dP))
-    m = {
-        "peak_pre": _peak(mag, phase == 0),
-        "peak_impact": _peak(mag, phase == 1),
-        "peak_post": _peak(mag, post),
-        "peak_total": mag.max(axis=1).tolist(),
-        "peak_local_impact": np.abs(N_local[:, :, phase == 1]).max(axis=2).T.tolist(),
-        "reaction_impulse": np.linalg.norm(dIN, axis=0).tolist(),
-        "reaction_impulse_vec": dIN.T.tolist(),
-        "omega": (np.linalg.norm(dIN, axis=0) / Pn).tolist() if Pn > 0 else [math.nan] * n,
-        "applied_impulse": dP.tolist(),
-        "momentum_jump": (o["p_lin"][:, b] - o["p_lin"][:, a]).tolist(),
-        "base_dv": (res.v[0:3, b] - res.v[0:3, a]).tolist(),
-        "peak_torque": np.abs(o["tau"]).max(axis=1).tolist() if o["tau"].size else [],
-        "peak_torque_impact": np.abs(o["tau"][:, phase == 1]).max(axis=1).tolist() if o["tau"].size else [],
-        "energy_change": float(o["E"].ravel()[b] - o["E"].ravel()[a]),
-        "saturated_fraction": _saturated_fraction(robot, o["tau_cmd"][:, phase == 1]) if loop.limited else 0.0,
-    }
-    if X.has("target"):
-        sep = np.flatnonzero((phase == 2) & (np.arange(phase.size) > b))
-        m["separation_velocity"] = float(o["sep_vel"].ravel()[sep[0]]) if sep.size else math.nan
-        m["contact_duration"] = float(t[b] - t[a])
-    res["metrics"] = m
     return res
-
-
-def _saturated_fraction(robot, tau_cmd) -> float:
-    """Fraction of the impact-window samples where some commanded effort exceeds its limit."""
-    if tau_cmd.size == 0:
-        return 0.0
-    lim = np.array(torque_limits(robot)).reshape(-1, 1)
-    return float(np.mean(np.any(np.abs(tau_cmd) > lim * (1 + 1e-12), axis=0)))
-
-
-def _no_contact_metrics(robot):
-    nan = [math.nan] * robot.n
-    return {"peak_pre": nan, "peak_impact": nan, "peak_post": nan, "peak_total": nan, "reaction_impulse": nan,
-            "omega": nan, "applied_impulse": [0.0, 0.0], "base_dv": [0.0, 0.0, 0.0], "separation_velocity": math.nan}
-
-
-def _peak(mag, mask):
-    if not mask.any():
-        return [math.nan] * mag.shape[0]
-    return mag[:, mask].max(axis=1).tolist()
 
 
 def _unflatten(a, n):
@@ -858,20 +613,113 @@ def _unflatten(a, n):
     return a.reshape(a.shape[0], N, n).transpose(0, 2, 1)
 
 
+# ---------------------------------------------------------------------- problem files
+class SimulationRuns(OptimizeResult):
+    """The runs of one problem file under several controllers (``preimpact simulate``).
+
+    Attributes
+    ----------
+    file : str
+        The problem file.
+    robot : Robot
+    scenario : Scenario
+        What was simulated (after ``plan`` replaced the state and the point).
+    plan : str or None
+        The plan result the scenario started from.
+    runs : dict
+        Controller name -> :class:`SimulationResult`, in the order run.
+    status : Status
+        ``success`` when every run reached the impact, else ``failed``.
+    message : str
+    timings : dict
+        ``scenario_s`` (reading the file and the plan), ``runs_s`` (all runs), s.
+    """
+
+    def to_dict(self) -> dict:
+        """JSON form, :func:`planner.vocabulary.header` first (README "Outputs / simulate")."""
+        return {**header("simulation"), "file": self.file, "robot": self.robot.name,
+                "scenario": self.scenario.describe(self.robot), "plan": self.plan, "status": self.status.value,
+                "message": self.message, "controllers": {k: r.to_dict() for k, r in self.runs.items()},
+                "timings": {k: float(v) for k, v in self.timings.items()}}
+
+
+def simulate(problem, controllers=None, plan=None, *, progress=None) -> SimulationRuns:
+    """Simulate a problem file's impact under its controllers.
+
+    Parameters
+    ----------
+    problem : ProblemFile, str or Path
+        A problem file with ``robot:``, ``state:``, ``impact:`` and ``simulation:`` (and optionally
+        ``controllers:``); README "simulation:".
+    controllers : sequence of str or Controller, optional
+        Controllers to run (names as ``--controller``, with the file's settings of their kind);
+        default: the file's ``controllers.run``.
+    plan : str or Path, optional
+        A plan result (``preimpact plan --out``): the run starts from its impact state and
+        strikes its contact point.
+    progress : callable, optional
+        Called with a line of text before each run when the estimated time is long.
+
+    Returns
+    -------
+    SimulationRuns
+
+    Raises
+    ------
+    ConfigError
+        Bad input (naming the file and key), or runs whose estimated cost is out of bounds.
+    SimulationError
+        An integrator failed.
+    """
+    from .config import ProblemFile  # noqa: PLC0415
+    from .controllers import controllers_from_node  # noqa: PLC0415
+
+    tic = time.perf_counter()
+    pf = problem if isinstance(problem, ProblemFile) else ProblemFile(problem)
+    robot = pf.robot
+    sc = scenario_from_problem(pf)
+    given = list(controllers) if controllers is not None else None
+    if given is not None and all(isinstance(c, Controller) for c in given):
+        controllers_from_node(pf.section("controllers"))      # the section is still checked
+        ctrls = given
+    else:
+        ctrls = controllers_from_node(pf.section("controllers"), given)
+    if plan is not None:
+        # the plan reader lives with the simulate command (planner/simulate_cmd.py)
+        from .simulate_cmd import apply_plan  # noqa: PLC0415
+
+        sc = apply_plan(str(plan), robot, sc)
+    est = check_work(robot, sc, runs=len(ctrls))
+    loud = progress is not None and est["time"] > PROGRESS_AFTER
+    if loud:
+        progress(f"{len(ctrls)} runs of {est['samples']:.3g} samples each, estimated {est['time']:.0f} s")
+    t_scenario = time.perf_counter() - tic
+    runs = {}
+    for i, c in enumerate(ctrls):
+        if loud:
+            progress(f"run {i + 1} of {len(ctrls)} ({c.name})")
+        runs[c.name] = run_scenario(robot, sc, c)
+    failed = [k for k, r in runs.items() if not r.success]
+    status = Status.FAILED if failed else Status.SUCCESS
+    message = (f"{', '.join(failed)}: {runs[failed[0]].message}" if failed
+               else f"{len(runs)} run{'s' if len(runs) > 1 else ''} through the impact")
+    return SimulationRuns(file=str(pf.path), robot=robot, scenario=sc, plan=None if plan is None else str(plan),
+                          runs=runs, status=status, success=status.ok, message=message,
+                          timings={"scenario_s": t_scenario, "runs_s": time.perf_counter() - tic - t_scenario})
+
+
 # ---------------------------------------------------------------------- planner hook
 def verify_impact(robot: Robot, q, v, link: int, s: float, impulse_vector, duration: float,
                   controllers=("ic2", "free"), *, shape: str = "half_sine", frame: str = "space",
                   post_time: float | None = None, offset: float = 0.0, saturate: bool = True,
-                  source: str = "<plan>") -> dict:
-    """Simulate a planned impact under several controllers; the metrics of each, by name.
+                  source: str = "<plan>") -> dict[str, SimulationResult]:
+    """Simulate a planned impact under several controllers; the runs by controller name.
 
     The impact is a pulse of the given impulse (inertial, N s) and ``shape`` (``half_sine`` or
     ``rect``) at the point [s, offset] of ``link``, starting at t = 0 from state (q, v) and lasting
     ``duration`` s, followed by ``post_time`` s (default max(0.2 s, 5 durations)). ``saturate``
-    applies the robot's torque limits (a short, stiff pulse can ask IC2 for more than the motors
-    give: see the ``saturated_fraction`` metric). Besides the simulation metrics, each controller
-    gets ``peak_torque_cmd_impact``: per actuator, the largest commanded effort during the pulse
-    (before saturation), N m or N.
+    applies ``robot.torque_limits`` (a short, stiff pulse can ask IC2 for more than the motors
+    give: see :meth:`SimulationResult.peak_commanded_impact` and the ``saturated_fraction`` metric).
     """
     P = np.asarray(impulse_vector, float).ravel()
     if P.size != 2 or not np.all(np.isfinite(P)) or np.linalg.norm(P) == 0:
@@ -880,74 +728,115 @@ def verify_impact(robot: Robot, q, v, link: int, s: float, impulse_vector, durat
         raise ConfigError(source, "duration", "a positive duration in s", duration)
     if shape not in SHAPES:
         raise ConfigError(source, "shape", "one of " + ", ".join(SHAPES), shape)
-    Pn = float(np.linalg.norm(P))
-    mag = Pn / duration if shape == "rect" else Pn * math.pi / (2 * duration)
     post = post_time if post_time is not None else max(0.2, 5 * duration)
-    pulse = ForcePulse(link=link, s=s, magnitude=mag, duration=duration, t0=0.0, direction=tuple(P),
-                       shape=shape, frame=frame, offset=offset)
+    pulse = ForcePulse(link=link, s=s, magnitude=pulse_magnitude(float(np.linalg.norm(P)), duration, shape),
+                       duration=duration, t0=0.0, direction=tuple(P), shape=shape, frame=frame, offset=offset)
     # 20 samples per pulse (at least): a half-sine's peak (t = d/2) is a sample.
     sc = Scenario(q0=tuple(np.ravel(q)), v0=tuple(np.ravel(v)), t_end=duration + post, impact=pulse,
                   dt_out=min(1e-3, duration / 20), saturate=saturate, source=source)
-    out = {}
-    for c in controllers:
-        r = simulate(robot, sc, c)
-        m = dict(r.metrics, success=bool(r.success))
-        during = np.asarray(r.phase) == 1
-        cmd = np.atleast_2d(np.asarray(r.tau_cmd))
-        m["peak_torque_cmd_impact"] = (np.abs(cmd[:, during]).max(axis=1).tolist() if during.any() and cmd.size
-                                       else [math.nan] * len(robot.actuated))
-        out[r.controller] = m
-    return out
+    return simulate_many(robot, sc, controllers)
 
 
-def _check_limits(problem) -> list[float]:
-    """Saturation level of every actuator (robot.actuated order) in the plan's simulation check.
+class ImpactCheck(OptimizeResult):
+    """The simulation check of a plan (:func:`verify_plan`), embedded in its result as ``verification``.
 
-    The problem's actuator limits (``limits:``, defaulting to the robot file's), and in ``ic2``
-    mode at most ``impact_mode.torque_limit`` (the peak IC2 torque that stage 1 bounds).
+    Attributes
+    ----------
+    runs : dict
+        Controller name -> :class:`SimulationResult` of the struck plan.
+    robot : Robot
+        The robot with the check's saturation levels.
+    duration_s, shape, contact_s_m : float, str, float
+        The pulse and where it strikes the last link (m from its joint).
+    state : str
+        Which state was struck (``re-simulated final state``, ``planned final node``, ``stage-1 pose at rest``).
+    q, v : ndarray
+        The struck state.
+    peak_reaction_reduction : ndarray or None
+        Per joint, 1 - peak |N_i| during the impact under ic2 / under free joints.
+    ic2_torque : dict or None
+        With an ``ic2`` run: ``peak_commanded`` (per actuator, the largest commanded effort during
+        the pulse), ``limit`` (the saturation level), ``ratio`` (max peak / limit),
+        ``saturated_fraction``, ``predicted_peak`` (peak factor x |IC2 torque impulse of the
+        impulse model at the struck state| / duration), ``stage1_torque_impulse_limit_Nms``.
+    """
+
+    def to_dict(self) -> dict:
+        """JSON form (README "Outputs / plan": ``verification``)."""
+        robot = self.robot
+        keys = [a.key for a in robot.actuators]
+
+        def per(names, a):
+            return {k: _num(x) for k, x in zip(names, np.asarray(a, float).tolist())}
+
+        red = self.peak_reaction_reduction
+        out = {"duration_s": self.duration_s, "shape": self.shape, "state": self.state,
+               "contact_s_m": self.contact_s_m, "q": per(robot.q_keys, self.q), "v": per(robot.v_keys, self.v),
+               "controllers": {k: {"status": r.status.value, "message": r.message, "metrics": r.metrics.to_dict()}
+                               for k, r in self.runs.items()},
+               "peak_reaction_reduction": None if red is None else per(robot.joint_names, red)}
+        it = self.ic2_torque
+        out["ic2_torque"] = None if it is None else {
+            "peak_commanded": per(keys, it["peak_commanded"]), "limit": per(keys, it["limit"]),
+            "ratio": _num(it["ratio"]), "saturated_fraction": _num(it["saturated_fraction"]),
+            "predicted_peak": per(keys, it["predicted_peak"]),
+            "stage1_torque_impulse_limit_Nms": _num(it["stage1_torque_impulse_limit_Nms"])}
+        return out
+
+    def report_lines(self) -> list[str]:
+        """The text block of the plan report."""
+        shape = {"half_sine": "half-sine", "rect": "rectangular"}.get(self.shape, self.shape)
+        out = [f"simulation check ({shape} pulse of {self.duration_s * 1e3:.3g} ms at s = {self.contact_s_m:.6f} m, "
+               f"from the {self.state}):"]
+        for name, r in self.runs.items():
+            out.append(f"  {name:<6} peak |N| during impact {_fmt(r.metrics.peak('impact'), '{:.4g}')} N, "
+                       f"Omega~ {_fmt(r.metrics.omega_tilde, '{:.3g}')}")
+        if self.peak_reaction_reduction is not None:
+            out.append(f"  IC2 reduction of the peak reaction vs free joints "
+                       f"{_fmt(self.peak_reaction_reduction, '{:.3g}')}")
+        it = self.ic2_torque
+        if it:
+            out.append(f"  IC2 peak torque {_fmt(it['peak_commanded'], '{:.4g}')} against the limit "
+                       f"{_fmt(it['limit'], '{:.4g}')} ({', '.join(a.key for a in self.robot.actuators)}; ratio "
+                       f"{it['ratio']:.6g}; the impulse model predicts {_fmt(it['predicted_peak'], '{:.4g}')}), "
+                       f"saturated on {100 * it['saturated_fraction']:.3g} % of the pulse samples")
+        return out
+
+
+def _num(x):
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def _fmt(xs, f="{:.4g}") -> str:
+    return "[" + ", ".join(f.format(float(x)) for x in np.ravel(xs)) + "]"
+
+
+def check_robot(problem) -> Robot:
+    """The robot whose ``torque_limits`` the plan's simulation check saturates at.
+
+    The problem's limits (``limits:``: joint torques and the wheel, each defaulting to the robot
+    file's), and in ``ic2`` mode every torque actuator (unit N m) capped at
+    ``impact_mode.torque_limit``, the peak IC2 torque that stage 1 bounds (the min of the two).
+    Thruster forces keep the robot file's ``thrust_limit``.
     """
     robot, pl = problem.robot, problem.limits
-    # as planner.approach.torque_limits (not imported: the check also runs when stage 2 is unavailable)
-    lim = [float(pl.wheel_torque if i == 2 else robot.base.thrust_limit if i < 2 else pl.torque[i - 3])
-           for i in robot.actuated]
-    if problem.impact_mode.is_ic2:
-        lim = [min(x, problem.impact_mode.torque_limit) for x in lim]
-    return lim
-
-
-def _check_robot(problem, limits: list[float]) -> Robot:
-    """The problem's robot with the check's saturation levels (see :func:`_check_limits`)."""
-    robot = problem.robot
-    by_dof = dict(zip(robot.actuated, limits))
-    links = tuple(replace_dc(l, torque_limit=by_dof.get(3 + i, l.torque_limit)) for i, l in enumerate(robot.links))
-    base = robot.base
-    if 2 in by_dof and base.actuation == "reaction_wheel":
-        base = replace_dc(base, wheel_torque_limit=by_dof[2])
+    cap = problem.impact_mode.torque_limit if problem.impact_mode.is_ic2 else math.inf
+    links = tuple(replace_dc(lk, torque_limit=min(float(pl.torque[i]), cap)) for i, lk in enumerate(robot.links))
+    base = replace_dc(robot.base, wheel_torque_limit=min(float(pl.wheel_torque), cap))
     if robot.links == links and robot.base == base:
         return robot
     return replace_dc(robot, links=links, base=base)
 
 
-def verify_plan(problem, mb, pose, approach, controllers=("ic2", "free")) -> dict:
+def verify_plan(problem, mb, pose, approach, controllers=("ic2", "free")) -> ImpactCheck:
     """The simulation check ``preimpact plan`` runs on a finished plan (see :func:`verify_impact`).
 
     It strikes where the approach arrives: from the re-simulated final state (``approach.resim``,
     planner/resim.py) when there is one, else from the approach's last node, else (no stage 2) from
     the stage-1 pose at rest; at the contact distance s of that approach (stage 1's without one).
     The pulse is the problem's impulse, ``impact.shape`` and ``impact.duration`` (10 ms when the
-    problem gives none). Torques saturate at :func:`_check_limits`.
-
-    Returns
-    -------
-    dict
-        ``controllers`` {name: metrics}, ``duration`` (s), ``shape``, ``state`` (which state was
-        struck), ``s`` (m), ``q``, ``v`` (the struck state), ``reduction`` (per joint 1 -
-        peak_impact(ic2) / peak_impact(free)), and with the ``ic2`` controller ``ic2_torque``:
-        ``names``, ``peak`` (largest commanded IC2 effort during the pulse), ``limit`` (the
-        saturation level), ``ratio`` (max peak / limit), ``saturated_fraction`` (share of pulse
-        samples where some commanded effort exceeds its limit), ``predicted_peak`` (peak factor x
-        |IC2 torque impulse of the impulse model at the struck state| / duration) and
-        ``stage1_impulse_limit`` (N m s, the bound stage 1 imposed; inf without a torque limit).
+    problem gives none). Efforts saturate at :func:`check_robot`'s ``torque_limits``.
     """
     robot = problem.robot
     resim = approach.get("resim") if approach is not None else None
@@ -963,154 +852,28 @@ def verify_plan(problem, mb, pose, approach, controllers=("ic2", "free")) -> dic
     if not (math.isfinite(d) and d > 0):
         d = 0.01
     shape = problem.impact.shape
-    limits = _check_limits(problem)
-    out = verify_impact(_check_robot(problem, limits), q, v, robot.n, s, problem.impulse_vector, d, controllers,
-                        shape=shape, source=str(getattr(problem, "source", "<plan>")))
+    checked = check_robot(problem)
+    runs = verify_impact(checked, q, v, robot.n, s, problem.impulse_vector, d, controllers, shape=shape,
+                         source=str(getattr(problem, "source", "<plan>")))
     red = None
-    if "ic2" in out and "free" in out:
-        red = [1 - a / b if b > 0 else math.nan for a, b in zip(out["ic2"]["peak_impact"], out["free"]["peak_impact"])]
-    res = {"controllers": out, "duration": d, "shape": shape, "state": state, "s": s, "q": q.tolist(),
-           "v": v.tolist(), "reduction": red}
-    if "ic2" in out:
-        peak = [float(x) for x in out["ic2"]["peak_torque_cmd_impact"]]
+    if "ic2" in runs and "free" in runs:
+        a, b = runs["ic2"].metrics.peak("impact"), runs["free"].metrics.peak("impact")
+        red = np.array([1 - x / y if y > 0 else math.nan for x, y in zip(a, b)])
+    it = None
+    if "ic2" in runs:
+        peak = runs["ic2"].peak_commanded_impact()
+        limits = np.array(checked.torque_limits)
         ratios = [p / L for p, L in zip(peak, limits) if math.isfinite(L) and L > 0]
         # The impulse model's IC2 torque impulse at the struck state, spread over the pulse's shape:
-        # what the time-domain peak should be (eq. 53 in impulse form, fresh Multibody Function).
-        mbf = mb if mb is not None else Multibody(robot)
+        # what the time-domain peak should be (eq. 53 in impulse form).
+        mbf = mb if mb is not None else multibody(robot)
         dtau = np.abs(np.array(mbf.ic2(q, [s, 0.0], list(problem.impulse_vector))).ravel())
-        res["ic2_torque"] = {
-            "names": list(robot.actuator_names), "peak": peak, "limit": limits,
-            "ratio": max(ratios) if ratios else math.nan,
-            "saturated_fraction": float(out["ic2"].get("saturated_fraction", 0.0)),
-            "predicted_peak": (problem.impact.peak_factor * dtau / d).tolist(),
-            "stage1_impulse_limit": problem.ic2_impulse_limit}
-    return res
-
-
-# ---------------------------------------------------------------------- problem-file sections
-def scenario_from_node(node, robot: Robot) -> Scenario:
-    """The ``simulation:`` section of a problem file as a :class:`Scenario` (keys in readme-simulation.md)."""
-    from .friction import FRICTION_MODELS  # noqa: PLC0415
-
-    node.mapping()
-    src = node.source
-    n = robot.n
-    qn = node.optional("q_deg")
-    q_joints = [math.radians(x) for x in qn.number_list("angle", length=n)] if qn else [0.0] * n
-    for i, (x, lk) in enumerate(zip(q_joints, robot.links)):
-        if not lk.q_min - 1e-12 <= x <= lk.q_max + 1e-12:
-            raise ConfigError(src, f"{qn.key}[{i}]", f"an angle within joint {i + 1}'s limits "
-                              f"[{math.degrees(lk.q_min):g}, {math.degrees(lk.q_max):g}] deg", math.degrees(x))
-    bp = node.optional("base_position")
-    base_pos = bp.vector(2, "position") if bp else (0.0, 0.0)
-    ba = node.optional("base_angle_deg")
-    base_ang = math.radians(ba.number("angle")) if ba else 0.0
-    vn = node.optional("v0")
-    v0 = vn.number_list("rate_rad", unit="m/s, rad/s", length=robot.nv) if vn else (0.0,) * robot.nv
-    t_end = node.child("t_end").number("time", positive=True)
-    dtn = node.optional("dt_out")
-    dt_out = dtn.number("time", positive=True) if dtn else 1e-3
-    imp = node.child("impact").mapping()
-    kind = imp.child("type", "pulse").string(("pulse", "contact"))
-    link = imp.child("link", n).integer(lo=1, hi=n)
-    pnode = imp.child("point")
-    hit = robot.links[link - 1]
-    off = imp.optional("offset")
-    if pnode.value == "cop":
-        # The CoP lies on the joint-CM line, off the axis when the CM is (physics notes).
-        if off is not None:
-            raise off.error("no offset with point: cop (the CoP fixes the lateral position)")
-        s, offset = hit.l_cop * math.cos(hit.cm_angle), hit.l_cop * math.sin(hit.cm_angle)
-    else:
-        if isinstance(pnode.value, str) and not isinstance(pnode.value, Literal):
-            raise pnode.error(f"a distance in m along link {link} from its joint, or cop")
-        s = pnode.number("body_offset", unit="m (or cop)")
-        if not 0.0 <= s <= hit.length:
-            raise pnode.error(f"a distance along link {link} in [0, {hit.length:g}] m, or cop")
-        offset = off.number("body_offset") if off else 0.0
-    pulse_keys = ("direction", "angle_deg", "force", "duration", "start", "shape", "frame")
-    if kind == "pulse":
-        node.reject("target", "for impact type pulse (a prescribed force; the target is for type contact)")
-        dn = imp.optional("direction")
-        direction = dn.vector(2, unit="(any length)", lo=-1e6, hi=1e6) if dn else None
-        if direction is not None and math.hypot(*direction) == 0:
-            raise dn.error("a non-zero 2-vector")
-        an = imp.optional("angle_deg")
-        if dn is not None and an is not None:
-            raise dn.error("either direction or angle_deg, not both (direction would override the angle)")
-        # The file's angle is from the joint-CM line (as in analyze); ForcePulse takes it from the axis.
-        angle = (math.radians(an.number("angle")) if an else math.pi / 2) + hit.cm_angle
-        dur_node = imp.child("duration")
-        impact = ForcePulse(link=link, s=s, offset=offset,
-                            magnitude=imp.child("force").number("force", nonneg=True),
-                            duration=dur_node.number("duration"),
-                            t0=imp.child("start", 0.0).number("time"),
-                            angle=angle, direction=direction,
-                            shape=imp.child("shape", "rect").string(SHAPES),
-                            frame=imp.child("frame", "space").string(FRAMES))
-        imp.done()
-        if impact.t1 > t_end + 1e-12:
-            raise dur_node.error(f"a pulse that ends by t_end = {t_end:g} s (start {impact.t0:g} s + duration)")
-        contact = {}
-    else:
-        for key in pulse_keys:
-            imp.reject(key, "for impact type contact (the contact law sets the force; see simulation.target)")
-        imp.done()
-        tn = node.child("target").mapping()
-        rate = tn.optional("rate_deg")
-        an = tn.optional("angle_deg")
-        vel = tn.optional("velocity")
-        dep = tn.optional("depth")
-        impact = ContactTarget(
-            mass=tn.child("mass").number("mass"),
-            inertia=tn.child("inertia").number("inertia"),
-            position=tn.child("position").vector(2, "position"),
-            angle=math.radians(an.number("angle")) if an else 0.0,
-            velocity=vel.vector(2, "velocity") if vel else (0.0, 0.0),
-            rate=math.radians(rate.number("rate")) if rate else 0.0,
-            depth=dep.number("body_offset", nonneg=True) if dep else 0.0,
-            law=tn.child("law", "hunt_crossley").string(CONTACT_LAWS),
-            stiffness=tn.child("stiffness", 1e6).number("gain", unit="N/m or N/m^e", positive=True),
-            damping=tn.child("damping", 0.2).number("gain", unit="N s/m or s/m"),
-            exponent=tn.child("exponent", 1.5).number("ratio", positive=True, hi=10.0))
-        tn.done()
-        contact = dict(contact_link=link, contact_s=s, contact_offset=offset)
-    fn = node.optional("friction")
-    friction = Friction(source=src)
-    if fn is not None:
-        fn.mapping()
-        model = fn.child("model", "smooth").string(FRICTION_MODELS)
-        kw = {"model": model}
-        keys = {  # key: (kind, unit, must be positive)
-            "coulomb": ("torque", "N m", False), "viscous": ("gain", "N m s/rad", False),
-            "eps": ("rate_rad", "rad/s", True), "stiction": ("torque", "N m", False),
-            "stribeck": ("rate_rad", "rad/s", True), "sigma0": ("gain", "N m/rad", True),
-            "sigma1": ("gain", "N m s/rad", True), "compensation": ("ratio", "-", False)}
-        applies = {"none": (), "smooth": ("coulomb", "viscous", "eps", "compensation"),
-                   "lugre": ("coulomb", "viscous", "stiction", "stribeck", "sigma0", "sigma1", "compensation")}
-        for key, (kind, unit, pos) in keys.items():
-            if key not in applies[model]:
-                fn.reject(key, f"for friction model {model} (it uses {', '.join(applies[model]) or 'no parameters'})")
-                continue
-            c = fn.optional(key)
-            if c is not None:
-                kw[key] = c.number(kind, unit=unit, positive=pos, nonneg=True,
-                                   hi=10.0 if key == "compensation" else None)
-        fn.done()
-        if model == "lugre" and kw.get("stiction", 0.0) < kw.get("coulomb", 0.0):
-            key = fn.child("stiction", 0.0)
-            raise key.error(f"a static level >= coulomb ({kw['coulomb']:g} N m) in N m")
-        friction = Friction(source=src, **kw)
-    sat = node.optional("saturate")
-    integ = node.optional("integrator")
-    meth = node.optional("method")
-    rt, at = node.optional("rtol"), node.optional("atol")
-    sc = Scenario(q0=(*base_pos, base_ang, *q_joints), v0=tuple(v0), t_end=t_end, impact=impact, friction=friction,
-                  saturate=sat.boolean() if sat else True, dt_out=dt_out,
-                  integrator=integ.string(INTEGRATORS) if integ else "auto",
-                  method=meth.string(("RK45", "DOP853", "LSODA", "Radau", "BDF")) if meth else "DOP853",
-                  rtol=rt.number("tolerance", positive=True) if rt else 1e-9,
-                  atol=at.number("tolerance", positive=True) if at else 1e-10, source=src, **contact)
-    node.done()
-    validate(robot, sc)
-    return sc
+        it = {"peak_commanded": peak, "limit": limits, "ratio": max(ratios) if ratios else math.nan,
+              "saturated_fraction": float(runs["ic2"].metrics.saturated_fraction),
+              "predicted_peak": problem.impact.peak_factor * dtau / d,
+              "stage1_torque_impulse_limit_Nms": problem.ic2_impulse_limit}
+    failed = [k for k, r in runs.items() if not r.success]
+    status = Status.FAILED if failed else Status.SUCCESS
+    return ImpactCheck(runs=runs, robot=checked, duration_s=d, shape=shape, state=state, contact_s_m=s, q=q, v=v,
+                       peak_reaction_reduction=red, ic2_torque=it, status=status, success=status.ok,
+                       message="ok" if not failed else f"{', '.join(failed)}: no contact during the run")

@@ -3,23 +3,24 @@
 # 0.1 s from t = 0.5 s at the tip of link 2, normal to it (fixed in space).
 #   preimpact simulate problems/table1_simulate.yaml --controller all
 robot: table1_planar.yaml
-simulation:
+state:
   q_deg: [-90, 90]          # joint angles q1, q2, deg
-  base_position: [0, 0]     # m, base CM
+  base_position_m: [0, 0]   # base CM, m
   base_angle_deg: 0         # theta_b, deg
+impact:
+  type: pulse               # pulse (prescribed force) | contact (compliant contact with impact.target)
+  link: 2
+  point: tip                # tip | cop | m from joint 2 along the axis | [x, y] in the link frame, m
+  angle_deg: 90             # from the joint-to-CM line, counter-clockwise: normal to link 2
+  force_N: 100              # (or impulse_Ns)
+  start_s: 0.5
+  duration_s: 0.1
+  shape: rect               # rect | half_sine
+  frame: space              # space (fixed direction) | link (turns with link 2)
+simulation:
   t_end: 0.8                # s
-  dt_out: 1.0e-3            # s, output step (finer inside the pulse)
-  impact:
-    type: pulse
-    link: 2
-    point: 1.0              # m from joint 2 (the tip); or "cop"
-    angle_deg: 90           # from the link axis, counter-clockwise: normal to link 2
-    force: 100              # N
-    start: 0.5              # s
-    duration: 0.1           # s
-    shape: rect             # rect | half_sine
-    frame: space            # space (fixed direction) | link (turns with link 2)
-  saturate: true            # motor and wheel torque limits of the robot file
+  output_step_s: 1.0e-3     # output step (finer inside the pulse)
+  saturate: true            # actuator limits of the robot file
 controllers:
   run: [free, ic2]
   ctc:

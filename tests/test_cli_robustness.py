@@ -178,9 +178,9 @@ def _sim_problem(tmp_path, **sim):
     return p
 
 
-@pytest.mark.parametrize("sim,what", [({"t_end": 1.0e6}, "GiB"), ({"dt_out": 1.0e-9}, "GiB"),
-                                      ({"t_end": 3.0e5, "dt_out": 100.0}, " s;")],
-                         ids=["t_end-1e6", "dt_out-1e-9", "long-coarse"])
+@pytest.mark.parametrize("sim,what", [({"t_end": 1.0e6}, "GiB"), ({"output_step_s": 1.0e-9}, "GiB"),
+                                      ({"t_end": 3.0e5, "output_step_s": 100.0}, " s;")],
+                         ids=["t_end-1e6", "output_step-1e-9", "long-coarse"])
 def test_simulation_over_the_work_limit_is_refused_before_running(sim, what, tmp_path, capsys):
     p = _sim_problem(tmp_path, **sim)
     code, out, err = _run(["simulate", p], capsys)
@@ -193,11 +193,12 @@ def test_simulation_over_the_work_limit_is_refused_before_running(sim, what, tmp
 def test_work_estimate_is_above_what_a_run_uses():
     """The memory model is conservative: a measured run holds fewer bytes than estimated."""
     from planner.config import ProblemFile
-    from planner.simulation import scenario_from_node, simulate, work_estimate
+    from planner.scenario import scenario_from_problem
+    from planner.simulation import run_scenario, work_estimate
 
     pf = ProblemFile(SIM)
-    sc = scenario_from_node(pf.section("simulation"), pf.robot)
-    res = simulate(pf.robot, sc, "free")
+    sc = scenario_from_problem(pf)
+    res = run_scenario(pf.robot, sc, "free")
     est = work_estimate(pf.robot, sc)
     held = sum(v.nbytes for v in res.values() if isinstance(v, np.ndarray))
     assert abs(est["samples"] - res.t.size) <= 0.02 * res.t.size + 5

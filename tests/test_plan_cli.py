@@ -69,7 +69,7 @@ def test_full_plan_writes_files_and_plots(capsys, tmp_path):
     # The simulation check (planner.simulation.verify_plan) ran on the plan: at the CoP, tiny reactions.
     ver = d["verification"]
     assert set(ver["controllers"]) == {"ic2", "free"}
-    assert max(ver["controllers"]["free"]["omega"]) < 1e-3
+    assert max(ver["controllers"]["free"]["metrics"]["omega_tilde"].values()) < 1e-3
     for name in ("impact_pose.png", "trajectory.png", "torques.png"):
         assert (plot_dir / name).stat().st_size > 10_000
 

@@ -107,10 +107,10 @@ def test_check_at_the_stage1_bound_does_not_saturate(tip_ic2, shape):
     assert ver["state"] == "stage-1 pose at rest" and ver["shape"] == shape
     it = ver["ic2_torque"]
     assert it["saturated_fraction"] == 0.0
-    assert ver["controllers"]["ic2"]["saturated_fraction"] == 0.0
+    assert ver.runs["ic2"].metrics.saturated_fraction == 0.0
     assert it["ratio"] >= 1.0 - 1e-6 and it["ratio"] <= 1.0     # reaches the limit, does not pass it
-    np.testing.assert_allclose(it["peak"], it["predicted_peak"], rtol=1e-6)
-    assert it["limit"] == [pytest.approx(p.impact_mode.torque_limit, rel=1e-15)] * 3
+    np.testing.assert_allclose(it["peak_commanded"], it["predicted_peak"], rtol=1e-6)
+    assert list(it["limit"]) == [pytest.approx(p.impact_mode.torque_limit, rel=1e-15)] * 3
 
 
 def test_mean_torque_bound_saturates_the_half_sine(tip_ic2):
@@ -140,20 +140,28 @@ def test_check_strikes_at_the_resimulated_final_state_and_approach_s(table1_plan
     assert res.success, res.message
     ap, ver = res.approach, res.verification
     assert ver["state"] == "re-simulated final state"
-    assert ver["s"] == ap.s and abs(ap.s - res.pose.s) > 1e-4            # stage 2 moved the contact
-    np.testing.assert_array_equal(ver["q"], ap.resim.qT)
-    np.testing.assert_array_equal(ver["v"], ap.resim.vT)
+    assert ver.contact_s_m == ap.s and abs(ap.s - res.pose.s) > 1e-4            # stage 2 moved the contact
+    np.testing.assert_array_equal(ver.q, ap.resim.qT)
+    np.testing.assert_array_equal(ver.v, ap.resim.vT)
     # Striking at stage 1's s (the CoP) made IC2 and free joints almost the same run; at the
     # approach's s the free joints carry a reaction that IC2 removes.
     old = verify_impact(problem.robot, ap.resim.qT, ap.resim.vT, 2, float(res.pose.s), problem.impulse_vector,
-                        ver["duration"])
-    old_red = [1 - a / b for a, b in zip(old["ic2"]["peak_impact"], old["free"]["peak_impact"])]
-    assert max(old_red) < 0.05 and min(ver["reduction"]) > 0.5
+                        ver.duration_s)
+    old_red = 1 - old["ic2"].metrics.peak("impact") / old["free"].metrics.peak("impact")
+    assert max(old_red) < 0.05 and min(ver.peak_reaction_reduction) > 0.5
     # IC2's commanded peak through the moving contact is the impulse model's at the struck state
     it = ver["ic2_torque"]
-    assert it["names"] == list(problem.robot.actuator_names) and it["saturated_fraction"] == 0.0
-    np.testing.assert_allclose(it["peak"], it["predicted_peak"], rtol=1e-4)
-    assert it["limit"] == [50.0, 50.0, 50.0] and it["ratio"] == pytest.approx(max(it["peak"]) / 50.0, rel=1e-15)
+    assert it["saturated_fraction"] == 0.0
+    np.testing.assert_allclose(it["peak_commanded"], it["predicted_peak"], rtol=1e-4)
+    assert list(it["limit"]) == [50.0, 50.0, 50.0]
+    assert it["ratio"] == pytest.approx(max(it["peak_commanded"]) / 50.0, rel=1e-15)
+    # JSON: every per-actuator entry keyed by <actuator>_<unit>, per-joint ones by joint name
+    d = ver.to_dict()
+    keys = [a.key for a in problem.robot.actuators]
+    assert list(d["ic2_torque"]["peak_commanded"]) == keys == list(d["ic2_torque"]["limit"])
+    assert list(d["peak_reaction_reduction"]) == list(problem.robot.joint_names)
+    assert list(d["q"]) == list(problem.robot.q_keys) and d["contact_s_m"] == ap.s
+    assert set(d["controllers"]["ic2"]["metrics"]) >= {"omega_tilde", "peak_reaction_impact_N", "saturated_fraction"}
     text = report(res, problem)
     assert "from the re-simulated final state" in text and f"s = {ap.s:.6f} m" in text
     assert "re-simulation (solve_ivp DOP853" in text and "): verified" in text
@@ -559,10 +567,10 @@ def test_rate_overshoot_between_check_points_tightens_the_rate_margin():
 
 def _simulate_scenario():
     from planner.config import ProblemFile  # noqa: PLC0415
-    from planner.simulation import scenario_from_node  # noqa: PLC0415
+    from planner.scenario import scenario_from_problem  # noqa: PLC0415
 
     pf = ProblemFile(PROBLEMS / "table1_simulate.yaml")
-    return pf.robot, scenario_from_node(pf.section("simulation"), pf.robot)
+    return pf.robot, scenario_from_problem(pf)
 
 
 def test_simulate_plan_strikes_where_the_approach_arrives(table1_planned, tmp_path):
@@ -574,7 +582,7 @@ def test_simulate_plan_strikes_where_the_approach_arrives(table1_planned, tmp_pa
     path = tmp_path / "result.json"
     path.write_text(res.to_json())
     sc = apply_plan(str(path), *_simulate_scenario())
-    assert sc.impact.s == res.approach.s == res.verification["s"]
+    assert sc.impact.s == res.approach.s == res.verification.contact_s_m
     np.testing.assert_array_equal(sc.q0, res.approach.resim.qT)
     np.testing.assert_array_equal(sc.v0, res.approach.resim.vT)
 

@@ -271,5 +271,5 @@ def test_full_plan_on_generated_problems(seed, n, limits):
     rep.pop("_terms")
     assert all(g.met for g in rep.values() if g.hard), {k: g.residual for k, g in rep.items() if not g.met}
     bound = np.asarray(pb.guidelines["omega_bound"].bound)
-    for name, metrics in res.verification["controllers"].items():
-        assert np.all(np.asarray(metrics["omega"]) <= bound), (name, metrics["omega"])
+    for name, run in res.verification.runs.items():
+        assert np.all(run.metrics.omega_tilde <= bound), (name, run.metrics.omega_tilde)

@@ -5,6 +5,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -45,7 +46,8 @@ def test_report_side_by_side(capsys):
     assert code == 0 and err == ""
     header = next(line for line in out.splitlines() if line.startswith("metric"))
     assert header.split()[1:] == ["free", "ic2"]
-    assert "peak |N1| during impact (N)" in out and "peak |N2| after impact (N)" in out
+    assert "peak |N| joint1 during impact (N)" in out and "peak |N| joint2 after impact (N)" in out
+    assert "peak |wheel| (N m)" in out and "omega_tilde joint2 (eq. 9)" in out
     line = next(line for line in out.splitlines() if line.startswith("ic2 vs free"))
     pcts = [float(x) for x in line.split("during impact [")[1].split("]")[0].replace("%", "").split(",")]
     assert min(pcts) >= 80.0
@@ -55,13 +57,26 @@ def test_json_all_controllers(capsys):
     code, out, _ = run(["simulate", FILE, "--controller", "all", "--json"], capsys)
     assert code == 0
     data = json.loads(out)
+    assert list(data)[:3] == ["schema_version", "kind", "preimpact_version"] and data["kind"] == "simulation"
+    assert data["status"] == "success"
     assert list(data["controllers"]) == ["free", "locked", "ctc", "ic2", "ic2-hold"]
     m = {k: v["metrics"] for k, v in data["controllers"].items()}
-    for k in ("peak_impact", "peak_post", "peak_total", "reaction_impulse", "omega", "base_dv"):
-        assert len(m["ic2"][k]) in (2, 3)
+    for k in ("peak_reaction_impact_N", "peak_reaction_post_impact_N", "peak_reaction_total_N",
+              "reaction_impulse_magnitude_Ns", "omega_tilde", "joint_rate_jump_rad_s"):
+        assert list(m["ic2"][k]) == ["joint1", "joint2"], k
+    assert list(m["ic2"]["peak_torque"]) == ["wheel_Nm", "joint1_Nm", "joint2_Nm"]
+    assert len(m["ic2"]["base_velocity_jump_m_s"]) == 2 and isinstance(m["ic2"]["base_rate_jump_rad_s"], float)
+    post = {k: np.array(list(v["peak_reaction_post_impact_N"].values())) for k, v in m.items()}
     # the stiff hold after the impact sends more through the joints than free joints
-    assert all(a > b for a, b in zip(m["ic2-hold"]["peak_post"], m["free"]["peak_post"]))
-    assert all(a < b for a, b in zip(m["ic2"]["peak_post"], m["free"]["peak_post"]))
+    assert np.all(post["ic2-hold"] > post["free"]) and np.all(post["ic2"] < post["free"])
+    # Omega~ is the reaction impulse over the applied one (eq. 9), per joint
+    P = np.linalg.norm(m["free"]["applied_impulse_Ns"])
+    for j in ("joint1", "joint2"):
+        assert m["free"]["omega_tilde"][j] == pytest.approx(m["free"]["reaction_impulse_magnitude_Ns"][j] / P,
+                                                            rel=1e-12)
+        assert m["free"]["reaction_impulse_magnitude_Ns"][j] == pytest.approx(
+            np.linalg.norm(m["free"]["reaction_impulse_Ns"][j]), rel=1e-12)
+    assert set(data["controllers"]["free"]["timings"]) == {"build_s", "integrator_setup_s", "integrate_s", "outputs_s"}
 
 
 def test_plots(tmp_path, capsys):
@@ -72,21 +87,24 @@ def test_plots(tmp_path, capsys):
         assert f.stat().st_size > 10_000 and f.read_bytes()[:4] == b"\x89PNG"
 
 
+CONTACT = {"type": "contact", "link": 2, "point": 1.0,
+           "target": {"mass_kg": 50, "inertia_kgm2": 5, "position_m": [1.5, -0.28], "angle_deg": 90,
+                      "velocity_m_s": [0, -0.2], "depth_m": 0.2, "law": "hunt_crossley", "stiffness": 1.0e6,
+                      "damping": 0.3}}
+
+
 def test_compliant_contact_from_the_file(tmp_path, capsys):
-    impact = {"type": "contact", "link": 2, "point": 1.0}
-    target = {"mass": 50, "inertia": 5, "position": [1.5, -0.28], "angle_deg": 90, "velocity": [0, -0.2],
-              "depth": 0.2, "law": "hunt_crossley", "stiffness": 1.0e6, "damping": 0.3}
-    p = write_problem(tmp_path, change={"simulation.impact": impact, "simulation.target": target,
-                                        "simulation.t_end": 0.4})
+    p = write_problem(tmp_path, change={"impact": CONTACT, "simulation.t_end": 0.4})
     code, out, err = run(["simulate", p, "--json"], capsys)
     assert code == 0, err
     data = json.loads(out)
     for name in ("free", "ic2"):
         m = data["controllers"][name]["metrics"]
-        assert abs(m["separation_velocity"] / 0.2 - (1 - 2 * 0.3 * 0.2 / 3)) < 0.01
-    omega = {k: data["controllers"][k]["metrics"]["omega"] for k in ("free", "ic2")}
+        assert abs(m["separation_velocity_m_s"] / 0.2 - (1 - 2 * 0.3 * 0.2 / 3)) < 0.01
+        assert 0 < m["contact_duration_s"] < 0.2
+    omega = {k: list(data["controllers"][k]["metrics"]["omega_tilde"].values()) for k in ("free", "ic2")}
     assert max(omega["ic2"]) < 0.2 * min(omega["free"])
-    w = data["controllers"]["free"]["impact_window"]
+    w = data["controllers"]["free"]["impact_window_s"]
     assert abs(w[0] - 0.1) < 1e-6
 
 
@@ -110,7 +128,8 @@ def test_plan_replaces_state_and_point(tmp_path, capsys):
     assert "s = 0.7167 m" in data["scenario"]
     # at the CoP, free joints already see small reactions at joint 2 compared to the tip impact
     tip = json.loads(run(["simulate", FILE, "--json"], capsys)[1])
-    assert data["controllers"]["free"]["metrics"]["omega"][1] < 0.5 * tip["controllers"]["free"]["metrics"]["omega"][1]
+    omega = data["controllers"]["free"]["metrics"]["omega_tilde"]["joint2"]
+    assert omega < 0.5 * tip["controllers"]["free"]["metrics"]["omega_tilde"]["joint2"]
 
 
 def other_robot_problem(tmp_path):
@@ -123,51 +142,88 @@ def other_robot_problem(tmp_path):
 
 
 BAD = [
-    (dict(change={"simulation.impact.duration": -0.1}), "simulation.impact.duration: expected a number in \\[1e-06, 10000\\] s, got -0.1"),
-    (dict(change={"simulation.impact.point": 1.5}),
-     "simulation.impact.point: expected a distance along link 2 in \\[0, 1\\] m"),
-    (dict(change={"simulation.impact.link": 3}), "simulation.impact.link: expected an integer <= 2"),
-    (dict(change={"simulation.impact.shape": "square"}), "simulation.impact.shape: expected one of rect, half_sine"),
-    (dict(change={"simulation.impact.start": 0.75}), "simulation.impact.duration: expected a pulse that ends by t_end"),
-    (dict(change={"simulation.q_deg": [10]}), "simulation.q_deg: expected a list of 2 finite numbers in deg"),
-    (dict(change={"simulation.t_end": "long"}), "simulation.t_end: expected a number in .* s, got 'long'"),
-    (dict(change={"simulation.speed": 3}), "simulation.speed: .*unknown key 'speed'"),
-    (dict(drop=["simulation.t_end"]), "simulation.t_end: .*missing required key"),
-    (dict(change={"controllers.run": ["free", "ic3"]}), "controllers.run\\[1\\]: expected one of free, locked"),
-    (dict(change={"controllers.ic2.law": "magic"}), "controllers.ic2.law: expected one of cop, eq51, reference"),
-    (dict(change={"controllers.ctc.wn": -2}), "controllers.ctc.wn: expected a number in \\[1e-09, 1e\\+12\\] rad/s, got -2"),
-    (dict(change={"simulation.friction": {"model": "smooth", "coulomb": -1}}), "simulation.friction.coulomb"),
-    (dict(change={"simulation.impact.type": "contact"}), "simulation.impact.angle_deg: expected no angle_deg key for impact type contact"),
-    (dict(change={"simulation.impact": {"type": "contact", "point": 1.0}}),
-     "simulation.target: .*missing required key"),
-    (dict(change={"simulation.impact.point": "cop", "simulation.impact.offset": 0.01}),
-     "simulation.impact.offset: expected no offset with point: cop"),
-    (dict(change={"simulation.impact.direction": [0, 0]}), "simulation.impact.direction: expected a non-zero 2-vector"),
-    (dict(change={"simulation.impact.type": "wave"}), "simulation.impact.type: expected one of pulse, contact"),
-    (dict(change={"simulation.impact.force": -1}), "simulation.impact.force: expected a number in \\[0, 1e\\+07\\] N, got -1"),
-    (dict(change={"simulation.impact.frame": "body"}), "simulation.impact.frame: expected one of space, link"),
-    (dict(change={"simulation.impact.start": -0.1}), "simulation.impact.start: expected a number in \\[0, 1e\\+06\\] s, got -0.1"),
-    (dict(change={"simulation.impact.link": 0}), "simulation.impact.link: expected an integer >= 1"),
-    (dict(change={"simulation.v0": [0.0] * 4}), "simulation.v0: expected a list of 5 finite numbers"),
-    (dict(change={"simulation.base_position": [0.0]}), "simulation.base_position: expected a list of 2 finite numbers"),
-    (dict(change={"simulation.dt_out": 0}), "simulation.dt_out: expected a number in \\[1e-09, .*\\] s, got 0"),
-    (dict(change={"simulation.integrator": "euler"}), "simulation.integrator: expected one of auto, cvodes, scipy"),
-    (dict(change={"simulation.method": "RK4"}), "simulation.method: expected one of RK45, DOP853"),
-    (dict(change={"simulation.rtol": 0}), "simulation.rtol: expected a number in \\[1e-16, 1\\], got 0"),
-    (dict(change={"simulation.saturate": "yes"}), "simulation.saturate: expected true or false"),
+    (dict(change={"impact.duration_s": -0.1}), r"impact.duration_s: expected a number in \[1e-06, 10000\] s, got -0.1"),
+    (dict(change={"impact.point": 1.5}), r"impact.point: expected a distance along link 2 in \[0, 1\] m"),
+    (dict(change={"impact.point": "best"}), r"impact.point: expected tip, cop, a distance .*\(best is for plan"),
+    (dict(change={"impact.point": [0.5, 0.1, 0.0]}), r"impact.point: expected a list of 2 finite numbers"),
+    (dict(change={"impact.link": 3}), r"impact.link: expected an integer <= 2"),
+    (dict(change={"impact.link": "arm"}), r"impact.link: expected a link number 1..2 or a link name"),
+    (dict(change={"impact.shape": "square"}), r"impact.shape: expected one of rect, half_sine"),
+    (dict(change={"impact.start_s": 0.75}), r"impact.duration_s: expected a pulse that ends by t_end"),
+    (dict(change={"state.q_deg": [10]}), r"state.q_deg: expected a list of 2 finite numbers in deg"),
+    (dict(change={"state.q_deg": [-90, 175]}), r"state.q_deg\[1\]: expected an angle within joint joint2's limits"),
+    (dict(drop=["state"]), r"state: expected a state section"),
+    (dict(drop=["impact"]), r"impact: expected an impact section"),
+    (dict(change={"simulation.t_end": "long"}), r"simulation.t_end: expected a number in .* s, got 'long'"),
+    (dict(change={"simulation.speed": 3}), r"simulation.speed: .*unknown key 'speed'"),
+    (dict(drop=["simulation.t_end"]), r"simulation.t_end: .*missing required key"),
+    (dict(change={"controllers.run": ["free", "ic3"]}), r"controllers.run\[1\]: expected one of free, locked"),
+    (dict(change={"controllers.ic2.law": "magic"}), r"controllers.ic2.law: expected one of cop, eq51, reference"),
+    (dict(change={"controllers.ctc.wn": -2}), r"controllers.ctc.wn: expected a number in \[1e-09, 1e\+12\] rad/s, got -2"),
+    (dict(change={"simulation.friction": {"model": "smooth", "coulomb": -1}}), r"simulation.friction.coulomb"),
+    (dict(change={"impact.type": "contact"}), r"impact.angle_deg: expected no angle_deg key for impact type contact"),
+    (dict(change={"impact": {"type": "contact", "point": 1.0}}), r"impact.target: .*missing required key"),
+    (dict(change={"impact.target": CONTACT["target"]}), r"impact.target: expected no target key for impact type pulse"),
+    (dict(change={"impact.direction": [0, 0]}, drop=["impact.angle_deg"]),
+     r"impact.direction: expected a non-zero direction vector"),
+    (dict(change={"impact.direction": [0, 1], "impact.direction_axes": "body"}, drop=["impact.angle_deg"]),
+     r"impact.direction_axes: expected one of world, link"),
+    (dict(change={"impact.direction": [0, 1]}), r"impact.direction: expected either angle_deg or direction, not both"),
+    (dict(change={"impact.type": "wave"}), r"impact.type: expected one of pulse, contact"),
+    (dict(change={"impact.force_N": -1}), r"impact.force_N: expected a number in \[1e-09, 1e\+07\] N, got -1"),
+    (dict(change={"impact.impulse_Ns": 10}), r"impact.force_N: expected either impulse_Ns or force_N"),
+    (dict(drop=["impact.force_N"]), r"impact.impulse_Ns: expected impulse_Ns \(N s\), or force_N"),
+    (dict(drop=["impact.duration_s"]), r"impact.duration_s: expected (duration_s|this required key)"),
+    (dict(change={"impact.frame": "body"}), r"impact.frame: expected one of space, link"),
+    (dict(change={"impact.start_s": -0.1}), r"impact.start_s: expected a number in \[0, 1e\+06\] s, got -0.1"),
+    (dict(change={"impact.link": 0}), r"impact.link: expected an integer >= 1"),
+    (dict(change={"state.dq_deg_s": [0.0] * 3}), r"state.dq_deg_s: expected a list of 2 finite numbers"),
+    (dict(change={"state.base_position_m": [0.0]}), r"state.base_position_m: expected a list of 2 finite numbers"),
+    (dict(change={"simulation.output_step_s": 0}), r"simulation.output_step_s: expected a number in \[1e-09, .*\] s, got 0"),
+    (dict(change={"simulation.integrator": "euler"}), r"simulation.integrator: expected one of auto, cvodes, scipy"),
+    (dict(change={"simulation.method": "RK4"}), r"simulation.method: expected one of RK45, DOP853"),
+    (dict(change={"simulation.rtol": 0}), r"simulation.rtol: expected a number in \[1e-16, 1\], got 0"),
+    (dict(change={"simulation.saturate": "yes"}), r"simulation.saturate: expected true or false"),
     (dict(change={"simulation.friction": {"model": "smooth", "eps": 0}}),
-     "simulation.friction.eps: expected a number in \\[1e-09, 100\\] rad/s, got 0"),
-    (dict(change={"simulation.impact": {"type": "contact", "point": 1.0},
-                  "simulation.target": {"mass": 0, "inertia": 5, "position": [1.5, -0.28]}}),
-     "simulation.target.mass: expected a number in \\[0.001, 1e\\+07\\] kg, got 0"),
-    (dict(change={"simulation.impact": {"type": "contact", "point": 1.0},
-                  "simulation.target": {"mass": 50, "inertia": 5, "position": [1.5, -0.28], "law": "elastic"}}),
-     "simulation.target.law: expected one of hunt_crossley, spring_damper"),
-    (dict(change={"simulation.impact": {"type": "contact", "point": 1.0},
-                  "simulation.target": {"mass": 50, "inertia": 5, "position": [1.5, -0.28], "depth": -0.1}}),
-     "simulation.target.depth: expected a number in \\[0, 100\\] m, got -0.1"),
-
+     r"simulation.friction.eps: expected a number in \[1e-09, 100\] rad/s, got 0"),
+    (dict(change={"impact": dict(CONTACT, target=dict(CONTACT["target"], mass_kg=0))}),
+     r"impact.target.mass_kg: expected a number in \[0.001, 1e\+07\] kg, got 0"),
+    (dict(change={"impact": dict(CONTACT, target=dict(CONTACT["target"], law="elastic"))}),
+     r"impact.target.law: expected one of hunt_crossley, spring_damper"),
+    (dict(change={"impact": dict(CONTACT, target=dict(CONTACT["target"], depth_m=-0.1))}),
+     r"impact.target.depth_m: expected a number in \[0, 100\] m, got -0.1"),
 ]
+
+#: Keys of earlier versions: each is refused with a message naming its replacement.
+RENAMED = [
+    ({"simulation.q_deg": [-90, 90]}, r"simulation.q_deg: .*renamed: use state.q_deg"),
+    ({"simulation.base_position": [0, 0]}, r"simulation.base_position: .*renamed: use state.base_position_m"),
+    ({"simulation.base_angle_deg": 0}, r"simulation.base_angle_deg: .*renamed: use state.base_angle_deg"),
+    ({"simulation.v0": [0] * 5}, r"simulation.v0: .*renamed: use state.base_velocity_m_s, state.base_rate_deg_s"),
+    ({"simulation.dt_out": 1e-3}, r"simulation.dt_out: .*renamed: use simulation.output_step_s"),
+    ({"simulation.impact": {"link": 2}}, r"simulation.impact: .*moved: use the top-level impact section"),
+    ({"simulation.target": {"mass": 50}}, r"simulation.target: .*renamed: use impact.target"),
+    ({"impact.force": 100}, r"impact.force: .*renamed: use impact.force_N"),
+    ({"impact.duration": 0.1}, r"impact.duration: .*renamed: use impact.duration_s"),
+    ({"impact.start": 0.5}, r"impact.start: .*renamed: use impact.start_s"),
+    ({"impact.offset": 0.01}, r"impact.offset: .*renamed: use impact.point"),
+    ({"impact": dict(CONTACT, target=dict(CONTACT["target"], mass=50))},
+     r"impact.target.mass: .*renamed: use impact.target.mass_kg"),
+    ({"impact": dict(CONTACT, target=dict(CONTACT["target"], rate_deg=1))},
+     r"impact.target.rate_deg: .*renamed: use impact.target.rate_deg_s"),
+    ({"state.base_position": [0, 0]}, r"state.base_position: .*renamed: use state.base_position_m"),
+]
+
+
+@pytest.mark.parametrize("change,match", RENAMED)
+def test_old_keys_name_the_new_key(tmp_path, change, match):
+    from dynamics import ConfigError
+    from planner.config import ProblemFile
+    from planner.scenario import scenario_from_problem
+
+    p = write_problem(tmp_path, change=change)
+    with pytest.raises(ConfigError, match=match):
+        scenario_from_problem(ProblemFile(p))
 
 
 @pytest.mark.parametrize("case,match", BAD)
@@ -185,7 +241,7 @@ def test_missing_simulation_section(tmp_path, capsys):
     p = write_problem(tmp_path, drop=["simulation"])
     code, out, err = run(["simulate", p], capsys)
     assert code == 2 and out == "" and err.count("\n") == 1
-    assert f"{p}: simulation: expected a simulation section (initial state, impact, t_end), got nothing" in err
+    assert f"{p}: simulation: expected a simulation section (t_end, output_step_s, ...), got nothing" in err
 
 
 @pytest.mark.parametrize("make,match", [
@@ -236,11 +292,11 @@ def test_console_script_exit_code():
 def test_apply_plan_api_errors(tmp_path, kind, match):
     from dynamics import ConfigError
     from planner.config import ProblemFile
+    from planner.scenario import scenario_from_problem
     from planner.simulate_cmd import apply_plan
-    from planner.simulation import scenario_from_node
 
     pf = ProblemFile(FILE)
-    sc = scenario_from_node(pf.section("simulation"), pf.robot)
+    sc = scenario_from_problem(pf)
     q = [0.0, 0.0, 0.0, -1.0, 1.0]
     if kind == "other_robot":
         plan = plan_json(tmp_path, q, problem=other_robot_problem(tmp_path))

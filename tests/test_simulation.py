@@ -12,8 +12,11 @@ from hypothesis import strategies as st
 
 from dynamics import ConfigError, planar_chain
 from planner.friction import Friction
-from planner.simulation import (ContactTarget, ForcePulse, Scenario, multibody, scenario_from_node, simulate,
-                                simulate_many, verify_impact)
+from planner.config import ProblemFile
+from planner.scenario import scenario_from_problem
+from planner.simulation import (ContactTarget, ForcePulse, Scenario, multibody, run_scenario, simulate_many,
+                                verify_impact)
+from planner.vocabulary import Phase
 
 Q_FIG11 = (0.0, 0.0, 0.0, -math.pi / 2, math.pi / 2)
 REST = (0.0,) * 5
@@ -56,11 +59,11 @@ def pin_state(q, v, vdot):
 def test_reactions_match_pinocchio_joint_forces(table1):
     """Simulated N_local, joint moments and applied torques against pin.rnea with fext (data.f[i])."""
     sc = fig11(friction=Friction(model="smooth", coulomb=0.5, viscous=0.3, eps=0.05), t_end=0.7)
-    res = simulate(table1, sc, "ic2")
+    res = run_scenario(table1, sc, "ic2")
     model = pin_model(table1)
     data = model.createData()
     k, p_local = 2, np.array([1.0, 0.0])
-    idx = np.flatnonzero(res.phase >= 1)[::40]
+    idx = np.flatnonzero(res.phase != Phase.APPROACH)[::40]
     assert idx.size > 5 and np.ptp(res.v[4, idx]) > 0.5     # moving links, so velocity terms matter
     worst = 0.0
     for j in idx:
@@ -96,7 +99,7 @@ def test_reactions_match_pinocchio_on_random_chains(n, seed, ctrl):
     v0 = tuple(rng.uniform(-0.3, 0.3, 3 + n))
     pulse = ForcePulse(link=n, s=float(rng.uniform(0, robot.links[-1].length)), magnitude=50.0, duration=0.02,
                        t0=0.01, angle=float(rng.uniform(0.3, 2.8)), frame="link", shape="half_sine")
-    res = simulate(robot, Scenario(q0=q0, v0=v0, t_end=0.05, impact=pulse, saturate=False), ctrl)
+    res = run_scenario(robot, Scenario(q0=q0, v0=v0, t_end=0.05, impact=pulse, saturate=False), ctrl)
     model, p_local = pin_model(robot), np.array([pulse.s, 0.0])
     data = model.createData()
     worst = 0.0
@@ -119,8 +122,8 @@ def test_force_frames(table1):
     """frame=link keeps the force at its angle to the link; frame=space keeps its inertial direction."""
     for frame in ("link", "space"):
         pulse = ForcePulse(link=2, s=1.0, magnitude=100.0, duration=0.1, t0=0.5, angle=1.2, frame=frame)
-        res = simulate(table1, Scenario(q0=Q_FIG11, v0=REST, t_end=0.6, impact=pulse), "free")
-        sel = res.phase == 1
+        res = run_scenario(table1, Scenario(q0=Q_FIG11, v0=REST, t_end=0.6, impact=pulse), "free")
+        sel = res.phase == Phase.IMPACT
         th = res.q[2] + res.q[3] + res.q[4]
         rel = np.arctan2(res.F[1, sel], res.F[0, sel]) - th[sel]
         absolute = np.arctan2(res.F[1, sel], res.F[0, sel])
@@ -132,8 +135,8 @@ def test_force_frames(table1):
         assert np.allclose(np.linalg.norm(res.F[:, sel], axis=0), 100.0, rtol=1e-13, atol=0)
     # an inertial direction overrides the angle
     pulse = ForcePulse(link=2, s=1.0, magnitude=10.0, duration=0.1, t0=0.0, direction=(3.0, 4.0))
-    res = simulate(table1, Scenario(q0=Q_FIG11, v0=REST, t_end=0.1, impact=pulse), "free")
-    assert np.allclose(res.metrics["applied_impulse"], [0.6, 0.8], atol=1e-9)
+    res = run_scenario(table1, Scenario(q0=Q_FIG11, v0=REST, t_end=0.1, impact=pulse), "free")
+    assert np.allclose(res.metrics.applied_impulse_Ns, [0.6, 0.8], atol=1e-9)
 
 
 # ---------------------------------------------------------------------- conservation
@@ -142,25 +145,25 @@ def test_momentum_and_energy_without_control(table1, shape):
     v0 = (0.01, -0.02, 0.03, 0.2, -0.1)
     pulse = ForcePulse(link=2, s=0.9, magnitude=80.0, duration=0.05, t0=0.2, shape=shape, angle=1.2)
     sc = Scenario(q0=(0.1, 0.2, 0.3, -1.0, 1.4), v0=v0, t_end=0.5, impact=pulse, rtol=1e-11, atol=1e-12)
-    res = simulate(table1, sc, "free")
+    res = run_scenario(table1, sc, "free")
     p, E, L = res.p, res.energy, res.L
-    for ph in (0, 2):
+    for ph in (Phase.APPROACH, Phase.POST_IMPACT):
         sel = res.phase == ph
         assert np.abs(p[:, sel] - p[:, sel][:, :1]).max() < 1e-9
         assert np.abs(L[sel] - L[sel][0]).max() < 1e-9
         assert np.abs(E[sel] - E[sel][0]).max() < 1e-9 * E[sel][0]
-    jump = p[:, res.phase == 2][:, 0] - p[:, res.phase == 0][:, -1]
-    assert np.linalg.norm(jump - res.metrics["applied_impulse"]) < 1e-9
+    jump = p[:, res.phase == Phase.POST_IMPACT][:, 0] - p[:, res.phase == Phase.APPROACH][:, -1]
+    assert np.linalg.norm(jump - res.metrics.applied_impulse_Ns) < 1e-9
     assert abs(np.linalg.norm(jump) - pulse.impulse) < 1e-8 * pulse.impulse
-    assert res.metrics["energy_change"] > 1e-3       # the pulse does work
+    assert res.metrics.kinetic_energy_change_J > 1e-3       # the pulse does work
 
 
 def test_ic2_keeps_linear_momentum_jump_equal_to_impulse(table1):
     """Motor and wheel torques are internal or pure moments: they cannot change linear momentum."""
-    res = simulate(table1, fig11(), "ic2")
+    res = run_scenario(table1, fig11(), "ic2")
     m = res.metrics
-    assert np.allclose(m["momentum_jump"], m["applied_impulse"], atol=1e-8)
-    assert np.allclose(m["applied_impulse"], [0.0, 10.0], atol=1e-8)
+    assert np.allclose(m.momentum_jump_Ns, m.applied_impulse_Ns, atol=1e-8)
+    assert np.allclose(m.applied_impulse_Ns, [0.0, 10.0], atol=1e-8)
 
 
 # ---------------------------------------------------------------------- impulse limit
@@ -174,12 +177,12 @@ def test_short_pulse_tends_to_exact_impulse_model(table1, table1_mb, s, ctrl, mo
     d, P = 1e-3, np.array([-2.0, 9.0])
     pulse = ForcePulse(link=2, s=s, magnitude=np.linalg.norm(P) / d, duration=d, t0=0.0, direction=tuple(P))
     # unsaturated: 9 kN for 1 ms asks IC2 for several hundred N m
-    res = simulate(table1, Scenario(q0=tuple(q0), v0=tuple(v0), t_end=d, impact=pulse, saturate=False), ctrl)
+    res = run_scenario(table1, Scenario(q0=tuple(q0), v0=tuple(v0), t_end=d, impact=pulse, saturate=False), ctrl)
     p = np.array([s, 0.0])
     dtau = np.asarray(table1_mb.ic2(q0, p, P)).ravel() if ctrl == "ic2" else np.zeros(len(table1.actuated))
     ref = table1_mb.impact(2, modes)(q=q0, v=v0, p=p, P=P, dtau=dtau)
     N_ref = np.asarray(ref["N"])
-    N_sim = np.array(res.metrics["reaction_impulse_vec"]).T
+    N_sim = res.metrics.reaction_impulse_Ns.T
     Pn = np.linalg.norm(P)
     assert np.abs(N_sim - N_ref).max() < 0.01 * Pn
     dv_sim = res.v[:, -1] - v0
@@ -197,8 +200,8 @@ def test_short_pulse_converges_linearly(table1, table1_mb):
     gaps = []
     for d in (4e-3, 2e-3, 1e-3):
         pulse = ForcePulse(link=2, s=1.0, magnitude=10.0 / d, duration=d, direction=(0.0, 1.0))
-        res = simulate(table1, Scenario(q0=tuple(q0), v0=REST, t_end=d, impact=pulse), "free")
-        gaps.append(np.abs(np.array(res.metrics["reaction_impulse_vec"]).T - N_ref).max())
+        res = run_scenario(table1, Scenario(q0=tuple(q0), v0=REST, t_end=d, impact=pulse), "free")
+        gaps.append(np.abs(res.metrics.reaction_impulse_Ns.T - N_ref).max())
     assert gaps[2] < 0.01 * 10.0
     # first-order convergence: halving the pulse halves the gap
     ratios = [gaps[0] / gaps[1], gaps[1] / gaps[2]]
@@ -220,10 +223,10 @@ def fig11_runs(table1):
 def test_fig11_ic2_cuts_peak_reactions_during_the_impact(fig11_runs, shape, frame):
     runs = fig11_runs[shape, frame]
     free, ic2 = runs["free"].metrics, runs["ic2"].metrics
-    red = 1 - np.array(ic2["peak_impact"]) / np.array(free["peak_impact"])
+    red = 1 - np.array(ic2.peak("impact")) / np.array(free.peak("impact"))
     assert np.all(red >= 0.80), red
     # the free-joint peaks are those of a 100 N force at the tip (a third of the force or more)
-    assert np.all(np.array(free["peak_impact"]) > 25.0)
+    assert np.all(np.array(free.peak("impact")) > 25.0)
 
 
 @pytest.mark.parametrize("shape", ["rect", "half_sine"])
@@ -231,12 +234,12 @@ def test_fig11_post_impact_modes(fig11_runs, shape):
     runs = fig11_runs[shape, "space"]
     free, ic2, hold, ctc = (runs[k].metrics for k in ("free", "ic2", "ic2-hold", "ctc"))
     # gentle damping after the impact: no larger than free joints over the same window ...
-    assert np.all(np.array(ic2["peak_post"]) <= np.array(free["peak_post"]))
+    assert np.all(np.array(ic2.peak("post_impact")) <= np.array(free.peak("post_impact")))
     # ... and the whole run stays at least 60 % below free joints
-    assert np.all(np.array(ic2["peak_total"]) <= 0.4 * np.array(free["peak_total"]))
+    assert np.all(np.array(ic2.peak("total")) <= 0.4 * np.array(free.peak("total")))
     # a stiff position hold after IC2 sends more through the joints than free joints did
-    assert np.all(np.array(hold["peak_post"]) > np.array(free["peak_post"]))
-    assert np.all(np.array(ctc["peak_post"]) > np.array(free["peak_post"]))
+    assert np.all(np.array(hold.peak("post_impact")) > np.array(free.peak("post_impact")))
+    assert np.all(np.array(ctc.peak("post_impact")) > np.array(free.peak("post_impact")))
 
 
 def test_long_post_impact_window(table1):
@@ -245,16 +248,16 @@ def test_long_post_impact_window(table1):
     (instead of replacing it, eq. 54) spoils the compensation."""
     runs = simulate_many(table1, fig11(t_end=3.0), ["free", "ic2", "ic2-add"])
     free, ic2, add = (runs[k].metrics for k in ("free", "ic2", "ic2-add"))
-    assert np.all(np.array(free["peak_post"]) > np.array(free["peak_impact"]))
-    assert np.all(np.array(ic2["peak_post"]) < 0.5 * np.array(free["peak_post"]))
-    assert np.all(np.array(ic2["peak_total"]) <= 0.4 * np.array(free["peak_total"]))
-    assert np.all(np.array(add["peak_impact"]) > 3 * np.array(ic2["peak_impact"]))
+    assert np.all(np.array(free.peak("post_impact")) > np.array(free.peak("impact")))
+    assert np.all(np.array(ic2.peak("post_impact")) < 0.5 * np.array(free.peak("post_impact")))
+    assert np.all(np.array(ic2.peak("total")) <= 0.4 * np.array(free.peak("total")))
+    assert np.all(np.array(add.peak("impact")) > 3 * np.array(ic2.peak("impact")))
 
 
 def test_fig11_wheel_applies_joint1_torque(fig11_runs, table1):
     res = fig11_runs["rect", "space"]["ic2"]
-    sel = res.phase == 1
-    assert res.tau_names == ["wheel", "joint1", "joint2"]
+    sel = res.phase == Phase.IMPACT
+    assert res.series.actuator_keys == ("wheel_Nm", "joint1_Nm", "joint2_Nm")
     assert np.abs(res.tau[0, sel] - res.tau[1, sel]).max() < 1e-12
     # eq. (53): at the start of the pulse, tau = (l_cop - l) F at every joint
     expected = (table1.links[1].l_cop - 1.0) * 100.0
@@ -268,8 +271,8 @@ def test_fig12_torque_changes_sign_at_the_cop(table1):
     points = [0.4, 0.5, 0.6, l_cop, 0.8, 0.9, 1.0]
     mean_tau = []
     for s in points:
-        res = simulate(table1, fig11(s=s, t_end=0.6), "ic2")
-        sel = res.phase == 1
+        res = run_scenario(table1, fig11(s=s, t_end=0.6), "ic2")
+        sel = res.phase == Phase.IMPACT
         mean_tau.append(res.tau[:, sel].mean(axis=1))
     mean_tau = np.array(mean_tau)           # points x (wheel, joint1, joint2)
     i_cop = points.index(l_cop)
@@ -283,8 +286,8 @@ def test_fig12_torque_changes_sign_at_the_cop(table1):
     # spinning link 2 loads joint 2 along its axis) but small, and the sign still changes there
     eq51 = []
     for s in (0.6, l_cop, 0.8):
-        res = simulate(table1, fig11(s=s, t_end=0.6), "ic2-eq51")
-        eq51.append(res.tau[:, res.phase == 1].mean(axis=1))
+        res = run_scenario(table1, fig11(s=s, t_end=0.6), "ic2-eq51")
+        eq51.append(res.tau[:, res.phase == Phase.IMPACT].mean(axis=1))
     eq51 = np.array(eq51)
     assert abs(eq51[1, 2]) < 1e-9 and 1e-3 * scale < np.abs(eq51[1, :2]).max() < 0.1 * scale
     assert np.all(eq51[0] > 0) and np.all(eq51[2] < 0)
@@ -292,7 +295,7 @@ def test_fig12_torque_changes_sign_at_the_cop(table1):
 
 def test_ic2_reactions_do_not_depend_on_the_impact_point(table1):
     """Under the CoP law the impacted link moves as if the force acted at its CoP, wherever it acts."""
-    runs = [simulate(table1, fig11(s=s, t_end=0.65), "ic2") for s in (0.3, 0.7167, 1.0)]
+    runs = [run_scenario(table1, fig11(s=s, t_end=0.65), "ic2") for s in (0.3, 0.7167, 1.0)]
     for r in runs[1:]:
         assert np.abs(r.N - runs[0].N).max() < 1e-6
         assert np.abs(r.q - runs[0].q).max() < 1e-9
@@ -315,38 +318,38 @@ def total_momentum(robot, res):
 
 @pytest.mark.parametrize("law", ["hunt_crossley", "spring_damper"])
 def test_contact_conserves_total_momentum_and_separates(table1, law):
-    res = simulate(table1, contact_scenario(table1, law), "free")
+    res = run_scenario(table1, contact_scenario(table1, law), "free")
     m = res.metrics
     ptot = total_momentum(table1, res)
     assert np.abs(ptot - ptot[:, :1]).max() < 1e-8
-    ta, tb = res.impact_window
+    ta, tb = res.impact_window_s
     assert abs(ta - 0.1) < 1e-6                         # 0.02 m gap closed at 0.2 m/s
-    assert 0 < tb - ta < 0.2 and m["separation_velocity"] > 0
+    assert 0 < tb - ta < 0.2 and m.separation_velocity_m_s > 0
     # the robot received the impulse the target lost
     dp_target = 50.0 * (res.target[3:5, -1] - res.target[3:5, 0])
-    assert np.allclose(-dp_target, m["applied_impulse"], atol=1e-8)
-    assert m["applied_impulse"][1] < 0
+    assert np.allclose(-dp_target, m.applied_impulse_Ns, atol=1e-8)
+    assert m.applied_impulse_Ns[1] < 0
 
 
 def test_hunt_crossley_restitution(table1):
     """Hunt-Crossley with damping c: restitution e ~ 1 - 2 c v_in / 3 (small c v_in), whatever the masses."""
     for ctrl in ("free", "ic2"):
-        res = simulate(table1, contact_scenario(table1, damping=0.3), ctrl)
-        e = res.metrics["separation_velocity"] / 0.2
+        res = run_scenario(table1, contact_scenario(table1, damping=0.3), ctrl)
+        e = res.metrics.separation_velocity_m_s / 0.2
         assert abs(e - (1 - 2 * 0.3 * 0.2 / 3)) < 0.01
 
 
 def test_contact_ic2_cuts_reactions(table1):
     runs = simulate_many(table1, contact_scenario(table1), ["free", "ic2"])
-    red = 1 - np.array(runs["ic2"].metrics["peak_impact"]) / np.array(runs["free"].metrics["peak_impact"])
+    red = 1 - np.array(runs["ic2"].metrics.peak("impact")) / np.array(runs["free"].metrics.peak("impact"))
     assert np.all(red > 0.8)
 
 
 # ---------------------------------------------------------------------- integrators, verify_impact
 def test_integrators_agree(table1):
-    a = simulate(table1, fig11(shape="half_sine", t_end=0.7), "ic2")
-    b = simulate(table1, fig11(shape="half_sine", t_end=0.7, integrator="scipy", method="DOP853"), "ic2")
-    assert np.allclose(a.metrics["peak_impact"], b.metrics["peak_impact"], rtol=1e-6)
+    a = run_scenario(table1, fig11(shape="half_sine", t_end=0.7), "ic2")
+    b = run_scenario(table1, fig11(shape="half_sine", t_end=0.7, integrator="scipy", method="DOP853"), "ic2")
+    assert np.allclose(a.metrics.peak("impact"), b.metrics.peak("impact"), rtol=1e-6)
     assert np.allclose(a.q[:, -1], b.q[:, -1], atol=1e-8)
 
 
@@ -356,14 +359,19 @@ def test_verify_impact_matches_impulse_model(table1, table1_mb):
                         saturate=False)
     ref = np.asarray(table1_mb.impact(2, "free")(q=q, v=np.zeros(5), p=[0.9, 0.0], P=[0.0, 5.0],
                                                  dtau=np.zeros(3))["omega"]).ravel()
-    assert np.allclose(out["free"]["omega"], ref, atol=0.01)
-    assert max(out["ic2"]["omega"]) < 0.01
-    assert set(out["free"]) >= {"peak_impact", "peak_post", "peak_total", "reaction_impulse", "omega", "base_dv"}
-    assert out["ic2"]["saturated_fraction"] > 0.5        # commanded beyond the limits (not clipped here)
-    assert out["free"]["saturated_fraction"] == 0.0
+    free, ic2 = out["free"].metrics, out["ic2"].metrics
+    assert np.allclose(free.omega_tilde, ref, atol=0.01)
+    assert max(ic2.omega_tilde) < 0.01
+    assert ic2.saturated_fraction > 0.5        # commanded beyond the limits (not clipped here)
+    assert free.saturated_fraction == 0.0
+    # the commanded peak during the pulse: the impulse model's IC2 torque impulse spread over the
+    # 1 ms half-sine (peak = pi / 2 x mean)
+    dtau = np.abs(np.asarray(table1_mb.ic2(q, [0.9, 0.0], [0.0, 5.0])).ravel())
+    assert np.allclose(out["ic2"].peak_commanded_impact(), math.pi / 2 * dtau / 1e-3, rtol=0.02)
     # with the motors' 50 N m limits, IC2 cannot follow a 5 N s, 1 ms pulse
     sat = verify_impact(table1, q, np.zeros(5), 2, 0.9, [0.0, 5.0], 1e-3, controllers=("ic2",))
-    assert sat["ic2"]["saturated_fraction"] > 0.5 and max(sat["ic2"]["omega"]) > 0.05
+    assert sat["ic2"].metrics.saturated_fraction > 0.5 and max(sat["ic2"].metrics.omega_tilde) > 0.05
+    assert np.abs(sat["ic2"].tau).max() <= 50.0 * (1 + 1e-12)
 
 
 def test_other_robots_run(table1):
@@ -373,21 +381,21 @@ def test_other_robots_run(table1):
     sc = Scenario(q0=(0, 0, 0, -1.0, 1.2, 1.3), v0=(0,) * 6, t_end=0.3, impact=pulse)
     runs = simulate_many(r, sc, ["free", "ctc", "ic2"])
     assert all(x.success for x in runs.values())
-    assert np.allclose(runs["free"].metrics["momentum_jump"], runs["free"].metrics["applied_impulse"], atol=1e-9)
+    assert np.allclose(runs["free"].metrics.momentum_jump_Ns, runs["free"].metrics.applied_impulse_Ns, atol=1e-9)
 
 
 # ---------------------------------------------------------------------- bad input
 BAD = [
-    (dict(duration=-0.1), "impact.duration.*positive duration"),
-    (dict(duration=0.0), "impact.duration.*positive duration"),
+    (dict(duration=-0.1), "impact.duration_s.*positive duration"),
+    (dict(duration=0.0), "impact.duration_s.*positive duration"),
     (dict(s=1.2), "impact.point.*\\[0, 1\\] m"),
     (dict(s=-0.1), "impact.point"),
     (dict(link=3), "impact.link.*1..2"),
     (dict(link=0), "impact.link"),
     (dict(shape="square"), "impact.shape.*rect, half_sine"),
     (dict(frame="body"), "impact.frame.*space, link"),
-    (dict(magnitude=-5.0), "impact.force"),
-    (dict(t0=0.75), "impact.duration.*ends by t_end"),
+    (dict(magnitude=-5.0), "impact.force_N"),
+    (dict(t0=0.75), "impact.duration_s.*ends by t_end"),
     (dict(direction=(0.0, 0.0)), "impact.direction"),
 ]
 
@@ -398,28 +406,28 @@ def test_bad_pulse_is_a_config_error(table1, change, match):
     kw.update(change)
     sc = Scenario(q0=Q_FIG11, v0=REST, t_end=0.8, impact=ForcePulse(**kw))
     with pytest.raises(ConfigError, match=match):
-        simulate(table1, sc, "free")
+        run_scenario(table1, sc, "free")
 
 
 @pytest.mark.parametrize("change,match", [
-    (dict(q0=(0.0, 0.0, 0.0)), "q0.*5 finite numbers"),
-    (dict(v0=(0.0,) * 6), "v0"),
-    (dict(t_end=-1.0), "t_end"),
-    (dict(integrator="euler"), "integrator"),
-    (dict(dt_out=0.0), "dt_out"),
+    (dict(q0=(0.0, 0.0, 0.0)), r"state: expected 5 finite numbers \(base_x_m, base_y_m, base_theta_rad, joint1_rad"),
+    (dict(v0=(0.0,) * 6), r"state: expected 5 finite numbers \(base_x_m_s, .*joint2_rad_s\)"),
+    (dict(t_end=-1.0), "simulation.t_end"),
+    (dict(integrator="euler"), "simulation.integrator"),
+    (dict(dt_out=0.0), "simulation.output_step_s"),
 ])
 def test_bad_scenario_is_a_config_error(table1, change, match):
     sc = fig11(**{k: v for k, v in change.items() if k not in ("q0", "v0", "t_end")})
     import dataclasses
     sc = dataclasses.replace(sc, **change)
     with pytest.raises(ConfigError, match=match):
-        simulate(table1, sc, "free")
+        run_scenario(table1, sc, "free")
 
 
 @pytest.mark.parametrize("name", ["ic3", "IC2", "", "pid"])
 def test_unknown_controller_is_a_config_error(table1, name):
     with pytest.raises(ConfigError, match="controller.*one of free, locked"):
-        simulate(table1, fig11(), name)
+        run_scenario(table1, fig11(), name)
 
 
 @pytest.mark.parametrize("kw,match", [
@@ -434,20 +442,40 @@ def test_bad_verify_impact_input(table1, kw, match):
         verify_impact(table1, **args)
 
 
-def test_point_cop_and_angle_follow_the_joint_cm_line_of_an_offset_link():
+def offset_link_problem(tmp_path, impact):
+    """A problem file for a two-link robot whose last CM is 0.1 m off the link axis."""
+    import yaml
+
+    links = [{"name": f"link{i + 1}", "mass": m, "inertia": I, "cm": 0.3, "cm_offset": o, "joint_distance": 1.0,
+              "length": 1.0} for i, (m, I, o) in enumerate(((30.0, 3.33, 0.0), (20.0, 2.5, 0.1)))]
+    data = {"robot": {"name": "offset", "kind": "planar",
+                      "base": {"mass": 300.0, "inertia": 50.0, "mount": [0.5, 0.5], "actuation": "free"},
+                      "links": links},
+            "state": {"q_deg": [-90, 90]}, "impact": impact, "simulation": {"t_end": 0.002}}
+    p = tmp_path / "offset.yaml"
+    p.write_text(yaml.safe_dump(data))
+    return ProblemFile(p)
+
+
+def test_point_cop_and_angle_follow_the_joint_cm_line_of_an_offset_link(tmp_path):
     """`point: cop` on a link whose CM is off its axis is the true CoP (on the joint-CM line), and
     `angle_deg: 90` is normal to that line: a short pulse there leaves the joints unloaded, while
     the axis point at l_cop with a force normal to the axis does not."""
-    from dynamics.schema import Node
-
-    robot = planar_chain([30.0, 20.0], [3.33, 2.5], [0.3, 0.3], [1.0, 1.0], cm_offsets=[0.0, 0.1])
-    base = {"q_deg": [-90, 90], "t_end": 0.002,
-            "impact": {"link": 2, "point": "cop", "angle_deg": 90, "force": 1000.0, "duration": 0.002}}
-    sc = scenario_from_node(Node(base, "<test>", "simulation"), robot)
+    impact = {"link": 2, "point": "cop", "angle_deg": 90, "force_N": 1000.0, "duration_s": 0.002}
+    pf = offset_link_problem(tmp_path, impact)
+    robot = pf.robot
+    sc = scenario_from_problem(pf)
     last = robot.links[1]
     assert sc.impact.s == pytest.approx(last.l_cop * math.cos(last.cm_angle), abs=1e-15)
     assert sc.impact.offset == pytest.approx(last.l_cop * math.sin(last.cm_angle), abs=1e-15)
-    at_cop = simulate(robot, sc, "free").metrics["omega"]
-    axis = dict(base, impact=dict(base["impact"], point=last.l_cop, angle_deg=90 - math.degrees(last.cm_angle)))
-    off_cop = simulate(robot, scenario_from_node(Node(axis, "<test>", "simulation"), robot), "free").metrics["omega"]
+    at_cop = run_scenario(robot, sc, "free").metrics.omega_tilde
+    axis = dict(impact, point=last.l_cop, angle_deg=90 - math.degrees(last.cm_angle))
+    off_cop = run_scenario(robot, scenario_from_problem(offset_link_problem(tmp_path, axis)), "free").metrics.omega_tilde
     assert max(at_cop) < 0.01 and max(off_cop) > 0.05, (at_cop, off_cop)
+    # the same point as [x, y] in the link frame, and a direction in link axes normal to the joint-CM line
+    local = dict(impact, point=[sc.impact.s, sc.impact.offset])
+    del local["angle_deg"]
+    local.update(direction=[-math.sin(last.cm_angle), math.cos(last.cm_angle)], direction_axes="link")
+    again = scenario_from_problem(offset_link_problem(tmp_path, local))
+    assert (again.impact.s, again.impact.offset) == (sc.impact.s, sc.impact.offset)
+    assert again.impact.angle == pytest.approx(sc.impact.angle, abs=1e-15)
