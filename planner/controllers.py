@@ -26,7 +26,7 @@ Kinds
 IC2 compensation laws (``law``), impact on link k with force F at the point r_IP:
 
 ``cop``        tau = z of (r_CoP,k - r_IP) x F at joints 1..k and the reaction wheel (eq. 53 with
-               the remark after it; physics notes "IC2 in impulse form"). This is the exact torque
+               the remark after it; README "Conventions", IC2 torque sign). This is the exact torque
                that zeroes the normal reaction at joint k for a link turning about its joint.
 ``eq51``       the recursion of eq. (51): tau_k as in ``cop``; inwards, the force f that link i+1
                is estimated to send into link i at joint i+1 (its pivoting motion, including the

@@ -677,6 +677,10 @@ def simulate(problem, controllers=None, plan=None, *, progress=None) -> Simulati
     tic = time.perf_counter()
     pf = problem if isinstance(problem, ProblemFile) else ProblemFile(problem)
     robot = pf.robot
+    if getattr(robot, "kind", "planar") == "spatial":
+        raise ConfigError(robot.source, "robot.kind", "a planar robot for preimpact simulate",
+                          raw="expected a planar robot for preimpact simulate (spatial robots: check and analyze "
+                              "only so far), got kind spatial")
     sc = scenario_from_problem(pf)
     given = list(controllers) if controllers is not None else None
     if given is not None and all(isinstance(c, Controller) for c in given):

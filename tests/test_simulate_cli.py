@@ -337,3 +337,59 @@ def test_a_real_plan_result_is_accepted(tmp_path, capsys):
     assert data["robot"]["fingerprint"] == load_robot(ROOT / "problems" / "table1_planar.yaml").fingerprint()
     code, _, err = run(["simulate", FILE, "--plan", out / "result.json", "--controller", "free"], capsys)
     assert code == 0, err
+
+
+# ---------------------------------------------------------------------- the library under the command
+def test_library_simulate_is_what_the_command_prints(capsys):
+    """planner.simulate returns typed runs; the command prints their to_dict()."""
+    import planner
+    from planner.controllers import Controller
+    from planner.series import TimeSeries
+    from planner.simulation import SimulationRuns
+    from planner.vocabulary import Phase, Status
+
+    res = planner.simulate(FILE, ["free", "ic2"])
+    assert isinstance(res, SimulationRuns) and res.status is Status.SUCCESS and list(res.runs) == ["free", "ic2"]
+    robot = res.robot
+    ic2 = res.runs["ic2"]
+    assert ic2.status is Status.SUCCESS and set(ic2.timings) == {"build_s", "integrator_setup_s", "integrate_s",
+                                                                 "outputs_s"}
+    s = ic2.series
+    assert s.q_keys == robot.q_keys and s.v_keys == robot.v_keys and s.joint_names == robot.joint_names
+    assert s.actuator_keys == tuple(a.key for a in robot.actuators)
+    assert set(s.phase) == {Phase.APPROACH, Phase.IMPACT, Phase.POST_IMPACT}
+    # the series is the raw channels, labelled: q rows, reactions (samples, joints, xy)
+    np.testing.assert_array_equal(s.q, ic2.q.T)
+    np.testing.assert_array_equal(s.reactions[:, 1, :], ic2.N[:, 1, :].T)
+    impact = np.array([p is Phase.IMPACT for p in s.phase])
+    peak = np.linalg.norm(s.reactions[impact], axis=2).max(axis=0)
+    np.testing.assert_allclose(peak, ic2.metrics.peak("impact"), rtol=1e-15)
+    code, out, _ = run(["simulate", FILE, "--controller", "free,ic2", "--json"], capsys)
+    printed = json.loads(out)
+    d = res.to_dict()
+    assert code == 0 and list(d)[:3] == ["schema_version", "kind", "preimpact_version"]
+    assert printed["controllers"]["ic2"]["metrics"] == json.loads(json.dumps(d["controllers"]["ic2"]["metrics"]))
+    # Controller objects instead of names
+    again = planner.simulate(FILE, [Controller("ic2", name="mine")])
+    assert list(again.runs) == ["mine"]
+    np.testing.assert_allclose(again.runs["mine"].metrics.omega_tilde, ic2.metrics.omega_tilde, rtol=1e-12)
+
+
+def test_series_round_trips_through_csv(tmp_path):
+    import planner
+    from planner.series import TimeSeries
+
+    res = planner.simulate(FILE, ["free"])
+    s = res.runs["free"].series
+    back = TimeSeries.from_csv(s.to_csv(tmp_path / "free.csv"), res.robot)
+    np.testing.assert_allclose(back.q, s.q, rtol=1e-11, atol=1e-14)
+    np.testing.assert_allclose(back.reactions, s.reactions, rtol=1e-11, atol=1e-12)
+    assert back.phase == s.phase
+
+
+def test_library_simulate_refuses_a_spatial_robot():
+    import planner
+    from dynamics import ConfigError
+
+    with pytest.raises(ConfigError, match=r"robot.kind: expected a planar robot for preimpact simulate"):
+        planner.simulate(planner.load_problem(ROOT / "problems" / "spatial_puma_analyze.yaml"))

@@ -479,3 +479,36 @@ def test_point_cop_and_angle_follow_the_joint_cm_line_of_an_offset_link(tmp_path
     again = scenario_from_problem(offset_link_problem(tmp_path, local))
     assert (again.impact.s, again.impact.offset) == (sc.impact.s, sc.impact.offset)
     assert again.impact.angle == pytest.approx(sc.impact.angle, abs=1e-15)
+
+
+# ---------------------------------------------------------------------- the contact law alone
+@pytest.mark.parametrize("law", ["spring_damper", "hunt_crossley"])
+@pytest.mark.parametrize("delta,rate", [(1e-3, 0.2), (2e-3, -0.5), (-1e-3, 0.3), (1e-3, -50.0)])
+def test_contact_law_closed_form(law, delta, rate):
+    """A point at x = delta moving at +rate into a face at x = 0 (outward normal -x, target at rest):
+    F = max(0, k d + c d') or max(0, k d^e (1 + c d')) along -x when d > 0, else 0; the target
+    gets the opposite force and, for a point off its CM line, the moment of it."""
+    import casadi as ca
+
+    from planner import contact
+
+    k, c, e = 2e4, (30.0 if law == "spring_damper" else 0.4), 1.5
+    tgt = ContactTarget(mass=10.0, inertia=2.0, position=(0.3, 0.0), depth=0.3, law=law, stiffness=k, damping=c,
+                        exponent=e)
+    p = {n: ca.SX.sym(n) for n in contact.PARAMETERS}
+    q, v = ca.SX.sym("q", 2), ca.SX.sym("v", 2)
+    x_t = ca.SX.sym("x_t", contact.TARGET_STATES)
+    r_p = q + ca.DM([0.0, 0.05])                               # 5 cm above the target's CM line
+    law_ex = contact.contact_law(p, q, v, x_t, r_p)
+    f = ca.Function("f", [q, v, x_t, *p.values()], [law_ex.force, law_ex.target_dot, law_ex.gap])
+    F, xdot, gap = f([delta, 0.0], [rate, 0.0], tgt.initial_state(), *tgt.parameters().values())
+    F, xdot = np.asarray(F).ravel(), np.asarray(xdot).ravel()
+    if law == "spring_damper":
+        fn = max(0.0, k * delta + c * rate) if delta > 0 else 0.0
+    else:
+        fn = max(0.0, k * delta**e * (1 + c * rate)) if delta > 0 else 0.0
+    assert float(gap) == pytest.approx(-delta, abs=1e-15)
+    np.testing.assert_allclose(F, [-fn, 0.0], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(xdot[3:5], [fn / 10.0, 0.0], rtol=1e-12, atol=1e-12)
+    # moment about the target CM of +fn x at (delta - 0.3, 0.05) from it: -0.05 fn
+    assert xdot[5] == pytest.approx(-0.05 * fn / 2.0, rel=1e-12, abs=1e-12)
