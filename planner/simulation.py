@@ -44,7 +44,7 @@ from dynamics.multibody import Multibody
 from dynamics.robot import Robot
 from dynamics.store import STORE
 
-from . import contact as contact_law_module
+from . import contact
 from .contact import ContactTarget
 from .controllers import Controller, LoopContext, as_controller, controller_torque, estimate_robot
 from .friction import Friction, friction_estimate, friction_torque
@@ -120,7 +120,7 @@ class ClosedLoop:
         X = _Struct("x")
         q, v = X.add("q", nv), X.add("v", nv)
         z = X.add("z", n) if friction.n_states else None
-        tgt = None if pulse else X.add("target", contact_law_module.TARGET_STATES)
+        tgt = None if pulse else X.add("target", contact.TARGET_STATES)
         X.add("IN", 2 * n)
         X.add("IF", 2)
         P = _Struct("p")
@@ -141,8 +141,8 @@ class ClosedLoop:
             direction = ca.if_else(follow > 0.5, d_link, dir_space)
             F = ca.if_else(in_impact, mag * shape, 0.0) * direction
         else:
-            law = contact_law_module.contact_law({name: P.add(name, 1) for name in contact_law_module.PARAMETERS},
-                                                 q, v, tgt, mb.point(link)(q, p_local)[0])
+            law = contact.contact_law({name: P.add(name, 1) for name in contact.PARAMETERS}, q, v, tgt,
+                                      mb.point(link)(q, p_local)[0])
             F, tgt_dot = law.force, law.target_dot
             extra = {"gap": law.gap, "fn_raw": law.force_raw, "sep_vel": law.separation_velocity}
         w_ext = contact_wrench(robot, q, link, p_local, F)
@@ -585,11 +585,11 @@ def _assemble(robot: Robot, sc: Scenario, ctrl: Controller, loop: ClosedLoop, se
     N_local = _unflatten(o["N_local"], n)
     q, v = x[slice(*X.parts["q"])], x[slice(*X.parts["v"])]
     phase_of = np.array([PHASES[int(k)] for k in phase], dtype=object)
-    contact = X.has("target")
+    has_target = X.has("target")
     metrics = compute_metrics(robot, t=t, phase=phase, N=N, N_local=N_local, IN=x[slice(*X.parts["IN"])],
                               IF=x[slice(*X.parts["IF"])], p_lin=o["p_lin"], v=v, tau=o["tau"], tau_cmd=o["tau_cmd"],
                               energy=o["E"].ravel(), limited=loop.limited,
-                              separation=o["sep_vel"].ravel() if contact else None)
+                              separation=o["sep_vel"].ravel() if has_target else None)
     win = impact_window(phase == 1)
     status, message = (Status.SUCCESS, "ok") if win else (Status.FAILED, "no contact during the run")
     series = TimeSeries.of(robot, t, q.T, v.T, tau=o["tau"].T, reactions=N.transpose(2, 1, 0), phase=phase_of)
@@ -600,7 +600,7 @@ def _assemble(robot: Robot, sc: Scenario, ctrl: Controller, loop: ClosedLoop, se
                            tau_fric=o["tau_fric"], F=o["F"], point=o["point"], N=N, N_local=N_local,
                            T_joint=_unflatten(o["T"], n)[0], p=o["p_lin"], L=o["L"].ravel(), energy=o["E"].ravel(),
                            x=x)
-    if contact:
+    if has_target:
         res["target"] = x[slice(*X.parts["target"])]
         res["gap"] = o["gap"].ravel()
     return res
@@ -794,7 +794,7 @@ class ImpactCheck(OptimizeResult):
                f"from the {self.state}):"]
         for name, r in self.runs.items():
             out.append(f"  {name:<6} peak |N| during impact {_fmt(r.metrics.peak('impact'), '{:.4g}')} N, "
-                       f"Omega~ {_fmt(r.metrics.omega_tilde, '{:.3g}')}")
+                       f"omega_tilde {_fmt(r.metrics.omega_tilde, '{:.3g}')}")
         if self.peak_reaction_reduction is not None:
             out.append(f"  IC2 reduction of the peak reaction vs free joints "
                        f"{_fmt(self.peak_reaction_reduction, '{:.3g}')}")

@@ -16,13 +16,15 @@ from pathlib import Path
 import pytest
 
 from planner.cli import main
+from planner.controllers import CONTROLLERS as SIMULATE_CONTROLLERS
 
 ROOT = Path(__file__).resolve().parents[1]
 PROBLEMS = ROOT / "problems"
 README = (ROOT / "README.md").read_text()
 
 GUIDELINES = ("normal_links", "normal_impact", "cop", "joint_at_cop", "omega_bound", "base_jump", "base_rate_jump")
-CONTROLLERS = ("free", "locked", "pd", "ctc", "ic2", "ls")
+#: Controller names: analyze's joint modes and every simulate controller (the ic2 variants too).
+CONTROLLERS = ("free", "locked", "pd", "ctc", "ic2", "ls", *SIMULATE_CONTROLLERS)
 #: Names that must not appear as keys any more (one name per quantity: VOCAB).
 BANNED = re.compile(r"(^|\.)(omega|T|s|base_dv|theta_b|x_b|y_b|q_\d+|q\d+|q_link\d+|dq_link\d+|"
                     r"peak_impact|actuator_impulses)$")
