@@ -180,6 +180,7 @@ def table(robot, runs: dict) -> list[str]:
     row("share of impact samples saturated", [ms[k].saturated_fraction for k in names])
     if ms[names[0]].separation_velocity_m_s is not None:
         row("separation velocity (m/s)", [ms[k].separation_velocity_m_s for k in names])
+        row("contact duration (s)", [ms[k].contact_duration_s for k in names])
     row("simulated s per wall s", [_speed(runs[k]) for k in names])
     return lines
 

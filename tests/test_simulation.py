@@ -2,6 +2,7 @@
 short pulses against the exact impulse model, the paper's Figs. 11-12 claims, compliant contact,
 and bad inputs."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -418,7 +419,6 @@ def test_bad_pulse_is_a_config_error(table1, change, match):
 ])
 def test_bad_scenario_is_a_config_error(table1, change, match):
     sc = fig11(**{k: v for k, v in change.items() if k not in ("q0", "v0", "t_end")})
-    import dataclasses
     sc = dataclasses.replace(sc, **change)
     with pytest.raises(ConfigError, match=match):
         run_scenario(table1, sc, "free")
@@ -512,3 +512,25 @@ def test_contact_law_closed_form(law, delta, rate):
     np.testing.assert_allclose(xdot[3:5], [fn / 10.0, 0.0], rtol=1e-12, atol=1e-12)
     # moment about the target CM of +fn x at (delta - 0.3, 0.05) from it: -0.05 fn
     assert xdot[5] == pytest.approx(-0.05 * fn / 2.0, rel=1e-12, abs=1e-12)
+
+
+def test_plan_check_saturates_at_the_robots_actuator_limits(table1):
+    """check_robot: the problem's limits (joint torques, wheel) on the robot's actuators, the IC2
+    cap on every N m actuator, thruster forces untouched; Robot.torque_limits is what saturates."""
+    from types import SimpleNamespace
+
+    from planner.simulation import check_robot
+
+    def problem(robot, cap, ic2=True, torque=(30.0, 35.0), wheel=45.0):
+        return SimpleNamespace(robot=robot, limits=SimpleNamespace(torque=torque, wheel_torque=wheel),
+                               impact_mode=SimpleNamespace(is_ic2=ic2, torque_limit=cap))
+
+    assert check_robot(problem(table1, math.inf)).torque_limits == (45.0, 30.0, 35.0)
+    assert check_robot(problem(table1, 32.0)).torque_limits == (32.0, 30.0, 32.0)
+    assert check_robot(problem(table1, 32.0, ic2=False)).torque_limits == (45.0, 30.0, 35.0)
+    thr = planar_chain([10, 8], [1.0, 0.6], [0.4, 0.35], [1.0, 0.9], actuation="thrusters")
+    thr = dataclasses.replace(thr, base=dataclasses.replace(thr.base, thrust_limit=80.0))
+    lim = check_robot(problem(thr, 20.0, torque=(50.0, 50.0), wheel=60.0)).actuators
+    assert [(a.name, a.unit, a.limit) for a in lim] == [("thrust_x", "N", 80.0), ("thrust_y", "N", 80.0),
+                                                         ("thrust_torque", "Nm", 20.0), ("joint1", "Nm", 20.0),
+                                                         ("joint2", "Nm", 20.0)]
