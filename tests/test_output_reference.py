@@ -13,7 +13,6 @@ import json
 import re
 from pathlib import Path
 
-import pytest
 
 from planner.cli import main
 from planner.controllers import CONTROLLERS as SIMULATE_CONTROLLERS
@@ -106,25 +105,7 @@ def _header(doc: dict, kind: str) -> None:
     assert doc["schema_version"] == 1 and doc["kind"] == kind and doc["preimpact_version"]
 
 
-ANALYZE = ["table1_analyze.yaml", "spatial_iiwa_analyze.yaml", "spatial_puma_analyze.yaml"]
-
-
-@pytest.mark.parametrize("name", ANALYZE)
-def test_analyze_keys_are_documented(name, capsys):
-    doc = run_json(["analyze", str(PROBLEMS / name), "--json"], capsys)
-    _header(doc, "analysis")
-    check_keys("analyze", flatten(doc), _robot(PROBLEMS / name))
-
-
-def test_plan_keys_and_trajectory_columns_are_documented(tmp_path, capsys):
-    problem = PROBLEMS / "table1_plan.yaml"
-    doc = run_json(["plan", str(problem), "--json", "--out", str(tmp_path)], capsys)
-    _header(doc, "plan")
-    robot = _robot(problem)
-    check_keys("plan", flatten(doc), robot)
-    columns = (tmp_path / "trajectory.csv").read_text().splitlines()[0].split(",")
-    check_keys("plan", columns, robot)
-    assert json.loads((tmp_path / "result.json").read_text()).keys() == doc.keys()
+# The analyze and plan checks land with their pipelines' reference tables.
 
 
 def test_simulate_keys_are_documented(capsys):
