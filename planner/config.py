@@ -29,6 +29,7 @@ SECTIONS = {
     "objective": "preimpact plan",
     "solver": "preimpact plan",
     "base": "preimpact plan",
+    "robust": "preimpact plan",
     "simulation": "preimpact simulate",
     "controllers": "preimpact simulate",
     "figure": "preimpact reproduce",

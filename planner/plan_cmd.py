@@ -95,8 +95,11 @@ def plan(problem: PlanProblem, *, stage1_only: bool = False, verify: bool = True
     approach = None
     status, message = pose.status, pose.message
     timings = {"stage1": dict(pose.timings)}
-    if pose.status == STATUS_OK and not stage1_only:
-        approach, note = _stage2(problem, mb, pose)
+    robust, target_pose = _robust(problem, mb, pose, notes, timings)
+    if robust is not None and not robust.success and pose.status == STATUS_OK:
+        status, message = STATUS_FAILED, f"{pose.message}; but the robust pose failed: {robust.message}"
+    if status == STATUS_OK and not stage1_only:
+        approach, note = _stage2(problem, mb, target_pose)
         if note:
             notes.append(note)
         if approach is not None:
@@ -116,7 +119,7 @@ def plan(problem: PlanProblem, *, stage1_only: bool = False, verify: bool = True
     # The check simulates the impact from the approach's re-simulated final state (or the pose at
     # rest when stage 2 is unavailable); --stage1-only keeps the command quick and skips it.
     if verify and status == STATUS_OK and not stage1_only:
-        verification, note = _verify(problem, mb, pose, approach)
+        verification, note = _verify(problem, mb, target_pose, approach)
         if note:
             notes.append(note)
         sat = _saturation(verification)
@@ -125,7 +128,22 @@ def plan(problem: PlanProblem, *, stage1_only: bool = False, verify: bool = True
     timings["total"] = time.perf_counter() - t0
     return PlanResult(status=status, success=status == STATUS_OK, message=message, problem=problem.source,
                       pose=pose, approach=approach, notes=notes, timings=timings, verification=verification,
-                      q_names=_q_names(problem), robot=problem.robot)
+                      q_names=_q_names(problem), robot=problem.robot, robust=robust)
+
+
+def _robust(problem: PlanProblem, mb, pose, notes: list, timings: dict):
+    """The robust pose (planner.robust) when the problem has a ``robust:`` section: (result or None,
+    the pose stage 2 approaches: the robust one when it verified, else stage 1's)."""
+    if problem.robust is None:
+        return None, pose
+    from .robust import solve_robust
+
+    robust = solve_robust(problem, pose, mb)
+    timings["robust"] = dict(robust.timings)
+    if robust.success:
+        notes.append("stage 2 approaches the robust pose (robust.robust.pose); stage1 is the nominal pose")
+        return robust, robust.pose
+    return robust, pose
 
 
 def _saturation(verification: dict | None) -> str:
@@ -208,6 +226,8 @@ def report(result: PlanResult, problem: PlanProblem) -> str:
         lines.append(f"    Omega~ {_fmt(ru.omega, '{:.3e}')}")
     elif pose.status == STATUS_OK:
         lines.append("  runner-up: no second distinct pose met the hard guidelines")
+    if result.get("robust") is not None:
+        lines += result.robust.report_lines(problem)
     ap = result.approach
     if ap is not None:
         at = ap.get("timings", {})

@@ -28,6 +28,8 @@ Sections (units in the key name where they are not SI)::
     horizon:      time (s, fixed) or t_min, t_max (s, free final time); intervals
     objective:    omega_weights [n], base_jump_weight, effort, time, smooth, pose
     solver:       max_iter, tol, base_starts_deg, compile, stage2_max_iter
+    robust:       uncertain, scenarios, seed, objective, alpha, evaluation_cases, evaluation_seed
+                  (planner.robust_problem)
 
 Defaults are written out in :func:`problem_from_file`; every one is documented in
 README.md ("Planning sections").
@@ -45,6 +47,7 @@ from dynamics.robot import Robot
 from dynamics.schema import Node
 
 from .config import ProblemFile
+from .robust_problem import RobustSpec, read_robust
 
 #: Guidelines whose residual is an equality (driven to zero within a tolerance).
 EQUALITY_GUIDELINES = ("normal_links", "normal_impact", "cop")
@@ -237,6 +240,8 @@ class PlanProblem:
     horizon: Horizon
     objective: Objective
     solver: SolverOptions = field(default_factory=SolverOptions)
+    #: The ``robust:`` section (planner.robust_problem), None when the file has none.
+    robust: RobustSpec | None = None
 
     @property
     def impulse_vector(self) -> tuple[float, float]:
@@ -566,7 +571,7 @@ def problem_from_file(path: str | Path) -> PlanProblem:
         contact=_contact(sec("contact"), robot), impact=impact, guidelines=_guidelines(sec("guidelines"), robot),
         impact_mode=_impact_mode(sec("impact_mode"), robot, impact), limits=_limits(sec("limits"), robot),
         base=placement, horizon=_horizon(sec("horizon")), objective=_objective(sec("objective"), robot),
-        solver=_solver(sec("solver")))
+        solver=_solver(sec("solver")), robust=read_robust(sec("robust"), robot))
     return problem
 
 

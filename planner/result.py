@@ -140,6 +140,9 @@ class PlanResult(OptimizeResult):
     verification : ImpactCheck or None
         planner.simulation.verify_plan's result (time-domain impact under IC2 and free joints,
         struck from the re-simulated final state at the approach's s).
+    robust : planner.robust.RobustResult or None
+        The robust pose beside the nominal one (a ``robust:`` section only); stage 2 then
+        approaches the robust pose.
 
     The approach's independent re-simulation (``approach.resim``, ``approach.verification``) goes
     to JSON as ``resimulation`` (:func:`resim_dict`); ``success`` requires it to be verified.
@@ -155,6 +158,7 @@ class PlanResult(OptimizeResult):
         d["resimulation"] = resim_dict(self.approach) if self.approach is not None else None
         ver = self.get("verification")
         d["verification"] = ver.to_dict() if ver is not None else None
+        d["robust"] = self.robust.to_dict() if self.get("robust") is not None else None
         return jsonable(d)
 
     def to_json(self) -> str:

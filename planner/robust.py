@@ -1,0 +1,584 @@
+"""Robust impact poses: stage 1 planned against sampled uncertainty (issue 13, item 4).
+
+The nominal stage-1 pose (:func:`planner.pose.solve_pose`) drives Omega~ to zero at the CoP
+of the *nominal* robot for the *nominal* impact. When the contact point, the impulse
+direction, the robot's numbers or the pre-impact state are uncertain, the reaction that
+actually develops is that of a perturbed impact. This module re-plans the pose against K
+sampled scenarios of that uncertainty, inside the stage-1 NLP:
+
+* the pose variables, the geometric constraints (contact at the target, robot outside it,
+  system CM placement) and every guideline are stage 1's, evaluated on the nominal
+  scenario: the hard guidelines stay hard there, soft ones keep their penalised slacks;
+* the nominal sum w_i Omega~_i^2 of the objective is replaced by a risk measure of the
+  scenario costs c_ik = w_i Omega~_ik^2 (Omega~ of joint i in scenario k, exact multibody
+  impulse model, eq. 9):
+
+  ``expected``    (1/K) sum_k sum_i c_ik  (the mean of stage 1's cost over the scenarios);
+  ``worst_case``  max_ik c_ik, through an epigraph variable t >= c_ik;
+  ``cvar``        CVaR_alpha of max_i c_ik (Rockafellar-Uryasev): eta + sum_k u_k / ((1 - alpha) K)
+                  with u_k >= c_ik - eta, u_k >= 0.
+
+Each scenario is one column of a parameter matrix (contact offset along and across the last
+link, rotation of the impulse direction, impulse magnitude, the robot parameter vector theta
+and a configuration offset dq): the scenario kernel is one SX Function of (q, s, scenario)
+built on the parametric multibody model (:func:`dynamics.multibody.parametric`) and mapped
+over the K columns, so new samples or a perturbed robot never rebuild or recompile anything.
+The solve starts from the nominal optimum and from its runner-up (another family's pose),
+so it is a local improvement of stage 1; the robust pose is then re-verified independently
+(:func:`planner.guidelines.evaluate` through :func:`planner.pose._pose_result`) on the
+nominal scenario, and both poses are evaluated on a fresh set of samples.
+
+Why the nominal CoP pose is often robust already (paper Sec. 3, eq. 7): for one link on its
+joint, Omega~^2 = cos^2 phi + (C_ID - 1)^2 sin^2 phi with C_ID - 1 = C_MD r~ (eq. 40): an
+even function of the impact point's offset from the CoP and of the direction error about
+phi = 90 deg. Symmetric errors in the contact point and the direction therefore leave the
+CoP as the minimiser of any symmetric risk measure; the cos^2 phi term of a direction error
+is not compensable by any pose (Sec. 3.1). What moves the robust pose is an asymmetric
+spread of the CoP itself: l_cop = rho + I_c / (m rho) (eq. 12) is not linear in the link's
+mass, so +/-10 % on the mass and inertia of the struck link spread the CoP further outboard
+than inboard, and the robust contact sits outboard of the nominal CoP.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+from scipy.optimize import OptimizeResult
+
+from dynamics.errors import PreimpactError
+from dynamics.kinematics import body_origins, body_point
+from dynamics.multibody import Multibody, parametric
+from dynamics.store import STORE
+
+from . import guidelines as G
+from .problem import BOUND_GUIDELINES, PlanProblem
+from .robust_problem import MAX_SCENARIOS, OBJECTIVES, RobustSpec
+
+
+
+class RobustError(PreimpactError):
+    """The robust pose NLP could not be set up."""
+
+
+@dataclass(frozen=True)
+class Scenarios:
+    """K impact scenarios as arrays (SI): what the robust NLP takes as parameters.
+
+    Attributes
+    ----------
+    along_m, across_m : ndarray (K,)
+        Offset of the actual contact point from the planned [s, 0], along the last link's axis
+        and normal to it (its local x and y), m.
+    direction_rad : ndarray (K,)
+        Rotation of the impulse direction from the planned one (target normal), rad, ccw.
+    impulse_Ns : ndarray (K,)
+        Impulse magnitude, N s (Omega~ does not depend on it; the base jump does).
+    theta : ndarray (K, 4 + 6 n)
+        Robot parameter vector of each scenario (:meth:`Robot.parameter_values` order).
+    dq : ndarray (K, nv)
+        Offset of the pre-impact configuration from the planned pose (m, rad).
+    """
+
+    along_m: np.ndarray
+    across_m: np.ndarray
+    direction_rad: np.ndarray
+    impulse_Ns: np.ndarray
+    theta: np.ndarray
+    dq: np.ndarray
+
+    @property
+    def count(self) -> int:
+        return int(np.asarray(self.along_m).size)
+
+    @classmethod
+    def nominal(cls, problem: PlanProblem, k: int = 1) -> "Scenarios":
+        """k copies of the nominal scenario (no offsets, the problem's robot and impulse)."""
+        r = problem.robot
+        z = np.zeros(k)
+        return cls(z, z.copy(), z.copy(), np.full(k, problem.impact.impulse),
+                   np.tile(np.asarray(r.parameter_values(), dtype=float), (k, 1)), np.zeros((k, r.nv)))
+
+    def subset(self, idx) -> "Scenarios":
+        return Scenarios(*(np.asarray(getattr(self, f))[idx] for f in _FIELDS))
+
+    def validate(self, problem: PlanProblem) -> "Scenarios":
+        """The arrays as float arrays of consistent shapes (RobustError otherwise)."""
+        k = self.count
+        r = problem.robot
+        shapes = dict(along_m=(k,), across_m=(k,), direction_rad=(k,), impulse_Ns=(k,),
+                      theta=(k, r.parameter_count), dq=(k, r.nv))
+        out = {}
+        for f in _FIELDS:
+            a = np.asarray(getattr(self, f), dtype=float)
+            if a.shape != shapes[f]:
+                raise RobustError(f"scenario array {f} must have shape {shapes[f]}, got {a.shape}")
+            if not np.all(np.isfinite(a)):
+                raise RobustError(f"scenario array {f} holds non-finite values")
+            out[f] = a
+        return Scenarios(**out)
+
+
+_FIELDS = ("along_m", "across_m", "direction_rad", "impulse_Ns", "theta", "dq")
+
+
+# ---------------------------------------------------------------------- the scenario kernel
+def _scenario_blocks(problem: PlanProblem):
+    from .pose import Blocks
+
+    r = problem.robot
+    b = Blocks("scenario")
+    for name, size in (("along", 1), ("across", 1), ("direction", 1), ("impulse", 1), ("dq", r.nv),
+                       ("theta", r.parameter_count)):
+        b.add(name, size)
+    return b
+
+
+def pack_scenarios(problem: PlanProblem, sc: Scenarios) -> np.ndarray:
+    """The scenario parameter matrix (scenario size x K) of the kernel, column k = scenario k."""
+    blocks = _scenario_blocks(problem)
+    cols = [blocks.pack(dict(along=sc.along_m[k], across=sc.across_m[k], direction=sc.direction_rad[k],
+                             impulse=sc.impulse_Ns[k], dq=sc.dq[k], theta=sc.theta[k]))
+            for k in range(sc.count)]
+    return np.column_stack(cols) if cols else np.zeros((blocks.stack().numel(), 0))
+
+
+def scenario_kernel(problem: PlanProblem) -> ca.Function:
+    """The scenario kernel of ``problem``'s structure (:func:`_build_kernel`), built once per structure."""
+    from .pose import _structure_key
+
+    return STORE.get("robust_scenario_kernel", _structure_key(problem), lambda: _build_kernel(problem))
+
+
+def _build_kernel(problem: PlanProblem) -> ca.Function:
+    """SX Function ``robust_scenario``: (q, s, normal, theta_nominal, scenario) -> omega_sq (n).
+
+    The actual impact of one scenario: configuration q + dq, contact point [s + along, across]
+    in the last link's frame, impulse ``impulse`` along the planned direction ``normal``
+    rotated by ``direction``, the scenario's robot numbers theta. In ``ic2`` mode the joints
+    apply IC2's torque impulses as the controller computes them: from the nominal robot
+    (``theta_nominal``), the planned contact point [s, 0] and the measured (actual) impulse.
+    Omega~_i^2 of every joint (squared: smooth at the zero a CoP impact reaches).
+    """
+    pmb = parametric(problem.robot)
+    r = pmb.model
+    n, nv = r.n, r.nv
+    blocks = _scenario_blocks(problem)
+    sc = blocks.stack()
+    parts = dict(zip(blocks.names(), ca.vertsplit(sc, np.cumsum([0] + [blocks.size(k) for k in blocks.names()])
+                                                    .tolist())))
+    q, s = ca.SX.sym("q", nv), ca.SX.sym("s")
+    normal, theta0 = ca.SX.sym("normal", 2), ca.SX.sym("theta_nominal", r.parameter_count)
+    c, sn = ca.cos(parts["direction"]), ca.sin(parts["direction"])
+    u = ca.vertcat(c * normal[0] - sn * normal[1], sn * normal[0] + c * normal[1])
+    P = parts["impulse"] * u
+    qa = q + parts["dq"]
+    p = ca.vertcat(s + parts["along"], parts["across"])
+    modes = problem.impact_mode.joint_modes(n)
+    if problem.impact_mode.is_ic2:
+        dtau = pmb.ic2(q=qa, p=ca.vertcat(s, 0), P=P, theta=theta0)["dtau"]
+    else:
+        dtau = ca.DM.zeros(len(r.actuated))
+    out = pmb.impact(n, modes)(q=qa, v=ca.DM.zeros(nv), p=p, P=P, dtau=dtau, theta=parts["theta"])
+    N = out["N"]
+    omega_sq = ca.vertcat(*[ca.dot(N[:, i], N[:, i]) for i in range(n)]) / ca.dot(P, P)
+    return ca.Function("robust_scenario", [q, s, normal, theta0, sc], [omega_sq],
+                       ["q", "s", "normal", "theta_nominal", "scenario"], ["omega_sq"], {"cse": True})
+
+
+def omega_tilde(problem: PlanProblem, q, s: float, sc: Scenarios) -> np.ndarray:
+    """Omega~ (K x n) of every scenario at the pose (q, s): the scenario kernel mapped over K."""
+    k = sc.count
+    f = scenario_kernel(problem).map(k)
+    om2 = f(np.asarray(q, dtype=float), float(s), np.asarray(problem.target.normal, dtype=float),
+            np.asarray(problem.robot.parameter_values(), dtype=float), pack_scenarios(problem, sc))
+    return np.sqrt(np.maximum(np.array(om2).reshape(problem.robot.n, k, order="F").T, 0.0))
+
+
+def risk(objective: str, alpha: float, c: np.ndarray) -> float:
+    """The risk measure of scenario costs ``c`` (K x n, c_ik = w_i Omega~_ik^2), numerically.
+
+    ``expected``: mean over k of sum_i c_ik; ``worst_case``: max; ``cvar``: CVaR_alpha of
+    max_i c_ik by the Rockafellar-Uryasev formula minimised over eta exactly (eta at one of
+    the sample values).
+    """
+    c = np.atleast_2d(np.asarray(c, dtype=float))
+    if objective == "expected":
+        return float(np.mean(np.sum(c, axis=1)))
+    if objective == "worst_case":
+        return float(np.max(c))
+    z = np.max(c, axis=1)
+    k = z.size
+    return float(min(e + np.sum(np.maximum(z - e, 0.0)) / ((1.0 - alpha) * k) for e in z))
+
+
+# ---------------------------------------------------------------------- the NLP
+@dataclass
+class RobustNLP:
+    """The robust pose NLP for one robot structure, joint modes, K and risk measure."""
+
+    solver: ca.Function
+    x: object  # planner.pose.Blocks of the decision variables
+    p: object
+    g: object
+    k: int
+    objective: str
+    build_time: float
+    #: (x, p) -> the risk term alone (the robust objective without penalties and the base term)
+    risk_term: ca.Function
+
+
+def build_robust_nlp(problem: PlanProblem, k: int, objective: str) -> RobustNLP:
+    """The robust NLP of ``problem``'s structure for K scenarios and one risk measure, built once
+    (:data:`dynamics.store.STORE`); the samples, the robot's numbers and the target are parameters."""
+    from .pose import _structure_key
+
+    key = _structure_key(problem) + (k, objective, problem.solver.max_iter, problem.solver.tol)
+    if not STORE.has("robust_nlp", key):
+        return STORE.get("robust_nlp", key, lambda: _build_nlp(problem, k, objective))
+    nlp = STORE.get("robust_nlp", key, None)
+    return RobustNLP(nlp.solver, nlp.x, nlp.p, nlp.g, nlp.k, nlp.objective, 0.0, nlp.risk_term)
+
+
+def _build_nlp(problem: PlanProblem, k: int, objective: str) -> RobustNLP:
+    """The stage-1 NLP with its nominal Omega~ term replaced by the risk over K scenarios.
+
+    The decision, parameter and constraint blocks carry stage 1's names (so stage 1's bounds,
+    :func:`planner.pose._bounds`, apply unchanged) plus ``t`` (worst_case) or ``eta``, ``u``
+    (cvar) and the scenario parameters ``scenarios`` (K columns) and ``theta_nominal``.
+    """
+    from .pose import IPOPT_OPTIONS, SLACKS, Blocks
+
+    if objective not in OBJECTIVES:
+        raise RobustError(f"robust objective must be one of {', '.join(OBJECTIVES)}, got {objective!r}")
+    if not 1 <= k <= MAX_SCENARIOS:
+        raise RobustError(f"the robust NLP takes 1..{MAX_SCENARIOS} scenarios, got {k}")
+    t0 = time.perf_counter()
+    pmb = parametric(problem.robot)
+    robot = pmb.model
+    n = robot.n
+    ns = _scenario_blocks(problem).stack().numel()
+    # ---- stage 1's blocks (names and meaning as in planner.pose.build_nlp)
+    x, p, g = Blocks("x"), Blocks("p"), Blocks("g")
+    base_xy, theta_b, qj, s = x.add("base_xy", 2), x.add("theta_b", 1), x.add("qj", n), x.add("s", 1)
+    sizes = dict(reach=2, outside=n, normal_links=max(n - 1, 0), normal_impact=1, cop=1, omega_bound=n,
+                 base_jump=1, base_rate_jump=1, ic2_limit=len(robot.actuated) if problem.impact_mode.is_ic2 else 0)
+    sl = {name: x.add(f"slack_{name}", sizes[name]) for name in SLACKS}
+    if objective == "worst_case":
+        t_epi = x.add("t", 1)
+    elif objective == "cvar":
+        eta, u = x.add("eta", 1), x.add("u", k)
+    target, normal, impulse = p.add("target", 2), p.add("normal", 2), p.add("impulse", 1)
+    w_omega, w_base = p.add("w_omega", n), p.add("w_base", 1)
+    w_slack = {name: p.add(f"w_{name}", 1) for name in SLACKS}
+    w_centre = p.add("w_centre", 1)
+    p_cm = p.add("cm_target", 2)
+    p.add("robot", pmb.theta)
+    alpha = p.add("alpha", 1)
+    scen = p.add("scenarios", ns * k)
+
+    q = ca.vertcat(base_xy, theta_b, qj)
+    res, terms = G.residual_expressions(pmb, problem, q, s, normal, impulse)
+    contact = body_point(robot, q, n, ca.vertcat(s, 0))
+    g.add("reach_lo", contact - target + sl["reach"])
+    g.add("reach_hi", contact - target - sl["reach"])
+    origins = body_origins(robot, q)
+    g.add("outside", ca.vertcat(*[ca.dot(origins[j] - target, normal) for j in range(n)]) + sl["outside"])
+    g.add("cm", pmb.system_cm(q=q, **pmb.params_in)["c"] - p_cm)
+    for name in ("normal_links", "normal_impact", "cop"):
+        r = res[name]
+        if r.numel() == 0:
+            continue
+        g.add(f"{name}_lo", r + sl[name])
+        g.add(f"{name}_hi", r - sl[name])
+    for name in BOUND_GUIDELINES:
+        g.add(name, res[f"{name}_sq"] - sl[name])
+    if problem.impact_mode.is_ic2:
+        g.add("ic2_limit_lo", terms["dtau"] + sl["ic2_limit"])
+        g.add("ic2_limit_hi", terms["dtau"] - sl["ic2_limit"])
+    PP = impulse ** 2
+    f_rest = w_base * robot.base.mass ** 2 * res["base_jump_sq"] / PP
+    for name in SLACKS:
+        if sl[name].numel():
+            f_rest += w_slack[name] * ca.sum1(sl[name])
+    f_rest += w_centre * (ca.sumsqr(res["normal_links"]) + ca.sumsqr(res["normal_impact"])
+                          + ca.sumsqr(res["cop"]) / robot.links[-1].length ** 2)
+    # The nominal part is one SX Function; the scenarios enter through the mapped kernel (MX).
+    xs, ps = x.stack(), p.stack()
+    nominal = ca.Function("robust_nominal", [xs, ps], [f_rest, g.stack()], ["x", "p"], ["f", "g"], {"cse": True})
+    X, Pm = ca.MX.sym("x", xs.numel()), ca.MX.sym("p", ps.numel())
+    xv, pv = _split_mx(x, X), _split_mx(p, Pm)
+    f0, g0 = nominal(X, Pm)
+    qm = ca.vertcat(xv["base_xy"], xv["theta_b"], xv["qj"])
+    om2 = scenario_kernel(problem).map(k)(qm, xv["s"], pv["normal"], pv["robot"], ca.reshape(pv["scenarios"], ns, k))
+    C = ca.repmat(pv["w_omega"], 1, k) * om2  # n x K scenario costs c_ik
+    rows = []
+    if objective == "expected":
+        r_term = ca.sum1(ca.sum2(C)) / k
+    elif objective == "worst_case":
+        r_term = xv["t"]
+        rows.append(ca.vec(C - xv["t"]))
+    else:
+        r_term = xv["eta"] + ca.sum1(xv["u"]) / ((1.0 - pv["alpha"]) * k)
+        rows.append(ca.vec(C - xv["eta"] - ca.repmat(ca.reshape(xv["u"], 1, k), n, 1)))
+    gm = ca.vertcat(g0, *rows)
+    opts = dict(IPOPT_OPTIONS, **{"ipopt.max_iter": problem.solver.max_iter, "ipopt.tol": problem.solver.tol})
+    solver = ca.nlpsol("robust_pose", "ipopt", {"x": X, "p": Pm, "f": f0 + r_term, "g": gm}, opts)
+    risk_term = ca.Function("robust_risk", [X, Pm], [r_term], ["x", "p"], ["risk"])
+    return RobustNLP(solver, x, p, g, k, objective, time.perf_counter() - t0, risk_term)
+
+
+def _split_mx(blocks, vec) -> dict:
+    out, i = {}, 0
+    for name in blocks.names():
+        m = blocks.size(name)
+        out[name] = vec[i:i + m]
+        i += m
+    return out
+
+
+def _bounds(problem: PlanProblem, nlp: RobustNLP, sc: Scenarios, alpha: float, cm=None):
+    """lbx, ubx, lbg, ubg, p: stage 1's (:func:`planner.pose._bounds`) plus the robust blocks."""
+    from .pose import _bounds as stage1_bounds
+
+    lbx, ubx, lbg, ubg, par = stage1_bounds(problem, nlp, cm=cm)
+    lo, hi, pv = nlp.x.split(lbx), nlp.x.split(ubx), nlp.p.split(par)
+    for name, (a, b) in dict(t=(0.0, np.inf), eta=(-np.inf, np.inf), u=(0.0, np.inf)).items():
+        if name in lo:
+            lo[name], hi[name] = np.full(lo[name].size, a), np.full(hi[name].size, b)
+    pv["alpha"] = np.array([alpha])
+    pv["scenarios"] = pack_scenarios(problem, sc).ravel(order="F")
+    extra = {"expected": 0, "worst_case": problem.robot.n * nlp.k, "cvar": problem.robot.n * nlp.k}[nlp.objective]
+    lbg = np.concatenate([lbg, np.full(extra, -np.inf)])
+    ubg = np.concatenate([ubg, np.zeros(extra)])
+    return nlp.x.pack(lo), nlp.x.pack(hi), lbg, ubg, nlp.p.pack(pv)
+
+
+def _guess(problem: PlanProblem, nlp: RobustNLP, sc: Scenarios, q, s: float, alpha: float) -> np.ndarray:
+    """Decision vector at the pose (q, s): slacks closed, t / eta, u at the scenarios' values there."""
+    q = np.asarray(q, dtype=float)
+    w = np.asarray(problem.objective.omega_weights, dtype=float)
+    c = w * omega_tilde(problem, q, s, sc) ** 2
+    z = np.max(c, axis=1)
+    vals = dict(base_xy=q[0:2], theta_b=q[2], qj=q[3:], s=s, t=float(np.max(c)))
+    if nlp.objective == "cvar":
+        eta = float(np.quantile(z, alpha))
+        vals.update(eta=eta, u=np.maximum(z - eta, 0.0))
+    return nlp.x.pack(vals)
+
+
+@dataclass
+class RobustSolve:
+    """One robust NLP solve: the verified pose and what it cost."""
+
+    pose: object  # planner.result.PoseResult, verified on the nominal scenario
+    start: str
+    ipopt_status: str
+    iterations: int
+    objective: float
+    risk: float
+    time: float
+    #: The NLP's own value of its risk term at the solution (t, eta + sum u / ((1 - alpha) K), or the mean).
+    nlp_risk: float
+
+
+def solve_robust_pose(problem: PlanProblem, nominal, sc: Scenarios, objective: str, alpha: float = 0.9,
+                      mb: Multibody | None = None) -> tuple[RobustSolve | None, list[dict]]:
+    """Minimise the risk of Omega~ over the scenarios ``sc`` from the nominal stage-1 pose.
+
+    Starts: the nominal optimum (``nominal``, a verified :class:`planner.result.PoseResult`)
+    and its runner-up when it has one (the best pose of another family). Each converged solve
+    is verified on the nominal scenario by stage 1's own check (every hard guideline, the
+    contact, the robot outside the target); the verified one of least objective is returned
+    (None when none verifies), with the log of every start.
+    """
+    from .pose import _CONVERGED, _mb_for, _pose_result, cm_target
+
+    sc = sc.validate(problem)
+    mb = mb if mb is not None else _mb_for(problem)
+    nlp = build_robust_nlp(problem, sc.count, objective)
+    bounds = _bounds(problem, nlp, sc, alpha, cm=cm_target(problem, mb))
+    lbx, ubx, lbg, ubg, par = bounds
+    starts = [("nominal", nominal)]
+    if nominal.get("runner_up") is not None:
+        starts.append(("runner-up", nominal.runner_up))
+    best, log = None, []
+    w = np.asarray(problem.objective.omega_weights, dtype=float)
+    for label, pose in starts:
+        x0 = np.clip(_guess(problem, nlp, sc, pose.q, pose.s, alpha), lbx, ubx)
+        t0 = time.perf_counter()
+        sol = nlp.solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, p=par)
+        dt = time.perf_counter() - t0
+        st = nlp.solver.stats()
+        xopt = np.clip(np.array(sol["x"]).ravel(), lbx, ubx)
+        xs = nlp.x.split(xopt)
+        run = dict(x=xs, f=float(sol["f"]), status=st["return_status"], iterations=int(st["iter_count"]), time=dt)
+        r = _pose_result(problem, mb, run, f"robust from {label} ({pose.start})", {})
+        rk = risk(objective, alpha, w * omega_tilde(problem, r.q, r.s, sc) ** 2)
+        own = float(nlp.risk_term(xopt, par))
+        ok = bool(run["status"] in _CONVERGED and r.success)
+        log.append(dict(start=label, ipopt_status=run["status"], iterations=run["iterations"], objective=run["f"],
+                        risk=rk, time_s=dt, verified=ok))
+        if ok and (best is None or run["f"] < best.objective):
+            best = RobustSolve(r, label, run["status"], run["iterations"], run["f"], rk, dt, own)
+    return best, log
+
+
+# ---------------------------------------------------------------------- the robust plan
+#: Percentiles of Omega~ reported for each pose on the fresh samples (%).
+PERCENTILES = (50, 90, 99)
+
+
+def evaluate(problem: PlanProblem, q, s: float, sc: Scenarios) -> np.ndarray:
+    """Omega~ (M x n) of the pose (q, s) on the scenarios ``sc`` (the fresh evaluation)."""
+    return omega_tilde(problem, q, s, sc)
+
+
+def _per_joint(robot, values) -> dict:
+    return {name: float(v) for name, v in zip(robot.joint_names, np.ravel(values))}
+
+
+def pose_summary(problem: PlanProblem, pose, train: Scenarios, objective: str, alpha: float,
+                 om_fresh: np.ndarray) -> dict:
+    """One pose's side of the report: the pose, Omega~ on the nominal scenario, the risk over the
+    K optimisation scenarios, and the statistics of Omega~ over the fresh samples ``om_fresh`` (M x n)."""
+    r = problem.robot
+    w = np.asarray(problem.objective.omega_weights, dtype=float)
+    q = np.asarray(pose.q, dtype=float)
+    out = dict(pose=dict(q=dict(zip(r.q_keys, q.tolist())), contact_s_m=float(pose.s)),
+               omega_tilde=_per_joint(r, pose.omega),
+               risk=risk(objective, alpha, w * omega_tilde(problem, q, pose.s, train) ** 2),
+               omega_tilde_mean=_per_joint(r, np.mean(om_fresh, axis=0)))
+    for pc in PERCENTILES:
+        out[f"omega_tilde_p{pc}"] = _per_joint(r, np.percentile(om_fresh, pc, axis=0))
+    out["omega_tilde_max"] = _per_joint(r, np.max(om_fresh, axis=0))
+    g = problem.guidelines.get("omega_bound")
+    out["exceed_probability"] = (_per_joint(r, np.mean(om_fresh > np.asarray(g.bound) + g.tolerance, axis=0))
+                                 if g is not None else None)
+    return out
+
+
+class RobustResult(OptimizeResult):
+    """A robust plan's stage 1: the nominal and the robust pose side by side.
+
+    Attributes
+    ----------
+    status : planner.vocabulary.Status
+        ``success`` (a robust pose verified on the nominal scenario), ``failed`` (no start
+        verified: ``message`` says why), ``skipped`` (stage 1 found no nominal pose).
+    success : bool
+    message : str
+    objective, alpha, scenarios, seed, evaluation_cases, evaluation_seed
+        The :class:`planner.robust_problem.RobustSpec` that was solved.
+    pose : planner.result.PoseResult or None
+        The robust pose, verified like a stage-1 pose (stage 2 approaches it).
+    nominal, robust : dict
+        :func:`pose_summary` of the nominal stage-1 pose and of the robust one, evaluated on the
+        same K scenarios and the same M fresh samples.
+    starts : list of dict
+        Every robust solve: ``start``, ``ipopt_status``, ``iterations``, ``objective``, ``risk``,
+        ``time_s``, ``verified``.
+    timings : dict
+        ``sample_s``, ``build_s``, ``solve_s``, ``evaluate_s``.
+    """
+
+    def to_dict(self) -> dict:
+        from .result import jsonable
+
+        keys = ("objective", "alpha", "scenarios", "seed", "evaluation_cases", "evaluation_seed", "nominal",
+                "robust", "p99_reduction", "starts", "timings")
+        d = dict(status=str(self.status), success=bool(self.success), message=self.message)
+        d.update({k: self.get(k) for k in keys})
+        return jsonable(d)
+
+    def report_lines(self, problem: PlanProblem) -> list[str]:
+        """The side-by-side text block of ``preimpact plan``."""
+        lines = [f"robust pose ({self.objective}{f', alpha {self.alpha:g}' if self.objective == 'cvar' else ''} "
+                 f"over {self.scenarios} scenarios, seed {self.seed}): {self.status}: {self.message}"]
+        if not self.get("robust"):
+            return lines
+        nom, rob = self.nominal, self.robust
+        keys = problem.robot.q_keys
+        lines.append(f"  {'':<26}{'nominal':>14}{'robust':>14}")
+        for k in keys:
+            f = (lambda x: f"{math.degrees(x):.4f} deg") if k.endswith("_rad") else (lambda x: f"{x:.6f} m")
+            lines.append(f"  {k:<26}{f(nom['pose']['q'][k]):>14}{f(rob['pose']['q'][k]):>14}")
+        lines.append(f"  {'contact_s_m':<26}{nom['pose']['contact_s_m']:>14.6f}{rob['pose']['contact_s_m']:>14.6f}")
+        lines.append(f"  {'risk (K scenarios)':<26}{nom['risk']:>14.4e}{rob['risk']:>14.4e}")
+        lines.append(f"  Omega~ on {self.evaluation_cases} fresh samples (seed {self.evaluation_seed}), per joint:")
+        for j in problem.robot.joint_names:
+            lines.append(f"    {j:<10}{'nominal':<9}" + "  ".join(
+                f"{lab} {nom[key][j]:.4g}" for lab, key in _STAT_COLUMNS)
+                + (f"  P(> bound) {nom['exceed_probability'][j]:.4g}" if nom["exceed_probability"] else ""))
+            lines.append(f"    {'':<10}{'robust':<9}" + "  ".join(
+                f"{lab} {rob[key][j]:.4g}" for lab, key in _STAT_COLUMNS)
+                + (f"  P(> bound) {rob['exceed_probability'][j]:.4g}" if rob["exceed_probability"] else ""))
+        return lines
+
+
+_STAT_COLUMNS = (("nominal case", "omega_tilde"), ("mean", "omega_tilde_mean"), ("p50", "omega_tilde_p50"),
+                 ("p90", "omega_tilde_p90"), ("p99", "omega_tilde_p99"), ("max", "omega_tilde_max"))
+
+
+def solve_robust(problem: PlanProblem, nominal, mb: Multibody | None = None, *, spec: RobustSpec | None = None,
+                 train: Scenarios | None = None, fresh: Scenarios | None = None) -> RobustResult:
+    """The robust pose of ``problem`` (its ``robust:`` section, or ``spec``) from the stage-1 ``nominal``.
+
+    ``train`` (the K optimisation scenarios) and ``fresh`` (the M evaluation samples) are drawn
+    from the spec's uncertainty with its two seeds unless given. Both poses are evaluated on
+    the same ``train`` and the same ``fresh`` samples.
+    """
+    from .vocabulary import Status
+
+    spec = spec if spec is not None else problem.robust
+    if spec is None:
+        raise RobustError("the problem has no robust: section")
+    t0 = time.perf_counter()
+    train = train if train is not None else scenarios_from(problem, spec.uncertain, spec.scenarios, spec.seed)
+    fresh = fresh if fresh is not None else scenarios_from(problem, spec.uncertain, spec.evaluation_cases,
+                                                           spec.evaluation_seed)
+    t_sample = time.perf_counter() - t0
+    head = dict(objective=spec.objective, alpha=spec.alpha, scenarios=train.count, seed=spec.seed,
+                evaluation_cases=fresh.count, evaluation_seed=spec.evaluation_seed)
+    if not nominal.success:
+        return RobustResult(status=Status.SKIPPED, success=False, pose=None, nominal=None, robust=None,
+                            p99_reduction=None, starts=[], timings=dict(sample_s=t_sample),
+                            message="no nominal impact pose: the robust pose needs stage 1's as its start", **head)
+    t1 = time.perf_counter()
+    nlp = build_robust_nlp(problem, train.count, spec.objective)
+    best, log = solve_robust_pose(problem, nominal, train, spec.objective, spec.alpha, mb)
+    t_solve = time.perf_counter() - t1
+    t2 = time.perf_counter()
+    om_nom = evaluate(problem, nominal.q, nominal.s, fresh)
+    nom = pose_summary(problem, nominal, train, spec.objective, spec.alpha, om_nom)
+    timings = dict(sample_s=t_sample, build_s=nlp.build_time, solve_s=t_solve - nlp.build_time)
+    if best is None:
+        timings["evaluate_s"] = time.perf_counter() - t2
+        why = "; ".join(f"from the {e['start']} pose: Ipopt {e['ipopt_status']}"
+                        + ("" if e["ipopt_status"] not in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+                           else ", but the pose fails stage 1's verification on the nominal scenario") for e in log)
+        return RobustResult(status=Status.FAILED, success=False, pose=None, nominal=nom, robust=None,
+                            p99_reduction=None, starts=log, timings=timings,
+                            message=f"no robust pose verified ({why})", **head)
+    om_rob = evaluate(problem, best.pose.q, best.pose.s, fresh)
+    rob = pose_summary(problem, best.pose, train, spec.objective, spec.alpha, om_rob)
+    timings["evaluate_s"] = time.perf_counter() - t2
+    red = {j: (1.0 - rob["omega_tilde_p99"][j] / nom["omega_tilde_p99"][j]) if nom["omega_tilde_p99"][j] > 0
+           else 0.0 for j in problem.robot.joint_names}
+    worst_n = max(nom["omega_tilde_p99"].values())
+    worst_r = max(rob["omega_tilde_p99"].values())
+    msg = (f"robust pose verified on the nominal scenario (from the {best.start} pose, Ipopt {best.ipopt_status}, "
+           f"{best.iterations} iterations); risk over the {train.count} scenarios {nom['risk']:.4g} -> "
+           f"{rob['risk']:.4g}; largest 99th-percentile Omega~ on {fresh.count} fresh samples "
+           f"{worst_n:.4g} (nominal) -> {worst_r:.4g} (robust)")
+    return RobustResult(status=Status.SUCCESS, success=True, pose=best.pose, nominal=nom, robust=rob,
+                        p99_reduction=red, starts=log, timings=timings, message=msg, **head)
+
+
+def scenarios_from(problem: PlanProblem, uncertain, n: int, seed: int) -> Scenarios:
+    """n samples of the uncertainty description ``uncertain`` (planner.uncertainty) as :class:`Scenarios`."""
+    samples = uncertain.sample(n, seed)
+    return Scenarios.from_samples(problem, samples) if hasattr(Scenarios, "from_samples") else samples

@@ -1,0 +1,130 @@
+"""Robust impact poses (planner.robust): the risk over K scenarios inside the stage-1 NLP.
+
+Oracles: the exact impulse model of a numeric Multibody built for each scenario's perturbed
+robot (dynamics.multibody, one case at a time, numbers folded in), the nominal stage-1 solve,
+and a fresh set of samples for the comparison of the two poses.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from dynamics.multibody import Multibody
+from planner import robust as R
+from planner.pose import solve_pose
+from planner.problem import BasePlacement, ImpactMode, problem_from_file, replace
+
+
+@pytest.fixture(scope="module")
+def table1():
+    return problem_from_file("problems/table1_plan.yaml")
+
+
+@pytest.fixture(scope="module")
+def free_base(table1):
+    """Table 1 with a thruster base that stage 1 may place anywhere (the base attitude is free)."""
+    robot = dataclasses.replace(table1.robot, base=dataclasses.replace(table1.robot.base, actuation="thrusters"))
+    return replace(table1, robot=robot, base=BasePlacement("free"))
+
+
+def random_scenarios(problem, k, seed, along=0.02, across=0.01, direction_deg=5.0, rel=0.1, dq=0.01):
+    """K scenarios with every kind of offset (uniform), for the oracle tests only."""
+    rng = np.random.default_rng(seed)
+    r = problem.robot
+    th = np.tile(np.asarray(r.parameter_values(), dtype=float), (k, 1))
+    for j, name in enumerate(r.parameter_names()):
+        if name.endswith((".mass", ".inertia")):
+            th[:, j] *= 1.0 + rng.uniform(-rel, rel, k)
+    return R.Scenarios(rng.uniform(-along, along, k), rng.uniform(-across, across, k),
+                       np.radians(rng.uniform(-direction_deg, direction_deg, k)),
+                       problem.impact.impulse * (1.0 + rng.uniform(-0.2, 0.2, k)), th,
+                       rng.uniform(-dq, dq, (k, r.nv)))
+
+
+def oracle_omega(problem, q, s, sc):
+    """Omega~ (K x n) case by case: a numeric Multibody of each scenario's robot (no theta input)."""
+    r = problem.robot
+    n = r.n
+    modes = problem.impact_mode.joint_modes(n)
+    nominal = Multibody(r)
+    out = []
+    for k in range(sc.count):
+        mb = Multibody(r.with_parameters(sc.theta[k]))
+        c, si = math.cos(sc.direction_rad[k]), math.sin(sc.direction_rad[k])
+        nx, ny = problem.target.normal
+        P = sc.impulse_Ns[k] * np.array([c * nx - si * ny, si * nx + c * ny])
+        qa = np.asarray(q, dtype=float) + sc.dq[k]
+        p = np.array([s + sc.along_m[k], sc.across_m[k]])
+        if problem.impact_mode.is_ic2:  # the controller's torque impulses: nominal robot, planned point
+            dtau = np.array(nominal.ic2(qa, [s, 0.0], P)).ravel()
+        else:
+            dtau = np.zeros(len(r.actuated))
+        res = mb.impact(n, modes)(q=qa, v=np.zeros(r.nv), p=p, P=P, dtau=dtau)
+        N = np.array(res["N"])
+        out.append([np.linalg.norm(N[:, i]) / np.linalg.norm(P) for i in range(n)])
+    return np.array(out)
+
+
+def oracle_risk(objective, alpha, c):
+    """The risk measure written from its definition (CVaR as the mean of the worst (1 - alpha) share
+    of the K costs, a fractional sample counted by its weight)."""
+    if objective == "expected":
+        return float(np.mean(np.sum(c, axis=1)))
+    if objective == "worst_case":
+        return float(np.max(c))
+    z = np.sort(np.max(c, axis=1))[::-1]
+    k = z.size
+    tail = (1.0 - alpha) * k
+    whole = int(math.floor(tail))
+    return float((np.sum(z[:whole]) + (tail - whole) * (z[whole] if whole < k else 0.0)) / tail)
+
+
+@pytest.mark.parametrize("mode", ["free", "locked", "ic2"])
+def test_kernel_matches_case_by_case_model(free_base, mode):
+    problem = replace(free_base, impact_mode=ImpactMode(mode if mode != "locked" else ("free", "locked")))
+    sc = random_scenarios(problem, 12, seed=3)
+    q = np.array([0.1, -0.2, 0.3, 0.5, 1.4])
+    got = R.omega_tilde(problem, q, 0.6, sc)
+    np.testing.assert_allclose(got, oracle_omega(problem, q, 0.6, sc), rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("objective", R.OBJECTIVES)
+def test_robust_objective_equals_independent_evaluation(free_base, objective):
+    nominal = solve_pose(free_base)
+    sc = random_scenarios(free_base, 16, seed=7)
+    alpha = 0.8
+    best, log = R.solve_robust_pose(free_base, nominal, sc, objective, alpha)
+    assert best is not None, log
+    w = np.asarray(free_base.objective.omega_weights)
+    c = w * oracle_omega(free_base, best.pose.q, best.pose.s, sc) ** 2
+    indep = oracle_risk(objective, alpha, c)
+    assert best.nlp_risk == pytest.approx(indep, rel=0, abs=1e-9)
+    assert best.risk == pytest.approx(indep, rel=0, abs=1e-12)
+    # a local improvement of the nominal pose: never worse on its own scenarios
+    c0 = w * oracle_omega(free_base, nominal.q, nominal.s, sc) ** 2
+    assert indep <= oracle_risk(objective, alpha, c0) + 1e-12
+
+
+@pytest.mark.parametrize("objective", R.OBJECTIVES)
+def test_one_nominal_scenario_gives_the_stage1_pose(table1, objective):
+    nominal = solve_pose(table1)
+    best, log = R.solve_robust_pose(table1, nominal, R.Scenarios.nominal(table1), objective, 0.9)
+    assert best is not None, log
+    np.testing.assert_allclose(best.pose.q, nominal.q, rtol=0, atol=1e-6)
+    assert best.pose.s == pytest.approx(nominal.s, abs=1e-6)
+    np.testing.assert_allclose(best.pose.omega, nominal.omega, rtol=0, atol=1e-6)
+
+
+def test_new_samples_reuse_the_built_nlp(free_base):
+    nominal = solve_pose(free_base)
+    R.solve_robust_pose(free_base, nominal, random_scenarios(free_base, 8, seed=1), "worst_case")
+    nlp = R.build_robust_nlp(free_base, 8, "worst_case")
+    assert nlp.build_time == 0.0  # stored: another seed or robot numbers only change parameters
+    heavier = replace(free_base, robot=free_base.robot.with_parameters(
+        np.asarray(free_base.robot.parameter_values()) * 1.05))
+    assert R.build_robust_nlp(heavier, 8, "worst_case").build_time == 0.0
