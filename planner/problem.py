@@ -566,12 +566,13 @@ def problem_from_file(path: str | Path) -> PlanProblem:
     robot, placement = _base(sec("base"), pf.robot)
     target = _target(sec("target"), src)
     impact = _impact(sec("impact"), src)
+    guidelines = _guidelines(sec("guidelines"), robot)
     problem = PlanProblem(
         robot=robot, source=src, initial=_initial(sec("initial"), robot, src), target=target,
-        contact=_contact(sec("contact"), robot), impact=impact, guidelines=_guidelines(sec("guidelines"), robot),
+        contact=_contact(sec("contact"), robot), impact=impact, guidelines=guidelines,
         impact_mode=_impact_mode(sec("impact_mode"), robot, impact), limits=_limits(sec("limits"), robot),
         base=placement, horizon=_horizon(sec("horizon")), objective=_objective(sec("objective"), robot),
-        solver=_solver(sec("solver")), robust=read_robust(sec("robust"), robot))
+        solver=_solver(sec("solver")), robust=read_robust(sec("robust"), robot, guidelines))
     return problem
 
 

@@ -229,21 +229,27 @@ class RobustNLP:
     build_time: float
     #: (x, p) -> the risk term alone (the robust objective without penalties and the base term)
     risk_term: ca.Function
+    #: Whether the CVaR form of omega_bound is imposed (variables eta_bound, u_bound).
+    bound_cvar: bool = False
+    #: (x, p) -> CVaR_beta of max_i Omega~_ik^2 / b_i^2 (0 without the CVaR bound).
+    bound_term: ca.Function | None = None
 
 
-def build_robust_nlp(problem: PlanProblem, k: int, objective: str) -> RobustNLP:
+def build_robust_nlp(problem: PlanProblem, k: int, objective: str, bound_cvar: bool = False) -> RobustNLP:
     """The robust NLP of ``problem``'s structure for K scenarios and one risk measure, built once
-    (:data:`dynamics.store.STORE`); the samples, the robot's numbers and the target are parameters."""
+    (:data:`dynamics.store.STORE`); the samples, the robot's numbers and the target are parameters.
+    ``bound_cvar``: also the CVaR form of the omega_bound guideline over the scenarios."""
     from .pose import _structure_key
 
-    key = _structure_key(problem) + (k, objective, problem.solver.max_iter, problem.solver.tol)
+    key = _structure_key(problem) + (k, objective, bound_cvar, problem.solver.max_iter, problem.solver.tol)
     if not STORE.has("robust_nlp", key):
-        return STORE.get("robust_nlp", key, lambda: _build_nlp(problem, k, objective))
+        return STORE.get("robust_nlp", key, lambda: _build_nlp(problem, k, objective, bound_cvar))
     nlp = STORE.get("robust_nlp", key, None)
-    return RobustNLP(nlp.solver, nlp.x, nlp.p, nlp.g, nlp.k, nlp.objective, 0.0, nlp.risk_term)
+    return RobustNLP(nlp.solver, nlp.x, nlp.p, nlp.g, nlp.k, nlp.objective, 0.0, nlp.risk_term, nlp.bound_cvar,
+                     nlp.bound_term)
 
 
-def _build_nlp(problem: PlanProblem, k: int, objective: str) -> RobustNLP:
+def _build_nlp(problem: PlanProblem, k: int, objective: str, bound_cvar: bool) -> RobustNLP:
     """The stage-1 NLP with its nominal Omega~ term replaced by the risk over K scenarios.
 
     The decision, parameter and constraint blocks carry stage 1's names (so stage 1's bounds,
@@ -271,14 +277,19 @@ def _build_nlp(problem: PlanProblem, k: int, objective: str) -> RobustNLP:
         t_epi = x.add("t", 1)
     elif objective == "cvar":
         eta, u = x.add("eta", 1), x.add("u", k)
+    if bound_cvar:
+        x.add("eta_bound", 1)
+        x.add("u_bound", k)
     target, normal, impulse = p.add("target", 2), p.add("normal", 2), p.add("impulse", 1)
     w_omega, w_base = p.add("w_omega", n), p.add("w_base", 1)
     w_slack = {name: p.add(f"w_{name}", 1) for name in SLACKS}
     w_centre = p.add("w_centre", 1)
     p_cm = p.add("cm_target", 2)
     p.add("robot", pmb.theta)
-    alpha = p.add("alpha", 1)
-    scen = p.add("scenarios", ns * k)
+    p.add("alpha", 1)
+    p.add("scenarios", ns * k)
+    p.add("bound_sq", n)
+    p.add("bound_alpha", 1)
 
     q = ca.vertcat(base_xy, theta_b, qj)
     res, terms = G.residual_expressions(pmb, problem, q, s, normal, impulse)
@@ -324,11 +335,21 @@ def _build_nlp(problem: PlanProblem, k: int, objective: str) -> RobustNLP:
     else:
         r_term = xv["eta"] + ca.sum1(xv["u"]) / ((1.0 - pv["alpha"]) * k)
         rows.append(ca.vec(C - xv["eta"] - ca.repmat(ca.reshape(xv["u"], 1, k), n, 1)))
+    bound_term = ca.MX(0)
+    if bound_cvar:
+        # CVaR_beta of max_i Omega~_ik^2 / b_i^2 <= 1: at least a share beta of the scenarios meets every
+        # bound (CVaR bounds the beta-quantile from above), a convex, smooth stand-in for the chance constraint.
+        ratio = om2 / ca.repmat(pv["bound_sq"], 1, k)
+        ub = xv["u_bound"]
+        rows.append(ca.vec(ratio - xv["eta_bound"] - ca.repmat(ca.reshape(ub, 1, k), n, 1)))
+        bound_term = xv["eta_bound"] + ca.sum1(ub) / ((1.0 - pv["bound_alpha"]) * k)
+        rows.append(bound_term - 1.0)
     gm = ca.vertcat(g0, *rows)
     opts = dict(IPOPT_OPTIONS, **{"ipopt.max_iter": problem.solver.max_iter, "ipopt.tol": problem.solver.tol})
     solver = ca.nlpsol("robust_pose", "ipopt", {"x": X, "p": Pm, "f": f0 + r_term, "g": gm}, opts)
     risk_term = ca.Function("robust_risk", [X, Pm], [r_term], ["x", "p"], ["risk"])
-    return RobustNLP(solver, x, p, g, k, objective, time.perf_counter() - t0, risk_term)
+    bound_fn = ca.Function("robust_bound_cvar", [X, Pm], [bound_term], ["x", "p"], ["cvar"])
+    return RobustNLP(solver, x, p, g, k, objective, time.perf_counter() - t0, risk_term, bound_cvar, bound_fn)
 
 
 def _split_mx(blocks, vec) -> dict:
@@ -340,34 +361,58 @@ def _split_mx(blocks, vec) -> dict:
     return out
 
 
-def _bounds(problem: PlanProblem, nlp: RobustNLP, sc: Scenarios, alpha: float, cm=None):
+def _bounds(problem: PlanProblem, nlp: RobustNLP, sc: Scenarios, alpha: float, cm=None,
+            bound_alpha: float | None = None):
     """lbx, ubx, lbg, ubg, p: stage 1's (:func:`planner.pose._bounds`) plus the robust blocks."""
     from .pose import _bounds as stage1_bounds
 
     lbx, ubx, lbg, ubg, par = stage1_bounds(problem, nlp, cm=cm)
     lo, hi, pv = nlp.x.split(lbx), nlp.x.split(ubx), nlp.p.split(par)
-    for name, (a, b) in dict(t=(0.0, np.inf), eta=(-np.inf, np.inf), u=(0.0, np.inf)).items():
+    for name, (a, b) in dict(t=(0.0, np.inf), eta=(-np.inf, np.inf), u=(0.0, np.inf), eta_bound=(-np.inf, np.inf),
+                             u_bound=(0.0, np.inf)).items():
         if name in lo:
             lo[name], hi[name] = np.full(lo[name].size, a), np.full(hi[name].size, b)
     pv["alpha"] = np.array([alpha])
+    g = problem.guidelines.get("omega_bound")
+    pv["bound_sq"] = (np.asarray(g.bound) + g.tolerance) ** 2 if g is not None else np.ones(problem.robot.n)
+    pv["bound_alpha"] = np.array([bound_alpha if bound_alpha is not None else 0.5])
     pv["scenarios"] = pack_scenarios(problem, sc).ravel(order="F")
     extra = {"expected": 0, "worst_case": problem.robot.n * nlp.k, "cvar": problem.robot.n * nlp.k}[nlp.objective]
+    if nlp.bound_cvar:
+        extra += problem.robot.n * nlp.k + 1
     lbg = np.concatenate([lbg, np.full(extra, -np.inf)])
     ubg = np.concatenate([ubg, np.zeros(extra)])
     return nlp.x.pack(lo), nlp.x.pack(hi), lbg, ubg, nlp.p.pack(pv)
 
 
-def _guess(problem: PlanProblem, nlp: RobustNLP, sc: Scenarios, q, s: float, alpha: float) -> np.ndarray:
+def _guess(problem: PlanProblem, nlp: RobustNLP, sc: Scenarios, q, s: float, alpha: float,
+           bound_alpha: float | None) -> np.ndarray:
     """Decision vector at the pose (q, s): slacks closed, t / eta, u at the scenarios' values there."""
     q = np.asarray(q, dtype=float)
     w = np.asarray(problem.objective.omega_weights, dtype=float)
-    c = w * omega_tilde(problem, q, s, sc) ** 2
+    om2 = omega_tilde(problem, q, s, sc) ** 2
+    c = w * om2
     z = np.max(c, axis=1)
     vals = dict(base_xy=q[0:2], theta_b=q[2], qj=q[3:], s=s, t=float(np.max(c)))
     if nlp.objective == "cvar":
         eta = float(np.quantile(z, alpha))
         vals.update(eta=eta, u=np.maximum(z - eta, 0.0))
+    if nlp.bound_cvar:
+        zb = np.max(om2 / _bound_sq(problem), axis=1)
+        eta = float(np.quantile(zb, bound_alpha))
+        vals.update(eta_bound=eta, u_bound=np.maximum(zb - eta, 0.0))
     return nlp.x.pack(vals)
+
+
+def _bound_sq(problem: PlanProblem) -> np.ndarray:
+    """(bound_i + tolerance)^2 of the omega_bound guideline, per joint."""
+    g = problem.guidelines["omega_bound"]
+    return (np.asarray(g.bound, dtype=float) + g.tolerance) ** 2
+
+
+def bound_cvar(problem: PlanProblem, beta: float, omega: np.ndarray) -> float:
+    """CVaR_beta of max_i Omega~_ik^2 / (bound_i + tolerance)^2 over the K rows of ``omega`` (K x n), numerically."""
+    return risk("cvar", beta, omega ** 2 / _bound_sq(problem))
 
 
 @dataclass
@@ -386,7 +431,8 @@ class RobustSolve:
 
 
 def solve_robust_pose(problem: PlanProblem, nominal, sc: Scenarios, objective: str, alpha: float = 0.9,
-                      mb: Multibody | None = None) -> tuple[RobustSolve | None, list[dict]]:
+                      mb: Multibody | None = None, *,
+                      bound_alpha: float | None = None) -> tuple[RobustSolve | None, list[dict]]:
     """Minimise the risk of Omega~ over the scenarios ``sc`` from the nominal stage-1 pose.
 
     Starts: the nominal optimum (``nominal``, a verified :class:`planner.result.PoseResult`)
@@ -399,8 +445,10 @@ def solve_robust_pose(problem: PlanProblem, nominal, sc: Scenarios, objective: s
 
     sc = sc.validate(problem)
     mb = mb if mb is not None else _mb_for(problem)
-    nlp = build_robust_nlp(problem, sc.count, objective)
-    bounds = _bounds(problem, nlp, sc, alpha, cm=cm_target(problem, mb))
+    if bound_alpha is not None and "omega_bound" not in problem.guidelines:
+        raise RobustError("the CVaR form of omega_bound needs an omega_bound guideline")
+    nlp = build_robust_nlp(problem, sc.count, objective, bound_alpha is not None)
+    bounds = _bounds(problem, nlp, sc, alpha, cm=cm_target(problem, mb), bound_alpha=bound_alpha)
     lbx, ubx, lbg, ubg, par = bounds
     starts = [("nominal", nominal)]
     if nominal.get("runner_up") is not None:
@@ -408,7 +456,7 @@ def solve_robust_pose(problem: PlanProblem, nominal, sc: Scenarios, objective: s
     best, log = None, []
     w = np.asarray(problem.objective.omega_weights, dtype=float)
     for label, pose in starts:
-        x0 = np.clip(_guess(problem, nlp, sc, pose.q, pose.s, alpha), lbx, ubx)
+        x0 = np.clip(_guess(problem, nlp, sc, pose.q, pose.s, alpha, bound_alpha), lbx, ubx)
         t0 = time.perf_counter()
         sol = nlp.solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, p=par)
         dt = time.perf_counter() - t0
@@ -417,11 +465,18 @@ def solve_robust_pose(problem: PlanProblem, nominal, sc: Scenarios, objective: s
         xs = nlp.x.split(xopt)
         run = dict(x=xs, f=float(sol["f"]), status=st["return_status"], iterations=int(st["iter_count"]), time=dt)
         r = _pose_result(problem, mb, run, f"robust from {label} ({pose.start})", {})
-        rk = risk(objective, alpha, w * omega_tilde(problem, r.q, r.s, sc) ** 2)
+        om = omega_tilde(problem, r.q, r.s, sc)
+        rk = risk(objective, alpha, w * om ** 2)
         own = float(nlp.risk_term(xopt, par))
         ok = bool(run["status"] in _CONVERGED and r.success)
-        log.append(dict(start=label, ipopt_status=run["status"], iterations=run["iterations"], objective=run["f"],
-                        risk=rk, time_s=dt, verified=ok))
+        entry = dict(start=label, ipopt_status=run["status"], iterations=run["iterations"], objective=run["f"],
+                     risk=rk, time_s=dt)
+        if bound_alpha is not None:
+            # checked on the pose itself, not on the NLP's eta and u
+            entry["bound_cvar"] = bound_cvar(problem, bound_alpha, om)
+            ok = ok and entry["bound_cvar"] <= 1.0 + 1e-9
+        entry["verified"] = ok
+        log.append(entry)
         if ok and (best is None or run["f"] < best.objective):
             best = RobustSolve(r, label, run["status"], run["iterations"], run["f"], rk, dt, own)
     return best, log
@@ -548,8 +603,9 @@ def solve_robust(problem: PlanProblem, nominal, mb: Multibody | None = None, *, 
                             p99_reduction=None, starts=[], timings=dict(sample_s=t_sample),
                             message="no nominal impact pose: the robust pose needs stage 1's as its start", **head)
     t1 = time.perf_counter()
-    nlp = build_robust_nlp(problem, train.count, spec.objective)
-    best, log = solve_robust_pose(problem, nominal, train, spec.objective, spec.alpha, mb)
+    nlp = build_robust_nlp(problem, train.count, spec.objective, spec.omega_bound_alpha is not None)
+    best, log = solve_robust_pose(problem, nominal, train, spec.objective, spec.alpha, mb,
+                                  bound_alpha=spec.omega_bound_alpha)
     t_solve = time.perf_counter() - t1
     t2 = time.perf_counter()
     om_nom = evaluate(problem, nominal.q, nominal.s, fresh)

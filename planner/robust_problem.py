@@ -10,6 +10,7 @@
       alpha: 0.9                # cvar only: CVaR level in (0, 1)
       evaluation_cases: 10000   # M fresh samples both poses are evaluated on (1..200000)
       evaluation_seed: 1        # their seed (default seed + 1; must differ from seed)
+      omega_bound_alpha: 0.95   # optional: CVaR form of guidelines.omega_bound over the K scenarios
 
 Read once here; every bad value is one :class:`ConfigError` line naming the file and the key.
 The section is stored on :class:`planner.problem.PlanProblem` as ``robust``.
@@ -52,6 +53,9 @@ class RobustSpec:
         M, the number of fresh samples both poses are evaluated on (-).
     evaluation_seed : int
         Seed of the M fresh samples (-), different from ``seed``.
+    omega_bound_alpha : float or None
+        beta in (0, 1): impose CVaR_beta of max_i Omega~_ik^2 / (bound_i + tolerance)^2 <= 1 over
+        the K scenarios (at least a share beta of them then meets every omega_bound); None: off.
     """
 
     uncertain: object
@@ -61,10 +65,13 @@ class RobustSpec:
     alpha: float = 0.9
     evaluation_cases: int = 10_000
     evaluation_seed: int = 1
+    omega_bound_alpha: float | None = None
 
 
-def read_robust(node: Node | None, robot) -> RobustSpec | None:
-    """The ``robust:`` section of a problem file as a :class:`RobustSpec` (None when absent)."""
+def read_robust(node: Node | None, robot, guidelines: dict | None = None) -> RobustSpec | None:
+    """The ``robust:`` section of a problem file as a :class:`RobustSpec` (None when absent).
+
+    ``guidelines``: the problem's (``omega_bound_alpha`` needs an ``omega_bound`` among them)."""
     if node is None:
         return None
     node.mapping()
@@ -90,10 +97,18 @@ def read_robust(node: Node | None, robot) -> RobustSpec | None:
     eseed = e_node.integer(lo=0, hi=MAX_SEED)
     if eseed == seed:
         raise e_node.error(f"a seed other than robust.seed = {seed} (the evaluation samples must be fresh)")
+    b_node = node.optional("omega_bound_alpha")
+    beta = None
+    if b_node is not None:
+        beta = b_node.number(lo=0.0, hi=1.0)
+        if not 0.0 < beta < 1.0:
+            raise b_node.error("a CVaR level strictly between 0 and 1")
+        if "omega_bound" not in (guidelines or {}):
+            raise b_node.error("no omega_bound_alpha without a guidelines.omega_bound (it bounds that guideline)")
     uncertain = _read_uncertain(unc_node, robot)
     node.done()
     return RobustSpec(uncertain=uncertain, scenarios=k, seed=seed, objective=obj, alpha=alpha,
-                      evaluation_cases=m, evaluation_seed=eseed)
+                      evaluation_cases=m, evaluation_seed=eseed, omega_bound_alpha=beta)
 
 
 def _read_uncertain(node: Node, robot):

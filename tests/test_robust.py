@@ -128,3 +128,22 @@ def test_new_samples_reuse_the_built_nlp(free_base):
     heavier = replace(free_base, robot=free_base.robot.with_parameters(
         np.asarray(free_base.robot.parameter_values()) * 1.05))
     assert R.build_robust_nlp(heavier, 8, "worst_case").build_time == 0.0
+
+
+def test_cvar_form_of_the_omega_bound_holds_on_the_scenarios(free_base):
+    """CVaR_beta(max_i Omega~_i^2 / b_i^2) <= 1 over the scenarios, so at least a share beta of them
+    meets every bound, checked on the solved pose with the case-by-case oracle."""
+    gl = dict(free_base.guidelines)
+    gl["omega_bound"] = dataclasses.replace(gl["omega_bound"], bound=(0.04, 0.06))
+    problem = replace(free_base, guidelines=gl)
+    nominal = solve_pose(problem)
+    sc = random_scenarios(problem, 40, seed=11, along=0.02, across=0.0, direction_deg=2.0, rel=0.05, dq=0.0)
+    beta = 0.8
+    om0 = oracle_omega(problem, nominal.q, nominal.s, sc)
+    assert R.bound_cvar(problem, beta, om0) > 1.0  # the nominal pose misses it: the constraint acts
+    best, log = R.solve_robust_pose(problem, nominal, sc, "expected", bound_alpha=beta)
+    assert best is not None, log
+    om = oracle_omega(problem, best.pose.q, best.pose.s, sc)
+    z = np.max(om ** 2 / np.array([0.04, 0.06]) ** 2, axis=1)
+    assert oracle_risk("cvar", beta, z[:, None]) <= 1.0 + 1e-9
+    assert np.mean(np.all(om <= np.array([0.04, 0.06]) + 1e-9, axis=1)) >= beta
