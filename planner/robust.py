@@ -102,6 +102,20 @@ class Scenarios:
         return cls(z, z.copy(), z.copy(), np.full(k, problem.impact.impulse),
                    np.tile(np.asarray(r.parameter_values(), dtype=float), (k, 1)), np.zeros((k, r.nv)))
 
+    @classmethod
+    def from_samples(cls, problem: PlanProblem, samples) -> "Scenarios":
+        """The scenarios of :class:`planner.uncertainty.Samples` (the campaign's columns, SI): contact
+        offsets, direction error, |P| (1 + impulse_rel), the perturbed robot and joint-angle deviations."""
+        r = problem.robot
+        n = samples.n
+        dq = np.zeros((n, r.nv))
+        dq[:, r.nv - r.n:] = samples.q_deviation(r.n)
+        return cls(np.array(samples.get("contact_along_m"), dtype=float),
+                   np.array(samples.get("contact_across_m"), dtype=float),
+                   np.array(samples.get("direction_error_rad"), dtype=float),
+                   problem.impact.impulse * (1.0 + np.array(samples.get("impulse_rel"), dtype=float)),
+                   np.array(samples.theta(), dtype=float), dq)
+
     def subset(self, idx) -> "Scenarios":
         return Scenarios(*(np.asarray(getattr(self, f))[idx] for f in _FIELDS))
 
@@ -154,13 +168,13 @@ def scenario_kernel(problem: PlanProblem) -> ca.Function:
 
 
 def _build_kernel(problem: PlanProblem) -> ca.Function:
-    """SX Function ``robust_scenario``: (q, s, normal, theta_nominal, scenario) -> omega_sq (n).
+    """SX Function ``robust_scenario``: (q, s, normal, scenario) -> omega_sq (n).
 
     The actual impact of one scenario: configuration q + dq, contact point [s + along, across]
     in the last link's frame, impulse ``impulse`` along the planned direction ``normal``
     rotated by ``direction``, the scenario's robot numbers theta. In ``ic2`` mode the joints
-    apply IC2's torque impulses as the controller computes them: from the nominal robot
-    (``theta_nominal``), the planned contact point [s, 0] and the measured (actual) impulse.
+    apply IC2's torque impulses (eq. 53) for the actual robot, contact point and impulse, as a
+    campaign's cases do (:mod:`planner.campaign.cases`): IC2 with exact knowledge of the impact.
     Omega~_i^2 of every joint (squared: smooth at the zero a CoP impact reaches).
     """
     pmb = parametric(problem.robot)
@@ -171,7 +185,7 @@ def _build_kernel(problem: PlanProblem) -> ca.Function:
     parts = dict(zip(blocks.names(), ca.vertsplit(sc, np.cumsum([0] + [blocks.size(k) for k in blocks.names()])
                                                     .tolist())))
     q, s = ca.SX.sym("q", nv), ca.SX.sym("s")
-    normal, theta0 = ca.SX.sym("normal", 2), ca.SX.sym("theta_nominal", r.parameter_count)
+    normal = ca.SX.sym("normal", 2)
     c, sn = ca.cos(parts["direction"]), ca.sin(parts["direction"])
     u = ca.vertcat(c * normal[0] - sn * normal[1], sn * normal[0] + c * normal[1])
     P = parts["impulse"] * u
@@ -179,14 +193,14 @@ def _build_kernel(problem: PlanProblem) -> ca.Function:
     p = ca.vertcat(s + parts["along"], parts["across"])
     modes = problem.impact_mode.joint_modes(n)
     if problem.impact_mode.is_ic2:
-        dtau = pmb.ic2(q=qa, p=ca.vertcat(s, 0), P=P, theta=theta0)["dtau"]
+        dtau = pmb.ic2(q=qa, p=p, P=P, theta=parts["theta"])["dtau"]
     else:
         dtau = ca.DM.zeros(len(r.actuated))
     out = pmb.impact(n, modes)(q=qa, v=ca.DM.zeros(nv), p=p, P=P, dtau=dtau, theta=parts["theta"])
     N = out["N"]
     omega_sq = ca.vertcat(*[ca.dot(N[:, i], N[:, i]) for i in range(n)]) / ca.dot(P, P)
-    return ca.Function("robust_scenario", [q, s, normal, theta0, sc], [omega_sq],
-                       ["q", "s", "normal", "theta_nominal", "scenario"], ["omega_sq"], {"cse": True})
+    return ca.Function("robust_scenario", [q, s, normal, sc], [omega_sq], ["q", "s", "normal", "scenario"],
+                       ["omega_sq"], {"cse": True})
 
 
 def omega_tilde(problem: PlanProblem, q, s: float, sc: Scenarios) -> np.ndarray:
@@ -194,7 +208,7 @@ def omega_tilde(problem: PlanProblem, q, s: float, sc: Scenarios) -> np.ndarray:
     k = sc.count
     f = scenario_kernel(problem).map(k)
     om2 = f(np.asarray(q, dtype=float), float(s), np.asarray(problem.target.normal, dtype=float),
-            np.asarray(problem.robot.parameter_values(), dtype=float), pack_scenarios(problem, sc))
+            pack_scenarios(problem, sc))
     return np.sqrt(np.maximum(np.array(om2).reshape(problem.robot.n, k, order="F").T, 0.0))
 
 
@@ -254,7 +268,7 @@ def _build_nlp(problem: PlanProblem, k: int, objective: str, bound_cvar: bool) -
 
     The decision, parameter and constraint blocks carry stage 1's names (so stage 1's bounds,
     :func:`planner.pose._bounds`, apply unchanged) plus ``t`` (worst_case) or ``eta``, ``u``
-    (cvar) and the scenario parameters ``scenarios`` (K columns) and ``theta_nominal``.
+    (cvar) and the scenario parameters ``scenarios`` (K columns).
     """
     from .pose import IPOPT_OPTIONS, SLACKS, Blocks
 
@@ -324,7 +338,7 @@ def _build_nlp(problem: PlanProblem, k: int, objective: str, bound_cvar: bool) -
     xv, pv = _split_mx(x, X), _split_mx(p, Pm)
     f0, g0 = nominal(X, Pm)
     qm = ca.vertcat(xv["base_xy"], xv["theta_b"], xv["qj"])
-    om2 = scenario_kernel(problem).map(k)(qm, xv["s"], pv["normal"], pv["robot"], ca.reshape(pv["scenarios"], ns, k))
+    om2 = scenario_kernel(problem).map(k)(qm, xv["s"], pv["normal"], ca.reshape(pv["scenarios"], ns, k))
     C = ca.repmat(pv["w_omega"], 1, k) * om2  # n x K scenario costs c_ik
     rows = []
     if objective == "expected":

@@ -51,7 +51,6 @@ def oracle_omega(problem, q, s, sc):
     r = problem.robot
     n = r.n
     modes = problem.impact_mode.joint_modes(n)
-    nominal = Multibody(r)
     out = []
     for k in range(sc.count):
         mb = Multibody(r.with_parameters(sc.theta[k]))
@@ -60,8 +59,8 @@ def oracle_omega(problem, q, s, sc):
         P = sc.impulse_Ns[k] * np.array([c * nx - si * ny, si * nx + c * ny])
         qa = np.asarray(q, dtype=float) + sc.dq[k]
         p = np.array([s + sc.along_m[k], sc.across_m[k]])
-        if problem.impact_mode.is_ic2:  # the controller's torque impulses: nominal robot, planned point
-            dtau = np.array(nominal.ic2(qa, [s, 0.0], P)).ravel()
+        if problem.impact_mode.is_ic2:  # IC2 with exact knowledge of the case (as a campaign's cases)
+            dtau = np.array(mb.ic2(qa, p, P)).ravel()
         else:
             dtau = np.zeros(len(r.actuated))
         res = mb.impact(n, modes)(q=qa, v=np.zeros(r.nv), p=p, P=P, dtau=dtau)
