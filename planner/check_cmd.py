@@ -2,7 +2,7 @@
 
 Every section the file holds is validated by the reader of the command that uses it, without
 doing that command's work: the plan sections (``initial``, ``target``, ``contact``, ``guidelines``,
-``impact_mode``, ``limits``, ``base``, ``horizon``, ``objective``, ``solver`` and the plan's
+``impact_mode``, ``limits``, ``base``, ``horizon``, ``objective``, ``solver``, ``robust`` and the plan's
 ``impact``), an analysis (``impact`` with ``analysis``, or ``impact`` alone in a file without plan
 sections), ``simulation``, ``controllers`` and ``figure``. The first bad value stops the check
 with the usual one-line error (exit 2).
@@ -16,7 +16,7 @@ from .config import ProblemFile
 
 #: Sections read only by ``preimpact plan``.
 PLAN_SECTIONS = ("initial", "target", "contact", "guidelines", "impact_mode", "limits", "horizon", "objective",
-                 "solver", "base")
+                 "solver", "base", "robust")
 
 
 def add_arguments(p) -> None:

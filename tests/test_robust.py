@@ -146,3 +146,48 @@ def test_cvar_form_of_the_omega_bound_holds_on_the_scenarios(free_base):
     z = np.max(om ** 2 / np.array([0.04, 0.06]) ** 2, axis=1)
     assert oracle_risk("cvar", beta, z[:, None]) <= 1.0 + 1e-9
     assert np.mean(np.all(om <= np.array([0.04, 0.06]) + 1e-9, axis=1)) >= beta
+
+
+# ---------------------------------------------------------------------- the robust: section
+def _write(tmp_path, robust: dict, drop=()):
+    import shutil
+
+    import yaml
+
+    tree = yaml.safe_load(open("problems/table1_plan.yaml"))
+    tree["robust"] = robust
+    for key in drop:
+        tree["guidelines"].pop(key)
+    shutil.copy("problems/table1_planar.yaml", tmp_path / "table1_planar.yaml")
+    path = tmp_path / "robust.yaml"
+    path.write_text(yaml.safe_dump(tree, sort_keys=False))
+    return path
+
+
+UNCERTAIN = {"contact_along_m": {"dist": "uniform", "low": -0.02, "high": 0.02}}
+
+BAD_SECTIONS = [
+    ({"uncertain": UNCERTAIN, "objective": "median"}, (), r"robust\.objective: expected one of expected, "
+                                                          r"worst_case, cvar, got 'median'"),
+    ({"uncertain": UNCERTAIN, "scenarios": 257}, (), r"robust\.scenarios: expected an integer in \[1, 256\]"),
+    ({"uncertain": UNCERTAIN, "scenarios": 0}, (), r"robust\.scenarios: expected an integer >= 1"),
+    ({"uncertain": UNCERTAIN, "objective": "expected", "alpha": 0.9}, (), r"robust\.alpha: expected no alpha "
+                                                                          r"unless objective is cvar"),
+    ({"uncertain": UNCERTAIN, "alpha": 1.0}, (), r"robust\.alpha: expected a CVaR level alpha strictly between"),
+    ({"uncertain": UNCERTAIN, "seed": 3, "evaluation_seed": 3}, (), r"robust\.evaluation_seed: expected a seed "
+                                                                    r"other than robust\.seed = 3"),
+    ({"uncertain": UNCERTAIN, "evaluation_cases": 10 ** 6}, (), r"robust\.evaluation_cases: expected an integer "
+                                                                r"in \[1, 200000\]"),
+    ({"uncertain": UNCERTAIN, "seed": -1}, (), r"robust\.seed: expected an integer >= 0"),
+    ({"uncertain": UNCERTAIN, "omega_bound_alpha": 0.9}, ("omega_bound",),
+     r"robust\.omega_bound_alpha: expected no omega_bound_alpha without a guidelines\.omega_bound"),
+    ({"scenarios": 8}, (), r"robust\.uncertain: expected this required key"),
+]
+
+
+@pytest.mark.parametrize("section, drop, match", BAD_SECTIONS)
+def test_bad_robust_section(tmp_path, section, drop, match):
+    from dynamics.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=match):
+        problem_from_file(_write(tmp_path, section, drop))
