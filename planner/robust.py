@@ -31,12 +31,14 @@ nominal scenario, and both poses are evaluated on a fresh set of samples.
 Why the nominal CoP pose is often robust already (paper Sec. 3, eq. 7): for one link on its
 joint, Omega~^2 = cos^2 phi + (C_ID - 1)^2 sin^2 phi with C_ID - 1 = C_MD r~ (eq. 40): an
 even function of the impact point's offset from the CoP and of the direction error about
-phi = 90 deg. Symmetric errors in the contact point and the direction therefore leave the
-CoP as the minimiser of any symmetric risk measure; the cos^2 phi term of a direction error
-is not compensable by any pose (Sec. 3.1). What moves the robust pose is an asymmetric
-spread of the CoP itself: l_cop = rho + I_c / (m rho) (eq. 12) is not linear in the link's
-mass, so +/-10 % on the mass and inertia of the struck link spread the CoP further outboard
-than inboard, and the robust contact sits outboard of the nominal CoP.
+phi = 90 deg, so symmetric errors in the contact point and the direction leave the CoP the
+best contact point, and the cos^2 phi share of a direction error is not compensable by any
+pose (Sec. 3.1). l_cop = rho + I_c / (m rho) (eq. 12) is not linear in the mass, so a
+spread of the struck link's mass and inertia moves the best contact slightly (outboard for
+Table 1's link 2). What a robust pose mostly trades is a freedom the nominal objective
+does not see: when the nominal optimum is a family of poses with Omega~ = 0 (a free base:
+any base attitude), their reactions off the CoP differ, because the inboard joints and the
+base take the reaction that leaves joint n differently (README, "Robust plans").
 """
 
 from __future__ import annotations
@@ -57,7 +59,6 @@ from dynamics.store import STORE
 from . import guidelines as G
 from .problem import BOUND_GUIDELINES, PlanProblem
 from .robust_problem import MAX_SCENARIOS, OBJECTIVES, RobustSpec
-
 
 
 class RobustError(PreimpactError):
@@ -115,9 +116,6 @@ class Scenarios:
                    np.array(samples.get("direction_error_rad"), dtype=float),
                    problem.impact.impulse * (1.0 + np.array(samples.get("impulse_rel"), dtype=float)),
                    np.array(samples.theta(), dtype=float), dq)
-
-    def subset(self, idx) -> "Scenarios":
-        return Scenarios(*(np.asarray(getattr(self, f))[idx] for f in _FIELDS))
 
     def validate(self, problem: PlanProblem) -> "Scenarios":
         """The arrays as float arrays of consistent shapes (RobustError otherwise)."""
@@ -501,9 +499,25 @@ def solve_robust_pose(problem: PlanProblem, nominal, sc: Scenarios, objective: s
 PERCENTILES = (50, 90, 99)
 
 
-def evaluate(problem: PlanProblem, q, s: float, sc: Scenarios) -> np.ndarray:
-    """Omega~ (M x n) of the pose (q, s) on the scenarios ``sc`` (the fresh evaluation)."""
-    return omega_tilde(problem, q, s, sc)
+#: Cases per mapped call of the campaign's case kernel in the fresh evaluation (one compiled library
+#: per robot structure whatever M: the last call is padded).
+EVALUATION_BATCH = 1024
+
+
+def evaluate(problem: PlanProblem, q, s: float, samples) -> np.ndarray:
+    """Omega~ (M x n) of the pose (q, s) on the campaign samples ``samples``, by the campaign's case
+    evaluator (:mod:`planner.campaign.cases`): the same physics as a ``preimpact campaign`` of that
+    pose, and an implementation independent of this module's scenario kernel."""
+    from .campaign.cases import NominalImpact, evaluate as evaluate_cases
+
+    r = problem.robot
+    modes = "ic2" if problem.impact_mode.is_ic2 else problem.impact_mode.joint_modes(r.n)
+    nom = NominalImpact(robot=r, q=tuple(float(x) for x in q), v=(0.0,) * r.nv, link=r.n, point_m=(float(s), 0.0),
+                        direction=tuple(problem.target.normal), impulse_Ns=problem.impact.impulse, joints=modes,
+                        source=problem.source)
+    res = evaluate_cases(nom, samples, batch=min(EVALUATION_BATCH, max(1, samples.n)),
+                         compile=problem.solver.compile)
+    return np.asarray(res.omega_tilde, dtype=float)
 
 
 def _per_joint(robot, values) -> dict:
@@ -557,8 +571,8 @@ class RobustResult(OptimizeResult):
     def to_dict(self) -> dict:
         from .result import jsonable
 
-        keys = ("objective", "alpha", "scenarios", "seed", "evaluation_cases", "evaluation_seed", "nominal",
-                "robust", "p99_reduction", "starts", "timings")
+        keys = ("objective", "alpha", "scenarios", "seed", "evaluation_cases", "evaluation_seed", "omega_bound_alpha",
+                "nominal", "robust", "p99_reduction", "starts", "timings")
         d = dict(status=str(self.status), success=bool(self.success), message=self.message)
         d.update({k: self.get(k) for k in keys})
         return jsonable(d)
@@ -592,13 +606,13 @@ _STAT_COLUMNS = (("nominal case", "omega_tilde"), ("mean", "omega_tilde_mean"), 
                  ("p90", "omega_tilde_p90"), ("p99", "omega_tilde_p99"), ("max", "omega_tilde_max"))
 
 
-def solve_robust(problem: PlanProblem, nominal, mb: Multibody | None = None, *, spec: RobustSpec | None = None,
-                 train: Scenarios | None = None, fresh: Scenarios | None = None) -> RobustResult:
+def solve_robust(problem: PlanProblem, nominal, mb: Multibody | None = None, *,
+                 spec: RobustSpec | None = None) -> RobustResult:
     """The robust pose of ``problem`` (its ``robust:`` section, or ``spec``) from the stage-1 ``nominal``.
 
-    ``train`` (the K optimisation scenarios) and ``fresh`` (the M evaluation samples) are drawn
-    from the spec's uncertainty with its two seeds unless given. Both poses are evaluated on
-    the same ``train`` and the same ``fresh`` samples.
+    The K optimisation scenarios and the M fresh evaluation samples are drawn from the spec's
+    uncertainty with its two seeds (:meth:`planner.uncertainty.Uncertainty.sample`); both poses
+    are evaluated on the same K scenarios and on the same M fresh samples.
     """
     from .vocabulary import Status
 
@@ -606,12 +620,12 @@ def solve_robust(problem: PlanProblem, nominal, mb: Multibody | None = None, *, 
     if spec is None:
         raise RobustError("the problem has no robust: section")
     t0 = time.perf_counter()
-    train = train if train is not None else scenarios_from(problem, spec.uncertain, spec.scenarios, spec.seed)
-    fresh = fresh if fresh is not None else scenarios_from(problem, spec.uncertain, spec.evaluation_cases,
-                                                           spec.evaluation_seed)
+    train = Scenarios.from_samples(problem, spec.uncertain.sample(spec.scenarios, spec.seed))
+    fresh = spec.uncertain.sample(spec.evaluation_cases, spec.evaluation_seed)
     t_sample = time.perf_counter() - t0
     head = dict(objective=spec.objective, alpha=spec.alpha, scenarios=train.count, seed=spec.seed,
-                evaluation_cases=fresh.count, evaluation_seed=spec.evaluation_seed)
+                evaluation_cases=fresh.n, evaluation_seed=spec.evaluation_seed,
+                omega_bound_alpha=spec.omega_bound_alpha)
     if not nominal.success:
         return RobustResult(status=Status.SKIPPED, success=False, pose=None, nominal=None, robust=None,
                             p99_reduction=None, starts=[], timings=dict(sample_s=t_sample),
@@ -642,13 +656,8 @@ def solve_robust(problem: PlanProblem, nominal, mb: Multibody | None = None, *, 
     worst_r = max(rob["omega_tilde_p99"].values())
     msg = (f"robust pose verified on the nominal scenario (from the {best.start} pose, Ipopt {best.ipopt_status}, "
            f"{best.iterations} iterations); risk over the {train.count} scenarios {nom['risk']:.4g} -> "
-           f"{rob['risk']:.4g}; largest 99th-percentile Omega~ on {fresh.count} fresh samples "
+           f"{rob['risk']:.4g}; largest 99th-percentile Omega~ on {fresh.n} fresh samples "
            f"{worst_n:.4g} (nominal) -> {worst_r:.4g} (robust)")
     return RobustResult(status=Status.SUCCESS, success=True, pose=best.pose, nominal=nom, robust=rob,
                         p99_reduction=red, starts=log, timings=timings, message=msg, **head)
 
-
-def scenarios_from(problem: PlanProblem, uncertain, n: int, seed: int) -> Scenarios:
-    """n samples of the uncertainty description ``uncertain`` (planner.uncertainty) as :class:`Scenarios`."""
-    samples = uncertain.sample(n, seed)
-    return Scenarios.from_samples(problem, samples) if hasattr(Scenarios, "from_samples") else samples

@@ -111,8 +111,30 @@ def read_robust(node: Node | None, robot, guidelines: dict | None = None) -> Rob
                       evaluation_cases=m, evaluation_seed=eseed, omega_bound_alpha=beta)
 
 
-def _read_uncertain(node: Node, robot):
-    """The ``uncertain:`` mapping through the campaign's reader (planner.uncertainty)."""
-    from . import uncertainty  # noqa: PLC0415 - the campaign's module; imported where it is used
+#: Samples columns of the inputs that do not enter the impulsive stage 1: the impact timing and
+#: duration act in the time domain, the approach velocity and the target only scale |P| (Omega~
+#: is the reaction per unit impulse, eq. 9).
+STAGE1_REFUSED = {"start_s": "the impact timing acts in the time domain only",
+                  "duration_rel": "the impact duration acts in the time domain only",
+                  "approach_velocity_rel": "the approach velocity only scales |P|, and Omega~ is per unit impulse",
+                  "target_mass_rel": "the target only scales |P|, and Omega~ is per unit impulse",
+                  "target_inertia_rel": "the target only scales |P|, and Omega~ is per unit impulse",
+                  "target_velocity_m_s": "the target velocity only scales |P|, and Omega~ is per unit impulse"}
+#: The keys of ``uncertain:`` that a robust plan takes.
+STAGE1_INPUTS = "contact_along_m, contact_across_m, direction_deg, impulse_rel, q_deg, robot"
 
-    return uncertainty.read_uncertain(node, robot)
+
+def _read_uncertain(node: Node, robot):
+    """The ``uncertain:`` mapping through the campaign's reader (:func:`planner.uncertainty.parse`),
+    without the inputs that do not act on the impulsive stage 1 (:data:`STAGE1_REFUSED`)."""
+    from dynamics.errors import ConfigError  # noqa: PLC0415
+    from .uncertainty import parse  # noqa: PLC0415 - the campaign's reader, where it is used
+
+    u = parse(node, robot)
+    for inp in u.inputs:
+        why = STAGE1_REFUSED.get(inp.column)
+        if why is not None:
+            raise ConfigError(node.source, inp.key, f"an input of the impulsive stage 1 ({STAGE1_INPUTS})",
+                              raw=f"expected an input of the impulsive stage 1 ({STAGE1_INPUTS}), got "
+                                  f"{inp.key.rsplit('.', 1)[-1]} ({why}; a campaign takes it)")
+    return u
