@@ -191,3 +191,110 @@ def test_bad_robust_section(tmp_path, section, drop, match):
 
     with pytest.raises(ConfigError, match=match):
         problem_from_file(_write(tmp_path, section, drop))
+
+
+BAD_UNCERTAIN = [
+    ({"contact_along_m": {"dist": "normal", "mean": 0.0, "sd": -0.01}},
+     r"robust\.uncertain\.contact_along_m\.sd: expected a non-negative spread"),
+    ({"contact_along_m": {"dist": "uniform", "low": 0.02, "high": -0.02}},
+     r"robust\.uncertain\.contact_along_m: expected low <= high"),
+    ({"direction_deg": {"dist": "cauchy", "low": -5, "high": 5}}, r"robust\.uncertain\.direction_deg\.dist: expected "
+                                                                  r"one of uniform, normal, truncnormal, grid"),
+    ({"robot": {"links[2].mass": {"dist": "uniform", "rel": 0.1}}},
+     r"robust\.uncertain\.robot\.'links\[2\]\.mass': expected a robot parameter name"),
+    ({"start_s": {"dist": "normal", "sd": 0.002}}, r"robust\.uncertain\.start_s: expected an input of the impulsive "
+                                                   r"stage 1 .*got start_s \(the impact timing acts in the time"),
+    ({"target_mass_rel": {"dist": "uniform", "rel": 0.1}}, r"robust\.uncertain\.target_mass_rel: expected an input "
+                                                           r"of the impulsive stage 1"),
+]
+
+
+@pytest.mark.parametrize("uncertain, match", BAD_UNCERTAIN)
+def test_bad_uncertain_mapping(tmp_path, uncertain, match):
+    from dynamics.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=match):
+        problem_from_file(_write(tmp_path, {"uncertain": uncertain}))
+
+
+def test_unknown_key_of_the_section(tmp_path):
+    from dynamics.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=r"robust\.scenario: expected one of the known keys"):
+        problem_from_file(_write(tmp_path, {"uncertain": UNCERTAIN, "scenario": 8}))
+
+
+def test_kernel_matches_the_campaign_evaluator(free_base):
+    """The robust NLP's scenario kernel and the campaign's case evaluator (two implementations of
+    the perturbed impact) agree on the same campaign samples, free and IC2 joints."""
+    from planner import uncertainty
+
+    spec = {"contact_along_m": {"dist": "uniform", "low": -0.02, "high": 0.02},
+            "contact_across_m": {"dist": "normal", "sd": 0.005}, "direction_deg": {"dist": "uniform", "low": -5,
+                                                                                  "high": 5},
+            "impulse_rel": {"dist": "uniform", "rel": 0.2}, "q_deg": {"dist": "normal", "sd": 0.5},
+            "robot": {"links[1].mass": {"dist": "uniform", "rel": 0.1}, "links[1].cm": {"dist": "uniform", "rel": 0.05},
+                      "base.inertia": {"dist": "uniform", "rel": 0.1}}}
+    for mode in ("free", "ic2"):
+        problem = replace(free_base, impact_mode=ImpactMode(mode), solver=replace(free_base.solver, compile=False))
+        u = uncertainty.parse(spec, problem.robot)
+        samples = u.sample(50, 4)
+        q = np.array([0.1, -0.2, 0.3, 0.5, 1.4])
+        ours = R.omega_tilde(problem, q, 0.6, R.Scenarios.from_samples(problem, samples))
+        theirs = R.evaluate(problem, q, 0.6, samples)
+        np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-12)
+
+
+def test_zero_spread_section_gives_the_stage1_pose(tmp_path):
+    from planner.plan_cmd import plan
+
+    path = _write(tmp_path, {"uncertain": {"contact_along_m": {"dist": "uniform", "low": 0.0, "high": 0.0}},
+                             "scenarios": 1, "objective": "expected", "evaluation_cases": 100})
+    problem = problem_from_file(path)
+    result = plan(problem, stage1_only=True)
+    rob = result.robust
+    assert rob.success, rob.message
+    np.testing.assert_allclose(rob.pose.q, result.pose.q, rtol=0, atol=1e-6)
+    assert rob.pose.s == pytest.approx(result.pose.s, abs=1e-6)
+    assert rob.robust["omega_tilde_p99"]["joint1"] == pytest.approx(rob.nominal["omega_tilde_p99"]["joint1"], abs=1e-6)
+
+
+@pytest.fixture(scope="module")
+def shipped():
+    from planner.plan_cmd import plan
+
+    problem = problem_from_file("problems/table1_robust.yaml")
+    return problem, plan(problem, stage1_only=True)
+
+
+def test_shipped_example_robust_pose_lowers_the_p99(shipped):
+    """problems/table1_robust.yaml: on the same 10000 fresh samples (seed 2) the robust pose's 99th
+    percentile of Omega~ is below the nominal pose's at both joints (README, "Robust plans")."""
+    problem, result = shipped
+    rob = result.robust
+    assert result.success and rob.success, rob.message
+    for j in problem.robot.joint_names:
+        assert rob.robust["omega_tilde_p99"][j] < rob.nominal["omega_tilde_p99"][j]
+    assert rob.robust["risk"] < rob.nominal["risk"]
+    # the figures the README states (deterministic: fixed seeds)
+    assert rob.nominal["omega_tilde_p99"]["joint1"] == pytest.approx(0.1002, abs=5e-5)
+    assert rob.robust["omega_tilde_p99"]["joint1"] == pytest.approx(0.07524, abs=5e-5)
+    assert rob.nominal["omega_tilde_p99"]["joint2"] == pytest.approx(0.1120, abs=5e-5)
+    assert rob.robust["omega_tilde_p99"]["joint2"] == pytest.approx(0.1056, abs=5e-5)
+    # the robust pose is stage-1 feasible on the nominal impact
+    assert rob.pose.success and all(g.met for g in rob.pose.guidelines.values() if g.hard)
+
+
+def test_shipped_example_json_and_report(shipped):
+    from planner.plan_cmd import report
+
+    problem, result = shipped
+    d = result.to_dict()["robust"]
+    assert d["status"] == "success" and d["scenarios"] == 64 and d["evaluation_cases"] == 10000
+    for side in ("nominal", "robust"):
+        assert list(d[side]["pose"]["q"]) == list(problem.robot.q_keys)
+        for key in ("omega_tilde", "omega_tilde_mean", "omega_tilde_p50", "omega_tilde_p90", "omega_tilde_p99",
+                    "omega_tilde_max", "exceed_probability"):
+            assert list(d[side][key]) == list(problem.robot.joint_names)
+    text = report(result, problem)
+    assert "robust pose (cvar, alpha 0.9 over 64 scenarios, seed 1): success" in text
