@@ -113,6 +113,8 @@ def plan(problem: PlanProblem, *, stage1_only: bool = False, verify: bool = True
                 sim = approach.resim
                 message = (f"{pose.message}; approach planned ({approach.message}) and verified by its "
                            f"re-simulation (every hard guideline met, contact error {sim.contact_error:.2g} m)")
+                if robust is not None and robust.success:  # the robust pose as stage 2 flies it
+                    robust.evaluate_approach(problem, approach)
     elif stage1_only:
         notes.append("stage 2 skipped (--stage1-only)")
     verification = None

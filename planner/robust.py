@@ -286,14 +286,16 @@ def _build_nlp(problem: PlanProblem, k: int, objective: str, bound_cvar: bool) -
                  base_jump=1, base_rate_jump=1, ic2_limit=len(robot.actuated) if problem.impact_mode.is_ic2 else 0)
     sl = {name: x.add(f"slack_{name}", sizes[name]) for name in SLACKS}
     if objective == "worst_case":
-        t_epi = x.add("t", 1)
+        x.add("t", 1)
     elif objective == "cvar":
-        eta, u = x.add("eta", 1), x.add("u", k)
+        x.add("eta", 1)
+        x.add("u", k)
     if bound_cvar:
         x.add("eta_bound", 1)
         x.add("u_bound", k)
     target, normal, impulse = p.add("target", 2), p.add("normal", 2), p.add("impulse", 1)
-    w_omega, w_base = p.add("w_omega", n), p.add("w_base", 1)
+    p.add("w_omega", n)
+    w_base = p.add("w_base", 1)
     w_slack = {name: p.add(f"w_{name}", 1) for name in SLACKS}
     w_centre = p.add("w_centre", 1)
     p_cm = p.add("cm_target", 2)
@@ -508,7 +510,8 @@ def evaluate(problem: PlanProblem, q, s: float, samples) -> np.ndarray:
     """Omega~ (M x n) of the pose (q, s) on the campaign samples ``samples``, by the campaign's case
     evaluator (:mod:`planner.campaign.cases`): the same physics as a ``preimpact campaign`` of that
     pose, and an implementation independent of this module's scenario kernel."""
-    from .campaign.cases import NominalImpact, evaluate as evaluate_cases
+    from .campaign.cases import NominalImpact
+    from .campaign.cases import evaluate as evaluate_cases
 
     r = problem.robot
     modes = "ic2" if problem.impact_mode.is_ic2 else problem.impact_mode.joint_modes(r.n)
@@ -524,16 +527,16 @@ def _per_joint(robot, values) -> dict:
     return {name: float(v) for name, v in zip(robot.joint_names, np.ravel(values))}
 
 
-def pose_summary(problem: PlanProblem, pose, train: Scenarios, objective: str, alpha: float,
+def pose_summary(problem: PlanProblem, q, s: float, train: Scenarios, objective: str, alpha: float,
                  om_fresh: np.ndarray) -> dict:
-    """One pose's side of the report: the pose, Omega~ on the nominal scenario, the risk over the
-    K optimisation scenarios, and the statistics of Omega~ over the fresh samples ``om_fresh`` (M x n)."""
+    """One pose's side of the report: the pose (q, s), Omega~ of the nominal impact there, the risk over
+    the K optimisation scenarios, and the statistics of Omega~ over the fresh samples ``om_fresh`` (M x n)."""
     r = problem.robot
     w = np.asarray(problem.objective.omega_weights, dtype=float)
-    q = np.asarray(pose.q, dtype=float)
-    out = dict(pose=dict(q=dict(zip(r.q_keys, q.tolist())), contact_s_m=float(pose.s)),
-               omega_tilde=_per_joint(r, pose.omega),
-               risk=risk(objective, alpha, w * omega_tilde(problem, q, pose.s, train) ** 2),
+    q = np.asarray(q, dtype=float)
+    out = dict(pose=dict(q=dict(zip(r.q_keys, q.tolist())), contact_s_m=float(s)),
+               omega_tilde=_per_joint(r, omega_tilde(problem, q, s, Scenarios.nominal(problem))[0]),
+               risk=risk(objective, alpha, w * omega_tilde(problem, q, s, train) ** 2),
                omega_tilde_mean=_per_joint(r, np.mean(om_fresh, axis=0)))
     for pc in PERCENTILES:
         out[f"omega_tilde_p{pc}"] = _per_joint(r, np.percentile(om_fresh, pc, axis=0))
@@ -561,6 +564,11 @@ class RobustResult(OptimizeResult):
     nominal, robust : dict
         :func:`pose_summary` of the nominal stage-1 pose and of the robust one, evaluated on the
         same K scenarios and the same M fresh samples.
+    approach : dict or None
+        The same summary of the impact stage 2 plans for the robust pose (its re-simulated final
+        pose and contact distance), once :meth:`evaluate_approach` ran; None otherwise.
+    samples : tuple
+        (K scenarios, M fresh :class:`planner.uncertainty.Samples`), kept for :meth:`evaluate_approach`.
     starts : list of dict
         Every robust solve: ``start``, ``ipopt_status``, ``iterations``, ``objective``, ``risk``,
         ``time_s``, ``verified``.
@@ -568,11 +576,20 @@ class RobustResult(OptimizeResult):
         ``sample_s``, ``build_s``, ``solve_s``, ``evaluate_s``.
     """
 
+    def evaluate_approach(self, problem: PlanProblem, approach) -> None:
+        """Evaluate the impact stage 2 actually plans, the re-simulated final pose at the approach's
+        contact distance (both within the guidelines' bands of the robust pose), on the same K
+        scenarios and fresh samples: ``approach`` (a :func:`pose_summary`, None until called)."""
+        train, fresh = self.samples
+        q, s = np.asarray(approach.resim.qT, dtype=float), float(approach["s"])
+        self["approach"] = pose_summary(problem, q, s, train, self.objective, self.alpha,
+                                        evaluate(problem, q, s, fresh))
+
     def to_dict(self) -> dict:
         from .result import jsonable
 
         keys = ("objective", "alpha", "scenarios", "seed", "evaluation_cases", "evaluation_seed", "omega_bound_alpha",
-                "nominal", "robust", "p99_reduction", "starts", "timings")
+                "nominal", "robust", "approach", "p99_reduction", "starts", "timings")
         d = dict(status=str(self.status), success=bool(self.success), message=self.message)
         d.update({k: self.get(k) for k in keys})
         return jsonable(d)
@@ -592,17 +609,19 @@ class RobustResult(OptimizeResult):
         lines.append(f"  {'contact_s_m':<26}{nom['pose']['contact_s_m']:>14.6f}{rob['pose']['contact_s_m']:>14.6f}")
         lines.append(f"  {'risk (K scenarios)':<26}{nom['risk']:>14.4e}{rob['risk']:>14.4e}")
         lines.append(f"  Omega~ on {self.evaluation_cases} fresh samples (seed {self.evaluation_seed}), per joint:")
+        rows = [("nominal", nom), ("robust", rob)] + ([("approach", self.approach)] if self.get("approach") else [])
         for j in problem.robot.joint_names:
-            lines.append(f"    {j:<10}{'nominal':<9}" + "  ".join(
-                f"{lab} {nom[key][j]:.4g}" for lab, key in _STAT_COLUMNS)
-                + (f"  P(> bound) {nom['exceed_probability'][j]:.4g}" if nom["exceed_probability"] else ""))
-            lines.append(f"    {'':<10}{'robust':<9}" + "  ".join(
-                f"{lab} {rob[key][j]:.4g}" for lab, key in _STAT_COLUMNS)
-                + (f"  P(> bound) {rob['exceed_probability'][j]:.4g}" if rob["exceed_probability"] else ""))
+            for i, (label, side) in enumerate(rows):
+                lines.append(f"    {j if i == 0 else '':<10}{label:<9}" + "  ".join(
+                    f"{lab} {side[key][j]:.4g}" for lab, key in _STAT_COLUMNS)
+                    + (f"  P(> bound) {side['exceed_probability'][j]:.4g}" if side["exceed_probability"] else ""))
+        if self.get("approach"):
+            lines.append(f"  (approach: the impact stage 2 plans for the robust pose, at s = "
+                         f"{self.approach['pose']['contact_s_m']:.6f} m from its re-simulated final state)")
         return lines
 
 
-_STAT_COLUMNS = (("nominal case", "omega_tilde"), ("mean", "omega_tilde_mean"), ("p50", "omega_tilde_p50"),
+_STAT_COLUMNS = (("nominal impact", "omega_tilde"), ("mean", "omega_tilde_mean"), ("p50", "omega_tilde_p50"),
                  ("p90", "omega_tilde_p90"), ("p99", "omega_tilde_p99"), ("max", "omega_tilde_max"))
 
 
@@ -637,7 +656,7 @@ def solve_robust(problem: PlanProblem, nominal, mb: Multibody | None = None, *,
     t_solve = time.perf_counter() - t1
     t2 = time.perf_counter()
     om_nom = evaluate(problem, nominal.q, nominal.s, fresh)
-    nom = pose_summary(problem, nominal, train, spec.objective, spec.alpha, om_nom)
+    nom = pose_summary(problem, nominal.q, nominal.s, train, spec.objective, spec.alpha, om_nom)
     timings = dict(sample_s=t_sample, build_s=nlp.build_time, solve_s=t_solve - nlp.build_time)
     if best is None:
         timings["evaluate_s"] = time.perf_counter() - t2
@@ -648,7 +667,7 @@ def solve_robust(problem: PlanProblem, nominal, mb: Multibody | None = None, *,
                             p99_reduction=None, starts=log, timings=timings,
                             message=f"no robust pose verified ({why})", **head)
     om_rob = evaluate(problem, best.pose.q, best.pose.s, fresh)
-    rob = pose_summary(problem, best.pose, train, spec.objective, spec.alpha, om_rob)
+    rob = pose_summary(problem, best.pose.q, best.pose.s, train, spec.objective, spec.alpha, om_rob)
     timings["evaluate_s"] = time.perf_counter() - t2
     red = {j: (1.0 - rob["omega_tilde_p99"][j] / nom["omega_tilde_p99"][j]) if nom["omega_tilde_p99"][j] > 0
            else 0.0 for j in problem.robot.joint_names}
@@ -659,5 +678,6 @@ def solve_robust(problem: PlanProblem, nominal, mb: Multibody | None = None, *,
            f"{rob['risk']:.4g}; largest 99th-percentile Omega~ on {fresh.n} fresh samples "
            f"{worst_n:.4g} (nominal) -> {worst_r:.4g} (robust)")
     return RobustResult(status=Status.SUCCESS, success=True, pose=best.pose, nominal=nom, robust=rob,
-                        p99_reduction=red, starts=log, timings=timings, message=msg, **head)
+                        p99_reduction=red, starts=log, timings=timings, message=msg, approach=None,
+                        samples=(train, fresh), **head)
 

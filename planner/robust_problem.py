@@ -103,8 +103,12 @@ def read_robust(node: Node | None, robot, guidelines: dict | None = None) -> Rob
         beta = b_node.number(lo=0.0, hi=1.0)
         if not 0.0 < beta < 1.0:
             raise b_node.error("a CVaR level strictly between 0 and 1")
-        if "omega_bound" not in (guidelines or {}):
+        g = (guidelines or {}).get("omega_bound")
+        if g is None:
             raise b_node.error("no omega_bound_alpha without a guidelines.omega_bound (it bounds that guideline)")
+        if min(g.bound) + g.tolerance <= 0.0:
+            raise b_node.error("no omega_bound_alpha with a zero omega_bound (a share of the scenarios at "
+                               "Omega~ = 0 exactly is no chance constraint)")
     uncertain = _read_uncertain(unc_node, robot)
     node.done()
     return RobustSpec(uncertain=uncertain, scenarios=k, seed=seed, objective=obj, alpha=alpha,
@@ -128,6 +132,7 @@ def _read_uncertain(node: Node, robot):
     """The ``uncertain:`` mapping through the campaign's reader (:func:`planner.uncertainty.parse`),
     without the inputs that do not act on the impulsive stage 1 (:data:`STAGE1_REFUSED`)."""
     from dynamics.errors import ConfigError  # noqa: PLC0415
+
     from .uncertainty import parse  # noqa: PLC0415 - the campaign's reader, where it is used
 
     u = parse(node, robot)

@@ -10,7 +10,6 @@ from __future__ import annotations
 import dataclasses
 import math
 
-import casadi as ca
 import numpy as np
 import pytest
 
@@ -154,7 +153,8 @@ def _write(tmp_path, robust: dict, drop=()):
 
     import yaml
 
-    tree = yaml.safe_load(open("problems/table1_plan.yaml"))
+    with open("problems/table1_plan.yaml") as fh:
+        tree = yaml.safe_load(fh)
     tree["robust"] = robust
     for key in drop:
         tree["guidelines"].pop(key)
@@ -298,3 +298,23 @@ def test_shipped_example_json_and_report(shipped):
             assert list(d[side][key]) == list(problem.robot.joint_names)
     text = report(result, problem)
     assert "robust pose (cvar, alpha 0.9 over 64 scenarios, seed 1): success" in text
+
+
+@pytest.mark.slow
+def test_shipped_example_full_plan_keeps_the_robust_margin():
+    """The whole plan: stage 2 approaches the robust pose, its re-simulation verifies, and the impact it
+    flies (re-simulated final pose, the approach's s) keeps the lower p99 on the same fresh samples."""
+    from planner.plan_cmd import plan
+
+    problem = problem_from_file("problems/table1_robust.yaml")
+    result = plan(problem, verify=False)
+    assert result.success, result.message
+    rob = result.robust
+    assert rob.approach is not None
+    q_T = np.asarray(result.approach.resim.qT)
+    # stage 2 re-optimises the terminal pose within the guidelines: near the robust attitude, far from stage 1's
+    np.testing.assert_allclose(q_T[2:], rob.pose.q[2:], atol=math.radians(2.0))
+    assert abs(q_T[2] - result.pose.q[2]) > math.radians(30.0)
+    for j in problem.robot.joint_names:
+        assert rob.approach["omega_tilde_p99"][j] < rob.nominal["omega_tilde_p99"][j]
+    assert result.to_dict()["robust"]["approach"]["pose"]["contact_s_m"] == pytest.approx(float(result.approach["s"]))
