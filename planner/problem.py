@@ -28,8 +28,8 @@ Sections (units in the key name where they are not SI)::
     horizon:      time (s, fixed) or t_min, t_max (s, free final time); intervals
     objective:    omega_weights [n], base_jump_weight, effort, time, smooth, pose
     solver:       max_iter, tol, base_starts_deg, compile, stage2_max_iter
-    robust:       uncertain, scenarios, seed, objective, alpha, evaluation_cases, evaluation_seed
-                  (planner.robust_problem)
+    robust:       uncertain, scenarios, seed, objective, alpha, evaluation_cases, evaluation_seed,
+                  omega_bound_alpha (planner.robust_problem)
 
 Defaults are written out in :func:`problem_from_file`; every one is documented in
 README.md ("Planning sections").

@@ -318,3 +318,16 @@ def test_shipped_example_full_plan_keeps_the_robust_margin():
     for j in problem.robot.joint_names:
         assert rob.approach["omega_tilde_p99"][j] < rob.nominal["omega_tilde_p99"][j]
     assert result.to_dict()["robust"]["approach"]["pose"]["contact_s_m"] == pytest.approx(float(result.approach["s"]))
+
+
+def test_a_robust_solve_that_does_not_converge_is_a_failure_that_says_why(shipped):
+    from planner.robust import solve_robust
+    from planner.vocabulary import Status
+
+    problem, result = shipped
+    starved = replace(problem, solver=replace(problem.solver, max_iter=1))
+    rob = solve_robust(starved, result.pose)
+    assert rob.status is Status.FAILED and not rob.success and rob.pose is None
+    assert "no robust pose verified (from the nominal pose: Ipopt Maximum_Iterations_Exceeded" in rob.message
+    assert rob.nominal is not None and rob.robust is None  # the nominal side is still evaluated
+    assert rob.to_dict()["status"] == "failed"
