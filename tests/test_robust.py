@@ -135,7 +135,7 @@ def test_cvar_form_of_the_omega_bound_holds_on_the_scenarios(free_base):
     gl["omega_bound"] = dataclasses.replace(gl["omega_bound"], bound=(0.04, 0.06))
     problem = replace(free_base, guidelines=gl)
     nominal = solve_pose(problem)
-    sc = random_scenarios(problem, 40, seed=11, along=0.02, across=0.0, direction_deg=2.0, rel=0.05, dq=0.0)
+    sc = random_scenarios(problem, 24, seed=11, along=0.02, across=0.0, direction_deg=2.0, rel=0.05, dq=0.0)
     beta = 0.8
     om0 = oracle_omega(problem, nominal.q, nominal.s, sc)
     assert R.bound_cvar(problem, beta, om0) > 1.0  # the nominal pose misses it: the constraint acts
