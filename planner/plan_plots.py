@@ -50,7 +50,13 @@ def plot_pose(result, problem: PlanProblem, path: Path, mb) -> Path:
     pose = result.pose
     fig, ax = plt.subplots(figsize=(6.5, 6))
     _draw_robot(ax, mb, problem.robot, np.asarray(problem.initial.q), color="0.6", alpha=0.6, marks=False)
-    _draw_robot(ax, mb, problem.robot, np.asarray(pose.q), color="C0", label="impact pose")
+    robust = result.get("robust")
+    robust_pose = robust.pose if robust is not None and robust.success else None
+    _draw_robot(ax, mb, problem.robot, np.asarray(pose.q), color="C0",
+                label="impact pose" if robust_pose is None else "nominal impact pose (stage 1)")
+    if robust_pose is not None:  # the pose stage 2 approaches (README "Robust plans")
+        _draw_robot(ax, mb, problem.robot, np.asarray(robust_pose.q), color="C4")
+        ax.plot([], [], color="C4", lw=3, label=f"robust impact pose (s = {robust_pose.s:.4f} m)")
     from .pose import contact_time
 
     tgt = np.asarray(problem.target.point_at(contact_time(problem)))  # where the target is at contact
