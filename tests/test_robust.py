@@ -331,3 +331,24 @@ def test_a_robust_solve_that_does_not_converge_is_a_failure_that_says_why(shippe
     assert "no robust pose verified (from the nominal pose: Ipopt Maximum_Iterations_Exceeded" in rob.message
     assert rob.nominal is not None and rob.robust is None  # the nominal side is still evaluated
     assert rob.to_dict()["status"] == "failed"
+
+
+def test_plot_draws_the_robust_pose(shipped, tmp_path, monkeypatch):
+    import matplotlib.pyplot as plt
+
+    from planner import plan_plots
+
+    problem, result = shipped
+    seen = []
+    real = plan_plots._draw_robot
+
+    def spy(ax, mb, robot, q, **kw):
+        seen.append(np.asarray(q, dtype=float))
+        return real(ax, mb, robot, q, **kw)
+
+    monkeypatch.setattr(plan_plots, "_draw_robot", spy)
+    paths = plan_plots.plot_plan(result, problem, tmp_path)
+    plt.close("all")
+    assert (tmp_path / "impact_pose.png").is_file() and len(paths) >= 1
+    assert any(np.allclose(q, result.robust.pose.q) for q in seen)  # drawn beside stage 1's
+    assert any(np.allclose(q, result.pose.q) for q in seen)
