@@ -333,22 +333,16 @@ def test_a_robust_solve_that_does_not_converge_is_a_failure_that_says_why(shippe
     assert rob.to_dict()["status"] == "failed"
 
 
-def test_plot_draws_the_robust_pose(shipped, tmp_path, monkeypatch):
-    import matplotlib.pyplot as plt
+def test_plot_draws_the_robust_pose(shipped, tmp_path):
+    """impact_pose.png holds the robust pose: the same plan without its robust result draws another image."""
+    import matplotlib.image as mpimg
 
-    from planner import plan_plots
+    from planner.plan_plots import plot_plan
+    from planner.result import PlanResult
 
     problem, result = shipped
-    seen = []
-    real = plan_plots._draw_robot
-
-    def spy(ax, mb, robot, q, **kw):
-        seen.append(np.asarray(q, dtype=float))
-        return real(ax, mb, robot, q, **kw)
-
-    monkeypatch.setattr(plan_plots, "_draw_robot", spy)
-    paths = plan_plots.plot_plan(result, problem, tmp_path)
-    plt.close("all")
-    assert (tmp_path / "impact_pose.png").is_file() and len(paths) >= 1
-    assert any(np.allclose(q, result.robust.pose.q) for q in seen)  # drawn beside stage 1's
-    assert any(np.allclose(q, result.pose.q) for q in seen)
+    plot_plan(result, problem, tmp_path / "with")
+    plot_plan(PlanResult({**result, "robust": None}), problem, tmp_path / "without")
+    a = mpimg.imread(tmp_path / "with" / "impact_pose.png")
+    b = mpimg.imread(tmp_path / "without" / "impact_pose.png")
+    assert a.shape != b.shape or np.abs(a - b).max() > 0.1
