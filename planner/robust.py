@@ -499,6 +499,21 @@ def solve_robust_pose(problem: PlanProblem, nominal, sc: Scenarios, objective: s
 # ---------------------------------------------------------------------- the robust plan
 #: Percentiles of Omega~ reported for each pose on the fresh samples (%).
 PERCENTILES = (50, 90, 99)
+#: Bootstrap resamples of the fresh samples for the interval of the p99 difference.
+BOOTSTRAP = 1000
+
+
+def p99_difference_interval(om_a: np.ndarray, om_b: np.ndarray, seed: int, level: float = 0.95) -> np.ndarray:
+    """Paired bootstrap interval (n x 2) of p99(om_a) - p99(om_b) per joint, the two poses evaluated on the
+    same M samples (rows): the cases are resampled together, :data:`BOOTSTRAP` times (``seed``)."""
+    rng = np.random.default_rng([int(seed), 99])
+    m = om_a.shape[0]
+    diffs = np.empty((BOOTSTRAP, om_a.shape[1]))
+    for b in range(BOOTSTRAP):
+        idx = rng.integers(0, m, m)
+        diffs[b] = np.percentile(om_a[idx], 99, axis=0) - np.percentile(om_b[idx], 99, axis=0)
+    tail = 100.0 * (1.0 - level) / 2.0
+    return np.percentile(diffs, [tail, 100.0 - tail], axis=0).T
 
 
 #: Cases per mapped call of the campaign's case kernel in the fresh evaluation (one compiled library
@@ -564,6 +579,12 @@ class RobustResult(OptimizeResult):
     nominal, robust : dict
         :func:`pose_summary` of the nominal stage-1 pose and of the robust one, evaluated on the
         same K scenarios and the same M fresh samples.
+    p99_reduction : dict
+        Per joint, 1 - robust p99 / nominal p99 on the fresh samples.
+    p99_difference_ci95 : dict
+        Per joint, [lo, hi]: 95 % paired bootstrap interval of nominal p99 - robust p99
+        (:func:`p99_difference_interval`); above zero, the robust pose's p99 is lower beyond the
+        sampling noise of M cases.
     approach : dict or None
         The same summary of the impact stage 2 plans for the robust pose (its re-simulated final
         pose and contact distance), once :meth:`evaluate_approach` ran; None otherwise.
@@ -589,7 +610,7 @@ class RobustResult(OptimizeResult):
         from .result import jsonable
 
         keys = ("objective", "alpha", "scenarios", "seed", "evaluation_cases", "evaluation_seed", "omega_bound_alpha",
-                "nominal", "robust", "approach", "p99_reduction", "starts", "timings")
+                "nominal", "robust", "approach", "p99_reduction", "p99_difference_ci95", "starts", "timings")
         d = dict(status=str(self.status), success=bool(self.success), message=self.message)
         d.update({k: self.get(k) for k in keys})
         return jsonable(d)
@@ -615,6 +636,9 @@ class RobustResult(OptimizeResult):
                 lines.append(f"    {j if i == 0 else '':<10}{label:<9}" + "  ".join(
                     f"{lab} {side[key][j]:.4g}" for lab, key in _STAT_COLUMNS)
                     + (f"  P(> bound) {side['exceed_probability'][j]:.4g}" if side["exceed_probability"] else ""))
+        if self.get("p99_difference_ci95"):
+            lines.append("  p99 nominal - robust, 95 % paired bootstrap interval: " + ", ".join(
+                f"{j} [{lo:.3g}, {hi:.3g}]" for j, (lo, hi) in self.p99_difference_ci95.items()))
         if self.get("approach"):
             lines.append(f"  (approach: the impact stage 2 plans for the robust pose, at s = "
                          f"{self.approach['pose']['contact_s_m']:.6f} m from its re-simulated final state)")
@@ -668,9 +692,11 @@ def solve_robust(problem: PlanProblem, nominal, mb: Multibody | None = None, *,
                             message=f"no robust pose verified ({why})", **head)
     om_rob = evaluate(problem, best.pose.q, best.pose.s, fresh)
     rob = pose_summary(problem, best.pose.q, best.pose.s, train, spec.objective, spec.alpha, om_rob)
-    timings["evaluate_s"] = time.perf_counter() - t2
     red = {j: (1.0 - rob["omega_tilde_p99"][j] / nom["omega_tilde_p99"][j]) if nom["omega_tilde_p99"][j] > 0
            else 0.0 for j in problem.robot.joint_names}
+    ci = dict(zip(problem.robot.joint_names,
+                  p99_difference_interval(om_nom, om_rob, spec.evaluation_seed).tolist()))
+    timings["evaluate_s"] = time.perf_counter() - t2  # the two evaluations and the bootstrap
     worst_n = max(nom["omega_tilde_p99"].values())
     worst_r = max(rob["omega_tilde_p99"].values())
     msg = (f"robust pose verified on the nominal scenario (from the {best.start} pose, Ipopt {best.ipopt_status}, "
@@ -678,6 +704,7 @@ def solve_robust(problem: PlanProblem, nominal, mb: Multibody | None = None, *,
            f"{rob['risk']:.4g}; largest 99th-percentile Omega~ on {fresh.n} fresh samples "
            f"{worst_n:.4g} (nominal) -> {worst_r:.4g} (robust)")
     return RobustResult(status=Status.SUCCESS, success=True, pose=best.pose, nominal=nom, robust=rob,
-                        p99_reduction=red, starts=log, timings=timings, message=msg, approach=None,
+                        p99_reduction=red, p99_difference_ci95=ci, starts=log, timings=timings, message=msg,
+                        approach=None,
                         samples=(train, fresh), **head)
 

@@ -346,3 +346,23 @@ def test_plot_draws_the_robust_pose(shipped, tmp_path):
     a = mpimg.imread(tmp_path / "with" / "impact_pose.png")
     b = mpimg.imread(tmp_path / "without" / "impact_pose.png")
     assert a.shape != b.shape or np.abs(a - b).max() > 0.1
+
+
+def test_p99_interval_is_the_paired_bootstrap(shipped):
+    """The interval brackets the measured difference and excludes zero on the example; recomputed
+    from its definition with the same resampling stream it is reproduced exactly."""
+    problem, result = shipped
+    rob = result.robust
+    for j in problem.robot.joint_names:
+        lo, hi = rob.p99_difference_ci95[j]
+        diff = rob.nominal["omega_tilde_p99"][j] - rob.robust["omega_tilde_p99"][j]
+        assert 0.0 < lo <= diff <= hi
+    rng = np.random.default_rng(3)
+    a, b = rng.random((500, 2)), rng.random((500, 2)) * 0.9
+    ci = R.p99_difference_interval(a, b, seed=5)
+    draws = np.random.default_rng([5, 99])
+    d = []
+    for _ in range(R.BOOTSTRAP):
+        idx = draws.integers(0, 500, 500)
+        d.append(np.percentile(a[idx], 99, axis=0) - np.percentile(b[idx], 99, axis=0))
+    np.testing.assert_allclose(ci, np.percentile(np.array(d), [2.5, 97.5], axis=0).T, rtol=0, atol=0)
