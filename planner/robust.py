@@ -507,11 +507,12 @@ def p99_difference_interval(om_a: np.ndarray, om_b: np.ndarray, seed: int, level
     """Paired bootstrap interval (n x 2) of p99(om_a) - p99(om_b) per joint, the two poses evaluated on the
     same M samples (rows): the cases are resampled together, :data:`BOOTSTRAP` times (``seed``)."""
     rng = np.random.default_rng([int(seed), 99])
-    m = om_a.shape[0]
-    diffs = np.empty((BOOTSTRAP, om_a.shape[1]))
+    m, n = om_a.shape
+    both = np.hstack([om_a, om_b])  # one percentile call per resample for both poses
+    diffs = np.empty((BOOTSTRAP, n))
     for b in range(BOOTSTRAP):
-        idx = rng.integers(0, m, m)
-        diffs[b] = np.percentile(om_a[idx], 99, axis=0) - np.percentile(om_b[idx], 99, axis=0)
+        p = np.percentile(both[rng.integers(0, m, m)], 99, axis=0)
+        diffs[b] = p[:n] - p[n:]
     tail = 100.0 * (1.0 - level) / 2.0
     return np.percentile(diffs, [tail, 100.0 - tail], axis=0).T
 
