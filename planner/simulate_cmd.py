@@ -37,6 +37,7 @@ def add_arguments(p) -> None:
                    + "); default: the file's controllers.run")
     p.add_argument("--json", action="store_true", help="print the result as JSON (README 'Outputs / simulate')")
     p.add_argument("--plot", metavar="DIR", help="write reactions.png, torques.png and base.png into DIR")
+    p.add_argument("--animate", metavar="DIR", help="write an animation of each run (GIF; MP4 too with ffmpeg) into DIR")
 
 
 def _controller_names(arg: str | None):
@@ -195,7 +196,11 @@ def _progress(line: str) -> None:
 
 
 def run(args) -> int:
-    pf = ProblemFile(args.file)
+    pf = ProblemFile(args.file, spatial_ok=True)
+    if getattr(pf.robot, "kind", "planar") == "spatial":
+        from .spatial_simulate_cmd import run as run_spatial  # noqa: PLC0415
+
+        return run_spatial(pf, args)
     result = simulate(pf, _controller_names(args.controller), args.plan, progress=_progress)
     if not result.success:
         raise ConfigError(result.file, "impact", "a run with an impact", result.message)
@@ -221,6 +226,11 @@ def run(args) -> int:
         paths = plot_runs(robot, runs, args.plot, title=f"({robot.name})")
         if not args.json:
             print("wrote " + ", ".join(str(p) for p in paths))
+    if getattr(args, "animate", None):
+        from .animation import animate_run  # noqa: PLC0415 - matplotlib only when asked
+
+        paths = [animate_run(robot, r, sc, args.animate, name) for name, r in runs.items()]
+        print("wrote " + ", ".join(str(p) for p in paths), file=sys.stderr if args.json else sys.stdout)
     return 0
 
 
