@@ -843,8 +843,8 @@ class _Run:
         return np.linspace(ta, tb, n_out + 1), np.asarray(sol["xf"]), qf + np.reshape(q0, (-1, 1))
 
     def segment(self, ta, tb, x0, q0, pvec, dt):
-        ts, xs, qs, _ = self._advance(ta, tb, x0, q0, pvec, dt, [])
-        return ts, xs, qs
+        """One integration over [ta, tb] (no events: a pulse's pieces)."""
+        return self.integrate(ta, tb, self._renormalise(x0), q0, pvec, _segment_samples(ta, tb, dt))
 
     # -------------------------------------------------------------- pulse
     def run_pulse(self):
@@ -885,7 +885,7 @@ class _Run:
         """Integrate from ta towards tb in chunks of :attr:`CHUNK` samples; stop at the first event
         of ``events`` ((index, direction) pairs: -1 falling through 0, +1 rising). Returns
         (ts, xs, qs, hit) with the event sample last when ``hit``."""
-        # whole chunks (the step a little below dt): every segment uses the same two integrators
+        # whole chunks (the step a little below dt): every contact segment uses the same integrators
         n_total = -(-_segment_samples(ta, tb, dt) // self.CHUNK) * self.CHUNK
         step = (tb - ta) / n_total
         x = self._renormalise(x0)

@@ -7,6 +7,7 @@ norm of the integrated quaternions."""
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 from pathlib import Path
 
@@ -261,3 +262,58 @@ def test_bad_scenarios_are_refused(iiwa):
         validate(iiwa, dataclasses.replace(good, impact=tgt, contact_link=7, contact_point=(0, 0, 0)))
     with pytest.raises(ConfigError, match="output_step_s"):
         check_work(iiwa, dataclasses.replace(good, t_end=1e4, output_step=1e-6))
+
+
+# ---------------------------------------------------------------------- CLI
+def _cli(argv, capsys):
+    from planner.cli import main
+
+    code = main([str(a) for a in argv])
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def _spatial_file(tmp_path, edit=None):
+    import yaml
+
+    data = yaml.safe_load((PROBLEMS / "spatial_iiwa_simulate.yaml").read_text())
+    data["robot"] = str(PROBLEMS / "spatial_iiwa_satellite.yaml")
+    data["simulation"]["t_end_s"] = 0.05
+    if edit:
+        edit(data)
+    path = tmp_path / "p.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def test_cli_simulate_spatial_json(tmp_path, capsys):
+    code, out, _ = _cli(["simulate", _spatial_file(tmp_path), "--controller", "free", "--json"], capsys)
+    assert code == 0
+    doc = json.loads(out)
+    assert list(doc)[:3] == ["schema_version", "kind", "preimpact_version"] and doc["kind"] == "simulation"
+    m = doc["controllers"]["free"]["metrics"]
+    assert set(m["omega_tilde"]) == {f"joint{i}" for i in range(1, 8)} or len(m["omega_tilde"]) == 7
+    assert abs(sum(m["applied_impulse_Ns"]) + 2.0) < 1e-6      # 2 N s straight down
+
+
+def test_cli_simulate_spatial_animate(tmp_path, capsys):
+    code, out, _ = _cli(["simulate", _spatial_file(tmp_path), "--controller", "free", "--animate", tmp_path / "a"],
+                        capsys)
+    assert code == 0 and (tmp_path / "a" / "free.gif").is_file() and "wrote" in out
+
+
+@pytest.mark.parametrize("edit, match", [
+    (lambda d: d["impact"].update(point="best"), "best is for preimpact analyze"),
+    (lambda d: (d["simulation"].update(type="contact"),
+                [d["impact"].pop(k) for k in ("direction", "direction_axes", "impulse_Ns", "duration_s", "shape",
+                                              "start_s", "frame")]), "simulation.target"),
+    (lambda d: d["simulation"].update(type="contact"), "impact.direction"),
+    (lambda d: d["controllers"].update(run=["ic2"]), "CM on its joint axis"),
+    (lambda d: d["simulation"].update(dt_out=0.01), "output_step_s"),
+    (lambda d: d["impact"].pop("direction"), "direction"),
+    (lambda d: d["simulation"].update(t_end_s=0.001), "ends by simulation.t_end_s"),
+])
+def test_cli_simulate_spatial_errors(tmp_path, capsys, edit, match):
+    code, out, err = _cli(["simulate", _spatial_file(tmp_path, edit)], capsys)
+    assert code == 2
+    assert match in err and len(err.strip().splitlines()) == 1
