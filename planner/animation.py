@@ -221,15 +221,9 @@ def _draw_target(ax, target, pos, f, idx, spatial):
 def animate_run(robot, res, sc, directory, name: str) -> Path:
     """Animate one simulation run (planar or spatial) into ``directory``/``<name>.gif``."""
     spatial = getattr(robot, "kind", "planar") == "spatial"
-    if spatial:
-        series = res.series
-    else:
-        from .series import TimeSeries  # noqa: PLC0415
-
-        ph = np.where(res.phase == 0, "approach", np.where(res.phase == 1, "impact", "post_impact"))
-        series = TimeSeries.of(robot, res.t, res.q.T, res.v.T, reactions=np.asarray(res.N).transpose(2, 1, 0), phase=ph)
+    series = res.series
     target = None
-    if "target" in res:
+    if res.get("target") is not None:
         tg = sc.impact
         tx = np.asarray(res.target)
         target = {"position": (tx[0:3] if spatial else tx[0:2]).T}

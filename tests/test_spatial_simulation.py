@@ -194,8 +194,8 @@ def test_couple_rule_refused_without_a_cop(iiwa):
 @pytest.mark.parametrize("controller", ["free", "ic2"])
 def test_planar_twin_reproduces_the_planar_simulator(controller):
     """Table 1 written as a spatial robot (all axes along z) gives the planar simulator's reactions."""
-    from planner.simulation import ForcePulse, Scenario
-    from planner.simulation import simulate as planar_simulate
+    from planner.scenario import ForcePulse, Scenario
+    from planner.simulation import run_scenario as planar_simulate
 
     planar = load_problem(PROBLEMS / "table1_planar.yaml").robot
     twin = from_planar(planar)
@@ -223,8 +223,8 @@ def test_planar_twin_reproduces_the_planar_simulator(controller):
             assert np.abs(sp[mask] - pr.N[ax, j][mask]).max() < 1e-6 * max(1.0, np.abs(pr.N[ax, j]).max())
     assert np.abs(sr.N[2]).max() < 1e-9                # nothing out of the plane
     pm, sm = pr.metrics, sr.metrics
-    assert rel(sm["reaction_impulse_Ns"][:, :2], np.asarray(pm["reaction_impulse_vec"])) < 1e-6
-    assert rel(sm["peak_reaction_impact_N"], pm["peak_impact"]) < 1e-6
+    assert rel(sm["reaction_impulse_Ns"][:, :2], pm.reaction_impulse_Ns) < 1e-6
+    assert rel(sm["peak_reaction_impact_N"], pm.peak("impact")) < 1e-6
 
 
 def test_series_labels_from_the_robot(tmp_path, iiwa):
