@@ -245,11 +245,17 @@ def test_cli_check_prints_spatial_summary(capsys):
     assert "link7           no CoP: the CM lies on the joint axis" in out
 
 
-@pytest.mark.parametrize("command", ["plan", "simulate"])
+@pytest.mark.parametrize("command", ["plan"])
 def test_planar_commands_refuse_spatial_robots(capsys, command):
     assert main([command, str(IIWA)]) == 2
     err = capsys.readouterr().err
     assert "robot.kind: expected a planar robot for this command" in err and err.count("\n") == 1
+
+
+def test_simulate_takes_spatial_robots_and_asks_for_the_run(capsys):
+    assert main(["simulate", str(IIWA)]) == 2
+    err = capsys.readouterr().err
+    assert "simulation: expected a simulation section" in err and err.count("\n") == 1
 
 
 def test_analyze_takes_spatial_robots_and_asks_for_the_impact(capsys):
