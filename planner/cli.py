@@ -28,6 +28,7 @@ COMMANDS = {
     "plan": ("planner.plan_cmd", "plan the impact pose and the approach trajectory"),
     "simulate": ("planner.simulate_cmd", "simulate the impact under free joints, CTC, IC2..."),
     "reproduce": ("planner.reproduce_cmd", "regenerate the paper's tables and figures"),
+    "campaign": ("planner.campaign_cmd", "uncertainty campaign: percentiles, exceedance and sensitivities on Dask"),
     "cache": ("planner.cache_cmd", "show (info) or remove (clear) the compiled-code cache"),
 }
 

@@ -9,7 +9,8 @@ from __future__ import annotations
 
 from importlib import import_module
 
-_LAZY = {"NominalImpact": "cases", "Target": "cases", "CaseEvaluator": "cases", "CaseResults": "cases"}
+_LAZY = {"NominalImpact": "cases", "Target": "cases", "CaseEvaluator": "cases", "CaseResults": "cases",
+         "campaign": "run", "CampaignResult": "run"}
 
 
 def __getattr__(name: str):
