@@ -400,6 +400,31 @@ def _key(name: str) -> str:
     return "".join(c if c.isalnum() else "_" for c in str(name)).strip("_").lower() or "x"
 
 
+def contact_range(nom: NominalImpact) -> tuple[float, float]:
+    """Where a contact can lie along the impacted link, m: planar [0, length] from the joint;
+    spatial the contact segment's extent along its direction."""
+    if not nom.spatial:
+        return 0.0, float(nom.robot.links[nom.link - 1].length)
+    a = _along_axis(nom)
+    a0, a1 = (np.asarray(x, float) @ a for x in nom.robot.links[nom.link - 1].contact_segment)
+    return float(min(a0, a1)), float(max(a0, a1))
+
+
+def check_contact(nom: NominalImpact, samples: Samples) -> None:
+    """A contact moved off the link (beyond its tip, behind its joint) is no contact: ConfigError."""
+    if "contact_along_m" not in samples.columns or samples.n == 0:
+        return
+    lo, hi = contact_range(nom)
+    p = np.asarray(nom.point_m, float)
+    s0 = float(p[0]) if not nom.spatial else float(p @ _along_axis(nom))
+    along = np.asarray(samples["contact_along_m"])
+    a, b = float(along.min()), float(along.max())
+    if s0 + a < lo - 1e-12 or s0 + b > hi + 1e-12:
+        raise ConfigError(nom.source, "uncertain.contact_along_m", f"deviations that keep the contact on link "
+                          f"{nom.link} ([{lo:g}, {hi:g}] m along it; nominal {s0:.6g} m)",
+                          f"a case at {s0 + (a if s0 + a < lo else b):.6g} m")
+
+
 class CaseEvaluator:
     """Evaluates the cases of one nominal impact in batches of compiled, mapped kernel calls.
 
@@ -443,6 +468,7 @@ class CaseEvaluator:
         if needs_target and nom.target is None:
             raise ConfigError(nom.source, f"uncertain.{needs_target[0]}", "a campaign.target (mass_kg, "
                               "inertia_kgm2, lever_m) to perturb", None)
+        check_contact(nom, samples)
         z = np.zeros((samples.n, len(self.z_names)))
         for i, name in enumerate(self.z_names):
             if name in samples.columns:
