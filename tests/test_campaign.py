@@ -41,8 +41,14 @@ UNCERTAIN = """\
 """
 
 
+#: For the analysis base (problems/table1_analyze.yaml strikes link 2's tip: contacts only inwards).
+UNCERTAIN_TIP = UNCERTAIN.replace("low: -0.02, high: 0.02", "low: -0.04, high: 0.0")
+
+
 def write_campaign(tmp_path: Path, base: str = "table1_plan.yaml", cases: int = 300, batch: int = 64,
-                   extra: str = "", uncertain: str = UNCERTAIN, name: str = "camp.yaml") -> Path:
+                   extra: str = "", uncertain: str | None = None, name: str = "camp.yaml") -> Path:
+    if uncertain is None:
+        uncertain = UNCERTAIN_TIP if base == "table1_analyze.yaml" else UNCERTAIN
     p = tmp_path / name
     p.write_text(f"campaign:\n  base: {PROBLEMS / base}\n  seed: 7\n  cases: {cases}\n  batch: {batch}\n"
                  f"{uncertain}{extra}")
@@ -67,7 +73,7 @@ def client():
 def planned(client, tmp_path_factory):
     """One campaign over the Table 1 plan with time-domain cases, run on the shared cluster."""
     tmp = tmp_path_factory.mktemp("campaign")
-    path = write_campaign(tmp, extra="  time_domain: {cases: 6, controllers: [free, ic2], batch: 3}\n")
+    path = write_campaign(tmp, extra="  time_domain: {cases: 4, controllers: [free, ic2], batch: 2}\n")
     res = campaign(path, out=tmp / "out", plot=tmp / "plots", client=client, progress=False)
     return res, tmp
 
@@ -93,7 +99,7 @@ def test_batches_hold_every_case_and_its_parameters(planned):
         assert np.array_equal(np.asarray(t.column(k)), ref[k])
     assert np.array_equal(np.asarray(t.column("contact_along_m")), samples["contact_along_m"])
     td = pq.read_table(tmp / "out" / "td-00001.parquet")
-    assert td.column("case").to_pylist() == [3, 4, 5]
+    assert td.column("case").to_pylist() == [2, 3]
     assert {"peak_reaction_free_joint1_N", "peak_reaction_ic2_joint2_N", "omega_tilde_ic2_joint1"} <= set(td.column_names)
 
 
@@ -148,7 +154,7 @@ def test_a_worker_that_dies_loses_no_row(client, tmp_path, planned):
     """Batch 2's worker process dies mid-task once: the batch is retried elsewhere, every file is there
     and equals the undisturbed run's."""
     res, tmp = planned
-    path = write_campaign(tmp_path, extra="  time_domain: {cases: 6, controllers: [free, ic2], batch: 3}\n")
+    path = write_campaign(tmp_path, extra="  time_domain: {cases: 4, controllers: [free, ic2], batch: 2}\n")
     marker = tmp_path / "killed"
     before = set(client.scheduler_info()["workers"])
     got = campaign(path, out=tmp_path / "out", client=client, progress=False,
@@ -182,7 +188,7 @@ def test_resume_skips_matching_batches_and_refuses_others(client, tmp_path):
     with pytest.raises(ConfigError, match=r"--out: expected an output directory without batch files, or --resume"):
         campaign(path, out=out, client=client, progress=False)
     other = write_campaign(tmp_path, base="table1_analyze.yaml", cases=200, batch=50, name="other.yaml",
-                           uncertain=UNCERTAIN.replace("low: -5, high: 5", "low: -6, high: 6"))
+                           uncertain=UNCERTAIN_TIP.replace("low: -5, high: 5", "low: -6, high: 6"))
     with pytest.raises(ConfigError, match=r"batch-00000.parquet: --resume: expected a batch file of this campaign "
                                           r"\(hash [0-9a-f]{16}, seed 7, .*got hash [0-9a-f]{16}"):
         campaign(other, out=out, client=client, progress=False, resume=True)
@@ -254,8 +260,12 @@ BAD = [
      r"campaign.time_domain.cases: expected at most campaign.cases \(10\)"),
     ("campaign:\n  base: {A}\n  seed: 1\n  cases: 10\n  uncertain: {{}}\n  time_domain: {{cases: 2, controllers: [ic3]}}\n",
      r"campaign.time_domain.controllers\[0\]: expected one of free, locked, pd, ctc, ic2"),
-    ("campaign:\n  base: {A}\n  seed: 1\n  cases: 20000\n  uncertain: {{}}\n  time_domain: {{cases: 20000}}\n",
+    ("campaign:\n  base: {A}\n  seed: 1\n  cases: 20000\n  uncertain: {{}}\n  time_domain: {{cases: 20000, robot: nominal}}\n",
      r"campaign.time_domain.cases: expected time-domain work within 2000 simulated seconds"),
+    ("campaign:\n  base: {A}\n  seed: 1\n  cases: 2000\n  uncertain: {{}}\n  time_domain: {{cases: 501}}\n",
+     r"campaign.time_domain.cases: expected at most 500 time-domain cases with robot: case"),
+    ("campaign:\n  base: {A}\n  seed: 1\n  cases: 10\n  uncertain: {{contact_along_m: {{dist: uniform, low: -0.1, high: 0.01}}}}\n",
+     r"uncertain.contact_along_m: expected deviations that keep the contact on link 2 \(\[0, 1\] m along it; nominal 1 m\)"),
     ("campaign:\n  base: {A}\n  seed: 1\n  cases: 10\n  uncertain: {{contact_along_m: {{dist: gauss}}}}\n",
      r"campaign.uncertain.contact_along_m.dist: expected one of uniform"),
     ("campaign:\n  base: {A}\n  seed: 1\n  cases: 10\n  uncertain: {{robot: {{'links[7].mass': {{dist: uniform, rel: 0.1}}}}}}\n",
@@ -294,3 +304,42 @@ def test_bad_options(tmp_path, capsys, argv, match):
     err = capsys.readouterr().err
     assert rc == 2 and err.count("\n") == 1
     assert re.search(match, err), err
+
+
+def test_time_domain_agrees_with_the_impulse_model(planned):
+    """A 10 ms pulse on free joints: the simulated Omega~ is the impulsive model's to a few per cent
+    (independent: the time-domain integrator against the impulse equations)."""
+    res, tmp = planned
+    fast = pq.read_table(tmp / "out" / "batch-00000.parquet")
+    import pyarrow as pa
+
+    td = pa.concat_tables([pq.read_table(f) for f in sorted((tmp / "out").glob("td-*.parquet"))])
+    cases = td.column("case").to_pylist()
+    assert cases == list(range(4))
+    for j in ("joint1", "joint2"):
+        f = np.asarray(fast.column(f"omega_tilde_{j}"))[cases]
+        s = np.asarray(td.column(f"omega_tilde_free_{j}"))
+        assert np.all(np.abs(s / f - 1) < 0.05), (s, f)
+    # IC2 cuts the peak reaction of every case
+    for j in ("joint1", "joint2"):
+        assert np.all(np.asarray(td.column(f"peak_reaction_ic2_{j}_N")) < np.asarray(td.column(f"peak_reaction_free_{j}_N")))
+
+
+def test_shipped_campaign_scaled_down(client, tmp_path):
+    """problems/table1_campaign.yaml as shipped, with fewer cases."""
+    import yaml
+
+    data = yaml.safe_load((PROBLEMS / "table1_campaign.yaml").read_text())
+    c = data["campaign"]
+    assert (c["cases"], c["time_domain"]["cases"]) == (10000, 200)
+    c.update(base=str(PROBLEMS / c["base"]), cases=1000)
+    c["time_domain"].update(cases=2, batch=2, robot="nominal")  # robot: case rebuilds the loops (slow)
+    path = tmp_path / "t1.yaml"
+    path.write_text(yaml.safe_dump(data))
+    res = campaign(path, out=tmp_path / "out", plot=tmp_path / "plots", client=client, progress=False)
+    assert len(list((tmp_path / "out").glob("batch-*.parquet"))) == 2
+    assert res.summary["exceedance"]["omega_bound"]["probability_any"] > 0
+    # what moves the contact against link 2's CoP drives Omega~ most (exact model's local shares): +-10 %
+    # of link 2's inertia or mass moves l_cop = rho + I / (m rho) (eq. 12) by 4 cm, the contact error is 2 cm
+    top = res.summary["sensitivity"]["local_ranking"]["omega_tilde_joint2"][:3]
+    assert set(top) == {"contact_along_m", "robot_link2_inertia_kgm2", "robot_link2_mass_kg"}

@@ -67,7 +67,7 @@ class Task:
     shape: str = "half_sine"
     controllers: tuple[str, ...] = ()
     post_s: float = 0.05
-    td_robot: str = "nominal"
+    td_robot: str = "case"
     compile: bool = True
     fault: dict | None = field(default=None, compare=False, hash=False)
     """Tests only: ``{"kill_batch": k, "marker": path}`` kills the worker running batch k once."""

@@ -57,10 +57,11 @@ class TimeDomain:
     """Time-domain cases per task."""
     post_s: float = 0.05
     """Simulated time after the pulse ends, s."""
-    robot: str = "nominal"
-    """``nominal``: the time-domain cases keep the nominal robot's numbers (the simulator's closed
-    loops fold the numbers in: a perturbed robot rebuilds them, about 0.3 s per case and
-    controller); ``case``: each case simulates its own perturbed robot."""
+    robot: str = "case"
+    """``case``: each time-domain case simulates its own perturbed robot (the simulator's closed
+    loops fold the numbers in, so each case rebuilds them: about 0.3 s per case and controller on
+    a quiet core); ``nominal``: they keep the nominal robot's numbers (fast, but the robot-number
+    perturbations then act on the impulse cases only)."""
 
 
 @dataclass(frozen=True)
@@ -156,7 +157,7 @@ def parse_file(path: str | Path) -> CampaignSpec:
                         controllers=_controllers(tdn.child("controllers", ["free", "ic2"])),
                         batch=tdn.child("batch", 10).integer(lo=1, hi=1000),
                         post_s=tdn.child("post_s", 0.05).number("time", positive=True, hi=10.0),
-                        robot=tdn.child("robot", "nominal").string(("nominal", "case")))
+                        robot=tdn.child("robot", "case").string(("case", "nominal")))
         if td.robot == "case" and td.cases > MAX_TIME_DOMAIN_CASE_ROBOT:
             raise ConfigError(src, tdn._child_key("cases"), f"at most {MAX_TIME_DOMAIN_CASE_ROBOT} time-domain cases "  # noqa: SLF001
                               "with robot: case (each builds its own closed loops)", td_cases)
