@@ -141,7 +141,7 @@ def dask_run(client, cases: int, batch: int, td: int, base: Path) -> dict:
 
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "camp.yaml"
-        td_text = f"  time_domain: {{cases: {td}, controllers: [free, ic2], batch: 5}}\n" if td else ""
+        td_text = f"  time_domain: {{cases: {td}, controllers: [free, ic2], batch: 5, robot: nominal}}\n" if td else ""
         path.write_text(f"campaign:\n  base: {base}\n  seed: 1\n  cases: {cases}\n  batch: {batch}\n"
                         "  uncertain:\n    contact_along_m: {dist: uniform, low: -0.04, high: 0.0}\n"
                         "    direction_deg: {dist: uniform, low: -5, high: 5}\n"
@@ -160,10 +160,11 @@ def main(argv=None) -> int:
     ap.add_argument("--td", type=int, default=20, help="time-domain cases per row")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--no-dask", action="store_true")
+    ap.add_argument("--dask-only", action="store_true")
     args = ap.parse_args(argv)
     print(f"load average {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} on {os.cpu_count()} cores")
     rows = []
-    for label, nom, unc_d in (("2-link (Table 1)", planar_nominal(), PLANAR),
+    for label, nom, unc_d in () if args.dask_only else (("2-link (Table 1)", planar_nominal(), PLANAR),
                               ("13-DOF (iiwa on satellite)", spatial_nominal(), SPATIAL)):
         unc = parse(unc_d, nom.robot)
         t0 = time.perf_counter()
@@ -194,7 +195,7 @@ def main(argv=None) -> int:
         print(f"{r[0]:<28} {r[1]:<48} {r[2]:>13.4g}  {r[3]}")
     if not args.no_dask:
         print(f"\nembedded LocalCluster, Table 1 analysis base, {args.cases} impulse cases in batches of {args.batch}; "
-              f"{args.td} time-domain cases (free + ic2, batches of 5)")
+              f"{args.td} time-domain cases (free + ic2, batches of 5, robot: nominal)")
         base = ROOT / "problems" / "table1_analyze.yaml"
         res = {}
         from planner.campaign.engine import Cluster  # noqa: PLC0415

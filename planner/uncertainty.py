@@ -157,11 +157,8 @@ def _safe(text: str) -> str:
 
 
 def joint_names(robot) -> tuple[str, ...]:
-    """The robot's joint names (``robot.joint_names``; the planar default ``joint1..n``)."""
-    names = getattr(robot, "joint_names", None)
-    if names is not None:
-        return tuple(names)
-    return tuple(_safe(getattr(l, "joint", None) or f"joint{i + 1}") for i, l in enumerate(robot.links))
+    """The robot's joint names (``robot.joint_names``), as they appear in column names."""
+    return tuple(_safe(j) for j in robot.joint_names)
 
 
 @dataclass(frozen=True)

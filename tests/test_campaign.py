@@ -78,6 +78,7 @@ def planned(client, tmp_path_factory):
     return res, tmp
 
 
+@pytest.mark.slow
 def test_batches_hold_every_case_and_its_parameters(planned):
     res, tmp = planned
     files = sorted((tmp / "out").glob("batch-*.parquet"))
@@ -103,6 +104,7 @@ def test_batches_hold_every_case_and_its_parameters(planned):
     assert {"peak_reaction_free_joint1_N", "peak_reaction_ic2_joint2_N", "omega_tilde_ic2_joint1"} <= set(td.column_names)
 
 
+@pytest.mark.slow
 def test_summary_matches_the_rows(planned):
     res, tmp = planned
     import pyarrow as pa
@@ -132,6 +134,7 @@ def test_summary_matches_the_rows(planned):
         assert (tmp / "plots" / f).stat().st_size > 1000
 
 
+@pytest.mark.slow
 def test_local_derivatives_match_finite_differences(planned):
     """The Jacobian sensitivities against central differences of the batched evaluator."""
     res, _ = planned
@@ -150,6 +153,7 @@ def test_local_derivatives_match_finite_differences(planned):
         assert loc[col]["d_omega_tilde"] == pytest.approx(fd, rel=1e-5, abs=1e-7)
 
 
+@pytest.mark.slow
 def test_a_worker_that_dies_loses_no_row(client, tmp_path, planned):
     """Batch 2's worker process dies mid-task once: the batch is retried elsewhere, every file is there
     and equals the undisturbed run's."""
@@ -306,6 +310,7 @@ def test_bad_options(tmp_path, capsys, argv, match):
     assert re.search(match, err), err
 
 
+@pytest.mark.slow
 def test_time_domain_agrees_with_the_impulse_model(planned):
     """A 10 ms pulse on free joints: the simulated Omega~ is the impulsive model's to a few per cent
     (independent: the time-domain integrator against the impulse equations)."""
@@ -325,6 +330,7 @@ def test_time_domain_agrees_with_the_impulse_model(planned):
         assert np.all(np.asarray(td.column(f"peak_reaction_ic2_{j}_N")) < np.asarray(td.column(f"peak_reaction_free_{j}_N")))
 
 
+@pytest.mark.slow
 def test_shipped_campaign_scaled_down(client, tmp_path):
     """problems/table1_campaign.yaml as shipped, with fewer cases."""
     import yaml
@@ -343,3 +349,30 @@ def test_shipped_campaign_scaled_down(client, tmp_path):
     # of link 2's inertia or mass moves l_cop = rho + I / (m rho) (eq. 12) by 4 cm, the contact error is 2 cm
     top = res.summary["sensitivity"]["local_ranking"]["omega_tilde_joint2"][:3]
     assert set(top) == {"contact_along_m", "robot_link2_inertia_kgm2", "robot_link2_mass_kg"}
+
+
+@pytest.mark.slow
+def test_every_key_and_column_is_documented(planned):
+    """The JSON key paths, Parquet and CSV columns against README's '### `campaign`' reference tables."""
+    import pyarrow as pa
+    from test_output_reference import BANNED, _alternation, documented, flatten
+
+    res, tmp = planned
+    robot = res.nominal.robot
+    doc = json.loads((tmp / "out" / "summary.json").read_text())
+    subs = {"<joint>": robot.joint_names, "<controller>": ("free", "ic2"), "<axis>": ("x", "y", "z"),
+            "<actuator>": robot.actuator_names, "<input>": tuple(res.uncertainty.columns),
+            "<output>": tuple(doc["summary"]["statistics"]),
+            "<stat>": ("p50", "p90", "p99", "max", "mean", "cases", "non_finite")}
+    pats = []
+    for k in documented("campaign"):
+        rx = re.escape(k)
+        for ph, names in subs.items():
+            rx = rx.replace(re.escape(ph), _alternation(names))
+        pats.append(re.compile(rx + r"\Z"))
+    td = pa.concat_tables([pq.read_table(f) for f in sorted((tmp / "out").glob("td-*.parquet"))])
+    emitted = (flatten(doc) + pq.read_table(tmp / "out" / "batch-00000.parquet").column_names + td.column_names
+               + (tmp / "out" / "summary.csv").read_text().splitlines()[0].split(","))
+    missing = [k for k in dict.fromkeys(emitted) if not any(p.match(k) for p in pats)]
+    assert not missing, missing[:20]
+    assert not [k for k in emitted if BANNED.search(k)]

@@ -304,29 +304,26 @@ def _kernel_key(nom: NominalImpact, batch: int) -> tuple[str, str]:
     return f"campaign_{'s' if nom.spatial else 'p'}{nom.robot.n}", h.hexdigest()[:16]
 
 
-_LOADED: dict = {}
-
-
 def batch_function(nom: NominalImpact, batch: int, *, compile: bool = True) -> ca.Function:
     """The case kernel mapped over ``batch`` cases (inputs z: nz x batch, theta: np x batch, c):
     compiled C from the cache (``compile=True``), or CasADi's virtual machine."""
     if not (isinstance(batch, int) and 1 <= batch <= MAX_BATCH):
         raise ConfigError(nom.source, "campaign.batch", f"an integer in [1, {MAX_BATCH}]", batch)
+    from dynamics.store import STORE  # noqa: PLC0415
+
     tag, key = _kernel_key(nom, batch)
-    lookup = (tag, key, compile)
-    if lookup not in _LOADED:
-        def build(name: str) -> ca.Function:
-            f = case_function(nom)
-            return f.map(name, "serial", batch, [2], [])
 
-        if compile:
-            from planner.kernels import load_kernels  # noqa: PLC0415
+    def build(name: str) -> ca.Function:
+        return case_function(nom).map(name, "serial", batch, [2], [])
 
-            kern, _ = load_kernels([(("campaign_batch",), FLAGS)], build, tag, key)
-            _LOADED[lookup] = kern["campaign_batch"]
-        else:
-            _LOADED[lookup] = build("campaign_batch")
-    return _LOADED[lookup]
+    def load() -> ca.Function:
+        if not compile:
+            return build("campaign_batch")
+        from planner.kernels import load_kernels  # noqa: PLC0415
+
+        return load_kernels([(("campaign_batch",), FLAGS)], build, tag, key)[0]["campaign_batch"]
+
+    return STORE.get("campaign_batch", (tag, key, compile), load)
 
 
 # ---------------------------------------------------------------------- results
@@ -520,13 +517,16 @@ def case_inputs(nom: NominalImpact, z_row, theta_row) -> dict:
     """One case's impact inputs by the kernel's own perturbation graph, for checks and for the
     time-domain cases: ``{"q", "p", "u", "impulse"}`` as arrays (``impulse`` before the
     momentum-exchange scaling: with a Target, take the kernel's ``impulse_Ns``)."""
-    key = ("inputs", nom.robot.structure_key(), nom.link, nom.spatial)
-    if key not in _LOADED:
+    from dynamics.store import STORE  # noqa: PLC0415
+
+    def build() -> ca.Function:
         z, theta, c = _symbols(nom)
         x = _perturbed(nom, _multibody(nom.robot), z, theta, c)
-        _LOADED[key] = ca.Function("campaign_case_inputs", [z, theta, c], [x["q"], x["p"], x["u"], x["mag"]],
-                                   ["z", "theta", "c"], ["q", "p", "u", "impulse"])
-    out = _LOADED[key](z=np.asarray(z_row, float), theta=np.asarray(theta_row, float), c=nominal_vector(nom))
+        return ca.Function("campaign_case_inputs", [z, theta, c], [x["q"], x["p"], x["u"], x["mag"]],
+                           ["z", "theta", "c"], ["q", "p", "u", "impulse"])
+
+    f = STORE.get("campaign_case_inputs", (nom.robot.structure_key(), nom.link, nom.spatial), build)
+    out = f(z=np.asarray(z_row, float), theta=np.asarray(theta_row, float), c=nominal_vector(nom))
     return {k: np.asarray(v).ravel() for k, v in out.items()}
 
 

@@ -28,6 +28,7 @@ import numpy as np
 
 from dynamics.errors import ConfigError, SolverError
 from planner.uncertainty import Samples, Uncertainty, joint_names
+from planner.vocabulary import version
 
 from .cases import CaseEvaluator, NominalImpact, case_inputs
 
@@ -38,14 +39,6 @@ CONNECT_TIMEOUT_S = 5.0
 META_KEY = b"preimpact.campaign"
 
 
-def version() -> str:
-    """The installed preimpact version."""
-    try:
-        from importlib.metadata import version as _v  # noqa: PLC0415
-
-        return _v("preimpact")
-    except Exception:  # noqa: BLE001 - an uninstalled checkout has no metadata
-        return "0+unknown"
 
 
 @dataclass(frozen=True)
@@ -82,17 +75,12 @@ class Task:
                 "kind": self.kind, "batch": self.index, "start": self.start, "count": self.count}
 
 
-_EVALUATORS: dict = {}
-
-
 def evaluator(nominal: NominalImpact, batch: int, compile: bool = True) -> CaseEvaluator:
-    """The worker's evaluator of ``nominal`` (built once per process, the kernel loaded from the cache)."""
-    key = (nominal, batch, compile)
-    if key not in _EVALUATORS:
-        if len(_EVALUATORS) > 8:
-            _EVALUATORS.clear()
-        _EVALUATORS[key] = CaseEvaluator(nominal, batch=batch, compile=compile)
-    return _EVALUATORS[key]
+    """The process's evaluator of ``nominal`` (built once per process, the kernel loaded from the cache)."""
+    from dynamics.store import STORE  # noqa: PLC0415
+
+    return STORE.get("campaign_evaluator", (nominal, batch, compile),
+                     lambda: CaseEvaluator(nominal, batch=batch, compile=compile))
 
 
 def _header_columns(task: Task, samples: Samples) -> dict:
@@ -127,7 +115,12 @@ def _fault(task: Task) -> None:
 
 def run_task(task: Task) -> dict:
     """Evaluate and write one batch; returns ``{kind, index, count, seconds, path}``."""
+    from dynamics.store import STORE  # noqa: PLC0415
+
     t0 = time.perf_counter()
+    # a worker's first task of a campaign imports, loads the kernel (and builds closed loops): "cold"
+    warm = STORE.has("campaign_evaluator", (task.nominal, task.batch, task.compile)) and (
+        task.kind == "impulse" or STORE.has("campaign_td_warm", (task.nominal, task.controllers)))
     samples = task.uncertainty.sample(task.count, task.seed, start=task.start)
     _fault(task)
     if task.kind == "impulse":
@@ -140,8 +133,10 @@ def run_task(task: Task) -> dict:
         cols.update(samples.as_dict())
         cols.update(time_domain_columns(task, samples))
     _write(task, cols)
+    if task.kind == "time_domain":
+        STORE.get("campaign_td_warm", (task.nominal, task.controllers), lambda: True)
     return {"kind": task.kind, "index": task.index, "count": task.count, "seconds": time.perf_counter() - t0,
-            "path": str(task.path), "pid": os.getpid()}
+            "path": str(task.path), "pid": os.getpid(), "warm": bool(warm)}
 
 
 # ---------------------------------------------------------------------- time domain

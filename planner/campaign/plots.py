@@ -20,7 +20,9 @@ def _plt():
     return plt
 
 
-def write_plots(robot, columns: dict, summary: dict, bounds: dict, out: Path) -> list[Path]:
+def write_plots(robot, columns: dict, summary: dict, bounds: dict, out: Path, curve=None) -> list[Path]:
+    """Write the plots into ``out``; ``curve`` = (s, omega_max): the exact model along the contact
+    range with every other input nominal (drawn over the cases)."""
     plt = _plt()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -80,22 +82,27 @@ def write_plots(robot, columns: dict, summary: dict, bounds: dict, out: Path) ->
         files.append(save_figure(fig, out / "tornado.png", dpi=110))
         plt.close(fig)
 
-    # reaction over the perturbed contact points
+    # reaction over the perturbed contact points: Omega~ against the contact coordinate (the nominal
+    # model's curve over it), and where across the link the cases struck
     s = np.asarray(columns["contact_s_m"], float)
     om = np.asarray(columns["omega_tilde_max"], float)
-    fig, ax = plt.subplots(figsize=(6.5, 4.5))
-    if "contact_across_m" in columns and np.std(columns["contact_across_m"]) > 0:
-        sc = ax.scatter(s, np.asarray(columns["contact_across_m"], float), c=om, s=4, cmap="viridis")
-        fig.colorbar(sc, ax=ax, label="omega_tilde_max [-]")
-        ax.set_ylabel("contact across the link [m]")
-    else:
-        ax.scatter(s, om, s=4, alpha=0.5)
-        ax.set_ylabel("omega_tilde_max [-]")
-        if omega_b:
-            ax.axhline(min(omega_b), color="tab:red", label="bound")
-            ax.legend(fontsize=8)
+    across = "contact_across_m" in columns and np.std(columns["contact_across_m"]) > 0
+    fig, axes = plt.subplots(1, 2 if across else 1, figsize=(12 if across else 6.5, 4.5), squeeze=False)
+    ax = axes[0, 0]
+    ax.scatter(s, om, s=3, alpha=0.35, label="cases")
+    if curve is not None:
+        ax.plot(curve[0], curve[1], color="k", lw=1.5, label="exact model, other inputs nominal")
+    if omega_b:
+        ax.axhline(min(omega_b), color="tab:red", label="bound")
     ax.set_xlabel(f"contact along link {robot.n} [m]")
-    ax.set_title("reaction over the perturbed contact points")
+    ax.set_ylabel("omega_tilde_max [-]")
+    ax.legend(fontsize=8)
+    if across:
+        sc = axes[0, 1].scatter(s, np.asarray(columns["contact_across_m"], float), c=om, s=4, cmap="viridis")
+        fig.colorbar(sc, ax=axes[0, 1], label="omega_tilde_max [-]")
+        axes[0, 1].set_xlabel(f"contact along link {robot.n} [m]")
+        axes[0, 1].set_ylabel("contact across the link [m]")
+    fig.suptitle("reaction over the perturbed contact points")
     fig.tight_layout()
     files.append(save_figure(fig, out / "contact_points.png", dpi=110))
     plt.close(fig)

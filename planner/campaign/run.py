@@ -32,7 +32,9 @@ class CampaignResult(OptimizeResult):
 
         keys = ("file", "base", "problem_hash", "seed", "cases", "batch", "batches", "batches_resumed",
                 "time_domain", "uncertain", "workers", "scheduler", "timings", "throughput", "summary", "files")
-        d = {"schema_version": 1, "kind": "campaign", "preimpact_version": engine.version()}
+        from planner.vocabulary import header  # noqa: PLC0415
+
+        d = header("campaign")
         d.update({k: self.get(k) for k in keys})
         return jsonable(d)
 
@@ -68,6 +70,21 @@ def _check_time_domain(spec, nominal) -> None:
                           f"{MAX_SIMULATED_S:g} simulated seconds", raw=f"expected time-domain work within "
                           f"{MAX_SIMULATED_S:g} simulated seconds, got {td.cases} cases x {len(td.controllers)} "
                           f"controllers x {per:.3g} s = {total:.3g} s; fewer cases or a shorter post_s")
+
+
+def _nominal_curve(nominal, cols: dict, compile: bool):
+    """Omega~ (largest over the joints) along the contact range of the cases, every other input nominal."""
+    import numpy as np  # noqa: PLC0415
+
+    s = np.asarray(cols["contact_s_m"], float)
+    s0 = float(nominal.point_m[0]) if not nominal.spatial else None
+    if s0 is None or s.size == 0 or np.ptp(s) == 0:
+        return None
+    grid = np.linspace(s.min(), s.max(), 101)
+    u = parse_uncertainty({"contact_along_m": {"dist": "grid", "values": [float(x) for x in grid - s0]}},
+                          nominal.robot)
+    res = engine.evaluator(nominal, 101, compile).evaluate(u.sample(101, 0))
+    return grid, res.omega_tilde.max(axis=1)
 
 
 def campaign(path: str | Path, *, workers: int = 1, scheduler: str | None = None, resume: bool = False,
@@ -135,8 +152,11 @@ def campaign(path: str | Path, *, workers: int = 1, scheduler: str | None = None
     timings["summary_s"] = time.perf_counter() - t
 
     def rate(kind):
-        n = sum(r["count"] for r in reports if r["kind"] == kind)
-        s = sum(r["seconds"] for r in reports if r["kind"] == kind)
+        # per core: cases over the tasks' own seconds, leaving out each worker's first (cold) task
+        # when warm ones exist (imports, kernel load, closed-loop builds)
+        rs = [r for r in reports if r["kind"] == kind]
+        rs = [r for r in rs if r.get("warm")] or rs
+        n, s = sum(r["count"] for r in rs), sum(r["seconds"] for r in rs)
         return n / s if s > 0 else None
 
     files = []
@@ -150,6 +170,7 @@ def campaign(path: str | Path, *, workers: int = 1, scheduler: str | None = None
                                              "batch": td.batch, "post_s": td.post_s, "robot": td.robot},
         uncertain=list(unc.columns), workers=nworkers, scheduler=scheduler, timings=timings,
         throughput={"impulse_cases_per_core_s": rate("impulse"), "time_domain_cases_per_core_s": rate("time_domain"),
+                    "cold_tasks": sum(1 for r in reports if not r.get("warm")),
                     "impulse_cases_per_s_wall": (sum(r["count"] for r in reports if r["kind"] == "impulse")
                                                  / timings["run_s"]) if reports and timings["run_s"] > 0 else None},
         summary=summary, files=files, out=str(out_dir), success=True, status=0,
@@ -157,7 +178,8 @@ def campaign(path: str | Path, *, workers: int = 1, scheduler: str | None = None
     if plot is not None:
         from .plots import write_plots  # noqa: PLC0415 - matplotlib only for plots
 
-        files += [str(f) for f in write_plots(nominal.robot, cols, summary, nominal.bounds, Path(plot))]
+        files += [str(f) for f in write_plots(nominal.robot, cols, summary, nominal.bounds, Path(plot),
+                                              curve=_nominal_curve(nominal, cols, compile))]
     from planner.outputs import atomic_write_text  # noqa: PLC0415
     from planner.result import dumps  # noqa: PLC0415
 
