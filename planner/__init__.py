@@ -22,6 +22,8 @@ _EXPORTS = {
     "PlanResult": "planner.result",
     "analyze": "planner.analysis",
     "simulate": "planner.simulation",
+    "campaign": "planner.campaign",
+    "CampaignResult": "planner.campaign.run",
     "load_problem": "planner.config",
     "Status": "planner.vocabulary",
     "Phase": "planner.vocabulary",

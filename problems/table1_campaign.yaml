@@ -2,7 +2,7 @@
 # +/- 2 cm contact error along link 2, 5 mm across it, +/- 5 deg impact direction error,
 # +/- 10 % impulse, timing and duration errors, 0.2 deg joint-angle error and +/- 10 % link
 # masses and inertias. 10,000 impulse-model cases and 200 time-domain cases (free joints and IC2).
-#   preimpact campaign problems/table1_campaign.yaml --workers 2 --plot /tmp/campaign-plots
+#   preimpact campaign problems/table1_campaign.yaml --workers 2 --out campaign --plot campaign/plots
 # The time-domain cases keep the nominal robot numbers (robot: nominal): the simulator folds the
 # numbers into its closed loops, so robot: case rebuilds them for every case (about 100 s more
 # here on 2 workers); the impulse cases perturb the robot numbers either way.

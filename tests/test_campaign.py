@@ -200,6 +200,9 @@ def test_resume_skips_matching_batches_and_refuses_others(client, tmp_path):
     more = write_campaign(tmp_path, base="table1_analyze.yaml", cases=260, batch=50, name="more.yaml")
     grown = campaign(more, out=out, client=client, progress=False, resume=True)
     assert grown.batches_resumed == 4 and grown.cases == 260
+    # and fewer cases read only their own batches
+    again = campaign(path, out=out, client=client, progress=False, resume=True)
+    assert again.batches_resumed == 4 and again.summary == first.summary
 
 
 def _hashes(out: Path) -> dict:
@@ -376,3 +379,51 @@ def test_every_key_and_column_is_documented(planned):
     missing = [k for k in dict.fromkeys(emitted) if not any(p.match(k) for p in pats)]
     assert not missing, missing[:20]
     assert not [k for k in emitted if BANNED.search(k)]
+
+
+@pytest.mark.slow
+def test_spatial_campaign(client, tmp_path):
+    """The iiwa analysis (at: best on the flange capsule) as a base: cone-angle direction errors, the
+    13-DOF kernel on the workers, summary per joint."""
+    p = tmp_path / "iiwa.yaml"
+    p.write_text(f"campaign:\n  base: {PROBLEMS / 'spatial_iiwa_analyze.yaml'}\n  seed: 3\n  cases: 120\n  batch: 40\n"
+                 "  uncertain:\n    direction_deg: {dist: uniform, low: 0, high: 5}\n"
+                 "    contact_across_m: {dist: uniform, low: 0, high: 0.005}\n"
+                 "    robot: {'links[6].mass': {dist: uniform, rel: 0.1}}\n")
+    res = campaign(p, out=tmp_path / "out", client=client, progress=False)
+    st = res.summary["statistics"]
+    assert {f"omega_tilde_joint{i}" for i in range(1, 8)} <= set(st)
+    assert "base_angular_velocity_jump_norm_rad_s" in st and st["omega_tilde_joint7"]["cases"] == 120
+    t = pq.read_table(tmp_path / "out" / "batch-00001.parquet")
+    assert {"direction_azimuth_rad", "contact_across_azimuth_rad", "reaction_impulse_joint7_z_Ns"} <= set(t.column_names)
+
+
+def test_progress_bar_on_a_terminal_and_lines_otherwise():
+    import io
+
+    from planner.campaign.engine import Progress
+
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+
+    tty, plain = Tty(), io.StringIO()
+    for stream in (tty, plain):
+        pr = Progress(2, stream=stream)
+        for i in range(2):
+            pr.update({"kind": "impulse", "index": i, "count": 10, "seconds": 0.1})
+    assert tty.getvalue().count("\r") == 2 and "[##############################] 2/2 batches" in tty.getvalue()
+    assert plain.getvalue().splitlines()[0].startswith("preimpact: campaign: impulse batch 0 done (10 cases")
+    assert "\r" not in plain.getvalue() and len(plain.getvalue().splitlines()) == 2
+
+
+def test_library_entry_point():
+    """``planner.campaign(path, ...)`` before and after the package's submodules are imported."""
+    import subprocess
+
+    code = ("import planner, inspect; f = planner.campaign; assert callable(f); "
+            "import planner.campaign.run; assert callable(planner.campaign); "
+            "assert planner.CampaignResult.__name__ == 'CampaignResult'; "
+            "from planner.campaign.run import campaign as g; import sys; m = sys.modules['planner.campaign']; "
+            "assert callable(m) and inspect.signature(g).parameters['workers'].default == 1")
+    subprocess.run([sys.executable, "-c", code], check=True, env=dict(os.environ, PYTHONPATH=str(ROOT)))

@@ -243,12 +243,13 @@ def _mismatch(path: Path, meta: dict | None, t: Task) -> ConfigError:
                            f"{t.version}, cases {t.start}+{t.count}), got {got}; use another --out or remove it")
 
 
-def read_results(out_dir: Path, kind: str = "impulse") -> dict[str, np.ndarray]:
-    """Every row of the campaign's ``kind`` files, as columns sorted by case index."""
+def read_results(tasks: list[Task], kind: str = "impulse") -> dict[str, np.ndarray]:
+    """Every row of the ``kind`` files of ``tasks`` (not of other files in the directory: a campaign
+    resumed with fewer cases ignores the batches beyond them), as columns sorted by case index."""
     import pyarrow as pa  # noqa: PLC0415
     import pyarrow.parquet as pq  # noqa: PLC0415
 
-    files = sorted(out_dir.glob(("batch" if kind == "impulse" else "td") + "-*.parquet"))
+    files = [t.path for t in tasks if t.kind == kind]
     if not files:
         return {}
     table = pa.concat_tables([pq.read_table(f) for f in files])

@@ -143,8 +143,8 @@ def campaign(path: str | Path, *, workers: int = 1, scheduler: str | None = None
             nworkers = len(cl.scheduler_info().get("workers", {})) or workers
         timings["run_s"] = time.perf_counter() - t
     t = time.perf_counter()
-    cols = engine.read_results(out_dir, "impulse")
-    td_cols = engine.read_results(out_dir, "time_domain") if spec.td_batches else {}
+    cols = engine.read_results(tasks, "impulse")
+    td_cols = engine.read_results(tasks, "time_domain") if spec.td_batches else {}
     if len(cols.get("case", [])) != spec.cases:
         raise ConfigError(str(out_dir), "--out", f"{spec.cases} cases in the batch files",
                           len(cols.get("case", [])))

@@ -128,7 +128,7 @@ def local_derivatives(nominal: NominalImpact, uncertainty: Uncertainty, sds: dic
     if not cols:
         return {}
     x = ca.vertcat(*syms)
-    n, d = robot.n, nominal.dim
+    d = nominal.dim
     J_om = ca.jacobian(out["omega"], x)
     J_N = ca.jacobian(out["N"], x)
     g = ca.Function("campaign_local", [z, theta, c], [J_om, J_N, out["impulse"]])
