@@ -188,7 +188,10 @@ def time_domain_columns(task: Task, samples: Samples) -> dict:
         rc = robot.with_parameters(tuple(float(x) for x in thetas[i])) if robot_uncertain else robot
         sc = time_domain_scenario(nom, samples, i, float(fast.impulse_Ns[i]), shape=task.shape, post_s=task.post_s)
         for c in task.controllers:
-            r = simulate(rc, sc, c)
+            try:
+                r = simulate(rc, sc, c)
+            except SolverError:  # an integrator failure costs this case its row values, not the campaign
+                continue
             m = r.metrics
             for k, j in enumerate(joints):
                 out[f"peak_reaction_{_safe(c)}_{j}_N"][i] = float(m["peak_impact"][k])
