@@ -14,7 +14,7 @@ Rows (each the best of ``--repeat`` runs):
                      ``impact_analysis`` / ``impact`` Function (CasADi's VM), inputs built in numpy;
 * ``rebuild``        what a campaign would cost if the numbers were folded into the code: a
                      ``Multibody(robot_case)`` and its Function built per case (a few cases);
-* ``time domain``    ``planner.simulation.simulate`` per case (the Table 1 plan's pulse) under
+* ``time domain``    ``planner.simulation.run_scenario`` per case (the Table 1 plan's pulse) under
                      free joints and IC2, nominal robot numbers (``time_domain.robot: nominal``)
                      and per-case robots (``robot: case``: the simulator rebuilds its closed loops);
 * ``dask N``         the whole engine on an embedded LocalCluster of N workers, warmed up by a
@@ -121,7 +121,7 @@ def rebuild(nom, unc, n):
 
 def time_domain(nom, unc, n, robot_case: bool):
     from planner.campaign.engine import time_domain_scenario  # noqa: PLC0415
-    from planner.simulation import simulate  # noqa: PLC0415
+    from planner.simulation import run_scenario  # noqa: PLC0415
 
     s = unc.sample(n, 3)
     th = s.theta()
@@ -131,7 +131,7 @@ def time_domain(nom, unc, n, robot_case: bool):
             rc = nom.robot.with_parameters(tuple(th[i])) if robot_case else nom.robot
             sc = time_domain_scenario(nom, s, i, nom.impulse_Ns, shape="half_sine", post_s=0.05)
             for c in ("free", "ic2"):
-                simulate(rc, sc, c)
+                run_scenario(rc, sc, c)
     return run
 
 

@@ -427,3 +427,23 @@ def test_library_entry_point():
             "from planner.campaign.run import campaign as g; import sys; m = sys.modules['planner.campaign']; "
             "assert callable(m) and inspect.signature(g).parameters['workers'].default == 1")
     subprocess.run([sys.executable, "-c", code], check=True, env=dict(os.environ, PYTHONPATH=str(ROOT)))
+
+
+@pytest.mark.slow
+def test_simulation_problem_as_base(client, tmp_path):
+    """problems/table1_simulate.yaml (Fig. 11: 100 N for 0.1 s at link 2's tip from t = 0.5 s): its pulse
+    is the nominal impulse (10 N s), its start the time-domain cases' start."""
+    p = tmp_path / "sim.yaml"
+    p.write_text(f"campaign:\n  base: {PROBLEMS / 'table1_simulate.yaml'}\n  seed: 5\n  cases: 40\n  batch: 20\n"
+                 "  uncertain:\n    contact_along_m: {dist: uniform, low: -0.05, high: 0.0}\n"
+                 "    start_s: {dist: uniform, low: -0.01, high: 0.01}\n"
+                 "  time_domain: {cases: 2, controllers: [free], batch: 2, robot: nominal}\n")
+    res = campaign(p, out=tmp_path / "out", client=client, progress=False)
+    assert res.base["kind"] == "simulation" and res.nominal.impulse_Ns == pytest.approx(10.0)
+    assert res.nominal.start_s == pytest.approx(0.5) and res.nominal.duration_s == pytest.approx(0.1)
+    fast = pq.read_table(tmp_path / "out" / "batch-00000.parquet")
+    td = pq.read_table(tmp_path / "out" / "td-00000.parquet")
+    assert np.allclose(np.asarray(fast.column("impulse_Ns")), 10.0)
+    # a 0.1 s pulse is not impulsive: the time-domain Omega~ is of the same order, not equal
+    ratio = np.asarray(td.column("omega_tilde_free_joint2")) / np.asarray(fast.column("omega_tilde_joint2"))[:2]
+    assert np.all((ratio > 0.3) & (ratio < 3.0)), ratio

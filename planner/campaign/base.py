@@ -72,7 +72,7 @@ def from_plan_problem(path: Path, source: str) -> Base:
     robot = problem.robot
     ver = result.get("verification") or {}
     if ver.get("q") is not None:
-        q, v, s = np.asarray(ver["q"], float), np.asarray(ver["v"], float), float(ver["s"])
+        q, v, s = np.asarray(ver["q"], float), np.asarray(ver["v"], float), float(ver["contact_s_m"])
     else:
         q, v, s = np.asarray(result.pose.q, float), np.zeros(robot.nv), float(result.pose.s)
     P = np.asarray(problem.impulse_vector, float)
@@ -118,10 +118,10 @@ def from_analysis_problem(path: Path, pf) -> Base:
 
 
 def from_simulation_problem(path: Path, pf) -> Base:
-    from planner.simulation import scenario_from_node  # noqa: PLC0415
+    from planner.scenario import scenario_from_problem  # noqa: PLC0415
 
     robot = pf.robot
-    sc = scenario_from_node(pf.section("simulation"), robot)
+    sc = scenario_from_problem(pf)
     if not sc.is_pulse:
         raise ConfigError(str(path), "simulation.impact.type", "pulse for a campaign base (a prescribed impulse)",
                           "contact")
@@ -150,10 +150,10 @@ def load_base(path: Path, source: str) -> Base:
     sections = set(pf.sections())
     if {"target", "contact"} & sections:
         return from_plan_problem(path, source)
-    if "impact" in sections:
-        return from_analysis_problem(path, pf)
     if "simulation" in sections:
         return from_simulation_problem(path, pf)
+    if "impact" in sections:
+        return from_analysis_problem(path, pf)
     raise ConfigError(source, "campaign.base", "a problem file with a plan (target:, contact:), an impact: or a "
                       "simulation: section", raw=f"expected a problem file with a plan (target:, contact:), an "
                       f"impact: or a simulation: section, got {path.name} with {sorted(sections) or 'none'}")

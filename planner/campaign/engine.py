@@ -149,7 +149,7 @@ def time_domain_scenario(nominal: NominalImpact, samples: Samples, i: int, impul
     """The :class:`planner.simulation.Scenario` of case i: the pulse of the case's impulse, point,
     direction and duration, starting at the nominal start plus the case's timing error, from the
     nominal pre-impact state with the case's joint-angle deviations."""
-    from planner.simulation import ForcePulse, Scenario  # noqa: PLC0415
+    from planner.scenario import ForcePulse, Scenario  # noqa: PLC0415
 
     from .cases import z_names  # noqa: PLC0415
 
@@ -169,7 +169,7 @@ def time_domain_scenario(nominal: NominalImpact, samples: Samples, i: int, impul
 
 def time_domain_columns(task: Task, samples: Samples) -> dict:
     """Peak reaction per joint during the impact (N) and Omega~ of the simulated pulse, per controller."""
-    from planner.simulation import simulate  # noqa: PLC0415
+    from planner.simulation import run_scenario  # noqa: PLC0415
 
     nom = task.nominal
     robot = nom.robot
@@ -189,13 +189,14 @@ def time_domain_columns(task: Task, samples: Samples) -> dict:
         sc = time_domain_scenario(nom, samples, i, float(fast.impulse_Ns[i]), shape=task.shape, post_s=task.post_s)
         for c in task.controllers:
             try:
-                r = simulate(rc, sc, c)
+                r = run_scenario(rc, sc, c)
             except SolverError:  # an integrator failure costs this case its row values, not the campaign
                 continue
             m = r.metrics
+            peak, om = m.peak("impact"), m.omega_tilde
             for k, j in enumerate(joints):
-                out[f"peak_reaction_{_safe(c)}_{j}_N"][i] = float(m["peak_impact"][k])
-                out[f"omega_tilde_{_safe(c)}_{j}"][i] = float(m["omega"][k])
+                out[f"peak_reaction_{_safe(c)}_{j}_N"][i] = float(peak[k])
+                out[f"omega_tilde_{_safe(c)}_{j}"][i] = float(om[k])
             out[f"success_{_safe(c)}"][i] = bool(r.success)
     return out
 
