@@ -83,7 +83,7 @@ def place_target(doc: dict, signs) -> tuple[dict, np.ndarray, float]:
     robot = robot_from_dict(doc["robot"])
     n = robot.n
     mb = Multibody(robot)
-    q0 = np.array([0.0, 0.0, 0.0] + [math.radians(x) for x in doc["initial"]["q_deg"]])
+    q0 = np.array([0.0, 0.0, 0.0] + [math.radians(x) for x in doc["state"]["q_deg"]])
     q = np.array([0.0, 0.0, 0.0, math.radians(20.0)] + [sg * math.pi / 2 for sg in signs])
     q[:2] += np.array(mb.system_cm(q0)).ravel() - np.array(mb.system_cm(q)).ravel()
     s = robot.links[-1].l_cop / math.cos(robot.links[-1].cm_angle)  # the impact line through the CoP
@@ -103,8 +103,8 @@ def chain_problem(n: int, robot_doc: dict | None = None) -> tuple[dict, np.ndarr
     (:func:`place_target` with :data:`PATTERNS`); returns (doc, q, s) with the generating pose."""
     rd = robot_doc or chain_doc(n)
     length = rd["links"][-1]["length"]
-    doc = {"robot": rd, "initial": {"q_deg": [20.0] * n}, "target": {"approach_speed": 0.05},
-           "contact": {"segment": [0.1, length]}, "impact": {"impulse": 1.0},
+    doc = {"robot": rd, "state": {"q_deg": [20.0] * n}, "target": {"approach_speed": 0.05},
+           "contact": {"segment": [0.1, length]}, "impact": {"impulse_Ns": 1.0},
            "guidelines": {"normal_impact": {"tolerance_deg": 0.01, "hard": True},
                           "cop": {"tolerance": 1e-3, "hard": False}, "omega_bound": {"bound": 0.05, "hard": True}},
            "base": {"position": "cm"}, "horizon": {"t_min": 5.0, "t_max": 20.0, "intervals": 30},
@@ -170,9 +170,9 @@ def _cli(path: Path, cache: Path, pythonpath: Path = ROOT) -> dict:
     wall = time.perf_counter() - t0
     out = {"wall": wall, "exit": r.returncode, "stage1": math.nan, "stage2": math.nan}
     try:
-        tm = json.loads(r.stdout).get("timings", {})
-        out["stage1"] = tm.get("stage1", {}).get("build", math.nan)
-        out["stage2"] = tm.get("stage2", {}).get("build", math.nan)
+        d = json.loads(r.stdout)
+        out["stage1"] = (d.get("stage1") or {}).get("timings", {}).get("build_s", math.nan)
+        out["stage2"] = (d.get("stage2") or {}).get("timings", {}).get("build_s", math.nan)
     except (json.JSONDecodeError, AttributeError):
         out["error"] = (r.stderr.strip().splitlines() or [""])[-1][:120]
     return out
@@ -196,18 +196,18 @@ def _child(n: int, path: Path, repeat: int, flags_study: bool) -> dict:
     problem = problem_from_file(path)
     mb = Multibody(problem.robot)
     _, q_gen, s_gen = chain_problem(n) if n != 2 else place_target(
-        {"robot": json.loads(json.dumps(_table1_robot())), "initial": {"q_deg": [30.0, 60.0]}}, PATTERNS[2])
+        {"robot": json.loads(json.dumps(_table1_robot())), "state": {"q_deg": [30.0, 60.0]}}, PATTERNS[2])
     t0 = time.perf_counter()
     nlp = P.build_nlp(problem, mb)
     b1 = time.perf_counter() - t0
     pose = P.solve_pose(problem, mb)
-    warm1 = statistics.median([P.solve_pose(problem, mb).timings["solve"] for _ in range(repeat)])
+    warm1 = statistics.median([P.solve_pose(problem, mb).timings["solve_s"] for _ in range(repeat)])
     start = (pose.q, pose.s) if pose.success else (q_gen, s_gen)
     t0 = time.perf_counter()
     solver = A.ApproachSolver(mb, problem)
     b2 = time.perf_counter() - t0
     res = solver.solve(problem, start)
-    warm2 = statistics.median([solver.solve(problem, start).timings["solve"] for _ in range(repeat)])
+    warm2 = statistics.median([solver.solve(problem, start).timings["solve_s"] for _ in range(repeat)])
     k1, k2 = nlp.build_info, solver.build_info["kernels"]
     out = {"n": n, "stage1_build": b1, "stage2_build": b2, "pose": pose.message[:60], "pose_ok": bool(pose.success),
            "approach": res.message[:60], "iter1": int(pose.get("iterations_total", pose.iterations)),
@@ -231,7 +231,7 @@ def _child(n: int, path: Path, repeat: int, flags_study: bool) -> dict:
         out["study"] = study
         o1 = A.ApproachSolver(mb, problem, flags="-O1")
         o1.solve(problem, start)
-        out["warm2_O1"] = statistics.median([o1.solve(problem, start).timings["solve"] for _ in range(repeat)])
+        out["warm2_O1"] = statistics.median([o1.solve(problem, start).timings["solve_s"] for _ in range(repeat)])
     shutil.rmtree(sources, ignore_errors=True)
     return out
 

@@ -37,7 +37,8 @@ if not __package__:  # run as a file: benchmarks/ on sys.path would shadow the p
     sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
-from planner.plan_cmd import plan  # noqa: E402
+from planner.planning import plan  # noqa: E402
+from planner.vocabulary import Status  # noqa: E402
 from planner.problem import replace  # noqa: E402
 from pose_generators import generated_case  # noqa: E402
 
@@ -66,10 +67,10 @@ def run(count: int, limits: str, compiled: bool, check: bool, seed0: int) -> lis
             ap = res.approach
             if ap is not None and ap.get("verification"):
                 t = ap.timings
-                row["solve"].append(t.get("solve", float("nan")))
-                row["verify"].append(t.get("resimulate", float("nan")))
+                row["solve"].append(t.get("solve_s", float("nan")))
+                row["verify"].append(t.get("resimulate_s", float("nan")))
                 row["intervals"].append(ap.verification.get("intervals", 0))
-            if res.status == 0:
+            if res.status is Status.SUCCESS:
                 row["ok"] += 1
                 row["how"][_how(ap.verification)] += 1
             else:

@@ -81,7 +81,7 @@ def _stage2(mb, problem, pose, repeat, **kw):
     solver.solve(problem, pose)  # first call pays for loading and warming up
     wall, cpu, res = _timed(lambda: solver.solve(problem, pose), repeat)
     # the Ipopt call alone (the rest is the warm-start guess and unpacking the result)
-    ipopt = statistics.median([solver.solve(problem, pose).timings["solve"] for _ in range(repeat)])
+    ipopt = statistics.median([solver.solve(problem, pose).timings["solve_s"] for _ in range(repeat)])
     return dict(wall=wall, cpu=cpu, ipopt=ipopt, iterations=res.iterations, status=res.ipopt_status,
                 build=build, cached=solver.build_info["cached"], objective=res.objective)
 
@@ -126,7 +126,7 @@ def main(argv=None) -> int:
         cold1, cached1 = _cold_and_cached(lambda: stage1_build(compile=True))
         solve_pose(problem, mb)
         w, c, pose = _timed(lambda: solve_pose(problem, mb), args.repeat)
-        rows.append(("stage 1 pose (all starts)", w, c, pose.timings.get("solve", float("nan")),
+        rows.append(("stage 1 pose (all starts)", w, c, pose.timings.get("solve_s", float("nan")),
                      pose.get("iterations_total", pose.iterations), pose.ipopt_status, cold1, cached1))
         try:  # stage 1's own naive baseline (planner.pose's formulation="naive"), when it has one
             solve_pose(problem, mb, compile=False, formulation="naive")
@@ -134,7 +134,7 @@ def main(argv=None) -> int:
             t0 = time.perf_counter()
             stage1_build(compile=False, formulation="naive")
             bn = time.perf_counter() - t0
-            rows.append(("stage 1 naive (inv(M), interpreted)", wn, cn, pn.timings.get("solve", float("nan")),
+            rows.append(("stage 1 naive (inv(M), interpreted)", wn, cn, pn.timings.get("solve_s", float("nan")),
                          pn.get("iterations_total", pn.iterations), pn.ipopt_status, bn, float("nan")))
             stage1_naive = wn
         except (TypeError, ValueError) as exc:  # reported; the stage-2 rows still run

@@ -96,7 +96,7 @@ def completeness(count: int) -> list[dict]:
 
 
 def _legacy(problem, mb=None):
-    return legacy_search(problem, mb if mb is not None else P._mb_for(problem))
+    return legacy_search(problem, mb if mb is not None else P.numeric_multibody(problem))
 
 
 def _no_least_violation(problem, mb, nlp, found, timings, total_iter, design, start_log, runs, cm):

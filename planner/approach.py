@@ -65,6 +65,8 @@ from dynamics.multibody import Multibody, parametric
 from . import guidelines as _gl
 from .kernels import FLAGS, load_kernels, source_digest
 from .problem import BOUND_GUIDELINES, DESIGN_GUIDELINES, PlanProblem
+from .series import TimeSeries
+from .vocabulary import Status
 
 #: Ipopt options for stage 2 (tuned: adaptive barrier, quiet).
 IPOPT_OPTIONS = {"ipopt.mu_strategy": "adaptive", "ipopt.print_level": 0, "ipopt.sb": "yes",
@@ -79,8 +81,8 @@ IPOPT_OPTIONS = {"ipopt.mu_strategy": "adaptive", "ipopt.print_level": 0, "ipopt
 #: start at 0.01 x their weight, and the first steps are cut short by the fraction-to-boundary
 #: rule). Pushing the variables by 1e-8 (the inequality slacks keep Ipopt's 1e-2: 1e-8 there
 #: doubles the iterations of the ill-conditioned free-base case) and starting the multipliers at
-#: mu / slack keeps the guess and takes 7 instead of 13 iterations on problems/table1_plan.yaml at N = 50 (same optimum; notes in
-#: readme-approach "Stage-2 speed"). When these fail, the solve is repeated with IPOPT_OPTIONS alone.
+#: mu / slack keeps the guess and takes 7 instead of 13 iterations on problems/table1_plan.yaml at N = 50
+#: (same optimum). When these fail, the solve is repeated with IPOPT_OPTIONS alone.
 FAST_OPTIONS = {"ipopt.mu_strategy": "monotone", "ipopt.mu_init": 1e-6, "ipopt.nlp_scaling_method": "none",
                 "ipopt.bound_mult_init_method": "mu-based", "ipopt.bound_push": 1e-8, "ipopt.bound_frac": 1e-8,
                 # unset, these follow bound_push / bound_frac
@@ -245,16 +247,10 @@ def _guideline_expr(res: dict, name: str):
 
 def _limit_groups(robot, contact: bool) -> list[str]:
     """Constraint groups that the least-violation NLP softens, one slack each."""
-    joints = [l.name for l in robot.links]
-    acts = [_act_name(robot, i) for i in robot.actuated]
+    joints, acts = robot.joint_names, robot.actuator_names
     return ([f"torque:{a}" for a in acts] + [f"joint_angle:{j}" for j in joints] + [f"joint_rate:{j}" for j in joints]
             + (["contact_position", "contact_velocity"] if contact else []))
 
-
-def _act_name(robot, i: int) -> str:
-    if i < 3:
-        return ["thrust_x", "thrust_y", "base_torque" if robot.base.actuation == "thrusters" else "wheel"][i]
-    return robot.links[i - 3].name
 
 
 class Formulation:
@@ -475,8 +471,7 @@ class Formulation:
         else:
             # One slack per group bounds every element's excess; the objective sums them, scaled.
             lv = {k: x[f"lv:{k}"] for k in self.lv_groups}
-            acts = [_act_name(robot, i) for i in robot.actuated]
-            joints = [l.name for l in robot.links]
+            acts, joints = robot.actuator_names, robot.joint_names
             e_tau = ca.vertcat(*[lv[f"torque:{a}"] for a in acts])
             e_ang = ca.vertcat(*[lv[f"joint_angle:{j}"] for j in joints])
             e_rate = ca.vertcat(*[lv[f"joint_rate:{j}"] for j in joints])
@@ -596,7 +591,7 @@ APPROACH_UNITS = ((("approach_terminal_hess",), FLAGS), (("approach_terminal", "
                   (("approach_stage_hess",), FLAGS), (("approach_stage", "approach_stage_jac"), FLAGS))
 
 
-def _model_hash(problem: PlanProblem, st: Structure) -> str:
+def model_hash(problem: PlanProblem, st: Structure) -> str:
     """Key of the compiled kernels: what they depend on, the robot's structure (never its numbers:
     they are the ``robot`` parameter block), the imposed and penalised guidelines, the dynamics form,
     the joint modes, and the source of the modules that build them. Not the horizon N, the stages d,
@@ -633,7 +628,7 @@ def build_solver(mb: Multibody, problem: PlanProblem, st: Structure, *, compile:
             raise ApproachError("only the mapped MX graph (graph='map') is compiled; use compile=False")
         units = APPROACH_UNITS if flags is None else tuple((names, flags) for names, _ in APPROACH_UNITS)
         tag = "approach"
-        kern, kinfo = load_kernels(units, form.kernel, tag, _model_hash(problem, st))
+        kern, kinfo = load_kernels(units, form.kernel, tag, model_hash(problem, st))
         form.use_kernels(kern)
         info.update(cached=kinfo["cached"], compiled=True, library=kinfo["libraries"], kernels=kinfo)
     nlp, oo = form.nlp(), dict(o)
@@ -670,15 +665,6 @@ def _effort_weights(problem: PlanProblem) -> np.ndarray:
     return np.full(len(problem.robot.actuated), problem.objective.effort)
 
 
-def torque_limits(problem: PlanProblem) -> np.ndarray:
-    """Limit of every actuator in robot.actuated order (N m or N; inf when unlimited)."""
-    robot, lim = problem.robot, problem.limits
-    out = []
-    for i in robot.actuated:
-        out.append(lim.wheel_torque if i == 2 else robot.base.thrust_limit if i < 2 else lim.torque[i - 3])
-    return np.array(out, dtype=float)
-
-
 def _parameters(form: Formulation, problem: PlanProblem, q_pose: np.ndarray, T: float) -> np.ndarray:
     tg, ob = problem.target, problem.objective
     vals = {"target": tg.point, "target_vel": tg.velocity, "normal": tg.normal, "speed": tg.approach_speed,
@@ -694,17 +680,16 @@ def _parameters(form: Formulation, problem: PlanProblem, q_pose: np.ndarray, T: 
 
 def _lv_scales(form: Formulation, problem: PlanProblem) -> np.ndarray:
     """Natural size of each softened group: its limit, the approach speed, the guideline tolerance, ..."""
-    robot, lim = problem.robot, problem.limits
+    robot = problem.robot
     out = []
     for g in form.lv_groups:
         kind, _, name = g.partition(":")
         if kind == "torque":
-            i = robot.actuated[[_act_name(robot, a) for a in robot.actuated].index(name)]
-            L = torque_limits(problem)[robot.actuated.index(i)]
+            L = robot.torque_limits[robot.actuator_names.index(name)]
             out.append(L if math.isfinite(L) else 1.0)
         elif kind == "joint_rate":
-            j = [l.name for l in robot.links].index(name)
-            out.append(lim.rate[j] if math.isfinite(lim.rate[j]) else 1.0)
+            r = robot.links[robot.joint_index(name)].rate_limit
+            out.append(r if math.isfinite(r) else 1.0)
         elif kind == "joint_angle":
             out.append(math.radians(1.0))
         elif kind == "contact_position":
@@ -723,9 +708,9 @@ def _lv_scales(form: Formulation, problem: PlanProblem) -> np.ndarray:
 def _bounds(form: Formulation, problem: PlanProblem, margins: dict | None = None,
             offsets: dict | None = None) -> tuple[np.ndarray, ...]:
     """lbx, ubx, lbg, ubg; ``margins`` (hard guideline name -> fraction of its band held free,
-    ``joint_rate:<link>`` -> fraction of that joint's rate limit) overrides GUIDELINE_MARGIN and
+    ``joint_rate:<joint>`` -> fraction of that joint's rate limit) overrides GUIDELINE_MARGIN and
     RATE_MARGIN for the ones named."""
-    st, robot, lim, init = form.st, problem.robot, problem.limits, problem.initial
+    st, robot, init = form.st, problem.robot, problem.state
     margins = margins or {}
     nv, N = form.nv, st.N
     R, Ra = len(form.rate_taus), len(form.angle_taus)
@@ -734,12 +719,12 @@ def _bounds(form: Formulation, problem: PlanProblem, margins: dict | None = None
     lq[:, 0] = uq[:, 0] = init.q
     lv, uv = np.full((nv, N + 1), -inf), np.full((nv, N + 1), inf)
     lv[:, 0] = uv[:, 0] = init.v
-    tl = torque_limits(problem)
+    tl = np.array(robot.torque_limits, dtype=float)
     if st.least_violation:
         lt, ut = np.full((form.nu, N), -inf), np.full((form.nu, N), inf)
     else:
         lt, ut = np.tile(-tl[:, None], (1, N)), np.tile(tl[:, None], (1, N))
-    if robot.base.actuation == "reaction_wheel" and lim.wheel_torque == 0.0:
+    if robot.base.actuation == "reaction_wheel" and robot.base.wheel_torque_limit == 0.0:
         lt[robot.actuated.index(2)] = ut[robot.actuated.index(2)] = 0.0
     lx = {"q": lq, "v": lv, "a": -inf, "tau": lt, "s": problem.contact.s_min}
     ux = {"q": uq, "v": uv, "a": inf, "tau": ut, "s": problem.contact.s_max}
@@ -748,13 +733,14 @@ def _bounds(form: Formulation, problem: PlanProblem, margins: dict | None = None
     for k in form.x.shapes:
         if k.startswith(("slack:", "lv:")):
             lx[k], ux[k] = 0.0, inf
-    qlo, qhi = np.array(lim.q_min)[:, None], np.array(lim.q_max)[:, None]
-    rate = np.array([[r * (1.0 - margins.get(f"joint_rate:{l.name}", RATE_MARGIN))]
-                     for r, l in zip(lim.rate, robot.links)])
+    qlo = np.array([l.q_min for l in robot.links])[:, None]
+    qhi = np.array([l.q_max for l in robot.links])[:, None]
+    rate = np.array([[link.rate_limit * (1.0 - margins.get(f"joint_rate:{j}", RATE_MARGIN))]
+                     for link, j in zip(robot.links, robot.joint_names)])
     # IC2 torque impulses at contact: held GUIDELINE_MARGIN (or margins["ic2_impulse"]) inside the limit
     ic2_lim = problem.ic2_impulse_limit * (1.0 - margins.get("ic2_impulse", GUIDELINE_MARGIN))
-    # joint_angle:<link> margins are absolute (rad): the NLP holds the angle that far inside its limits
-    shrink = np.array([[margins.get(f"joint_angle:{l.name}", 0.0)] for l in robot.links])
+    # joint_angle:<joint> margins are absolute (rad): the NLP holds the angle that far inside its limits
+    shrink = np.array([[margins.get(f"joint_angle:{j}", 0.0)] for j in robot.joint_names])
     qlo, qhi = qlo + shrink, qhi - shrink
     lg, ug = {}, {}
     for k in ("dynamics", "continuity_q", "continuity_v"):
@@ -813,7 +799,7 @@ def initial_guess(mb: Multibody, problem: PlanProblem, form: Formulation, q_pose
     momentum), stage accelerations by differences, torques by inverse dynamics, clipped."""
     robot, st = problem.robot, form.st
     N, d = st.N, st.d
-    q0, v0 = np.array(problem.initial.q), np.array(problem.initial.v)
+    q0, v0 = np.array(problem.state.q), np.array(problem.state.v)
     m_tot = robot.total_mass
     p0 = np.array(mb.momentum(q0, v0)[0]).ravel()
     c0 = np.array(mb.system_cm(q0)).ravel()
@@ -844,7 +830,7 @@ def initial_guess(mb: Multibody, problem: PlanProblem, form: Formulation, q_pose
     Q = np.array(mb.inverse_dynamics.map(ts.size)(qs, vs, acc, np.tile(w0, (1, ts.size))))
     tau_s = Q[list(robot.actuated), :]
     tau = tau_s.reshape(len(robot.actuated), N, d).mean(axis=2)
-    tl = torque_limits(problem)[:, None]
+    tl = np.array(robot.torque_limits, dtype=float)[:, None]
     tau = np.clip(tau, -tl, tl)
     vals = {"q": qk, "v": vk, "a": acc, "tau": tau, "s": s_pose}
     if st.free_time:
@@ -856,14 +842,80 @@ def initial_guess(mb: Multibody, problem: PlanProblem, form: Formulation, q_pose
 class ApproachResult(OptimizeResult):
     """Result of stage 2 (scipy OptimizeResult: attribute access to the keys).
 
-    Keys: success, status (0 solved, 1 infeasible, 2 solver failure), message, ipopt_status,
-    iterations, timings (build, solve, total, cached), t (N+1, s), T (s), q, v (nv x N+1), q_names,
-    tau (n_act x N, piecewise constant on [t_k, t_k+1), N m / N), tau_names, a (stage accelerations,
-    nv x dN), t_stage, s (m), contact_point, target_point_T (m), contact_velocity_rel (m/s),
-    momentum {p0, L0, pT, LT, wheel_T (N m s: momentum the wheel took), L_total_T}, guidelines
-    (name -> GuidelineReport at the planned terminal pose), violations (least-violation groups,
-    when infeasible), objective, structure.
+    Attributes
+    ----------
+    status : planner.vocabulary.Status
+        SUCCESS (solved; verified too after :meth:`ApproachSolver.solve_verified`), INFEASIBLE
+        (the least-violation solve, or the re-simulation, names what cannot be met), FAILED.
+    success : bool
+    message : str
+    ipopt_status : str
+    iterations : int
+    timings : dict
+        ``build_s``, ``solve_s``, ``prepare_s``, ``total_s``, ``resimulate_s``, ``least_violation_s``
+        (s, those that ran) and ``cached``.
+    robot : dynamics.Robot
+        The planned robot (labels of every output).
+    t : ndarray (N+1,)
+        Node times, s.
+    T : float
+        Final time, s.
+    q, v : ndarray (nv, N+1)
+        Coordinates and velocities at the nodes (SI).
+    tau : ndarray (n_act, N)
+        Actuator torques (N m) and forces (N), constant on [t_k, t_k+1), ``robot.actuators`` order.
+    a, t_stage : ndarray
+        Accelerations at the collocation stages and their times.
+    s : float
+        Contact distance along the last link from its joint, m.
+    contact_point, target_point_T : ndarray (2,)
+        Contact point at T and the target point at T, inertial, m.
+    contact_velocity_rel : ndarray (2,)
+        Contact point velocity relative to the target at T, m/s.
+    momentum : dict
+        ``linear_initial_Ns``, ``angular_initial_Nms``, ``linear_final_Ns``, ``angular_final_Nms``,
+        ``wheel_final_Nms`` (angular momentum the wheel took) and ``total_angular_final_Nms``.
+    guidelines : dict
+        Guideline name -> GuidelineReport at the planned terminal pose.
+    violations : list of dict
+        Least-violation groups (``constraint``, ``amount``, ``unit``, ``relative``) when infeasible.
+    resim, verification
+        After :meth:`ApproachSolver.solve_verified`: the last ResimResult and the verdict
+        (``verified``, ``misses``, ``resolves``, ``margins``, ``rounds``, ``intervals``, ``offsets``).
     """
+
+    @property
+    def trajectory(self) -> TimeSeries:
+        """The planned trajectory at the nodes; tau of interval k on row k, NaN on the last row
+        (the torques are piecewise constant on the N intervals between the N+1 nodes)."""
+        tau = np.asarray(self.tau, dtype=float)
+        rows = np.vstack([tau.T, np.full((1, tau.shape[0]), np.nan)])
+        return TimeSeries.of(self.robot, self.t, np.asarray(self.q).T, np.asarray(self.v).T, tau=rows)
+
+    def to_dict(self) -> dict:
+        """JSON form (README "Outputs", ``stage2.*``)."""
+        robot = self.robot
+        d = dict(status=Status(self.status).value, success=bool(self.success), message=self.message,
+                 ipopt_status=self.get("ipopt_status"), iterations=self.get("iterations"),
+                 timings=dict(self.get("timings", {})))
+        if self.get("t") is not None:
+            d.update(final_time_s=float(self.T), contact_s_m=float(self.s),
+                     contact_point_m=np.asarray(self.contact_point).ravel().tolist(),
+                     target_point_m=np.asarray(self.target_point_T).ravel().tolist(),
+                     contact_velocity_rel_m_s=np.asarray(self.contact_velocity_rel).ravel().tolist(),
+                     momentum=dict(self.momentum),
+                     guidelines={k: g.to_dict() for k, g in (self.get("guidelines") or {}).items()},
+                     trajectory=self.trajectory.to_dict())
+        d["violations"] = [dict(v, constraint=_public_group(v["constraint"], robot)) for v in self.get("violations") or []]
+        return d
+
+
+def _public_group(group: str, robot) -> str:
+    """A least-violation group as the outputs name it (``torque:<actuator key>``)."""
+    kind, _, name = group.partition(":")
+    if kind == "torque" and name in robot.actuator_names:
+        return f"torque:{robot.actuators[robot.actuator_names.index(name)].key}"
+    return group
 
 
 _STATUS_OK = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
@@ -960,7 +1012,7 @@ class ApproachSolver:
         """Solve the approach OCP of ``problem`` warm-started from the stage-1 ``pose`` (.q, .s or (q, s)).
 
         ``x0`` replaces the warm start (a previous result's ``x``); ``margins`` (hard guideline
-        name -> fraction of its tolerance band held free, ``joint_rate:<link>`` -> fraction of
+        name -> fraction of its tolerance band held free, ``joint_rate:<joint>`` -> fraction of
         the rate limit) replaces GUIDELINE_MARGIN and RATE_MARGIN for those named (the result's
         ``margins`` lists the ones used). The result is the OCP's answer alone:
         :meth:`solve_verified` also re-simulates it.
@@ -988,8 +1040,8 @@ class ApproachSolver:
         ipopt_status = stats["return_status"]
         x = np.array(sol["x"]).ravel()
         res = self._result(problem, form, x, pv, stats, float(sol["f"]))
-        res.timings = {"build": self.build_info["build"], "cached": self.build_info["cached"],
-                       "solve": t_solve, "prepare": ts - t0}
+        res.timings = {"build_s": self.build_info["build"], "cached": self.build_info["cached"],
+                       "solve_s": t_solve, "prepare_s": ts - t0}
         res.retried_with_adaptive_barrier = retried
         res.x = x
         res.margins = {g: (margins or {}).get(g, GUIDELINE_MARGIN) for g in self.st.hard}
@@ -997,13 +1049,13 @@ class ApproachSolver:
         res.offsets = {k: np.asarray(v, dtype=float).ravel().copy() for k, v in (offsets or {}).items()}
         ok = ipopt_status in _STATUS_OK
         if ok:
-            res.update(success=True, status=0, message=f"approach solved ({ipopt_status}, {res.iterations} iterations)",
+            res.update(success=True, status=Status.SUCCESS, message=f"approach solved ({ipopt_status}, {res.iterations} iterations)",
                        violations=[])
         elif least_violation_on_failure:
             self._explain(problem, res, guess, q_pose, T_guess)
         else:
-            res.update(success=False, status=2, message=f"approach not solved: Ipopt {ipopt_status}", violations=[])
-        res.timings["total"] = time.perf_counter() - t0
+            res.update(success=False, status=Status.FAILED, message=f"approach not solved: Ipopt {ipopt_status}", violations=[])
+        res.timings["total_s"] = time.perf_counter() - t0
         return res
 
     def solve_verified(self, problem: PlanProblem, pose, *, max_resolves: int = MAX_RESOLVES,
@@ -1018,7 +1070,7 @@ class ApproachSolver:
         the drift, the margin from its change between solves (:func:`_drift_compensation`);
         (3) the mesh refined to k N intervals (:func:`_refinement`, :func:`refined_guess`), unless
         the drift did not shrink at the last refinement. A plan whose re-simulation still misses
-        something comes back with status 1 (success False) and a message naming what it misses
+        something comes back with status Status.INFEASIBLE (success False) and a message naming what it misses
         and by how much.
 
         ``resimulate`` replaces :func:`planner.resim.resimulate` (same signature; tests inject
@@ -1032,12 +1084,12 @@ class ApproachSolver:
         sim_fn = resimulate or _resim.resimulate
         res = self.solve(problem, pose)
         rounds: list[dict] = []
-        t_solve, t_sim, note = res.timings["solve"], 0.0, ""
+        t_solve, t_sim, note = res.timings["solve_s"], 0.0, ""
         misses: list[dict] = []
         solver, cur = self, problem          # the solver (mesh) of the current answer and its problem
         refined_from = None                  # (intervals, drift ratio) before the last refinement
         drifts: dict = {}                    # hard equality guideline -> drift of the last solve on this mesh
-        while res.status == 0:
+        while res.status is Status.SUCCESS:
             ts = time.perf_counter()
             sim = sim_fn(self.mb, problem, res)
             t_sim += time.perf_counter() - ts
@@ -1081,16 +1133,16 @@ class ApproachSolver:
                 break
             else:
                 nxt = solver.solve(cur, pose, x0=res.x, margins=margins, offsets=offsets)
-            t_solve += nxt.timings["solve"]
-            if nxt.status != 0:
+            t_solve += nxt.timings["solve_s"]
+            if nxt.status is not Status.SUCCESS:
                 note = f"the re-solve {'on the refined mesh' if k > 1 else 'with tightened margins'} failed ({nxt.message})"
                 rounds.append(dict(margins=dict(nxt.margins), misses=None, ipopt_status=nxt.ipopt_status,
                                    iterations=nxt.iterations, intervals=solver.st.N))
                 break
             res = nxt
-        if res.status != 0:      # the first solve failed: nothing to verify
+        if res.status is not Status.SUCCESS:      # the first solve failed: nothing to verify
             return res
-        res.timings.update(solve=t_solve, resimulate=t_sim)
+        res.timings.update(solve_s=t_solve, resimulate_s=t_sim)
         n_re = sum(1 for r in rounds[1:] if r["misses"] is not None)
         res.verification = dict(verified=not misses, misses=misses, resolves=n_re, margins=dict(res.margins),
                                 rounds=rounds, intervals=int(res.structure.N),
@@ -1108,7 +1160,7 @@ class ApproachSolver:
                 parts.append(f"after {n_re} re-solve(s) with tightened margins ({tight})")
             if note:
                 parts.append(note)
-            res.update(success=False, status=1,
+            res.update(success=False, status=Status.INFEASIBLE,
                        message=f"approach solved ({res.ipopt_status}), but its independent re-simulation fails: "
                                + "; ".join(parts))
         elif n_re:
@@ -1145,7 +1197,7 @@ class ApproachSolver:
             st = solver.stats()["return_status"]
             if st in _STATUS_OK:
                 break
-        res.timings["least_violation"] = time.perf_counter() - ts
+        res.timings["least_violation_s"] = time.perf_counter() - ts
         res.least_violation_mode = mode
         xs = form.x.unpack(np.array(sol["x"]).ravel())
         viol = _report_violations(form, problem, xs)
@@ -1154,12 +1206,12 @@ class ApproachSolver:
         first = res.ipopt_status
         if viol:
             parts = "; ".join(_describe(v, problem) for v in viol)
-            res.update(success=False, status=1,
+            res.update(success=False, status=Status.INFEASIBLE,
                        message=f"approach infeasible: {parts} (least-violation solve"
                                f"{' with the contact kept exact' if mode == 'limits' else ''}, Ipopt {st}; "
                                f"the exact problem stopped with {first})")
         else:
-            res.update(success=False, status=2,
+            res.update(success=False, status=Status.FAILED,
                        message=f"approach not solved (Ipopt {first}), although a least-violation solve "
                                f"needs no constraint to give (Ipopt {st}): retry with another horizon or guess")
 
@@ -1181,17 +1233,16 @@ class ApproachSolver:
         wheel = 0.0
         if robot.base.actuation == "reaction_wheel":  # the wheel takes -int tau_w dt of angular momentum
             wheel = -float(np.sum(tau[robot.actuated.index(2)]) * T / N)
-        q_names = ["x_b", "y_b", "theta_b"] + [f"q_{l.name}" for l in robot.links]
-        gl = _gl.evaluate(problem, q[:, -1], s, mb)
-        gl.pop("_terms", None)
+        gl = _gl.evaluate(problem, q[:, -1], s, mb).reports
         return ApproachResult(
             ipopt_status=stats["return_status"], iterations=int(stats["iter_count"]), t=t, T=T, q=q, v=v, tau=tau,
-            a=xs["a"], t_stage=(t[:-1, None] + form.c[None, :] * T / N).ravel(), s=s, q_names=q_names,
-            tau_names=[_act_name(robot, i) for i in robot.actuated], contact_point=r_c, target_point_T=tgt_T,
+            a=xs["a"], t_stage=(t[:-1, None] + form.c[None, :] * T / N).ravel(), s=s, robot=robot,
+            contact_point=r_c, target_point_T=tgt_T,
             contact_velocity_rel=vrel, objective=fval, structure=st,
-            momentum={"p0": p0, "L0": float(L0[0]), "pT": pT, "LT": float(LT[0]), "wheel_T": wheel,
-                      "L_total_T": float(LT[0]) + wheel},
-            guidelines=gl, torque_limits=torque_limits(problem))
+            momentum={"linear_initial_Ns": p0.tolist(), "angular_initial_Nms": float(L0[0]),
+                      "linear_final_Ns": pT.tolist(), "angular_final_Nms": float(LT[0]), "wheel_final_Nms": wheel,
+                      "total_angular_final_Nms": float(LT[0]) + wheel},
+            guidelines=gl)
 
 
 def _tightened_margins(problem: PlanProblem, res, sim, misses: list[dict]) -> tuple[dict | None, str]:
@@ -1226,8 +1277,7 @@ def _tightened_margins(problem: PlanProblem, res, sim, misses: list[dict]) -> tu
             new[name] = margin
             continue
         if m["kind"] == "limit":
-            j = [f"joint_rate:{l.name}" for l in problem.robot.links].index(name)
-            L = problem.limits.rate[j]
+            L = problem.robot.links[problem.robot.joint_index(name.partition(":")[2])].rate_limit
             old = new.get(name, RATE_MARGIN)
             margin = 2.0 * (old + sim.limit_excess[name] / L)
             if not margin <= MAX_MARGIN:
@@ -1355,7 +1405,7 @@ def refined_guess(mb: Multibody, problem: PlanProblem, form: Formulation, res, k
 
     Q, V = np.zeros((nv, N * k + 1)), np.zeros((nv, N * k + 1))
     A = np.zeros((nv, d * N * k))
-    y = np.concatenate([problem.initial.q, problem.initial.v])
+    y = np.concatenate([problem.state.q, problem.state.v])
     for K in range(N):
         t0, t1 = tk[K], tk[K + 1]
         sol = solve_ivp(rhs, (t0, t1), y, method="DOP853", rtol=1e-10, atol=1e-12, dense_output=True,

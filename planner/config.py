@@ -13,13 +13,15 @@ from dynamics.errors import ConfigError, excerpt
 from dynamics.robot import Robot, robot_from_root
 from dynamics.schema import Node, load_yaml
 
+from .blocks import RENAMED_TOP, renamed
+
 #: Top-level sections of a problem file, and the command that reads each.
 SECTIONS = {
     "robot": "every command",
     "state": "preimpact analyze, preimpact plan, preimpact simulate",
     "impact": "preimpact analyze, preimpact plan, preimpact simulate",
     "analysis": "preimpact analyze",
-    "initial": "preimpact plan",
+    "state": "preimpact plan, preimpact analyze, preimpact simulate",
     "target": "preimpact plan",
     "contact": "preimpact plan",
     "guidelines": "preimpact plan",
@@ -42,6 +44,7 @@ class ProblemFile:
     def __init__(self, path: str | Path, *, spatial_ok: bool = False):
         self.path = Path(path)
         self.root = load_yaml(path).mapping()
+        renamed(self.root, RENAMED_TOP)
         for key in self.root.value:
             if key not in SECTIONS:
                 known = ", ".join(SECTIONS)

@@ -67,8 +67,8 @@ def cop(robot, s):
     The contact point [s, 0] lies on the link axis. An impulse normal to the
     joint-CM line acts along a line that crosses the joint-CM line at
     s cos(cm_angle), so that crossing, not s itself, must sit at l_cop
-    (physics notes, "A CM off the link axis"). For a CM on the axis this is
-    s - l_cop.
+    (README "Conventions", joint-to-CM line and CoP). For a CM on the axis
+    this is s - l_cop.
     """
     last = robot.links[-1]
     return s * (last.cm / last.rho) - last.l_cop  # cos(cm_angle) = cm / rho
@@ -139,18 +139,23 @@ def residual_expressions(mb: Multibody, problem: PlanProblem, q, s, normal=None,
     return res, t
 
 
-@dataclass
+@dataclass(frozen=True)
 class GuidelineReport:
-    """One guideline's outcome: residual values, tolerance, bound, met, hard."""
+    """One guideline's outcome at a pose."""
 
     name: str
-    residual: list[float]
+    residual: tuple[float, ...]
+    """Residual values, in ``unit`` (one per joint pair, joint, or a single value)."""
     tolerance: float
+    """Tolerance on the residual, in ``unit``."""
     hard: bool
     met: bool
-    bound: list[float]
+    bound: tuple[float, ...]
+    """Bound of a bound-type guideline, in ``unit`` (empty otherwise)."""
     unit: str
-    kind: str  # "equality", "bound" or "design"
+    """Unit of residual, tolerance and bound (``-``, ``m``, ``m/s``, ``rad/s``)."""
+    kind: str
+    """``equality``, ``bound`` or ``design``."""
 
     @property
     def violation(self) -> float:
@@ -160,15 +165,34 @@ class GuidelineReport:
         return max([0.0] + [abs(r) - self.tolerance for r in self.residual])
 
     def to_dict(self) -> dict:
-        return dict(name=self.name, kind=self.kind, residual=self.residual, tolerance=self.tolerance,
-                    bound=self.bound, unit=self.unit, hard=self.hard, met=self.met, violation=self.violation)
+        """JSON form (README "Outputs", ``stage1.guidelines.<guideline>``)."""
+        return dict(kind=self.kind, residual=list(self.residual), tolerance=self.tolerance,
+                    bound=list(self.bound), unit=self.unit, hard=self.hard, met=self.met, violation=self.violation)
+
+    @classmethod
+    def from_dict(cls, name: str, d: dict) -> "GuidelineReport":
+        """Inverse of :meth:`to_dict` (a JSON null residual, i.e. a non-finite one, reads as NaN)."""
+        def nums(xs):
+            return tuple(math.nan if x is None else float(x) for x in xs)
+        return cls(name, nums(d["residual"]), math.nan if d["tolerance"] is None else float(d["tolerance"]),
+                   bool(d["hard"]), bool(d["met"]), nums(d.get("bound") or ()), str(d["unit"]), str(d["kind"]))
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """What :func:`evaluate` found at a pose: the guideline reports and the impact terms."""
+
+    reports: dict[str, GuidelineReport]
+    """Guideline name -> report, for every guideline of the problem."""
+    terms: dict[str, np.ndarray]
+    """Numeric impact terms of :func:`impact_terms` (``dv``, ``N``, ``dtau``, ``omega``...)."""
 
 
 UNITS = {"normal_links": "-", "normal_impact": "-", "cop": "m", "joint_at_cop": "m", "omega_bound": "-",
          "base_jump": "m/s", "base_rate_jump": "rad/s"}
 
 
-def evaluate(problem: PlanProblem, q, s, mb: Multibody | None = None, *, slack: float = 1e-9) -> dict:
+def evaluate(problem: PlanProblem, q, s, mb: Multibody | None = None, *, slack: float = 1e-9) -> Evaluation:
     """Numeric residual of every guideline in ``problem`` at the pose (q, s).
 
     Evaluated from numeric Multibody Functions (the robot's numbers folded in; built here
@@ -176,8 +200,8 @@ def evaluate(problem: PlanProblem, q, s, mb: Multibody | None = None, *, slack: 
 
     Returns
     -------
-    dict
-        name -> :class:`GuidelineReport`, plus ``"_terms"`` -> numeric impact terms (dict of arrays).
+    Evaluation
+        ``reports`` (name -> :class:`GuidelineReport`) and ``terms`` (numeric impact terms).
     """
     mb = mb if mb is not None else Multibody(problem.robot)
     q = ca.DM(np.asarray(q, dtype=float))
@@ -194,52 +218,11 @@ def evaluate(problem: PlanProblem, q, s, mb: Multibody | None = None, *, slack: 
         else:
             r = num[name]
             kind, bound = "equality", []
-        r = [float(x) for x in r]
+        r = tuple(float(x) for x in r)
+        bound = tuple(float(b) for b in bound)
         if kind == "bound":
             met = all(x <= b + g.tolerance + slack for x, b in zip(r, bound))
         else:
             met = all(abs(x) <= g.tolerance + slack for x in r)
         out[name] = GuidelineReport(name, r, g.tolerance, g.hard, met, bound, UNITS[name], kind)
-    out["_terms"] = {k: np.array(ca.DM(v)) for k, v in terms.items()}
-    return out
-
-
-def angle_from_cos(c: float) -> float:
-    """Deviation from 90 deg (deg) of an angle whose cosine is ``c`` (for reports)."""
-    return math.degrees(math.asin(max(-1.0, min(1.0, c))))
-
-
-def stage2_guidelines(problem: PlanProblem, mb: Multibody) -> list[dict]:
-    """The pose guidelines as terminal constraints for the approach OCP.
-
-    Returns a list of dicts ``name, fn, lo, hi, soft`` with ``fn(q, s, normal)`` a CasADi
-    expression builder; bound-type guidelines are given squared (smooth at zero) against the
-    squared bound. Design guidelines are left out (the pose cannot change them).
-    """
-    robot = mb.model
-    out = []
-    for name, g in problem.guidelines.items():
-        if name in DESIGN_GUIDELINES:
-            continue
-        soft = not g.hard
-        if name == "normal_links":
-            if robot.n < 2:
-                continue
-            out.append(dict(name=name, fn=lambda q, s, nrm: normal_links(robot, q), lo=-g.tolerance,
-                            hi=g.tolerance, soft=soft))
-        elif name == "normal_impact":
-            out.append(dict(name=name, fn=lambda q, s, nrm: normal_impact(robot, q, nrm), lo=-g.tolerance,
-                            hi=g.tolerance, soft=soft))
-        elif name == "cop":
-            out.append(dict(name=name, fn=lambda q, s, nrm: cop(robot, s), lo=-g.tolerance, hi=g.tolerance,
-                            soft=soft))
-        else:
-            key = f"{name}_sq"
-            hi = [(b + g.tolerance) ** 2 for b in g.bound]
-
-            def fn(q, s, nrm, key=key):
-                return residual_expressions(mb, problem, q, s, nrm)[0][key]
-
-            out.append(dict(name=name, fn=fn,
-                            lo=[-math.inf] * len(hi), hi=hi if len(hi) > 1 else hi[0], soft=soft))
-    return out
+    return Evaluation(out, {k: np.array(ca.DM(v)) for k, v in terms.items()})

@@ -1,28 +1,28 @@
 """``preimpact plan FILE``: the impact pose (stage 1) and the approach trajectory (stage 2).
 
-Exit codes: 0 a plan that meets every hard guideline, verified by an independent
-re-simulation of the approach (planner/resim.py), 2 bad input, 3 infeasible (the guidelines
-that cannot be met are named with the least violation found, or what the re-simulation of the
-approach misses and by how much), 1 a solver failure that is not a proven infeasibility.
+The work is :func:`planner.planning.plan`; this module parses the arguments, prints the
+report (or the JSON) and maps ``result.status`` to the exit code (``Status.exit_code``):
+0 a plan that meets every hard guideline, verified by an independent re-simulation of the
+approach, 2 bad input, 3 infeasible (the guidelines that cannot be met are named with the least
+violation found, or what the re-simulation of the approach misses and by how much), 1 a solver
+failure that is not a proven infeasibility.
 """
 
 from __future__ import annotations
 
-import importlib
 import math
 import sys
-import time
 
 import numpy as np
 
+from .planning import ic2_torque_check, plan
 from .problem import PlanProblem, problem_from_file
-from .result import STATUS_FAILED, STATUS_INFEASIBLE, STATUS_OK, PlanResult
-
-EXIT_OK, EXIT_FAILED, EXIT_INFEASIBLE = 0, 1, 3
+from .result import PlanResult
+from .vocabulary import Status
 
 
 def add_arguments(p) -> None:
-    p.add_argument("file", help="problem YAML file (robot, initial, target, contact, impact, guidelines, ...)")
+    p.add_argument("file", help="problem YAML file (robot, state, target, contact, impact, guidelines, ...)")
     p.add_argument("--json", action="store_true", help="print the result as JSON instead of the text report")
     p.add_argument("--out", metavar="DIR", help="write result.json and trajectory.csv into DIR")
     p.add_argument("--plot", metavar="DIR", help="write the impact-pose and trajectory figures (PNG) into DIR")
@@ -31,172 +31,55 @@ def add_arguments(p) -> None:
     p.add_argument("--stage1-only", action="store_true", help="plan the impact pose only (no approach trajectory)")
 
 
-def _stage2(problem: PlanProblem, mb, pose):
-    """Run the approach OCP; returns (result or None, note or None)."""
-    try:
-        approach = importlib.import_module("planner.approach")
-        plan_approach = approach.plan_approach
-    except (ImportError, AttributeError) as exc:
-        return None, f"stage 2 unavailable ({type(exc).__name__}: {exc}); the impact pose alone is reported"
-    return plan_approach(mb, problem, pose), None
-
-
-def _verify(problem: PlanProblem, mb, pose, approach) -> tuple[dict | None, str | None]:
-    """Simulation check of the plan (planner.simulation), when that module offers one."""
-    try:
-        sim = importlib.import_module("planner.simulation")
-    except ImportError as exc:
-        return None, f"simulation check unavailable ({exc})"
-    fn = getattr(sim, "verify_plan", None)
-    if fn is None:
-        return None, "simulation check not wired (planner.simulation has no verify_plan)"
-    return fn(problem, mb, pose, approach), None
-
-
-def _resim_unverified(mb, problem: PlanProblem, approach) -> None:
-    """Re-simulate a solved approach that comes without a verification (a stage 2 other than
-    plan_approach's verified one): no re-solve, the plan fails when the re-simulation misses."""
-    from . import resim
-
-    sim = resim.resimulate(mb, problem, approach)
-    misses = resim.check(problem, sim)
-    approach.resim = sim
-    approach.verification = dict(verified=not misses, misses=misses, resolves=0,
-                                 margins=dict(approach.get("margins") or {}), rounds=[])
-    if misses:
-        approach.update(success=False, status=1, message="approach solved, but its independent re-simulation fails: "
-                        + "; ".join(resim.describe(m) for m in misses))
-
-
-def plan(problem: PlanProblem, *, stage1_only: bool = False, verify: bool = True) -> PlanResult:
-    """Plan ``problem``: stage 1 then (unless ``stage1_only`` or infeasible) stage 2.
-
-    A solved approach is a success only when its independent re-simulation (planner/resim.py:
-    solve_ivp on the explicit dynamics under the planned torques) meets every hard guideline, the
-    contact and the limits at the re-simulated final state; stage 2 re-solves with tightened
-    guideline margins until it does (planner.approach.ApproachSolver.solve_verified), else the
-    plan is infeasible (status 1, exit 3) with what the re-simulation misses and by how much.
-    ``verify`` runs the simulation check of the impact (planner.simulation.verify_plan), which
-    strikes from the re-simulated final state at the approach's contact distance s; a check whose
-    IC2 pulse saturates a joint torque makes the plan infeasible (status 1), although stage 2 bounds
-    the IC2 torque impulse at its contact (the peak-corrected problem.ic2_impulse_limit).
-
-    Returns
-    -------
-    PlanResult
-        status 0 ok, 1 infeasible (stage 1 or 2, or a re-simulation that misses), 2 solver failure.
-    """
-    from .pose import _mb_for, solve_pose
-
-    t0 = time.perf_counter()
-    mb = _mb_for(problem)
-    pose = solve_pose(problem, mb)
-    notes: list[str] = []
-    approach = None
-    status, message = pose.status, pose.message
-    timings = {"stage1": dict(pose.timings)}
-    robust, target_pose = _robust(problem, mb, pose, notes, timings)
-    if robust is not None and not robust.success and pose.status == STATUS_OK:
-        status, message = STATUS_FAILED, f"{pose.message}; but the robust pose failed: {robust.message}"
-    if status == STATUS_OK and not stage1_only:
-        approach, note = _stage2(problem, mb, target_pose)
-        if note:
-            notes.append(note)
-        if approach is not None:
-            if approach.status == 0 and approach.get("verification") is None:
-                _resim_unverified(mb, problem, approach)
-            timings["stage2"] = dict(approach.get("timings", {}))
-            if approach.status != 0:
-                status = STATUS_INFEASIBLE if approach.status == 1 else STATUS_FAILED
-                message = f"stage 2 (approach): {approach.message}"
-            else:
-                sim = approach.resim
-                message = (f"{pose.message}; approach planned ({approach.message}) and verified by its "
-                           f"re-simulation (every hard guideline met, contact error {sim.contact_error:.2g} m)")
-                if robust is not None and robust.success:  # the robust pose as stage 2 flies it
-                    robust.evaluate_approach(problem, approach)
-    elif stage1_only:
-        notes.append("stage 2 skipped (--stage1-only)")
-    verification = None
-    # The check simulates the impact from the approach's re-simulated final state (or the pose at
-    # rest when stage 2 is unavailable); --stage1-only keeps the command quick and skips it.
-    if verify and status == STATUS_OK and not stage1_only:
-        verification, note = _verify(problem, mb, target_pose, approach)
-        if note:
-            notes.append(note)
-        sat = _saturation(verification)
-        if sat:
-            status, message = STATUS_INFEASIBLE, f"{message}; but the simulation check contradicts it: {sat}"
-    timings["total"] = time.perf_counter() - t0
-    return PlanResult(status=status, success=status == STATUS_OK, message=message, problem=problem.source,
-                      pose=pose, approach=approach, notes=notes, timings=timings, verification=verification,
-                      q_names=_q_names(problem), robot=problem.robot, robust=robust)
-
-
-def _robust(problem: PlanProblem, mb, pose, notes: list, timings: dict):
-    """The robust pose (planner.robust) when the problem has a ``robust:`` section: (result or None,
-    the pose stage 2 approaches: the robust one when it verified, else stage 1's)."""
-    if problem.robust is None:
-        return None, pose
-    from .robust import solve_robust
-
-    robust = solve_robust(problem, pose, mb)
-    timings["robust"] = dict(robust.timings)
-    if robust.success:
-        notes.append("stage 2 approaches the robust pose (robust.robust.pose); stage1 is the nominal pose")
-        return robust, robust.pose
-    return robust, pose
-
-
-def _saturation(verification: dict | None) -> str:
-    """What the simulation check's IC2 pulse saturates ("" when nothing): its commanded torques
-    must stay within the limits, the plan having bounded the IC2 torque impulse at contact."""
-    it = (verification or {}).get("ic2_torque")
-    if not it:
-        return ""
-    ratio, frac = float(it.get("ratio", math.nan)), float(it.get("saturated_fraction", 0.0))
-    if (math.isfinite(ratio) and ratio > 1.0) or frac > 0.0:
-        return (f"its IC2 pulse peaks at {ratio:.6g} x the joint torque limit and saturates on "
-                f"{100.0 * frac:.3g} % of the pulse samples")
-    return ""
-
-
-def _q_names(problem: PlanProblem) -> list[str]:
-    return ["x_b", "y_b", "theta_b"] + [f"q{i + 1}" for i in range(problem.robot.n)]
-
-
 # ---------------------------------------------------------------------- report
 def _fmt(xs, f="{:.4g}") -> str:
     return "[" + ", ".join(f.format(float(x)) for x in np.ravel(xs)) + "]"
 
 
+def _q_text(robot, q) -> str:
+    """A pose as ``<name> <value> <unit>``: positions in m, angles in deg (wrapped to (-180, 180])."""
+    parts = []
+    for name, unit, x in zip(robot.q_names, robot.q_units, np.ravel(q)):
+        if unit == "rad":
+            parts.append(f"{name} {math.degrees(math.atan2(math.sin(x), math.cos(x))):.4f} deg")
+        else:
+            parts.append(f"{name} {x:.6f} {unit}")
+    return ", ".join(parts)
+
+
+def _named(names, values, f="{:.4g}") -> str:
+    return ", ".join(f"{n} {f.format(float(x))}" for n, x in zip(names, np.ravel(values)))
+
+
 def pose_lines(problem: PlanProblem, pose, title: str) -> list[str]:
     """Text block describing one impact pose."""
-    q = np.asarray(pose.q)
-    last = problem.robot.links[-1]
-    deg = [math.degrees(math.atan2(math.sin(a), math.cos(a))) for a in q[2:]]
-    out = [f"{title} ({pose.start}): Ipopt {pose.ipopt_status}, {pose.iterations} iterations, "
-           f"objective {pose.objective:.6g}",
-           f"  base CM ({q[0]:.6f}, {q[1]:.6f}) m, theta_b {deg[0]:.4f} deg, q {_fmt(deg[1:], '{:.4f}')} deg",
-           f"  contact s = {pose.s:.6f} m on {last.name} (CoP at {last.l_cop:.6f} m, distance "
-           f"{pose.cop_distance:+.3e} m), point ({pose.contact_point[0]:.6f}, {pose.contact_point[1]:.6f}) m"]
-    return out
+    robot = problem.robot
+    last = robot.links[-1]
+    return [f"{title} ({pose.start}): Ipopt {pose.ipopt_status}, {pose.iterations} iterations, "
+            f"objective {pose.objective:.6g}",
+            f"  pose: {_q_text(robot, pose.q)}",
+            f"  contact at {pose.s:.6f} m along {last.name} (CoP at {last.l_cop:.6f} m, distance "
+            f"{pose.cop_distance:+.3e} m), point ({pose.contact_point[0]:.6f}, {pose.contact_point[1]:.6f}) m"]
+
+
+_STATUS_WORD = {Status.SUCCESS: "OK", Status.INFEASIBLE: "INFEASIBLE", Status.FAILED: "FAILED",
+                Status.NOT_VERIFIED: "NOT VERIFIED", Status.SKIPPED: "SKIPPED"}
 
 
 def report(result: PlanResult, problem: PlanProblem) -> str:
     """The text report ``preimpact plan`` prints."""
+    robot = problem.robot
     pose = result.pose
     mode = problem.impact_mode.mode
-    lines = [f"preimpact plan: {problem.source} (robot {problem.robot.name!r}, {problem.robot.n} links, "
+    lines = [f"preimpact plan: {problem.source} (robot {robot.name!r}, {robot.n} links, "
              f"impact mode {mode if isinstance(mode, str) else ', '.join(mode)})"]
-    status = {STATUS_OK: "OK", STATUS_INFEASIBLE: "INFEASIBLE", STATUS_FAILED: "FAILED"}[result.status]
-    lines.append(f"status: {status}: {result.message}")
+    lines.append(f"status: {_STATUS_WORD[Status(result.status)]}: {result.message}")
     t = pose.timings
-    lines.append(f"stage 1 (impact pose): build {t['build'] * 1e3:.1f} ms "
+    lines.append(f"stage 1 (impact pose): build {t['build_s'] * 1e3:.1f} ms "
                  f"({'compiled' if t.get('compiled') else 'interpreted'}{', cached' if t.get('cache_hit') else ''}), "
-                 f"solve {t['solve'] * 1e3:.1f} ms over {len(pose.get('starts', []))} starts, "
+                 f"solve {t['solve_s'] * 1e3:.1f} ms over {len(pose.get('starts', []))} starts, "
                  f"{pose.get('iterations_total', pose.iterations)} iterations in all")
-    lines += pose_lines(problem, pose, "  best" if pose.status == STATUS_OK else "  least-violation pose")
+    lines += pose_lines(problem, pose, "  best" if pose.status is Status.SUCCESS else "  least-violation pose")
     lines.append(f"  {'guideline':<16}{'residual':>26}{'tolerance':>12}{'bound':>16}  {'hard':<5} met")
     for name, g in pose.guidelines.items():
         b = _fmt(g.bound) if g.bound else ""
@@ -204,13 +87,13 @@ def report(result: PlanResult, problem: PlanProblem) -> str:
                      f"{'hard' if g.hard else 'soft':<5} {'yes' if g.met else 'NO'}"
                      + ("  (design: the pose cannot change it)" if g.kind == "design" else ""))
     lines.append(f"  {'joint':<8}{'Omega~ exact':>14}{'eq. (7)':>12}")
-    for i, (w, w7) in enumerate(zip(np.ravel(pose.omega), np.ravel(pose.omega_eq7))):
-        lines.append(f"  {i + 1:<8}{w:>14.4e}{w7:>12.4e}")
+    for name, w, w7 in zip(robot.joint_names, np.ravel(pose.omega), np.ravel(pose.omega_eq7)):
+        lines.append(f"  {name:<8}{w:>14.4e}{w7:>12.4e}")
     dv = np.ravel(pose.dv)
-    lines.append(f"  base velocity jump {_fmt(dv[0:2], '{:.3e}')} m/s, {dv[2]:.3e} rad/s")
+    lines.append(f"  base velocity jump {_fmt(dv[0:2], '{:.3e}')} m/s, base rate jump {dv[2]:.3e} rad/s")
     if problem.impact_mode.is_ic2:
         lim = problem.ic2_impulse_limit
-        lines.append(f"  IC2 torque impulses {_fmt(pose.dtau, '{:.4e}')} N m s (limit {lim:.4g}"
+        lines.append(f"  IC2 torque impulses {_named(robot.actuator_names, pose.dtau, '{:.4e}')} N m s (limit {lim:.4g}"
                      + (f" = {problem.impact_mode.torque_limit:.4g} N m peak x {problem.impact.duration:.4g} s / "
                         f"{problem.impact.peak_factor:.4g} ({problem.impact.shape})" if math.isfinite(lim) else "")
                      + ")")
@@ -225,39 +108,86 @@ def report(result: PlanResult, problem: PlanProblem) -> str:
     ru = pose.get("runner_up")
     if ru is not None:
         lines += pose_lines(problem, ru, "  runner-up")
-        lines.append(f"    Omega~ {_fmt(ru.omega, '{:.3e}')}")
-    elif pose.status == STATUS_OK:
+        lines.append(f"    Omega~ {_named(robot.joint_names, ru.omega, '{:.3e}')}")
+    elif pose.status is Status.SUCCESS:
         lines.append("  runner-up: no second distinct pose met the hard guidelines")
     if result.get("robust") is not None:
         lines += result.robust.report_lines(problem)
     ap = result.approach
     if ap is not None:
         at = ap.get("timings", {})
-        lines.append(f"stage 2 (approach): {'OK' if ap.status == 0 else 'FAILED'}: {ap.message}")
+        lines.append(f"stage 2 (approach): {_STATUS_WORD[Status(ap.status)]}: {ap.message}")
         lines.append(f"  Ipopt {ap.get('ipopt_status')}, {ap.get('iterations')} iterations, build "
-                     f"{at.get('build', float('nan')):.2f} s, solve {at.get('solve', float('nan')):.2f} s, "
-                     f"T = {float(ap.get('T', float('nan'))):.4g} s")
+                     f"{at.get('build_s', float('nan')):.2f} s, solve {at.get('solve_s', float('nan')):.2f} s, "
+                     f"final time {float(ap.get('T', float('nan'))):.4g} s")
         if ap.get("contact_point") is not None:
-            lines.append(f"  contact point at T {_fmt(ap.contact_point, '{:.6f}')} m, target "
+            lines.append(f"  contact point at the final time {_fmt(ap.contact_point, '{:.6f}')} m, target "
                          f"{_fmt(ap.get('target_point_T', []), '{:.6f}')} m, relative velocity "
                          f"{_fmt(ap.get('contact_velocity_rel', []), '{:.4g}')} m/s")
         for name, g in (ap.get("guidelines") or {}).items():
-            if hasattr(g, "residual"):
-                lines.append(f"  terminal {name:<16}{_fmt(g.residual, '{:.3e}'):>26}  "
-                             f"{'hard' if g.hard else 'soft':<5} {'yes' if g.met else 'NO'}")
+            lines.append(f"  terminal {name:<16}{_fmt(g.residual, '{:.3e}'):>26}  "
+                         f"{'hard' if g.hard else 'soft':<5} {'yes' if g.met else 'NO'}")
         for v in ap.get("violations") or []:
-            lines.append(f"  could not be met: {v}")
+            lines.append(f"  could not be met: {v['constraint']} by {v['amount']:.4g} {v['unit']}")
         lines += resim_lines(ap)
-    ver = result.get("verification")
-    if ver:
-        lines += ver.report_lines()
+    lines += verification_lines(result.get("verification"), robot)
     for n in result.notes:
         lines.append(f"note: {n}")
     return "\n".join(lines)
 
 
+def _g(d, *names, default=None):
+    for n in names:
+        if isinstance(d, dict) and d.get(n) is not None:
+            return d[n]
+    return default
+
+
+def verification_lines(verification, robot) -> list[str]:
+    """Text block of the plan's simulation check (planner.simulation.verify_plan)."""
+    ver = verification.to_dict() if hasattr(verification, "to_dict") else verification
+    if not ver:
+        return []
+    shape = _g(ver, "shape", default="?")
+    shape = {"half_sine": "half-sine", "rect": "rectangular"}.get(shape, shape)
+    dur = float(_g(ver, "duration_s", "duration", default=math.nan))
+    s = float(_g(ver, "contact_s_m", "s", default=math.nan))
+    out = [f"simulation check ({shape} pulse of {dur * 1e3:.3g} ms at {s:.6f} m along the last link, "
+           f"from the {_g(ver, 'state', default='?')}):"]
+    for name, m in (_g(ver, "controllers", default={}) or {}).items():
+        peak = _g(m, "peak_impact_N", "peak_reaction_impact_N", "peak_impact", default={})
+        om = _g(m, "omega_tilde", "omega", default={})
+        out.append(f"  {name:<6} peak |N| during impact {_fmt(_vals(peak, robot.joint_names), '{:.4g}')} N, "
+                   f"Omega~ {_fmt(_vals(om, robot.joint_names), '{:.3g}')}")
+    red = _g(ver, "reduction", "peak_reduction")
+    if red is not None:
+        out.append(f"  IC2 reduction of the peak reaction vs free joints {_fmt(_vals(red, robot.joint_names), '{:.3g}')}")
+    it = ic2_torque_check(ver)
+    if it:
+        names = robot.actuator_names
+        peak = _vals(_g(it, "peak_Nm", "peak", default=[]), names)
+        limit = _vals(_g(it, "limit_Nm", "limit", default=[]), names)
+        pred = _vals(_g(it, "predicted_peak_Nm", "predicted_peak", default=[]), names)
+        ratio = float(_g(it, "ratio", default=math.nan))
+        frac = float(_g(it, "saturated_fraction", default=0.0))
+        out.append(f"  IC2 peak torque {_fmt(peak, '{:.4g}')} N m against the limit {_fmt(limit, '{:.4g}')} N m "
+                   f"(ratio {ratio:.6g}; the impulse model predicts {_fmt(pred, '{:.4g}')}), saturated on "
+                   f"{100 * frac:.3g} % of the pulse samples")
+    return out
+
+
+def _vals(x, names) -> list[float]:
+    """A per-joint or per-actuator value as a list, whether it came keyed by name or as a list."""
+    if isinstance(x, dict):
+        return [math.nan if x.get(n) is None else float(x[n]) for n in names if n in x] or \
+            [math.nan if v is None else float(v) for v in x.values()]
+    return [math.nan if v is None else float(v) for v in (x or [])]
+
+
 def resim_lines(ap) -> list[str]:
     """Text block of the approach's re-simulation and what it verified."""
+    from .resim import describe  # noqa: PLC0415
+
     sim, ver = ap.get("resim"), ap.get("verification")
     if sim is None or ver is None:
         return []
@@ -272,8 +202,6 @@ def resim_lines(ap) -> list[str]:
         if g.hard and g.kind != "design":
             out.append(f"    re-simulated {name:<16}{_fmt(g.residual, '{:.4e}'):>26}  tolerance {g.tolerance:.4g}"
                        + (f" bound {_fmt(g.bound)}" if g.bound else "") + f"  {'yes' if g.met else 'NO'}")
-    from .resim import describe
-
     for m in ver["misses"]:
         out.append(f"    misses: {describe(m)}")
     return out
@@ -287,17 +215,16 @@ def run(args) -> int:
     else:
         print(report(result, problem))
     if args.out:
-        for p in result.write(args.out):
+        for p in result.save(args.out):
             print(f"wrote {p}", file=sys.stderr if args.json else sys.stdout)
     if args.plot:
-        from .plan_plots import plot_plan
+        from .plan_plots import plot_plan  # noqa: PLC0415 - matplotlib only when plotting
 
         for p in plot_plan(result, problem, args.plot):
             print(f"wrote {p}", file=sys.stderr if args.json else sys.stdout)
-    if result.status == STATUS_INFEASIBLE:
+    status = Status(result.status)
+    if status is Status.INFEASIBLE:
         print(f"preimpact: infeasible: {result.message}", file=sys.stderr)
-        return EXIT_INFEASIBLE
-    if result.status != STATUS_OK:
+    elif status is not Status.SUCCESS:
         print(f"preimpact: solver failure: {result.message}", file=sys.stderr)
-        return EXIT_FAILED
-    return EXIT_OK
+    return status.exit_code

@@ -49,7 +49,7 @@ def plot_pose(result, problem: PlanProblem, path: Path, mb) -> Path:
     """The robot at the impact pose (and at t = 0), the target, its normal, the contact point and the CoPs."""
     pose = result.pose
     fig, ax = plt.subplots(figsize=(6.5, 6))
-    _draw_robot(ax, mb, problem.robot, np.asarray(problem.initial.q), color="0.6", alpha=0.6, marks=False)
+    _draw_robot(ax, mb, problem.robot, np.asarray(problem.state.q), color="0.6", alpha=0.6, marks=False)
     robust = result.get("robust")
     robust_pose = robust.pose if robust is not None and robust.success else None
     _draw_robot(ax, mb, problem.robot, np.asarray(pose.q), color="C0",
@@ -57,7 +57,7 @@ def plot_pose(result, problem: PlanProblem, path: Path, mb) -> Path:
     if robust_pose is not None:  # the pose stage 2 approaches (README "Robust plans")
         _draw_robot(ax, mb, problem.robot, np.asarray(robust_pose.q), color="C4")
         ax.plot([], [], color="C4", lw=3, label=f"robust impact pose (s = {robust_pose.s:.4f} m)")
-    from .pose import contact_time
+    from .pose import contact_time  # noqa: PLC0415
 
     tgt = np.asarray(problem.target.point_at(contact_time(problem)))  # where the target is at contact
     nrm = np.asarray(problem.target.normal)
@@ -74,8 +74,8 @@ def plot_pose(result, problem: PlanProblem, path: Path, mb) -> Path:
     ax.grid(alpha=0.3)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    om = ", ".join(f"{w:.2g}" for w in np.ravel(pose.omega))
-    ax.set_title(f"impact pose: s = {pose.s:.4f} m (CoP {problem.robot.links[-1].l_cop:.4f} m), Omega~ = [{om}]",
+    om = ", ".join(f"{j} {w:.2g}" for j, w in zip(problem.robot.joint_names, np.ravel(pose.omega)))
+    ax.set_title(f"impact pose: contact at {pose.s:.4f} m (CoP {problem.robot.links[-1].l_cop:.4f} m), Omega~ {om}",
                  fontsize=9)
     ax.legend(loc="best", fontsize=8)
     fig.tight_layout()
@@ -84,24 +84,23 @@ def plot_pose(result, problem: PlanProblem, path: Path, mb) -> Path:
     return path
 
 
-def plot_trajectories(ap, path: Path, names) -> Path:
-    """Joint angles and base pose over the approach, with their rates."""
+def plot_trajectories(ap, path: Path) -> Path:
+    """Joint angles and base pose over the approach, with their rates (labels: the robot's names)."""
+    robot = ap.robot
     t = np.asarray(ap["t"]).ravel()
     q = np.atleast_2d(np.asarray(ap["q"]))
     v = np.atleast_2d(np.asarray(ap["v"]))
+    qn, vn = robot.q_names, robot.v_names
     fig, axes = plt.subplots(2, 2, figsize=(10, 6.5), sharex=True)
-    axes[0, 0].plot(t, q[0], label=names[0])
-    axes[0, 0].plot(t, q[1], label=names[1])
+    for i, unit in enumerate(robot.q_units):
+        ax = axes[0, 0] if unit == "m" else axes[0, 1]
+        ax.plot(t, q[i] if unit == "m" else np.degrees(q[i]), label=qn[i])
     axes[0, 0].set_ylabel("base CM (m)")
-    axes[0, 1].plot(t, np.degrees(q[2]), label=names[2])
-    for i in range(3, q.shape[0]):
-        axes[0, 1].plot(t, np.degrees(q[i]), label=names[i])
     axes[0, 1].set_ylabel("angle (deg)")
-    axes[1, 0].plot(t, v[0], label="d" + names[0])
-    axes[1, 0].plot(t, v[1], label="d" + names[1])
+    for i, unit in enumerate(robot.v_units):
+        ax = axes[1, 0] if unit == "m_s" else axes[1, 1]
+        ax.plot(t, v[i] if unit == "m_s" else np.degrees(v[i]), label=vn[i])
     axes[1, 0].set_ylabel("base CM velocity (m/s)")
-    for i in range(2, v.shape[0]):
-        axes[1, 1].plot(t, np.degrees(v[i]), label="d" + names[i])
     axes[1, 1].set_ylabel("rate (deg/s)")
     for ax in axes.ravel():
         ax.grid(alpha=0.3)
@@ -116,15 +115,16 @@ def plot_trajectories(ap, path: Path, names) -> Path:
 
 
 def plot_torques(ap, path: Path) -> Path:
-    """Piecewise-constant actuator torques over the approach."""
+    """Piecewise-constant actuator torques (N m) and forces (N) over the approach."""
     t = np.asarray(ap["t"]).ravel()
     tau = np.atleast_2d(np.asarray(ap["tau"]))
-    names = list(ap.get("tau_names") or [f"tau{i}" for i in range(tau.shape[0])])
+    acts = ap.robot.actuators
     fig, ax = plt.subplots(figsize=(8, 4))
-    for i in range(tau.shape[0]):
-        ax.step(t[: tau.shape[1] + 1], np.append(tau[i], tau[i, -1]), where="post", label=names[i])
+    for i, act in enumerate(acts):
+        unit = "N m" if act.unit == "Nm" else act.unit
+        ax.step(t[: tau.shape[1] + 1], np.append(tau[i], tau[i, -1]), where="post", label=f"{act.name} ({unit})")
     ax.set_xlabel("t (s)")
-    ax.set_ylabel("torque (N m)")
+    ax.set_ylabel("torque (N m) or force (N)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     ax.set_title("actuator torques")
@@ -136,16 +136,15 @@ def plot_torques(ap, path: Path) -> Path:
 
 def plot_plan(result, problem: PlanProblem, out_dir) -> list[Path]:
     """Write impact_pose.png and, when stage 2 ran, trajectory.png and torques.png into ``out_dir``."""
-    from .pose import _mb_for
+    from .pose import numeric_multibody  # noqa: PLC0415
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    mb = _mb_for(problem)
+    mb = numeric_multibody(problem)
     paths = [plot_pose(result, problem, out / "impact_pose.png", mb)]
     ap = result.approach
     if ap is not None and ap.get("t") is not None:
-        names = list(ap.get("q_names") or result.get("q_names"))
-        paths.append(plot_trajectories(ap, out / "trajectory.png", names))
+        paths.append(plot_trajectories(ap, out / "trajectory.png"))
         if ap.get("tau") is not None:
             paths.append(plot_torques(ap, out / "torques.png"))
     return paths

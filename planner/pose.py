@@ -68,7 +68,8 @@ from . import guidelines as G
 from .kernels import FLAGS, load_kernels, source_digest
 from .pose_starts import Search, search_starts
 from .problem import BOUND_GUIDELINES, DESIGN_GUIDELINES, PlanProblem
-from .result import STATUS_FAILED, STATUS_INFEASIBLE, STATUS_OK, PoseResult
+from .result import PoseResult
+from .vocabulary import Status
 
 #: Weight of the centring term on equality residuals (dimensionless, small next to Omega~^2).
 CENTRING_WEIGHT = 1e-4
@@ -77,7 +78,7 @@ RELAX_WEIGHT = 1e4
 #: Penalty on the hard guidelines' slacks in the stacked elastic pass. Larger than RELAX_WEIGHT:
 #: with 1e4 some copies stopped at a local minimum of objective + penalty with a slack open where
 #: the hard solve from the same start met every guideline (and the free-base copies needed up to
-#: 200 iterations); 1e5 matched the per-start outcome on the random targets tried (notes).
+#: 200 iterations); 1e5 matched the per-start outcome on the random targets tried.
 ELASTIC_WEIGHT = 1e5
 #: Ipopt options of the pose NLP (max_iter and tol come from the problem's solver section).
 #: The adaptive barrier update took fewer iterations than the monotone one on the Table 1 problems.
@@ -169,7 +170,7 @@ class PoseNLP:
     build_info: dict | None = None
 
 
-def _structure_key(problem: PlanProblem) -> tuple:
+def structure_key(problem: PlanProblem) -> tuple:
     """What the pose NLP's graph depends on: the robot's structure and the joint modes, never its numbers
     (those are the ``robot`` parameter block)."""
     return (problem.robot.structure_key(), problem.impact_mode.joint_modes(problem.robot.n),
@@ -211,7 +212,7 @@ def build_nlp(problem: PlanProblem, mb: Multibody | None = None, *, compile: boo
 
     The graph is built on :func:`dynamics.multibody.parametric`: the robot's numbers are the
     parameter block ``robot`` (packed by :func:`_bounds`), so the NLP and its compiled code serve
-    every robot of the same structure (:func:`_structure_key`).
+    every robot of the same structure (:func:`structure_key`).
 
     Parameters
     ----------
@@ -232,7 +233,7 @@ def build_nlp(problem: PlanProblem, mb: Multibody | None = None, *, compile: boo
         raise PoseError(f"formulation must be exact or naive, got {formulation!r}")
     # Ipopt options are part of the in-memory key; the compiled code (on disk) does not depend on them.
     n_starts = _n_starts(problem) if formulation == "exact" and stacked else 0
-    key = _structure_key(problem) + (compile, formulation, problem.solver.max_iter, problem.solver.tol, n_starts)
+    key = structure_key(problem) + (compile, formulation, problem.solver.max_iter, problem.solver.tol, n_starts)
     if STORE.has("pose_nlp", key):
         nlp = STORE.get("pose_nlp", key, None)
         return PoseNLP(nlp.solver, nlp.x, nlp.p, nlp.g, 0.0, nlp.compiled, True, nlp.batch, nlp.batch_size,
@@ -306,7 +307,7 @@ def build_nlp(problem: PlanProblem, mb: Multibody | None = None, *, compile: boo
     compiled, hit, info = False, False, {}
     batch, objective = None, None
     if compile:
-        lib_key = source_digest("pose", formulation, _structure_key(problem))
+        lib_key = source_digest("pose", formulation, structure_key(problem))
         kern, info = load_kernels(POSE_UNITS, _pose_kernel_builder(nlp), "pose", lib_key)
         solver = _kernel_nlp(kern, nlp, 1, opts, "pose")
         if n_starts:
@@ -429,8 +430,8 @@ def _bounds(problem: PlanProblem, nlp: PoseNLP, relax: frozenset[str] = frozense
     ``weight`` is the penalty on the opened slacks.
     """
     gl = problem.guidelines
-    lim = problem.limits
-    x0b = np.asarray(problem.initial.q[0:2], dtype=float)
+    links = problem.robot.links
+    x0b = np.asarray(problem.state.q[0:2], dtype=float)
     if problem.base.position == "fixed":
         bxy_lo = bxy_hi = x0b
     elif problem.base.position in ("free", "cm"):
@@ -438,8 +439,8 @@ def _bounds(problem: PlanProblem, nlp: PoseNLP, relax: frozenset[str] = frozense
     else:
         (xl, xh), (yl, yh) = problem.base.box
         bxy_lo, bxy_hi = np.array([xl, yl]), np.array([xh, yh])
-    lbx = dict(base_xy=bxy_lo, theta_b=-np.inf, qj=np.asarray(lim.q_min), s=problem.contact.s_min)
-    ubx = dict(base_xy=bxy_hi, theta_b=np.inf, qj=np.asarray(lim.q_max), s=problem.contact.s_max)
+    lbx = dict(base_xy=bxy_lo, theta_b=-np.inf, qj=np.array([l.q_min for l in links]), s=problem.contact.s_min)
+    ubx = dict(base_xy=bxy_hi, theta_b=np.inf, qj=np.array([l.q_max for l in links]), s=problem.contact.s_max)
     weights = {}
     for name in SLACKS:
         present = name in gl or name in ("reach", "outside", "ic2_limit")
@@ -482,8 +483,8 @@ def cm_target(problem: PlanProblem, mb: Multibody | None = None) -> np.ndarray:
     T is the fixed horizon, or the middle of [t_min, t_max] for a free final time (stage 2
     re-optimises the terminal pose for the time it finds).
     """
-    mb = mb if mb is not None else _mb_for(problem)
-    q0, v0 = problem.initial.q, problem.initial.v
+    mb = mb if mb is not None else numeric_multibody(problem)
+    q0, v0 = problem.state.q, problem.state.v
     c0 = np.array(mb.system_cm(q0)).ravel()
     p0 = np.array(mb.momentum(q0, v0)[0]).ravel()
     return c0 + p0 / problem.robot.total_mass * contact_time(problem)
@@ -499,13 +500,14 @@ def contact_time(problem: PlanProblem) -> float:
     return h.t_min if h.fixed else 0.5 * (h.t_min + h.t_max)
 
 
-def _mb_for(problem: PlanProblem) -> Multibody:
+def numeric_multibody(problem: PlanProblem) -> Multibody:
+    """The numeric Multibody of ``problem.robot`` (its numbers folded in), built once per robot (STORE)."""
     return STORE.get("multibody_numeric", problem.robot, lambda: Multibody(problem.robot))
 
 
 def search(problem: PlanProblem, mb: Multibody | None = None) -> Search:
     """Every start of the stage-1 search, one family per sign pattern (:mod:`planner.pose_starts`)."""
-    mb = mb if mb is not None else _mb_for(problem)
+    mb = mb if mb is not None else numeric_multibody(problem)
     cm = cm_target(problem, mb) if problem.base.position == "cm" else None
     return search_starts(problem, np.asarray(problem.target.point_at(contact_time(problem)), dtype=float), cm)
 
@@ -621,8 +623,8 @@ def _pose_result(problem, mb, run, label, timings) -> PoseResult:
     xs = run["x"]
     q = np.concatenate([xs["base_xy"], xs["theta_b"], xs["qj"]])
     s = float(xs["s"][0])
-    rep = G.evaluate(problem, q, s, mb)
-    terms = rep.pop("_terms")
+    ev = G.evaluate(problem, q, s, mb)
+    rep, terms = ev.reports, ev.terms
     contact = np.array(mb.point(problem.robot.n)(q, [s, 0.0])[0]).ravel()
     tgt = np.asarray(problem.target.point_at(contact_time(problem)))
     reach = float(np.linalg.norm(contact - tgt))
@@ -635,16 +637,12 @@ def _pose_result(problem, mb, run, label, timings) -> PoseResult:
     hard_ok = all(r.met for r in rep.values() if r.hard)
     converged = run["status"] in _CONVERGED
     return PoseResult(
-        success=bool(converged and geometric_ok and hard_ok), status=STATUS_OK, message="",
+        success=bool(converged and geometric_ok and hard_ok), status=Status.SUCCESS, message="", robot=problem.robot,
         ipopt_status=run["status"], iterations=run["iterations"], timings=dict(timings), q=q, s=s, start=label,
         objective=run["f"], contact_point=contact, reach_error=reach, outside_margin=min(side),
         ic2_excess=ic2_excess, cop_distance=float(G.cop(problem.robot, s)), guidelines=rep,
         omega=terms["omega"].ravel(), omega_eq7=terms["omega_eq7"].ravel(), dv=terms["dv"].ravel(),
         dtau=terms["dtau"].ravel(), N=terms["N"], runner_up=None, violations=[], starts=[])
-
-
-def _distinct(a: PoseResult, b: PoseResult, tol: float = 1e-3) -> bool:
-    return _distinct_pose(a.q, a.s, b.q, b.s, tol)
 
 
 def _distinct_pose(qa, sa, qb, sb, tol: float = 1e-3) -> bool:
@@ -702,8 +700,7 @@ def _best_of(problem, mb, runs, timings, start_log, accept=None, polish=None):
 
 def _design_misses(problem: PlanProblem, mb: Multibody) -> list:
     """Hard design guidelines the robot misses (constant: no pose can change them)."""
-    rep = G.evaluate(problem, problem.initial.q, problem.contact.s_max, mb)
-    rep.pop("_terms")
+    rep = G.evaluate(problem, problem.state.q, problem.contact.s_max, mb).reports
     return [g for g in rep.values() if g.kind == "design" and g.hard and not g.met]
 
 
@@ -718,13 +715,14 @@ def solve_pose(problem: PlanProblem, mb: Multibody | None = None, *, compile: bo
     Returns
     -------
     PoseResult
-        ``status`` 0 when a start meets every hard guideline (checked independently), 1 when
-        none can (``violations`` then lists the guidelines and the least violation found with
-        their slacks opened, over a start of every family), 2 when the solver failed everywhere.
+        ``status`` Status.SUCCESS when a start meets every hard guideline (checked
+        independently), INFEASIBLE when none can (``violations`` then lists the guidelines and
+        the least violation found with their slacks opened, over a start of every family),
+        FAILED when the solver failed everywhere.
     """
-    mb = mb if mb is not None else _mb_for(problem)
+    mb = mb if mb is not None else numeric_multibody(problem)
     nlp = build_nlp(problem, mb, compile=compile, formulation=formulation, stacked=stacked)
-    timings = {"build": nlp.build_time, "solve": 0.0, "cache_hit": nlp.cache_hit, "compiled": nlp.compiled}
+    timings = {"build_s": nlp.build_time, "solve_s": 0.0, "cache_hit": nlp.cache_hit, "compiled": nlp.compiled}
     t_solve = time.perf_counter()
     found = search(problem, mb)
     cm = cm_target(problem, mb)
@@ -746,7 +744,7 @@ def solve_pose(problem: PlanProblem, mb: Multibody | None = None, *, compile: bo
             runs.append((label, run))
         solves = len(starts)
     start_log = [dict(start=lbl, ipopt_status=run["status"], iterations=run["iterations"], objective=run["f"],
-                      time=run["time"], batched=run.get("batched", False)) for lbl, run in runs]
+                      time_s=run["time"], batched=run.get("batched", False)) for lbl, run in runs]
 
     def polish(run):
         # The stacked pass's objective is scaled down by its ELASTIC_WEIGHT gradients (Omega~ then
@@ -757,7 +755,7 @@ def solve_pose(problem: PlanProblem, mb: Multibody | None = None, *, compile: bo
         return fine
 
     best, n_cand = _best_of(problem, mb, runs, timings, start_log, polish=polish) if runs else (None, 0)
-    timings["solve"] = time.perf_counter() - t_solve
+    timings["solve_s"] = time.perf_counter() - t_solve
     # Design guidelines do not depend on the pose: any verified report has them.
     design = ([g for g in best.guidelines.values() if g.kind == "design" and g.hard and not g.met]
               if best is not None else _design_misses(problem, mb))
@@ -870,7 +868,7 @@ def _least_violation(problem, mb, nlp, found, timings, total_iter, design, start
         if r is not None and r.success and not design:
             # The relaxed solve met everything: the strict solves failed numerically, not on feasibility.
             r.update(message="impact pose found (after a relaxed re-solve)", starts=start_log,
-                     timings=dict(timings, relax=time.perf_counter() - t0), iterations_total=total_iter)
+                     timings=dict(timings, relax_s=time.perf_counter() - t0), iterations_total=total_iter)
             return r
         if r is not None:
             single.append((frozenset([h]), r))
@@ -879,7 +877,7 @@ def _least_violation(problem, mb, nlp, found, timings, total_iter, design, start
         every = frozenset(hard) | elastic
         r = relaxed_solve(every)
         chosen = (every, r) if r is not None else None
-    timings = dict(timings, relax=time.perf_counter() - t0)
+    timings = dict(timings, relax_s=time.perf_counter() - t0)
     if chosen is None:
         if runs:
             label, run = min(runs, key=lambda lr: lr[1]["f"] if math.isfinite(lr[1]["f"]) else math.inf)
@@ -887,7 +885,7 @@ def _least_violation(problem, mb, nlp, found, timings, total_iter, design, start
             label, guess = every_start[0]
             run = dict(x=nlp.x.split(guess), f=math.nan, status="not solved", iterations=0, time=0.0)
         base = _pose_result(problem, mb, run, label, timings)
-        base.update(success=False, status=STATUS_FAILED, timings=timings, iterations_total=total_iter,
+        base.update(success=False, status=Status.FAILED, timings=timings, iterations_total=total_iter,
                     starts=start_log,
                     message="the pose NLP did not converge from any start, even with the guidelines relaxed "
                             f"(last Ipopt status: {base.ipopt_status}; {found.summary()})")
@@ -897,7 +895,7 @@ def _least_violation(problem, mb, nlp, found, timings, total_iter, design, start
         (name,) = rl
         g = alt.guidelines[name]
         alternatives.append(dict(name=name, violation=g.violation, residual=g.residual, unit=g.unit,
-                                 q=np.asarray(alt.q).tolist(), s=alt.s))
+                                 q=np.asarray(alt.q).tolist(), contact_s_m=alt.s))
     relax, r = chosen
     r.starts = start_log
     r.relaxed = sorted(relax)
@@ -918,7 +916,7 @@ def _least_violation(problem, mb, nlp, found, timings, total_iter, design, start
         viol.append(dict(name="ic2_limit", violation=r.ic2_excess, unit="N m s"))
     if not viol:
         # The relaxed solve met everything: the strict solves failed numerically, not on feasibility.
-        r.update(status=STATUS_OK, success=True, message="impact pose found (after a relaxed re-solve)",
+        r.update(status=Status.SUCCESS, success=True, message="impact pose found (after a relaxed re-solve)",
                  timings=timings, iterations_total=total_iter)
         return r
     names = ", ".join(f"{v['name']} (least violation {v['violation']:.3g} {v['unit']})" for v in viol)
@@ -927,7 +925,7 @@ def _least_violation(problem, mb, nlp, found, timings, total_iter, design, start
         msg += "; or else relax " + " or ".join(f"{a['name']} (least violation {a['violation']:.3g} {a['unit']})"
                                                  for a in alternatives)
     msg += f" (searched {found.summary()})"
-    r.update(success=False, status=STATUS_INFEASIBLE, violations=viol, alternatives=alternatives, timings=timings,
+    r.update(success=False, status=Status.INFEASIBLE, violations=viol, alternatives=alternatives, timings=timings,
              iterations_total=total_iter, message=msg)
     return r
 

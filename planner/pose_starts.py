@@ -59,7 +59,7 @@ class Start:
     """One starting point of the stage-1 search."""
 
     label: str
-    """Human-readable family and variant, e.g. ``links +-+, last link -, s = 0.53 m``."""
+    """Human-readable family and variant, e.g. ``links +-+, last link -, contact at 0.53 m``."""
     guess: dict
     """Initial values of the NLP blocks ``base_xy`` (m), ``theta_b`` (rad), ``qj`` (rad), ``s`` (m)."""
     pattern: tuple[int, ...]
@@ -186,7 +186,8 @@ def search_starts(problem: PlanProblem, target: np.ndarray, cm_star: np.ndarray 
     cm_star : (2,) array or None
         The system CM at contact (m), for the ``cm`` base placement.
     """
-    robot, n, lim = problem.robot, problem.robot.n, problem.limits
+    robot, n = problem.robot, problem.robot.n
+    q_min, q_max = [l.q_min for l in robot.links], [l.q_max for l in robot.links]
     links = robot.links
     nrm = np.asarray(problem.target.normal, dtype=float)
     phi = math.atan2(nrm[1], nrm[0])
@@ -195,7 +196,7 @@ def search_starts(problem: PlanProblem, target: np.ndarray, cm_star: np.ndarray 
     mount = np.asarray(robot.base.mount, dtype=float)
     m_links = np.array([l.mass for l in links])
     M, m_b = robot.total_mass, robot.base.mass
-    q0 = np.asarray(problem.initial.q, dtype=float)
+    q0 = np.asarray(problem.state.q, dtype=float)
     mode = problem.base.position
     slack = _angle_slack(problem)
     d_links = _hard_tol(problem, "normal_links")
@@ -229,10 +230,10 @@ def search_starts(problem: PlanProblem, target: np.ndarray, cm_star: np.ndarray 
             # Joints 2..n: fixed by the pattern up to the normal-links tolerance.
             qj = np.zeros(n)
             for i in range(1, n):
-                qi, out = wrap_into(theta[i] - theta[i - 1], lim.q_min[i], lim.q_max[i])
+                qi, out = wrap_into(theta[i] - theta[i - 1], q_min[i], q_max[i])
                 if d_links is not None and out > d_links + PRUNE_SLACK and not why:
                     why = "joint limits"
-                qj[i] = min(max(qi, lim.q_min[i]), lim.q_max[i])
+                qj[i] = min(max(qi, q_min[i]), q_max[i])
             un = _u(theta[n - 1])
             v0 = sum((d[i] * _u(theta[i]) for i in range(n - 1)), np.zeros(2))
             # Joints 1..n-1 outside the target: side_k(s) = -s un.n - sum_{i=k}^{n-2} d_i u_i.n.
@@ -274,7 +275,7 @@ def search_starts(problem: PlanProblem, target: np.ndarray, cm_star: np.ndarray 
                         why = "reach"
                     for s in (roots or [s_best]):
                         dd = w - s * un
-                        variants.append((f"s = {s:.4g} m", s, math.atan2(dd[1], dd[0]) - math.atan2(mount[1], mount[0])))
+                        variants.append((f"contact at {s:.4g} m", s, math.atan2(dd[1], dd[0]) - math.atan2(mount[1], mount[0])))
             else:
                 j1 = np.asarray(target) - v0 - s_pref * un
                 if mode == "box":
@@ -291,9 +292,9 @@ def search_starts(problem: PlanProblem, target: np.ndarray, cm_star: np.ndarray 
                 f"last link {'+' if eps > 0 else '-'}"
             family = []
             for suffix, s, th_b in variants:
-                q1, out = wrap_into(theta[0] - th_b, lim.q_min[0], lim.q_max[0])
+                q1, out = wrap_into(theta[0] - th_b, q_min[0], q_max[0])
                 if out > 0.0:
-                    q1 = min(max(q1, lim.q_min[0]), lim.q_max[0])
+                    q1 = min(max(q1, q_min[0]), q_max[0])
                     if mode in ("free", "box"):  # the base turns instead of joint 1
                         th_b, out = theta[0] - q1, 0.0
                 qj[0] = q1

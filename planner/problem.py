@@ -6,13 +6,13 @@ file, the key, what was expected and what arrived (:class:`ConfigError`).
 
 Sections (units in the key name where they are not SI)::
 
-    initial:      base_position [m, m], base_angle_deg, q_deg [n],
-                  base_velocity [m/s, m/s], base_rate_deg (deg/s), rates_deg [n] (deg/s)
+    state:        base_position_m [x, y], base_angle_deg, q_deg [n], base_velocity_m_s [vx, vy],
+                  base_rate_deg_s, dq_deg_s [n] (the shared block, planner.blocks.read_state)
     target:       point [m, m], normal [-] (outward surface normal, normalised here),
                   velocity [m/s, m/s] (constant, optional), approach_speed (m/s, > 0)
     contact:      segment: [s_min, s_max] m from the last joint along the last link, or "tip"
-    impact:       impulse (N s) and optional duration (s), or force (N, the mean) and duration (s);
-                  shape: half_sine (default) | rect, the pulse's time profile
+    impact:       impulse_Ns and optional duration_s, or force_N (the mean) and duration_s;
+                  shape: half_sine (default) | rect, the pulse's time profile (planner.blocks.read_impact)
     guidelines:   normal_links / normal_impact {tolerance_deg, hard, weight}
                   cop / joint_at_cop {tolerance (m), hard, weight}
                   omega_bound {bound (scalar or n values), tolerance, hard, weight}
@@ -22,7 +22,9 @@ Sections (units in the key name where they are not SI)::
                   torque_limit (N m, IC2: peak |torque| of the pulse <= torque_limit, i.e.
                   |torque impulse| <= torque_limit * duration / peak_factor)
     limits:       joint_limits_deg [[lo, hi] x n], rate_limits_deg [n], torque_limits [n] (N m),
-                  wheel_torque_limit (N m); each defaults to the robot file's value
+                  wheel_torque_limit (N m); each defaults to the robot file's value and is
+                  applied to the problem's robot (``problem.robot.actuators[i].limit`` is
+                  the one torque limit every stage reads)
     base:         actuation: free | reaction_wheel (default: the robot's),
                   position: fixed | cm | free | {box: [[x_lo, x_hi], [y_lo, y_hi]]} (impact pose)
     horizon:      time (s, fixed) or t_min, t_max (s, free final time); intervals
@@ -46,6 +48,7 @@ from dynamics.errors import ConfigError
 from dynamics.robot import Robot
 from dynamics.schema import Node
 
+from .blocks import State, read_impact, read_state
 from .config import ProblemFile
 from .robust_problem import RobustSpec, read_robust
 
@@ -55,20 +58,11 @@ EQUALITY_GUIDELINES = ("normal_links", "normal_impact", "cop")
 BOUND_GUIDELINES = ("omega_bound", "base_jump", "base_rate_jump")
 #: Design guidelines: fixed by the robot, reported, never optimised.
 DESIGN_GUIDELINES = ("joint_at_cop",)
-GUIDELINES = EQUALITY_GUIDELINES + DESIGN_GUIDELINES + BOUND_GUIDELINES
 
 IMPACT_MODES = ("free", "locked", "ic2")
 #: Time profiles of the impact pulse, and the ratio of each one's peak to its mean (= impulse /
 #: duration): 1 for a rectangle, pi/2 for a half-sine (int_0^d sin(pi t/d) dt = 2d/pi).
 PULSE_SHAPES = {"half_sine": math.pi / 2, "rect": 1.0}
-
-
-@dataclass(frozen=True)
-class InitialState:
-    """Robot state at t = 0. ``q`` and ``v`` follow README.md's ordering (SI: m, rad, m/s, rad/s)."""
-
-    q: tuple[float, ...]
-    v: tuple[float, ...]
 
 
 @dataclass(frozen=True)
@@ -156,17 +150,6 @@ class ImpactMode:
 
 
 @dataclass(frozen=True)
-class Limits:
-    """Joint angle limits (rad), joint rate limits (rad/s), joint torques (N m), wheel torque (N m)."""
-
-    q_min: tuple[float, ...]
-    q_max: tuple[float, ...]
-    rate: tuple[float, ...]
-    torque: tuple[float, ...]
-    wheel_torque: float
-
-
-@dataclass(frozen=True)
 class BasePlacement:
     """Where the impact pose may put the base CM.
 
@@ -228,14 +211,15 @@ class PlanProblem:
     """Everything ``preimpact plan`` needs, validated. ``robot`` carries the problem's base actuation."""
 
     robot: Robot
+    """The robot with the problem's base actuation and ``limits:`` applied."""
     source: str
-    initial: InitialState
+    state: State
+    """The state at t = 0 (``state:``)."""
     target: Target
     contact: Contact
     impact: Impact
     guidelines: dict[str, Guideline]
     impact_mode: ImpactMode
-    limits: Limits
     base: BasePlacement
     horizon: Horizon
     objective: Objective
@@ -271,27 +255,6 @@ def _opt_number(node: Node, name: str, default: float, **kw) -> float:
 def _opt_bool(node: Node, name: str, default: bool) -> bool:
     sub = node.optional(name)
     return sub.boolean() if sub is not None else default
-
-
-def _initial(node: Node | None, robot: Robot, source: str) -> InitialState:
-    n = robot.n
-    if node is None:
-        raise _missing_section(source, "initial", "an initial section (at least q_deg)")
-    node.mapping()
-    pos = node.child("base_position", [0.0, 0.0]).vector(2, "position")
-    th = math.radians(_opt_number(node, "base_angle_deg", 0.0, kind="angle"))
-    qj_node = node.child("q_deg")
-    qj = [math.radians(x) for x in qj_node.number_list("angle", length=n)]
-    vb = node.child("base_velocity", [0.0, 0.0]).vector(2, "velocity")
-    wb = math.radians(_opt_number(node, "base_rate_deg", 0.0, kind="rate"))
-    rates = node.child("rates_deg", [0.0] * n).number_list("rate", length=n)
-    node.done()
-    for i, (x, link) in enumerate(zip(qj, robot.links)):
-        if not link.q_min <= x <= link.q_max:
-            raise ConfigError(node.source, f"{qj_node.key}[{i}]",
-                              f"an angle within joint {i + 1}'s limits [{math.degrees(link.q_min):g}, "
-                              f"{math.degrees(link.q_max):g}] deg", math.degrees(x))
-    return InitialState(q=(*pos, th, *qj), v=(*vb, wb, *(math.radians(r) for r in rates)))
 
 
 def _missing_section(source: str, key: str, expected: str) -> ConfigError:
@@ -331,26 +294,13 @@ def _contact(node: Node | None, robot: Robot) -> Contact:
     return Contact(lo, hi)
 
 
-def _impact(node: Node | None, source: str) -> Impact:
+def _impact(node: Node | None, robot: Robot, source: str) -> Impact:
     if node is None:
-        raise _missing_section(source, "impact", "an impact section (impulse, or force and duration)")
-    node.mapping()
-    imp = node.optional("impulse")
-    force = node.optional("force")
-    dur = node.optional("duration")
-    shape = node.child("shape", "half_sine").string(tuple(PULSE_SHAPES))
+        raise _missing_section(source, "impact", "an impact section (impulse_Ns, or force_N and duration_s)")
+    imp = read_impact(node, robot, require=("impulse_Ns",), allow=("impulse_Ns", "force_N", "duration_s", "shape"))
     node.done()
-    duration = dur.number("duration") if dur is not None else math.nan
-    if imp is not None and force is not None:
-        raise force.error("either impulse or force (with duration), not both")
-    if imp is not None:
-        return Impact(imp.number("impulse", positive=True), duration, shape)
-    if force is None:
-        raise node.error("impulse (N s) or force (N) with duration (s)", key=f"{node.key}.impulse")
-    f = force.number("force", positive=True)
-    if dur is None:
-        raise node.error("duration (s) together with force", key=f"{node.key}.duration")
-    return Impact(f * duration, duration, shape)
+    duration = imp.duration if imp.duration is not None else math.nan
+    return Impact(imp.impulse, duration, imp.shape or "half_sine")
 
 
 _GUIDELINE_DEFAULTS = {
@@ -417,45 +367,72 @@ def _impact_mode(node: Node | None, robot: Robot, impact: Impact) -> ImpactMode:
     if tl is not None and mode != "ic2":
         raise tl.error("no torque_limit unless mode is ic2 (it limits the IC2 torque impulses)")
     if math.isfinite(limit) and not math.isfinite(impact.duration):
-        raise ConfigError(node.source, "impact.duration", "the impact duration (s): the IC2 torque limit needs it",
-                          raw="expected the impact duration in s (the IC2 torque limit needs it), "
+        raise ConfigError(node.source, "impact.duration_s", "the impact duration (s): the IC2 torque limit needs it",
+                          raw="expected the impact duration_s in s (the IC2 torque limit needs it), "
                               "got nothing (missing required key)")
     return ImpactMode(mode=mode, torque_limit=limit)
 
 
-def _limits(node: Node | None, robot: Robot) -> Limits:
-    links = robot.links
-    q_min = [l.q_min for l in links]
-    q_max = [l.q_max for l in links]
-    rate = [l.rate_limit for l in links]
-    torque = [l.torque_limit for l in links]
-    wheel = robot.base.wheel_torque_limit
-    if node is not None:
-        node.mapping()
-        jl = node.optional("joint_limits_deg")
-        if jl is not None:
-            rows = list(jl.items())
-            if len(rows) != robot.n:
-                raise jl.error(f"a list of {robot.n} [min, max] pairs in deg")
-            for i, row in enumerate(rows):
-                lo, hi = row.vector(2, "angle")
-                if not lo < hi:
-                    raise row.error("[min, max] in deg with min < max")
-                q_min[i], q_max[i] = math.radians(lo), math.radians(hi)
-        rl = node.optional("rate_limits_deg")
-        if rl is not None:
-            vals = rl.number_list("rate", length=robot.n, positive=True)
-            rate = [math.radians(x) for x in vals]
-        tq = node.optional("torque_limits")
-        if tq is not None:
-            vals = tq.number_list("torque", length=robot.n, positive=True)
-            torque = list(vals)
-        if robot.base.actuation != "reaction_wheel":
-            node.reject("wheel_torque_limit", f"unless the base has a reaction wheel (its actuation is "
-                                              f"{robot.base.actuation})")
-        wheel = _opt_number(node, "wheel_torque_limit", wheel, kind="torque", positive=True)
-        node.done()
-    return Limits(tuple(q_min), tuple(q_max), tuple(rate), tuple(torque), wheel)
+def with_limits(robot: Robot, *, q_min=None, q_max=None, rate=None, torque=None, wheel_torque=None,
+                thrust=None) -> Robot:
+    """``robot`` with other limits: joint angles ``q_min``/``q_max`` (rad, n each), joint ``rate``
+    (rad/s, n), joint ``torque`` (N m, n), ``wheel_torque`` (N m; also the thruster base's torque)
+    and ``thrust`` (N) -- None keeps the robot's. The actuators' limits (``robot.actuators``,
+    ``robot.torque_limits``) follow, so every stage reads one source."""
+    links = list(robot.links)
+    for i, link in enumerate(links):
+        ch = {}
+        for field_, vals in (("q_min", q_min), ("q_max", q_max), ("rate_limit", rate), ("torque_limit", torque)):
+            if vals is not None and float(vals[i]) != getattr(link, field_):
+                ch[field_] = float(vals[i])
+        if ch:
+            links[i] = dataclasses.replace(link, **ch)
+    base = robot.base
+    ch = {}
+    if wheel_torque is not None and float(wheel_torque) != base.wheel_torque_limit:
+        ch["wheel_torque_limit"] = float(wheel_torque)
+    if thrust is not None and float(thrust) != base.thrust_limit:
+        ch["thrust_limit"] = float(thrust)
+    if ch:
+        base = dataclasses.replace(base, **ch)
+    if tuple(links) == robot.links and base == robot.base:
+        return robot
+    return dataclasses.replace(robot, links=tuple(links), base=base)
+
+
+def _limits(node: Node | None, robot: Robot) -> Robot:
+    """The robot with the ``limits:`` section applied (each key defaults to the robot file's value)."""
+    if node is None:
+        return robot
+    kw: dict = {}
+    node.mapping()
+    jl = node.optional("joint_limits_deg")
+    if jl is not None:
+        rows = list(jl.items())
+        if len(rows) != robot.n:
+            raise jl.error(f"a list of {robot.n} [min, max] pairs in deg")
+        q_min, q_max = [], []
+        for row in rows:
+            lo, hi = row.vector(2, "angle")
+            if not lo < hi:
+                raise row.error("[min, max] in deg with min < max")
+            q_min.append(math.radians(lo))
+            q_max.append(math.radians(hi))
+        kw.update(q_min=q_min, q_max=q_max)
+    rl = node.optional("rate_limits_deg")
+    if rl is not None:
+        kw["rate"] = [math.radians(x) for x in rl.number_list("rate", length=robot.n, positive=True)]
+    tq = node.optional("torque_limits")
+    if tq is not None:
+        kw["torque"] = list(tq.number_list("torque", length=robot.n, positive=True))
+    if robot.base.actuation != "reaction_wheel":
+        node.reject("wheel_torque_limit", f"unless the base has a reaction wheel (its actuation is "
+                                          f"{robot.base.actuation})")
+    wt = node.optional("wheel_torque_limit")
+    if wt is not None:
+        kw["wheel_torque"] = wt.number("torque", positive=True)
+    node.done()
+    return with_limits(robot, **kw)
 
 
 def _base(node: Node | None, robot: Robot) -> tuple[Robot, BasePlacement]:
@@ -564,13 +541,19 @@ def problem_from_file(path: str | Path) -> PlanProblem:
     src = str(pf.path)
     sec = pf.section
     robot, placement = _base(sec("base"), pf.robot)
+    robot = _limits(sec("limits"), robot)
     target = _target(sec("target"), src)
-    impact = _impact(sec("impact"), src)
+    impact = _impact(sec("impact"), robot, src)
     guidelines = _guidelines(sec("guidelines"), robot)
+    state_node = sec("state")
+    if state_node is None:
+        raise _missing_section(src, "state", "a state section (at least q_deg)")
+    state = read_state(state_node, robot)
+    state_node.done()
     problem = PlanProblem(
-        robot=robot, source=src, initial=_initial(sec("initial"), robot, src), target=target,
+        robot=robot, source=src, state=state, target=target,
         contact=_contact(sec("contact"), robot), impact=impact, guidelines=guidelines,
-        impact_mode=_impact_mode(sec("impact_mode"), robot, impact), limits=_limits(sec("limits"), robot),
+        impact_mode=_impact_mode(sec("impact_mode"), robot, impact),
         base=placement, horizon=_horizon(sec("horizon")), objective=_objective(sec("objective"), robot),
         solver=_solver(sec("solver")), robust=read_robust(sec("robust"), robot, guidelines))
     return problem

@@ -36,21 +36,145 @@ from dynamics.multibody import Multibody
 
 from . import guidelines as _gl
 from .problem import PlanProblem
+from .series import TimeSeries
+from .vocabulary import Status
 
 
 class ResimResult(OptimizeResult):
     """Re-simulation of an approach (scipy OptimizeResult).
 
-    Keys: success (solve_ivp succeeded on every interval), message, t (dense grid, s), q, v
-    (nv x len(t)), qT, vT (simulated terminal state), contact_point (m), contact_error (m, norm),
+    Keys: status (Status.SUCCESS, or FAILED when solve_ivp failed on an interval), success,
+    message, robot, trajectory (TimeSeries on the dense grid, with the applied torques), t (dense
+    grid, s), q, v (nv x len(t)), qT, vT (simulated terminal state), contact_point (m),
+    contact_error (m, norm),
     pose_error_deg (max over theta_b and the joints, deg), base_position_error (m),
     contact_velocity_error (m/s), momentum_error (relative, linear), angular_momentum_error
-    (relative, robot + wheel; NaN with thrusters), limit_excess {name: largest excess (SI), <= 0 when respected;
-    in IC2 mode ``ic2_impulse``: the largest |IC2 torque impulse| at the re-simulated contact minus
-    problem.ic2_impulse_limit, N m s},
+    (relative, robot + wheel; NaN with thrusters), limit_excess {``joint_angle:<joint>`` (rad),
+    ``joint_rate:<joint>`` (rad/s), ``torque:<actuator>`` (N m or N): largest excess, <= 0 when
+    respected; in IC2 mode ``ic2_impulse``: the largest |IC2 torque impulse| at the re-simulated
+    contact minus problem.ic2_impulse_limit, N m s},
     guidelines (name -> GuidelineReport at the simulated contact), nfev, timings, settings
     (solve_ivp method, rtol, atol). :func:`check` turns it into the list of what the plan misses.
     """
+
+    def to_dict(self) -> dict:
+        """JSON form (README "Outputs", ``resimulation.*`` besides the verdict's keys)."""
+        robot = self.robot
+        return dict(
+            status=Status(self.status).value, message=self.message, settings=dict(self.settings),
+            contact_error_m=self.contact_error, pose_error_deg=self.pose_error_deg,
+            base_position_error_m=self.base_position_error,
+            final_velocity_error=dict(zip(robot.v_keys, np.abs(np.asarray(self.velocity_errors, float)).tolist())),
+            contact_velocity_error_m_s=self.contact_velocity_error, momentum_error=self.momentum_error,
+            angular_momentum_error=self.angular_momentum_error, limit_excess=limit_excess_dict(self.limit_excess, robot),
+            guidelines={k: g.to_dict() for k, g in self.guidelines.items()},
+            q_final=dict(zip(robot.q_keys, np.asarray(self.qT, float).tolist())),
+            v_final=dict(zip(robot.v_keys, np.asarray(self.vT, float).tolist())), nfev=int(self.nfev),
+            timings=dict(self.timings))
+
+
+#: JSON key of each kind of limit in ``limit_excess`` (README "Outputs").
+_LIMIT_KEYS = {"joint_angle": "joint_angle_rad", "joint_rate": "joint_rate_rad_s"}
+
+
+def limit_excess_dict(excess: dict, robot) -> dict:
+    """``limit_excess`` as JSON: ``joint_angle_rad`` and ``joint_rate_rad_s`` by joint, ``torque``
+    by actuator key (``joint1_Nm``, ``thrust_x_N``), ``ic2_impulse_Nms``."""
+    keys = {a.name: a.key for a in robot.actuators}
+    out: dict = {}
+    for name, value in excess.items():
+        kind, _, who = name.partition(":")
+        if kind == "torque":
+            out.setdefault("torque", {})[keys[who]] = value
+        elif kind in _LIMIT_KEYS:
+            out.setdefault(_LIMIT_KEYS[kind], {})[who] = value
+        else:
+            out[f"{kind}_Nms"] = value
+    return out
+
+
+def margins_dict(margins: dict) -> dict:
+    """A solve's margins as JSON: ``guidelines`` (fraction of each hard guideline's band held free),
+    ``joint_rate`` (fraction of each joint's rate limit), ``joint_angle_rad`` (rad inside the angle
+    limits), ``ic2_impulse`` (fraction of the IC2 torque-impulse limit)."""
+    out: dict = {}
+    for name, value in margins.items():
+        kind, _, who = name.partition(":")
+        if kind == "joint_rate":
+            out.setdefault("joint_rate", {})[who] = value
+        elif kind == "joint_angle":
+            out.setdefault("joint_angle_rad", {})[who] = value
+        elif name == "ic2_impulse":
+            out["ic2_impulse"] = value
+        else:
+            out.setdefault("guidelines", {})[name] = value
+    return out
+
+
+def _unnest(d: dict, table: dict) -> dict:
+    """Inverse of :func:`limit_excess_dict` / :func:`margins_dict`: ``{"<kind>:<name>": value}``."""
+    out: dict = {}
+    for key, value in (d or {}).items():
+        if isinstance(value, dict):
+            kind = table.get(key, key)
+            out.update({(f"{kind}:{k}" if kind else k): v for k, v in value.items()})
+        else:
+            out[table.get(key, key)] = value
+    return out
+
+
+def limit_excess_from_dict(d: dict, robot) -> dict:
+    """Inverse of :func:`limit_excess_dict`."""
+    names = {a.key: a.name for a in robot.actuators}
+    out = _unnest({k: v for k, v in d.items() if k != "torque"},
+                  {"joint_angle_rad": "joint_angle", "joint_rate_rad_s": "joint_rate", "ic2_impulse_Nms": "ic2_impulse"})
+    out.update({f"torque:{names[k]}": v for k, v in (d.get("torque") or {}).items()})
+    return out
+
+
+def margins_from_dict(d: dict) -> dict:
+    """Inverse of :func:`margins_dict`."""
+    return _unnest(d, {"guidelines": "", "joint_rate": "joint_rate", "joint_angle_rad": "joint_angle"})
+
+
+def verification_from_dict(d: dict) -> dict:
+    """Inverse of :func:`verification_dict` (the keys of the ``resimulation`` JSON it wrote)."""
+    return dict(verified=bool(d["verified"]), misses=list(d["misses"]), resolves=int(d["resolves"]),
+                margins=margins_from_dict(d.get("margins") or {}), intervals=d.get("intervals"),
+                offsets=dict(d.get("offsets") or {}),
+                rounds=[dict(r, margins=margins_from_dict(r.get("margins") or {})) for r in d.get("rounds") or []])
+
+
+def resim_from_dict(d: dict, robot) -> ResimResult:
+    """A :class:`ResimResult` from its :meth:`~ResimResult.to_dict` form (the trajectory is not saved)."""
+    from .guidelines import GuidelineReport  # noqa: PLC0415
+
+    def num(x):
+        return math.nan if x is None else float(x)
+
+    return ResimResult(
+        status=Status(d["status"]), success=Status(d["status"]) is Status.SUCCESS, message=d["message"], robot=robot,
+        settings=dict(d.get("settings") or {}), contact_error=num(d["contact_error_m"]),
+        pose_error_deg=num(d["pose_error_deg"]), base_position_error=num(d["base_position_error_m"]),
+        velocity_errors=np.array([num(d["final_velocity_error"][k]) for k in robot.v_keys]),
+        velocity_error=max((num(x) for x in d["final_velocity_error"].values()), default=math.nan),
+        contact_velocity_error=num(d["contact_velocity_error_m_s"]), momentum_error=num(d["momentum_error"]),
+        angular_momentum_error=num(d["angular_momentum_error"]),
+        limit_excess={k: num(v) for k, v in limit_excess_from_dict(d["limit_excess"], robot).items()},
+        guidelines={k: GuidelineReport.from_dict(k, g) for k, g in (d.get("guidelines") or {}).items()},
+        qT=np.array([num(d["q_final"][k]) for k in robot.q_keys]),
+        vT=np.array([num(d["v_final"][k]) for k in robot.v_keys]), nfev=int(d["nfev"]),
+        timings=dict(d.get("timings") or {}))
+
+
+def verification_dict(verification: dict) -> dict:
+    """The verdict of :meth:`~planner.approach.ApproachSolver.solve_verified` as JSON."""
+    v = verification
+    return dict(verified=bool(v["verified"]), misses=list(v["misses"]), resolves=int(v["resolves"]),
+                margins=margins_dict(v["margins"]), intervals=v.get("intervals"),
+                offsets=dict(v.get("offsets") or {}),
+                rounds=[dict(margins=margins_dict(r["margins"]), misses=r["misses"], ipopt_status=r["ipopt_status"],
+                             iterations=r["iterations"], intervals=r.get("intervals")) for r in v.get("rounds", [])])
 
 
 def _body_momentum_scales(mb: Multibody):
@@ -91,7 +215,7 @@ def resimulate(mb: Multibody, problem: PlanProblem, plan, *, rtol: float = 1e-10
     w0 = np.zeros((3, n + 1))
     tk = np.asarray(plan.t, dtype=float)
     tau = np.asarray(plan.tau, dtype=float)
-    y = np.concatenate([problem.initial.q, problem.initial.v])
+    y = np.concatenate([problem.state.q, problem.state.v])
 
     def rhs(_t, y, u):
         q, v = y[:nv], y[nv:]
@@ -147,33 +271,34 @@ def resimulate(mb: Multibody, problem: PlanProblem, plan, *, rtol: float = 1e-10
     if robot.base.actuation == "thrusters":
         L_err = float("nan")
 
-    lim = problem.limits
     excess = {}
-    for i, link in enumerate(robot.links):
+    for i, (link, joint) in enumerate(zip(robot.links, robot.joint_names)):
         qa = q[3 + i]
-        excess[f"joint_angle:{link.name}"] = float(max(np.max(qa - lim.q_max[i]), np.max(lim.q_min[i] - qa)))
-        excess[f"joint_rate:{link.name}"] = float(np.max(np.abs(v[3 + i])) - lim.rate[i])
-    from .approach import _act_name, torque_limits  # noqa: PLC0415 - shared naming of actuators
-    for j, (i, L_) in enumerate(zip(robot.actuated, torque_limits(problem))):
-        excess[f"torque:{_act_name(robot, i)}"] = float(np.max(np.abs(tau[j])) - L_)
+        excess[f"joint_angle:{joint}"] = float(max(np.max(qa - link.q_max), np.max(link.q_min - qa)))
+        excess[f"joint_rate:{joint}"] = float(np.max(np.abs(v[3 + i])) - link.rate_limit)
+    for j, act in enumerate(robot.actuators):
+        excess[f"torque:{act.name}"] = float(np.max(np.abs(tau[j])) - act.limit)
 
     qplan = np.asarray(plan.q)[:, -1]
-    gl = _gl.evaluate(problem, qT, s, mb)
-    terms = gl.pop("_terms", None)
+    ev = _gl.evaluate(problem, qT, s, mb)
+    gl, terms = ev.reports, ev.terms
     if problem.impact_mode.is_ic2 and terms is not None:
         # IC2's torque impulses at the re-simulated contact against stage 1's (peak-corrected) bound
         lim_ic2 = problem.ic2_impulse_limit
         excess["ic2_impulse"] = float(np.max(np.abs(np.asarray(terms["dtau"], float)))) - lim_ic2
+    tau_rows = tau[:, idx].T
     return ResimResult(
+        status=Status.SUCCESS if ok else Status.FAILED, trajectory=TimeSeries.of(robot, t, q.T, v.T, tau=tau_rows),
         success=ok, message=msg, t=t, q=q, v=v, qT=qT, vT=vT, contact_point=r_c, target_point_T=target_T,
         contact_error=float(np.linalg.norm(r_c - target_T)),
         plan_contact_error=float(np.linalg.norm(r_c - np.asarray(plan.contact_point))),
         pose_error_deg=float(np.max(np.abs(np.degrees(qT[2:] - qplan[2:])))),
         base_position_error=float(np.linalg.norm(qT[:2] - qplan[:2])),
         velocity_error=float(np.max(np.abs(vT - np.asarray(plan.v)[:, -1]))),
+        velocity_errors=vT - np.asarray(plan.v)[:, -1],
         contact_velocity=vrel, contact_velocity_error=float(np.linalg.norm(vrel - want)),
         momentum_error=p_err, angular_momentum_error=L_err, momentum_scales=(lin_scale, ang_scale),
-        limit_excess=excess, guidelines=gl, nfev=nfev, timings={"simulate": time.perf_counter() - t0},
+        limit_excess=excess, guidelines=gl, nfev=nfev, robot=robot, timings={"simulate_s": time.perf_counter() - t0},
         contact_velocity_target=want, T=T, settings=dict(method=method, rtol=rtol, atol=atol))
 
 
@@ -208,6 +333,7 @@ def check(problem: PlanProblem, sim: ResimResult) -> list[dict]:
         return [dict(kind="integration", name="solve_ivp", amount=math.nan, unit="-", tolerance=0.0,
                      message=sim.message)]
     out = []
+    units = {f"torque:{a.name}": "N" if a.unit == "N" else "N m" for a in problem.robot.actuators}
     for name, rep in sim.guidelines.items():
         if rep.hard and rep.kind != "design" and not rep.met:
             out.append(dict(kind="guideline", name=name, amount=rep.violation, unit=rep.unit, tolerance=rep.tolerance,
@@ -224,9 +350,8 @@ def check(problem: PlanProblem, sim: ResimResult) -> list[dict]:
                         unit="deg", tolerance=POSE_TOLERANCE_DEG, residual=[sim.pose_error_deg]))
     for name, e in sim.limit_excess.items():
         if not e <= LIMIT_TOLERANCE:
-            kind, _, who = name.partition(":")
-            unit = {"joint_angle": "rad", "joint_rate": "rad/s", "ic2_impulse": "N m s"}.get(
-                kind, "N" if who.startswith("thrust") else "N m")
+            kind = name.partition(":")[0]
+            unit = {"joint_angle": "rad", "joint_rate": "rad/s", "ic2_impulse": "N m s"}.get(kind, units.get(name, "N m"))
             out.append(dict(kind="limit", name=name, amount=e - LIMIT_TOLERANCE, unit=unit, tolerance=LIMIT_TOLERANCE,
                             residual=[e]))
     return out

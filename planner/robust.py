@@ -455,10 +455,10 @@ def solve_robust_pose(problem: PlanProblem, nominal, sc: Scenarios, objective: s
     contact, the robot outside the target); the verified one of least objective is returned
     (None when none verifies), with the log of every start.
     """
-    from .pose import _CONVERGED, _mb_for, _pose_result, cm_target
+    from .pose import _CONVERGED, _pose_result, cm_target, numeric_multibody
 
     sc = sc.validate(problem)
-    mb = mb if mb is not None else _mb_for(problem)
+    mb = mb if mb is not None else numeric_multibody(problem)
     if bound_alpha is not None and "omega_bound" not in problem.guidelines:
         raise RobustError("the CVaR form of omega_bound needs an omega_bound guideline")
     nlp = build_robust_nlp(problem, sc.count, objective, bound_alpha is not None)

@@ -12,12 +12,8 @@ from __future__ import annotations
 import math
 import sys
 from dataclasses import replace
-from pathlib import Path
 
-import numpy as np
-
-from dynamics.errors import ConfigError, excerpt
-from dynamics.schema import load_json
+from dynamics.errors import ConfigError
 
 from .config import ProblemFile
 from .controllers import CONTROLLERS
@@ -50,108 +46,26 @@ def _controller_names(arg: str | None):
     return names
 
 
-def _num_list(x, src, key, n):
-    try:
-        arr = np.asarray(x, dtype=float)
-    except (TypeError, ValueError, OverflowError):
-        raise ConfigError(src, key, f"{n} numbers", x) from None
-    if arr.shape != (n,) or not np.all(np.isfinite(arr)):
-        raise ConfigError(src, key, f"{n} finite numbers", x if arr.size < 12 else f"array of shape {arr.shape}")
-    return arr
-
-
-def _state_rows(node, nv: int) -> np.ndarray:
-    """``stage2.q`` or ``stage2.v`` of a plan result: nv lists of N finite numbers."""
-    rows = node.value
-    if not (isinstance(rows, list) and len(rows) == nv and rows and all(isinstance(r, list) for r in rows)
-            and len({len(r) for r in rows}) == 1 and len(rows[0]) > 0):
-        raise node.error(f"{nv} lists of equal length (one per coordinate)")
-    try:
-        arr = np.array(rows, dtype=float)
-    except (TypeError, ValueError, OverflowError):
-        raise node.error(f"{nv} lists of finite numbers") from None
-    if not np.all(np.isfinite(arr)):
-        raise node.error(f"{nv} lists of finite numbers")
-    return arr
-
-
-def _is_file(name: str) -> bool:
-    try:
-        return bool(name) and Path(name).is_file()
-    except (OSError, ValueError):  # a name too long, or with a NUL byte
-        return False
-
-
 def apply_plan(path: str, robot, sc):
     """The scenario started from the plan's impact state (the approach's re-simulated final state,
     else its last node, else the stage-1 pose at rest) and with the impact at the plan's contact
-    point on the last link (the approach's s when there is an approach, else stage 1's). Every
-    error about the plan's values names the plan result file."""
-    root = load_json(path, what="a readable plan result (JSON, from preimpact plan --out)")
-    src = root.source
-    if not isinstance(root.value, dict) or not isinstance(root.value.get("stage1"), dict):
-        raise ConfigError(src, "stage1", "a preimpact plan result with a stage1 section",
-                          raw="expected a preimpact plan result with a stage1 section, got "
-                              + (f"a JSON {type(root.value).__name__}" if not isinstance(root.value, dict)
-                                 else "no stage1 mapping"))
-    data = root.value
-    planned = data.get("robot")
-    prob = data.get("problem")
-    if isinstance(planned, dict) and isinstance(planned.get("fingerprint"), str):
-        if planned["fingerprint"] != robot.fingerprint():
-            raise ConfigError(src, "robot", f"a plan for robot {robot.name!r} ({robot.source})",
-                              raw=f"expected a plan for robot {robot.name!r} ({robot.source}), got a plan for "
-                                  f"robot {excerpt(planned.get('name'), 40)} with other parameters")
-    elif isinstance(prob, str) and _is_file(prob):
-        try:
-            other = ProblemFile(prob).robot
-        except ConfigError:
-            other = None
-        if other is not None and (other.name != robot.name or replace(other, source="") != replace(robot, source="")):
-            raise ConfigError(src, "problem", f"a plan for robot {robot.name!r} ({robot.source})",
-                              raw=f"expected a plan for robot {robot.name!r} ({robot.source}), got a plan for "
-                                  f"robot {other.name!r} ({excerpt(prob)})")
-    st1 = root.child("stage1")
-    try:
-        q_node = st1.child("pose").child("q_rad")
-        s_node = st1.child("contact").child("s_m")
-    except ConfigError:
-        raise ConfigError(src, "stage1.pose.q_rad", "the plan's impact pose and contact point",
-                          raw="expected the plan's impact pose and contact point, "
-                              "got nothing (missing stage1.pose.q_rad or stage1.contact.s_m)") from None
-    q_rad = q_node.value
-    if not isinstance(q_rad, list) or len(q_rad) != robot.nv:
-        raise ConfigError(src, "stage1.pose.q_rad", f"{robot.nv} coordinates (a plan for robot {robot.name!r})",
-                          raw=f"expected {robot.nv} coordinates (a plan for robot {robot.name!r}), got "
-                              + (f"{len(q_rad)} coordinates" if isinstance(q_rad, list) else excerpt(q_rad)))
-    q = _num_list(q_rad, src, "stage1.pose.q_rad", robot.nv)
-    v = np.zeros(robot.nv)
-    st2 = data.get("stage2")
-    if isinstance(st2, dict) and st2.get("q") is not None and st2.get("v") is not None:
-        st2n = root.child("stage2")
-        qq = _state_rows(st2n.child("q"), robot.nv)
-        vv = _state_rows(st2n.child("v"), robot.nv)
-        if vv.shape != qq.shape:
-            raise st2n.child("v").error(f"the shape of stage2.q ({qq.shape[0]} x {qq.shape[1]})",
-                                        f"{vv.shape[0]} x {vv.shape[1]}")
-        q, v = qq[:, -1], vv[:, -1]
-        if st2.get("s") is not None:
-            s_node = st2n.child("s")
-        rs = data.get("resimulation")
-        if isinstance(rs, dict) and rs.get("qT") is not None:
-            q = _num_list(rs["qT"], src, "resimulation.qT", robot.nv)
-            v = _num_list(rs.get("vT"), src, "resimulation.vT", robot.nv)
-    L = robot.links[-1].length
-    s = s_node.number("body_offset", unit="m", lo=0.0, hi=L)
+    point on the last link (the approach's s when there is an approach, else stage 1's): the state
+    ``plan``'s own simulation check strikes from (:func:`planner.planning.plan_start`). The plan is
+    read by :func:`planner.planning.load_plan`; every error about it names the plan result file."""
+    from .planning import load_plan, plan_start  # noqa: PLC0415
+
+    res = load_plan(path, robot)
+    q, v, s, _ = plan_start(res)
     link = robot.n
     if sc.is_pulse:
-        new = replace(sc, q0=tuple(q), v0=tuple(v), impact=replace(sc.impact, link=link, s=float(s)))
+        new = replace(sc, q0=tuple(map(float, q)), v0=tuple(map(float, v)),
+                      impact=replace(sc.impact, link=link, s=float(s)))
     else:
-        new = replace(sc, q0=tuple(q), v0=tuple(v), contact_link=link, contact_s=float(s))
+        new = replace(sc, q0=tuple(map(float, q)), v0=tuple(map(float, v)), contact_link=link, contact_s=float(s))
     try:
         validate(robot, new)
     except ConfigError as exc:  # the plan's state is what changed: name the plan result
-        raise ConfigError(src, "stage1", "a plan state the simulation accepts",
+        raise ConfigError(res.source, "stage1", "a plan state the simulation accepts",
                           raw=f"expected a plan state the simulation accepts, got one that it rejects ({exc})") from None
     return new
 

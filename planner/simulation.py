@@ -819,15 +819,16 @@ def _fmt(xs, f="{:.4g}") -> str:
 def check_robot(problem) -> Robot:
     """The robot whose ``torque_limits`` the plan's simulation check saturates at.
 
-    The problem's limits (``limits:``: joint torques and the wheel, each defaulting to the robot
-    file's), and in ``ic2`` mode every torque actuator (unit N m) capped at
+    The problem's robot's limits (``limits:`` applied to it: joint torques and the wheel, each
+    defaulting to the robot file's), and in ``ic2`` mode every torque actuator (unit N m) capped at
     ``impact_mode.torque_limit``, the peak IC2 torque that stage 1 bounds (the min of the two).
     Thruster forces keep the robot file's ``thrust_limit``.
     """
-    robot, pl = problem.robot, problem.limits
+    # the one limit source: the problem's robot carries its limits: section (robot.actuators)
+    robot = problem.robot
     cap = problem.impact_mode.torque_limit if problem.impact_mode.is_ic2 else math.inf
-    links = tuple(replace_dc(lk, torque_limit=min(float(pl.torque[i]), cap)) for i, lk in enumerate(robot.links))
-    base = replace_dc(robot.base, wheel_torque_limit=min(float(pl.wheel_torque), cap))
+    links = tuple(replace_dc(lk, torque_limit=min(float(lk.torque_limit), cap)) for lk in robot.links)
+    base = replace_dc(robot.base, wheel_torque_limit=min(float(robot.base.wheel_torque_limit), cap))
     if robot.links == links and robot.base == base:
         return robot
     return replace_dc(robot, links=links, base=base)

@@ -2,8 +2,8 @@
 # Omega~ <= 1e-3 at every joint. `preimpact plan` exits 3, names omega_bound and
 # reports the least Omega~ it could reach with the other guidelines held.
 robot: table1_planar.yaml
-initial:
-  base_position: [0.0, 0.0]
+state:
+  base_position_m: [0.0, 0.0]
   base_angle_deg: 0.0
   q_deg: [30.0, 60.0]
 target:
@@ -13,7 +13,7 @@ target:
 contact:
   segment: tip
 impact:
-  impulse: 1.0                  # N s
+  impulse_Ns: 1.0                  # N s
 guidelines:
   normal_links: {tolerance_deg: 0.01, hard: true}
   normal_impact: {tolerance_deg: 0.01, hard: true}

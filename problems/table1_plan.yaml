@@ -6,13 +6,13 @@
 # q = [20, 90] deg, contact at l_cop; its contact point and link-2 normal are the
 # target point and normal below (6 decimals).
 robot: table1_planar.yaml
-initial:
-  base_position: [0.0, 0.0]     # m
+state:
+  base_position_m: [0.0, 0.0]     # m
   base_angle_deg: 0.0
   q_deg: [30.0, 60.0]
-  base_velocity: [0.0, 0.0]     # m/s
-  base_rate_deg: 0.0            # deg/s
-  rates_deg: [0.0, 0.0]         # deg/s
+  base_velocity_m_s: [0.0, 0.0]     # m/s
+  base_rate_deg_s: 0.0            # deg/s
+  dq_deg_s: [0.0, 0.0]         # deg/s
 target:
   point: [1.194338, 1.529590]  # m, inertial
   normal: [-0.939693, -0.342020]  # outward surface normal of the target
@@ -21,8 +21,8 @@ target:
 contact:
   segment: [0.1, 1.0]           # m from joint 2 along link 2
 impact:
-  impulse: 1.0                  # N s
-  duration: 0.01                # s
+  impulse_Ns: 1.0                  # N s
+  duration_s: 0.01                # s
 guidelines:
   normal_links: {tolerance_deg: 0.01, hard: true}
   normal_impact: {tolerance_deg: 0.01, hard: true}

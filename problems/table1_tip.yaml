@@ -3,8 +3,8 @@
 # reaction impulses at the joints cannot vanish. With impact_mode ic2 the torque
 # impulse at every joint and the wheel is (l_cop - l) x the normal impulse.
 robot: table1_planar.yaml
-initial:
-  base_position: [0.0, 0.0]
+state:
+  base_position_m: [0.0, 0.0]
   base_angle_deg: 0.0
   q_deg: [30.0, 60.0]
 target:
@@ -14,8 +14,8 @@ target:
 contact:
   segment: tip
 impact:
-  impulse: 1.0                  # N s
-  duration: 0.01                # s
+  impulse_Ns: 1.0                  # N s
+  duration_s: 0.01                # s
 guidelines:
   normal_links: {tolerance_deg: 0.01, hard: true}
   normal_impact: {tolerance_deg: 0.01, hard: true}

@@ -43,13 +43,13 @@ robot:
       joint_limits_deg: [-180, 180]
       torque_limit: 50
       rate_limit_deg: 30
-initial:
-  base_position: [0.0, 0.0]     # m
+state:
+  base_position_m: [0.0, 0.0]     # m
   base_angle_deg: 0.0
   q_deg: [20.0, 60.0, -40.0]
-  base_velocity: [0.0, 0.0]     # m/s
-  base_rate_deg: 0.0            # deg/s
-  rates_deg: [0.0, 0.0, 0.0]    # deg/s
+  base_velocity_m_s: [0.0, 0.0]     # m/s
+  base_rate_deg_s: 0.0            # deg/s
+  dq_deg_s: [0.0, 0.0, 0.0]    # deg/s
 target:
   point: [1.310103330, 1.108680735]  # m, inertial
   normal: [0.5, -0.866025404]        # outward surface normal of the target
@@ -58,8 +58,8 @@ target:
 contact:
   segment: [0.05, 0.5]          # m from joint 3 along link 3
 impact:
-  impulse: 1.0                  # N s
-  duration: 0.01                # s
+  impulse_Ns: 1.0                  # N s
+  duration_s: 0.01                # s
 guidelines:
   normal_links: {tolerance_deg: 0.01, hard: true}
   normal_impact: {tolerance_deg: 0.01, hard: true}

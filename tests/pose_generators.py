@@ -30,8 +30,9 @@ import numpy as np
 from dynamics import Multibody
 from dynamics.robot import Base, Link, Robot
 from planner import guidelines as G
-from planner.problem import (BasePlacement, Contact, Guideline, Horizon, Impact, ImpactMode, InitialState, Limits,
-                             Objective, PlanProblem, SolverOptions, Target)
+from planner.blocks import State
+from planner.problem import (BasePlacement, Contact, Guideline, Horizon, Impact, ImpactMode, Objective, PlanProblem,
+                             SolverOptions, Target)
 
 DEG = math.pi / 180
 #: The contact time stage 1 assumes for the horizon below (middle of [t_min, t_max]), s.
@@ -98,8 +99,8 @@ def pose_objective(problem: PlanProblem, q, s, mb: Multibody) -> float:
     sum_i w_i Omega~_i^2 + w_b (m_b |dv_b| / |P|)^2 + the soft guidelines' weighted excess;
     the centring term (1e-4 x squared residuals that are ~0 here) is left out.
     """
-    rep = G.evaluate(problem, q, s, mb)
-    terms = rep.pop("_terms")
+    ev = G.evaluate(problem, q, s, mb)
+    rep, terms = ev.reports, ev.terms
     om = np.asarray(terms["omega"]).ravel()
     dv = np.asarray(terms["dv"]).ravel()
     P = problem.impact.impulse
@@ -238,11 +239,9 @@ def generated_case(seed: int, n: int, base: str = "cm", mode: str = "free", cop_
         imode = ImpactMode("free")
     problem = PlanProblem(
         robot=robot, source=f"<generated seed {seed}, n {n}, base {base}, mode {mode}>",
-        initial=InitialState(q=tuple(float(x) for x in q0), v=tuple(float(x) for x in v0)),
+        state=State(q=tuple(float(x) for x in q0), v=tuple(float(x) for x in v0)),
         target=Target(point=tuple(float(x) for x in point), normal=tuple(float(x) for x in nrm), approach_speed=0.05),
         contact=Contact(*seg), impact=Impact(1.0, 0.01), guidelines=gl, impact_mode=imode,
-        limits=Limits(q_min=tuple(q_min), q_max=tuple(q_max), rate=tuple(l.rate_limit for l in links),
-                      torque=tuple(l.torque_limit for l in links), wheel_torque=robot.base.wheel_torque_limit),
         base=placement, horizon=Horizon(T_MIN, T_MAX, 30),
         objective=Objective(omega_weights=(1.0,) * n), solver=SolverOptions())
     return Case(problem=problem, q=q, s=s, pattern=pattern, objective=pose_objective(problem, q, s, mb), mb=mb)
@@ -288,8 +287,9 @@ def legacy_search(problem: PlanProblem, mb: Multibody):
     from planner.pose_starts import Search, Start
 
     robot, n = problem.robot, problem.robot.n
-    q0 = np.asarray(problem.initial.q, dtype=float)
-    lim = problem.limits
+    q0 = np.asarray(problem.state.q, dtype=float)
+    q_lo = np.array([l.q_min for l in robot.links])
+    q_hi = np.array([l.q_max for l in robot.links])
     last = robot.links[-1]
     s0 = float(np.clip(last.l_cop / math.cos(last.cm_angle), problem.contact.s_min, problem.contact.s_max))
     xy = q0[0:2].copy()
@@ -303,14 +303,14 @@ def legacy_search(problem: PlanProblem, mb: Multibody):
         for off in problem.solver.base_starts_deg:
             qj = np.zeros(n)
             qj[1:] = sign * math.pi / 2
-            qj = np.clip(qj, np.asarray(lim.q_min) + 1e-6, np.asarray(lim.q_max) - 1e-6)
+            qj = np.clip(qj, q_lo + 1e-6, q_hi - 1e-6)
             q = np.concatenate([xy, [q0[2] + math.radians(off)], qj])
             if on_cm:
                 q[0:2] += cmt - np.array(mb.system_cm(q)).ravel()
             r = np.array(mb.point(n)(q, [s0, 0.0])[0]).ravel()
             j1 = np.array(mb.point(0)(q, list(robot.base.mount))[0]).ravel()
             turn = q[3] + math.atan2(tgt[1] - j1[1], tgt[0] - j1[0]) - math.atan2(r[1] - j1[1], r[0] - j1[0])
-            q[3] = min(max(wrap(turn), lim.q_min[0] + 1e-6), lim.q_max[0] - 1e-6)
+            q[3] = min(max(wrap(turn), q_lo[0] + 1e-6), q_hi[0] - 1e-6)
             if on_cm:
                 q[0:2] += cmt - np.array(mb.system_cm(q)).ravel()
             starts.append(Start(label=f"{label}, base {off:+g} deg", pattern=(), pruned="",

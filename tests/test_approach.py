@@ -21,8 +21,9 @@ from dynamics import Multibody, codegen
 from dynamics.store import STORE
 from planner.approach import RATE_MARGIN, ApproachError, ApproachResult, ApproachSolver, plan_approach
 from planner.pose import solve_pose
-from planner.problem import Horizon, problem_from_file, replace
+from planner.problem import Horizon, problem_from_file, replace, with_limits
 from planner.resim import resimulate
+from planner.vocabulary import Status
 
 from conftest import PROBLEMS
 
@@ -36,8 +37,8 @@ def table1_plan():
 
 def _tight(p):
     """Torque 0.5 N m (joints and wheel), rate 10 deg/s, 5 s: torque and rate limits become active."""
-    lim = dataclasses.replace(p.limits, torque=(0.5, 0.5), wheel_torque=0.5, rate=(math.radians(10),) * 2)
-    return replace(p, horizon=Horizon(5.0, 5.0, 40), limits=lim)
+    robot = with_limits(p.robot, torque=(0.5, 0.5), wheel_torque=0.5, rate=(math.radians(10),) * 2)
+    return replace(p, horizon=Horizon(5.0, 5.0, 40), robot=robot)
 
 
 def _moving(p):
@@ -50,9 +51,9 @@ def _moving(p):
 def _free_base(p):
     """No reaction wheel and an initial base rate of 0.1 deg/s: the base drifts while the arm moves."""
     robot = dataclasses.replace(p.robot, base=dataclasses.replace(p.robot.base, actuation="free"))
-    v0 = list(p.initial.v)
+    v0 = list(p.state.v)
     v0[2] = math.radians(0.1)
-    return replace(p, robot=robot, horizon=Horizon(8.0, 8.0, 40), initial=dataclasses.replace(p.initial, v=tuple(v0)))
+    return replace(p, robot=robot, horizon=Horizon(8.0, 8.0, 40), state=dataclasses.replace(p.state, v=tuple(v0)))
 
 
 CASES = {
@@ -84,7 +85,7 @@ def solved(name, base):
 def test_resimulation_reaches_contact(name, table1_plan):
     problem, mb, pose, res, sim = solved(name, table1_plan)
     assert isinstance(res, ApproachResult)
-    assert res.success and res.status == 0, res.message
+    assert res.success and res.status is Status.SUCCESS, res.message
     assert sim.success, sim.message
     # the issue's floors, and the much smaller errors this discretisation actually has
     assert sim.contact_error < 1e-3 and sim.pose_error_deg < 0.1
@@ -107,8 +108,9 @@ def test_momentum_is_conserved(name, table1_plan):
     # the plan itself (collocation) keeps it to discretisation accuracy
     scale_p, scale_L = sim.momentum_scales
     m = res.momentum
-    assert np.linalg.norm(m["pT"] - m["p0"]) / scale_p < 1e-7
-    assert abs(m["L_total_T"] - m["L0"]) / scale_L < 1e-7
+    dp = np.subtract(m["linear_final_Ns"], m["linear_initial_Ns"])
+    assert np.linalg.norm(dp) / scale_p < 1e-7
+    assert abs(m["total_angular_final_Nms"] - m["angular_initial_Nms"]) / scale_L < 1e-7
 
 
 @pytest.mark.parametrize("name", list(CASES))
@@ -143,17 +145,18 @@ def test_free_base_drift_is_compensated(table1_plan):
     (+-0.01 deg) away from the stage-1 pose and the arm takes the difference up, so that the last
     link's absolute angle (what normal_impact sees) is where the guidelines want it."""
     problem, mb, pose, res, sim = solved("free_base", table1_plan)
-    assert "wheel" not in res.tau_names
+    assert "wheel" not in res.robot.actuator_names and res.tau.shape[0] == len(res.robot.actuators)
     d_base = math.degrees(sim.qT[2] - pose.q[2])
     d_last = math.degrees(np.sum(sim.qT[2:]) - np.sum(np.asarray(pose.q)[2:]))
     band = 2 * 0.01  # both poses lie in the normal_impact band, +-0.01 deg wide
     assert abs(d_base) > 2 * band and abs(d_last) <= band + 1e-6
     assert sim.guidelines["normal_impact"].met
-    assert abs(res.momentum["L0"]) > 1e-2  # the spin is real angular momentum, kept to the end
+    assert abs(res.momentum["angular_initial_Nms"]) > 1e-2  # the spin is real angular momentum, kept to the end
     # kept by the simulation to 1e-8 (test_momentum_is_conserved); by the collocated plan to its
     # discretisation error
     assert sim.angular_momentum_error <= 1e-8
-    assert abs(res.momentum["LT"] - res.momentum["L0"]) < 1e-5 * abs(res.momentum["L0"])
+    m = res.momentum
+    assert abs(m["angular_final_Nms"] - m["angular_initial_Nms"]) < 1e-5 * abs(m["angular_initial_Nms"])
 
 
 def test_result_fields(table1_plan):
@@ -161,9 +164,12 @@ def test_result_fields(table1_plan):
     N = problem.horizon.intervals
     nv = problem.robot.nv
     assert res.q.shape == (nv, N + 1) and res.v.shape == (nv, N + 1) and res.tau.shape == (3, N)
-    assert res.tau_names == ["wheel", "link1", "link2"] and res.q_names[:3] == ["x_b", "y_b", "theta_b"]
-    assert np.allclose(res.q[:, 0], problem.initial.q) and np.allclose(res.v[:, 0], problem.initial.v)
-    assert set(res.timings) >= {"build", "solve"} and res.iterations > 0
+    tr = res.trajectory                     # labels from the robot
+    assert tr.actuator_keys == ("wheel_Nm", "joint1_Nm", "joint2_Nm") and tr.q_keys[:3] == ("base_x_m", "base_y_m",
+                                                                                         "base_theta_rad")
+    np.testing.assert_array_equal(tr.q, res.q.T)
+    assert np.allclose(res.q[:, 0], problem.state.q) and np.allclose(res.v[:, 0], problem.state.v)
+    assert set(res.timings) >= {"build_s", "solve_s"} and res.iterations > 0
     assert res.ipopt_status == "Solve_Succeeded"
     assert np.linalg.norm(res.contact_point - res.target_point_T) < 1e-9
     assert problem.contact.s_min <= res.s <= problem.contact.s_max
@@ -195,12 +201,12 @@ def test_compiled_solver_is_cached_and_agrees(table1_plan, monkeypatch):
 
 def test_infeasible_horizon_names_the_constraint(table1_plan):
     """2 s is too short for 1 N m torques (rates unlimited): the report names the torque limit."""
-    lim = dataclasses.replace(table1_plan.limits, torque=(1.0, 1.0), wheel_torque=1.0, rate=(100.0, 100.0))
-    problem = replace(table1_plan, horizon=Horizon(2.0, 2.0, 40), limits=lim)
+    robot = with_limits(table1_plan.robot, torque=(1.0, 1.0), wheel_torque=1.0, rate=(100.0, 100.0))
+    problem = replace(table1_plan, horizon=Horizon(2.0, 2.0, 40), robot=robot)
     mb = Multibody(problem.robot)
     pose = solve_pose(problem, mb)
     res = ApproachSolver(mb, problem, compile=False).solve(problem, pose)
-    assert not res.success and res.status == 1
+    assert not res.success and res.status is Status.INFEASIBLE
     assert res.message.startswith("approach infeasible: torque limit of ")
     assert "N m" in res.message and "Ipopt" in res.message
     top = res.violations[0]
@@ -249,9 +255,9 @@ def _robot_problem(tmp_path, name):
     n = len(links)
     doc = {"robot": {"name": name, "base": {"mass": 300, "inertia": 50, "mount": [0.5, 0.0], **base},
                      "links": links},
-           "initial": {"q_deg": q0},
+           "state": {"q_deg": q0},
            "target": {"point": [0.0, 0.0], "normal": [1.0, 0.0], "approach_speed": 0.05},
-           "impact": {"impulse": 1.0},
+           "impact": {"impulse_Ns": 1.0},
            "guidelines": {"normal_impact": {"tolerance_deg": 0.01, "hard": True},
                           "cop": {"tolerance": 1e-3, "hard": False}},
            "horizon": {"time": 8.0, "intervals": 40}}
@@ -261,7 +267,7 @@ def _robot_problem(tmp_path, name):
     path.write_text(yaml.safe_dump(doc))
     problem = problem_from_file(path)
     mb = Multibody(problem.robot)
-    c0 = np.array(mb.system_cm(problem.initial.q)).ravel()
+    c0 = np.array(mb.system_cm(problem.state.q)).ravel()
     q = np.concatenate([[0.0, 0.0, 0.0], np.radians(qp)])
     q[:2] += c0 - np.array(mb.system_cm(q)).ravel()
     s = problem.robot.links[-1].l_cop
@@ -283,7 +289,9 @@ def test_other_robots(name, tmp_path):
         assert sim.angular_momentum_error <= 1e-8
     assert all(v <= 1e-6 for v in sim.limit_excess.values()), sim.limit_excess
     assert all(g.met for g in sim.guidelines.values() if g.hard)
-    assert len(res.tau_names) == len(problem.robot.actuated)
+    tr = res.trajectory                       # labelled by the robot: one tau column per actuator
+    assert tr.actuator_keys == tuple(a.key for a in problem.robot.actuators)
+    assert np.isnan(tr.tau[-1]).all() and np.array_equal(tr.tau[:-1].T, res.tau)
 
 
 @pytest.mark.parametrize("name", ["free_T", "fixed_T", "free_base"])

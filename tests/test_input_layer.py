@@ -212,14 +212,29 @@ def _plan_big_int(d):
     return d / "big.json"
 
 
+_REAL_PLAN: dict = {}
+
+
+def _real_plan() -> dict:
+    """A ``plan --stage1-only`` result of the shipped Table 1 plan problem (computed once)."""
+    if not _REAL_PLAN:
+        from planner.planning import plan  # noqa: PLC0415
+
+        _REAL_PLAN.update(plan(PROBLEMS / "table1_plan.yaml", stage1_only=True).to_dict())
+    return json.loads(json.dumps(_REAL_PLAN))
+
+
 def _plan_nan_q(d):
-    (d / "nan.json").write_text('{"stage1": {"pose": {"q_rad": [0, 0, NaN, 0, 0]}, "contact": {"s_m": 0.5}}}')
+    doc = _real_plan()
+    doc["stage1"]["q"]["base_theta_rad"] = float("nan")
+    (d / "nan.json").write_text(json.dumps(doc))          # json writes NaN, which load_json reads
     return d / "nan.json"
 
 
 def _plan_bad_s(d):
-    (d / "result.json").write_text(json.dumps({"stage1": {"pose": {"q_rad": [0, 0, 0, -1.0, 1.0]},
-                                                          "contact": {"s_m": 1e308}}}))
+    doc = _real_plan()
+    doc["stage1"]["contact_s_m"] = 1e308
+    (d / "result.json").write_text(json.dumps(doc))
     return d / "result.json"
 
 
@@ -234,10 +249,9 @@ PLAN_CASES = [
     ("utf16", _plan_utf16, r"u16.json: <file>: expected UTF-8 text, got a UTF-16 file"),
     ("20000-nested", _plan_deep, rf"deep.json: <file>: expected JSON nested at most {MAX_DEPTH} deep"),
     ("5000-digit-integer", _plan_big_int, r"big.json: <file>: expected valid JSON, got an unreadable value"),
-    ("nan-coordinate", _plan_nan_q, r"nan.json: stage1.pose.q_rad: expected 5 finite numbers"),
-    ("s_m-1e308", _plan_bad_s, r"result.json: stage1.contact.s_m: expected a number in \[0, 1\] m, got 1e\+308"),
-    ("not-a-mapping", _plan_list, r"list.json: stage1: expected a preimpact plan result with a stage1 section, "
-                                  r"got a JSON list"),
+    ("nan-coordinate", _plan_nan_q, r"nan.json: stage1.q: expected 5 finite numbers"),
+    ("s_m-1e308", _plan_bad_s, r"result.json: stage1.contact_s_m: expected a number in \[0, 1\] m, got 1e\+308"),
+    ("not-a-mapping", _plan_list, r"list.json: kind: expected a preimpact plan result \(kind plan\), got a JSON list"),
     ("directory", lambda d: d, r": <file>: expected a readable plan result .*, got a directory"),
 ]
 
@@ -314,8 +328,8 @@ VALUE_CASES = [
      r"table1_plan.yaml: horizon.intervals: expected an integer >= 2, got -5"),
     ("horizon-intervals-float", "table1_plan.yaml", "intervals: 30", "intervals: 30.0", "check",
      r"horizon.intervals: expected an integer .*\(written without a decimal point\), got 30.0"),
-    ("impulse-1e300-in-file", "table1_plan.yaml", "impulse: 1.0 ", "impulse: 1e300 ", "check",
-     r"table1_plan.yaml: impact.impulse: expected a number in \[1e-09, 1e\+06\] N s, got 1e\+300"),
+    ("impulse-1e300-in-file", "table1_plan.yaml", "impulse_Ns: 1.0 ", "impulse_Ns: 1e300 ", "check",
+     r"table1_plan.yaml: impact.impulse_Ns: expected a number in \[1e-09, 1e\+06\] N s, got 1e\+300"),
     ("wheel-limit-with-free-problem-base", "table1_plan.yaml", "actuation: reaction_wheel",
      "actuation: free\nlimits:\n  wheel_torque_limit: 10", "check",
      r"limits.wheel_torque_limit: expected no wheel_torque_limit key unless the base has a reaction wheel"),
@@ -374,7 +388,7 @@ def test_bad_value_is_one_line(files, capsys, case_id, name, old, new, command, 
 
 @pytest.mark.parametrize("section, pattern", [
     ("simulation", r"s.yaml: simulation: expected a mapping, got None"),
-    ("initial", r"s.yaml: target: expected a target section \(point, normal, approach_speed\), got nothing"),
+    ("contact", r"s.yaml: target: expected a target section \(point, normal, approach_speed\), got nothing"),
     ("figure", r"s.yaml: figure: expected a figure section \(id and its keys\), got nothing"),
     ("impact", r"s.yaml: impact: expected an impact section .*, got nothing"),
 ])

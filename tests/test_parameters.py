@@ -115,9 +115,9 @@ def test_perturbed_robot_reuses_the_compiled_libraries(fresh_store, tmp_path, mo
     fresh_store.clear()  # the disk cache, not the in-memory one, must serve it
     problem = _perturbed(base)
     assert problem.robot.parameter_values() != base.robot.parameter_values()
-    assert P._structure_key(problem) == P._structure_key(base)
+    assert P.structure_key(problem) == P.structure_key(base)
     st = A.structure_of(problem)
-    assert A._model_hash(problem, st) == A._model_hash(base, st)
+    assert A.model_hash(problem, st) == A.model_hash(base, st)
     pose = P.solve_pose(problem)
     assert pose.success and pose.timings["compiled"] and pose.timings["cache_hit"], pose.message
     mb = Multibody(problem.robot)

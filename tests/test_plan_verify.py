@@ -24,10 +24,12 @@ from planner import guidelines as G
 from planner import resim as resim_module
 from planner.approach import GUIDELINE_MARGIN, MAX_MARGIN, ApproachSolver
 from planner.cli import main
-from planner.plan_cmd import plan, report
-from planner.pose import _mb_for, solve_pose
-from planner.problem import ImpactMode, problem_from_file, replace
+from planner.plan_cmd import report
+from planner.planning import plan
+from planner.pose import numeric_multibody, solve_pose
+from planner.problem import ImpactMode, problem_from_file, replace, with_limits
 from planner.simulation import ForcePulse, verify_impact, verify_plan
+from planner.vocabulary import Status
 
 from conftest import PROBLEMS
 from pose_generators import generated_case
@@ -80,7 +82,7 @@ def tip_ic2():
     actuator; the pose (unlimited IC2) and its largest torque impulse D."""
     tip = problem_from_file(TIP)
     pb = replace(tip, impact_mode=ImpactMode("ic2"), solver=dataclasses.replace(tip.solver, compile=False))
-    mb = _mb_for(pb)
+    mb = numeric_multibody(pb)
     pose = solve_pose(pb, mb)
     assert pose.success, pose.message
     return pb, mb, pose, float(np.max(np.abs(pose.dtau)))
@@ -125,7 +127,7 @@ def test_mean_torque_bound_saturates_the_half_sine(tip_ic2):
     assert it["ratio"] == pytest.approx(math.pi / 2, rel=1e-4)
     # sin(pi t / d) > 2 / pi on the middle 1 - 2 asin(2/pi) / pi = 56 % of the pulse
     assert it["saturated_fraction"] == pytest.approx(1 - 2 * math.asin(2 / math.pi) / math.pi, abs=0.06)
-    assert solve_pose(p, mb).status == 1                     # the peak bound: infeasible at this limit
+    assert solve_pose(p, mb).status is Status.INFEASIBLE                     # the peak bound: infeasible at this limit
 
 
 # ---------------------------------------------------------------------- the check strikes where the approach arrives
@@ -163,7 +165,7 @@ def test_check_strikes_at_the_resimulated_final_state_and_approach_s(table1_plan
     assert list(d["q"]) == list(problem.robot.q_keys) and d["contact_s_m"] == ap.s
     assert set(d["controllers"]["ic2"]["metrics"]) >= {"omega_tilde", "peak_reaction_impact_N", "saturated_fraction"}
     text = report(res, problem)
-    assert "from the re-simulated final state" in text and f"s = {ap.s:.6f} m" in text
+    assert "from the re-simulated final state" in text and f"at {ap.s:.6f} m along the last link" in text
     assert "re-simulation (solve_ivp DOP853" in text and "): verified" in text
 
 
@@ -172,7 +174,7 @@ def test_success_json_carries_the_resimulation(table1_planned):
     d = json.loads(res.to_json())
     r = d["resimulation"]
     assert d["success"] and r["verified"] and r["misses"] == [] and r["resolves"] == 0
-    assert r["margins"] == {g: GUIDELINE_MARGIN for g in ("normal_links", "normal_impact", "omega_bound")}
+    assert r["margins"] == {"guidelines": {g: GUIDELINE_MARGIN for g in ("normal_links", "normal_impact", "omega_bound")}}
     assert r["contact_error_m"] < 1e-6 and all(g["met"] for g in r["guidelines"].values() if g["hard"]
                                               and g["kind"] != "design")
     assert "verified by its re-simulation" in d["message"]
@@ -184,8 +186,8 @@ CHECK_CASES = [
     ({"contact_velocity_error": 1e-3}, "contact", "contact_velocity", 5e-4,
      r"contact velocity is 0.001 m/s off -approach_speed x normal \(> 0.0005 m/s\)"),
     ({"pose_error_deg": 0.25}, "pose", "terminal_pose", 0.15, r"pose is 0.25 deg from the planned one \(> 0.1 deg\)"),
-    ({"limit_excess": {"joint_angle:link1": 1e-3}}, "limit", "joint_angle:link1", 1e-3 - 1e-6,
-     r"limit joint_angle:link1 exceeded by 0.001 rad in the re-simulation"),
+    ({"limit_excess": {"joint_angle:joint1": 1e-3}}, "limit", "joint_angle:joint1", 1e-3 - 1e-6,
+     r"limit joint_angle:joint1 exceeded by 0.001 rad in the re-simulation"),
     ({"limit_excess": {"torque:wheel": 0.5}}, "limit", "torque:wheel", 0.5 - 1e-6, r"limit torque:wheel exceeded by 0.5 N m"),
     ({"success": False, "message": "step size too small"}, "integration", "solve_ivp", None,
      r"the re-simulation failed \(step size too small\)"),
@@ -217,8 +219,7 @@ def _biased_resim(delta: float):
         sim = real(mb, problem, plan, **kw)
         qT = np.array(sim.qT, dtype=float)
         qT[-1] += delta
-        gl = G.evaluate(problem, qT, float(plan.s), mb)
-        gl.pop("_terms")
+        gl = G.evaluate(problem, qT, float(plan.s), mb).reports
         sim.update(qT=qT, guidelines=gl)
         return sim
     return fake
@@ -267,11 +268,12 @@ def test_resimulation_fault_tightens_or_exits_3(capsys, monkeypatch, tmp_path, d
     if rc_want == 0:
         assert d["success"] and r["misses"] == []
         name = first[0]["name"]
-        assert r["margins"][name] > 2 * GUIDELINE_MARGIN and r["margins"][name] <= MAX_MARGIN
+        margin = r["margins"]["guidelines"][name]
+        assert margin > 2 * GUIDELINE_MARGIN and margin <= MAX_MARGIN
         assert all(g["met"] for g in r["guidelines"].values() if g["hard"] and g["kind"] != "design")
         assert re.search(match, cap.out), cap.out
     else:
-        assert not d["success"] and d["status"] == 1
+        assert not d["success"] and d["status"] == "infeasible"
         err = cap.err.strip().splitlines()
         assert len(err) == 1 and err[0].startswith("preimpact: infeasible: stage 2 (approach)")
         assert "independent re-simulation fails" in err[0]
@@ -295,7 +297,7 @@ def test_erratic_resimulation_fault_exits_3(capsys, monkeypatch, tmp_path):
     assert rc == 3, cap.out + cap.err
     d = json.loads((out_dir / "result.json").read_text())
     r = d["resimulation"]
-    assert not d["success"] and d["status"] == 1 and not r["verified"] and r["resolves"] >= 2
+    assert not d["success"] and d["status"] == "infeasible" and not r["verified"] and r["resolves"] >= 2
     assert any(rd["intervals"] > r["rounds"][0]["intervals"] for rd in r["rounds"])     # a refinement was tried
     err = cap.err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("preimpact: infeasible: stage 2 (approach)")
@@ -322,9 +324,9 @@ def _four_links(tmp_path, T, N):
     few intervals, so the collocation's discretisation error is of the size of the tolerance."""
     doc = {"robot": {"name": "four_links", "base": {"mass": 300, "inertia": 50, "mount": [0.5, 0.0],
                                                       "actuation": "reaction_wheel"}, "links": _LINKS},
-           "initial": {"q_deg": [30.0, 40.0, 30.0, 20.0]},
+           "state": {"q_deg": [30.0, 40.0, 30.0, 20.0]},
            "target": {"point": [0.0, 0.0], "normal": [1.0, 0.0], "approach_speed": 0.05},
-           "impact": {"impulse": 1.0},
+           "impact": {"impulse_Ns": 1.0},
            "guidelines": {"normal_impact": {"tolerance_deg": 0.01, "hard": True},
                           "normal_links": {"tolerance_deg": 0.01, "hard": True},
                           "cop": {"tolerance": 1e-3, "hard": False}},
@@ -333,7 +335,7 @@ def _four_links(tmp_path, T, N):
     path.write_text(yaml.safe_dump(doc))
     problem = problem_from_file(path)
     mb = Multibody(problem.robot)
-    c0 = np.array(mb.system_cm(problem.initial.q)).ravel()
+    c0 = np.array(mb.system_cm(problem.state.q)).ravel()
     q = np.concatenate([[0.0, 0.0, 0.0], np.radians([20.0, 90.0, -90.0, 90.0])])
     q[:2] += c0 - np.array(mb.system_cm(q)).ravel()
     s = problem.robot.links[-1].l_cop
@@ -357,7 +359,7 @@ def test_four_links_tightened_resolve_meets_the_tolerance(tmp_path):
     tol = problem.guidelines["normal_links"].tolerance
     assert 0 < miss[0]["amount"] < 0.05 * tol                     # just outside, as the issue saw
     res = solver.solve_verified(problem, pose)
-    assert res.success and res.status == 0, res.message
+    assert res.success and res.status is Status.SUCCESS, res.message
     v = res.verification
     assert v["verified"] and v["resolves"] == 1 and v["rounds"][0]["misses"][0]["name"] == "normal_links"
     assert GUIDELINE_MARGIN < v["margins"]["normal_links"] < 0.5 and v["margins"]["normal_impact"] == GUIDELINE_MARGIN
@@ -380,7 +382,7 @@ def test_four_links_too_coarse_is_planned_against_its_drift(tmp_path):
     assert approach_module._tightened_margins(problem, first, resim_module.resimulate(mb, problem, first),
                                               miss0)[0] is None
     res = solver.solve_verified(problem, pose)
-    assert res.success and res.status == 0, res.message
+    assert res.success and res.status is Status.SUCCESS, res.message
     v = res.verification
     assert v["verified"] and v["rounds"][0]["intervals"] == 6 and v["resolves"] >= 1
     assert "normal_links" in v["offsets"] or v["intervals"] > 6
@@ -408,7 +410,7 @@ def test_refined_guess_is_the_planned_trajectory_on_the_finer_mesh(tmp_path):
     g = fine.form.g.unpack(np.array(ca_eval(fine, pb, pose, x0)).ravel())
     # the nodes are an exact trajectory; the stage rows carry the finer mesh's own collocation error
     assert np.max(np.abs(g["continuity_q"])) < 1e-6 and np.max(np.abs(g["continuity_v"])) < 1e-6
-    assert np.max(np.abs(g["dynamics"])) < 1e-5 * np.max(approach_module.torque_limits(problem))
+    assert np.max(np.abs(g["dynamics"])) < 1e-5 * np.max(problem.robot.torque_limits)
 
 
 def ca_eval(solver, problem, pose, x):
@@ -451,8 +453,8 @@ def test_approach_bounds_the_ic2_torque_impulse_at_contact(ic2_free_contact):
     assert D > 1e3 * np.max(np.abs(pose.dtau))               # the approach moved s off the pose's
     p2 = _ic2_limited(pb, 0.5 * D)
     lim = p2.ic2_impulse_limit
-    assert approach_module._model_hash(p2, approach_module.structure_of(p2)) == \
-        approach_module._model_hash(pb, approach_module.structure_of(pb))
+    assert approach_module.model_hash(p2, approach_module.structure_of(p2)) == \
+        approach_module.model_hash(pb, approach_module.structure_of(pb))
     res = ApproachSolver(case.mb, p2, compile=False).solve_verified(p2, pose)
     assert res.success, res.message
     m = res.margins.get("ic2_impulse", GUIDELINE_MARGIN)      # widened when the re-simulation drifted past it
@@ -473,7 +475,7 @@ def test_ic2_limit_no_pose_can_meet_is_named(ic2_free_contact):
     s_off = float(pose.s) + 0.05
     p2 = replace(_ic2_limited(pb, 1e-3), contact=dataclasses.replace(pb.contact, s_min=s_off, s_max=s_off))
     res = ApproachSolver(case.mb, p2, compile=False).solve(p2, pose)
-    assert res.status == 1 and not res.success
+    assert res.status is Status.INFEASIBLE and not res.success
     viol = {v["constraint"]: v for v in res.violations}
     assert "ic2_limit" in viol, res.message
     assert viol["ic2_limit"]["amount"] > 0.01 and viol["ic2_limit"]["unit"] == "N m s"
@@ -498,7 +500,7 @@ def test_plan_whose_check_saturates_is_not_a_success(ic2_free_contact, monkeypat
     case, pb, pose, D = ic2_free_contact
     p2 = _ic2_limited(pb, 0.5 * D)
     ok = plan(p2)
-    assert ok.status == 0 and ok.success, ok.message
+    assert ok.status is Status.SUCCESS and ok.success, ok.message
     it = ok.verification["ic2_torque"]
     assert it["ratio"] <= 1.0 and it["saturated_fraction"] == 0.0
     import planner.simulation as sim_module  # noqa: PLC0415
@@ -511,7 +513,7 @@ def test_plan_whose_check_saturates_is_not_a_success(ic2_free_contact, monkeypat
 
     monkeypatch.setattr(sim_module, "verify_plan", saturating)
     bad = plan(p2)
-    assert bad.status == 1 and not bad.success
+    assert bad.status is Status.INFEASIBLE and not bad.success
     assert "the simulation check contradicts it: its IC2 pulse peaks at 1.5708 x the joint torque limit and " \
            "saturates on 35 % of the pulse samples" in bad.message
 
@@ -527,7 +529,7 @@ def test_plan_approach_without_verification_is_resimulated(monkeypatch):
     assert ok.success and ok.approach.verification["verified"] and ok.approach.verification["rounds"] == []
     monkeypatch.setattr(resim_module, "resimulate", _biased_resim(-3e-4))
     bad = plan(problem, verify=False)
-    assert bad.status == 1 and not bad.success and "independent re-simulation fails" in bad.message
+    assert bad.status is Status.INFEASIBLE and not bad.success and "independent re-simulation fails" in bad.message
 
 
 def test_rate_overshoot_between_check_points_tightens_the_rate_margin():
@@ -535,8 +537,8 @@ def test_rate_overshoot_between_check_points_tightens_the_rate_margin():
     above the planned peak between the check points misses the limit; the re-solve holds that
     joint's rate 2 (m + e / L) below the limit, and the re-simulated rate stays within it."""
     base = problem_from_file(PLAN)
-    lim = dataclasses.replace(base.limits, torque=(0.5, 0.5), wheel_torque=0.5, rate=(math.radians(10),) * 2)
-    problem = replace(base, horizon=dataclasses.replace(base.horizon, t_min=5.0, t_max=5.0, intervals=20), limits=lim)
+    robot = with_limits(base.robot, torque=(0.5, 0.5), wheel_torque=0.5, rate=(math.radians(10),) * 2)
+    problem = replace(base, horizon=dataclasses.replace(base.horizon, t_min=5.0, t_max=5.0, intervals=20), robot=robot)
     mb = Multibody(problem.robot)
     pose = solve_pose(problem, mb)
     real = resim_module.resimulate
@@ -544,8 +546,8 @@ def test_rate_overshoot_between_check_points_tightens_the_rate_margin():
 
     def fake(mb, problem, plan, **kw):
         sim = real(mb, problem, plan, **kw)
-        for i, link in enumerate(problem.robot.links):
-            sim.limit_excess[f"joint_rate:{link.name}"] = float(np.max(np.abs(sim.v[3 + i]))) * (1 + bulge) - lim.rate[i]
+        for i, (link, joint) in enumerate(zip(problem.robot.links, problem.robot.joint_names)):
+            sim.limit_excess[f"joint_rate:{joint}"] = float(np.max(np.abs(sim.v[3 + i]))) * (1 + bulge) - link.rate_limit
         return sim
 
     res = ApproachSolver(mb, problem, compile=False).solve_verified(problem, pose, resimulate=fake)
@@ -555,8 +557,8 @@ def test_rate_overshoot_between_check_points_tightens_the_rate_margin():
     assert first and all(m["kind"] == "limit" and m["name"].startswith("joint_rate:") for m in first)
     assert v["resolves"] == 1 and v["misses"] == []
     for m in first:
-        j = [f"joint_rate:{l.name}" for l in problem.robot.links].index(m["name"])
-        L = lim.rate[j]
+        j = [f"joint_rate:{n}" for n in problem.robot.joint_names].index(m["name"])
+        L = problem.robot.links[j].rate_limit
         want = 2 * (approach_module.RATE_MARGIN + m["residual"][0] / L)
         assert v["margins"][m["name"]] == pytest.approx(want, rel=1e-12)
         # the re-solved plan holds the rate that far inside (the real re-simulation confirms it)
@@ -587,10 +589,17 @@ def test_simulate_plan_strikes_where_the_approach_arrives(table1_planned, tmp_pa
     np.testing.assert_array_equal(sc.v0, res.approach.resim.vT)
 
 
+_NULL_JOINT = {"base_x_m": 0.0, "base_y_m": 0.0, "base_theta_rad": 0.0, "joint1_rad": None, "joint2_rad": 0.0}
+
+
 @pytest.mark.parametrize("key, value, match", [
-    ("resimulation", {"qT": [0.0], "vT": [0.0]}, r"resimulation.qT: expected 5 finite numbers"),
-    ("resimulation", {"vT": None}, r"resimulation.vT: expected 5 finite numbers"),
-    ("stage2", {"s": "far"}, r"bad.json: stage2.s: expected a number in \[0, 1\] m, got 'far'"),
+    ("resimulation", {"q_final": {"base_x_m": 0.0}}, r"resimulation: expected a complete plan result for robot "
+                                                     r"'table1_planar' .*without a valid q_final.base_y_m"),
+    ("resimulation", {"v_final": None}, r"resimulation: .*without a valid v_final"),
+    ("resimulation", {"q_final": _NULL_JOINT}, r"bad.json: resimulation.q_final: expected 5 finite numbers"),
+    ("stage2", {"contact_s_m": "far"}, r"bad.json: stage2: expected a complete plan result .*without a valid "
+                                       r"contact_s_m"),
+    ("stage2", {"contact_s_m": 1.5}, r"bad.json: stage2.contact_s_m: expected a number in \[0, 1\] m, got 1.5"),
 ])
 def test_simulate_plan_bad_approach_entries(table1_planned, tmp_path, key, value, match):
     from planner.simulate_cmd import apply_plan  # noqa: PLC0415

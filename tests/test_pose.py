@@ -16,6 +16,7 @@ from hypothesis import strategies as st
 from dynamics import Multibody, codegen
 from planner import pose as P
 from planner.problem import BasePlacement, ImpactMode, Target, problem_from_file, replace
+from planner.vocabulary import Status
 
 from conftest import PROBLEMS
 
@@ -71,7 +72,7 @@ def test_table1_cop_pose(plan_problem, fresh_mb):
     """Segment containing the CoP, free joints: contact at the CoP, q2 = 90 deg, normal impact, zero reactions."""
     pb = plan_problem
     res = P.solve_pose(pb)
-    assert res.success and res.status == 0, res.message
+    assert res.success and res.status is Status.SUCCESS, res.message
     q = np.asarray(res.q)
     l_cop = 0.3 + 2.5 / (20 * 0.3)                         # eq. (12), Table 1 link 2
     assert abs(res.s - l_cop) < 1e-3 and abs(res.s - 0.7167) < 1e-3
@@ -84,7 +85,7 @@ def test_table1_cop_pose(plan_problem, fresh_mb):
     # The contact point is the target point, and the system CM is where momentum keeps it.
     r = np.array(fresh_mb.point(2)(q, [res.s, 0.0])[0]).ravel()
     assert np.allclose(r, pb.target.point, atol=1e-7)
-    c0 = np.array(fresh_mb.system_cm(pb.initial.q)).ravel()
+    c0 = np.array(fresh_mb.system_cm(pb.state.q)).ravel()
     assert np.allclose(np.array(fresh_mb.system_cm(q)).ravel(), c0, atol=1e-7)
     # Exact Omega~ at both joints, evaluated independently of the NLP.
     om, dv = independent_reactions(fresh_mb, pb.robot, q, res.s, np.asarray(pb.impulse_vector))
@@ -173,7 +174,7 @@ def test_ic2_torque_limit_is_a_constraint(tip_problem):
     pb = replace(tip_problem, impact_mode=ImpactMode("ic2", torque_limit=10.0))   # half-sine peak 10 N m, 0.01 s
     assert pb.ic2_impulse_limit == pytest.approx(0.1 / (math.pi / 2), rel=1e-14)
     res = P.solve_pose(pb)
-    assert res.status == 1 and not res.success
+    assert res.status is Status.INFEASIBLE and not res.success
     assert np.max(np.abs(res.dtau)) <= pb.ic2_impulse_limit + 1e-9
     names = [v["name"] for v in res.violations]
     assert "normal_impact" in names and "normal_impact" in res.message
@@ -183,7 +184,7 @@ def test_unreachable_omega_bound_reports_least_violation(tip_problem):
     """Tip-only contact, free joints, Omega~ <= 1e-3: infeasible; the least Omega~ is the tip plan's."""
     pb = problem_from_file(PROBLEMS / "infeasible_bound.yaml")
     res = P.solve_pose(pb)
-    assert res.status == 1
+    assert res.status is Status.INFEASIBLE
     assert [v["name"] for v in res.violations] == ["omega_bound"]
     best = P.solve_pose(tip_problem)             # same pose family with no bound: the least Omega~ there
     assert np.allclose(res.violations[0]["residual"], best.omega, rtol=1e-5)
@@ -238,7 +239,7 @@ def test_solver_options_reach_ipopt(plan_problem):
     res = P.solve_pose(short)
     assert all(s["iterations"] <= 2 for s in res.starts)
     assert all(s["ipopt_status"] == "Maximum_Iterations_Exceeded" for s in res.starts)
-    assert not res.success and res.status in (1, 2)
+    assert not res.success and res.status in (Status.INFEASIBLE, Status.FAILED)
 
 
 def test_compiled_nlp_is_cached_on_disk(fresh_store, plan_problem, tmp_path, monkeypatch):
@@ -268,7 +269,7 @@ def test_compiled_nlp_is_cached_on_disk(fresh_store, plan_problem, tmp_path, mon
 def _target_from_pose(mb, pb, th_b, q1, sign, s, tilt):
     """Target point and normal that the pose (th_b, q1, q2 = sign 90 deg, s) reaches, normal tilted by ``tilt``."""
     q = np.array([0.0, 0.0, th_b, q1, sign * math.pi / 2])
-    c0 = np.array(mb.system_cm(pb.initial.q)).ravel()
+    c0 = np.array(mb.system_cm(pb.state.q)).ravel()
     q[0:2] += c0 - np.array(mb.system_cm(q)).ravel()
     point = np.array(mb.point(2)(q, [s, 0.0])[0]).ravel()
     th2 = link_angle(q, 2) + tilt
@@ -303,9 +304,9 @@ def test_random_targets_plan_or_report(plan_problem, fresh_mb, th_b, q1, sign, s
         om, _ = independent_reactions(fresh_mb, pb.robot, q, res.s, Pvec)
         assert np.all(om <= bounds + 1e-9)
         assert np.allclose(om, res.omega, rtol=1e-8, atol=1e-12)
-        assert all(pb.limits.q_min[i] - 1e-9 <= q[3 + i] <= pb.limits.q_max[i] + 1e-9 for i in range(2))
+        assert all(l.q_min - 1e-9 <= q[3 + i] <= l.q_max + 1e-9 for i, l in enumerate(pb.robot.links))
     else:
-        assert res.status == 1, res.message
+        assert res.status is Status.INFEASIBLE, res.message
         assert res.violations and "no impact pose meets the hard guidelines" in res.message
         for v in res.violations:
             assert v["name"] in res.message and v["violation"] > 0

@@ -23,9 +23,10 @@ from planner import guidelines as G
 from planner import pose as P
 from planner import resim as resim_module
 from planner.cli import main
-from planner.plan_cmd import plan
+from planner.planning import plan
 from planner.pose_starts import search_starts, wrap_into
 from planner.problem import Guideline, Target, problem_from_file, replace
+from planner.vocabulary import Status
 
 from conftest import PROBLEMS
 from pose_generators import generated_case, legacy_finds, reactions_numpy
@@ -60,7 +61,7 @@ def check_pose(case, res, *, omega_tiny: bool):
         assert np.dot(p - tgt, nrm) >= -1e-7                                # robot outside the target
     assert pb.contact.s_min - 1e-9 <= s <= pb.contact.s_max + 1e-9
     for i in range(n):
-        assert pb.limits.q_min[i] - 1e-9 <= q[3 + i] <= pb.limits.q_max[i] + 1e-9
+        assert pb.robot.links[i].q_min - 1e-9 <= q[3 + i] <= pb.robot.links[i].q_max + 1e-9
     # Normal links and normal impact from the joint-CM line angles written out here.
     lines = np.cumsum(q[2:])[1:] + np.array([l.cm_angle for l in pb.robot.links])
     tol_l, tol_i = pb.guidelines["normal_links"].tolerance, pb.guidelines["normal_impact"].tolerance
@@ -69,7 +70,7 @@ def check_pose(case, res, *, omega_tiny: bool):
     if pb.base.position == "cm":
         assert np.allclose(np.array(mb.system_cm(q)).ravel(), P.cm_target(pb, mb), atol=1e-7)
     if pb.base.position == "fixed":
-        assert np.allclose(q[0:2], pb.initial.q[0:2], atol=1e-12)
+        assert np.allclose(q[0:2], pb.state.q[0:2], atol=1e-12)
     if pb.base.position == "box":
         (xl, xh), (yl, yh) = pb.base.box
         assert xl - 1e-9 <= q[0] <= xh + 1e-9 and yl - 1e-9 <= q[1] <= yh + 1e-9
@@ -127,7 +128,7 @@ def test_generating_family_is_never_pruned(seed, n, base, tol_deg, perturb, cont
     for s in found.candidates:
         g = s.guess
         q = np.concatenate([g["base_xy"], [g["theta_b"]], g["qj"]])
-        rep = G.evaluate(pb, q, g["s"], case.mb)
+        rep = G.evaluate(pb, q, g["s"], case.mb).reports
         # normal_impact too, unless joint 1's limits clipped q_1 (a fixed or CM-placed base fixes it)
         assert rep["normal_links"].met, s.label
 
@@ -144,7 +145,7 @@ def test_stage1_finds_a_pose_as_good_as_the_generating_one(seed, n, base, mode, 
         mode = "free"   # with the base free the family is a continuum: "no worse" is a local claim there
     case = generated_case(seed, n, base=base, mode=mode, perturb=perturb)
     res = P.solve_pose(interpreted(case.problem), case.mb)
-    assert res.success and res.status == 0, res.message
+    assert res.success and res.status is Status.SUCCESS, res.message
     check_pose(case, res, omega_tiny=mode in ("free", "ic2") and perturb == 0.0)
 
 
@@ -156,7 +157,7 @@ def test_stage1_compiled_on_random_robots_of_one_structure(seed, base):
     case = generated_case(seed, 4, base=base)
     res = P.solve_pose(case.problem, case.mb)
     assert res.timings["compiled"]
-    assert res.success and res.status == 0, res.message
+    assert res.success and res.status is Status.SUCCESS, res.message
     check_pose(case, res, omega_tiny=True)
 
 
@@ -186,7 +187,7 @@ def test_least_violation_is_the_least_over_every_family():
     tight = replace(pb, guidelines=dict(pb.guidelines, omega_bound=Guideline("omega_bound", 0.0, True,
                                                                              bound=(1e-3,) * 3)))
     res = P.solve_pose(tight, case.mb)
-    assert res.status == 1 and "omega_bound" in [v["name"] for v in res.violations], res.message
+    assert res.status is Status.INFEASIBLE and "omega_bound" in [v["name"] for v in res.violations], res.message
     assert "sign-pattern families" in res.message
     # Reference: every family's start (pruned ones too), one hard solve each, without the bound.
     nlp = P.build_nlp(free_pb, case.mb, stacked=False)
@@ -211,7 +212,7 @@ def test_target_out_of_reach_prunes_every_family_and_reports_reach():
     found = P.search(far)
     assert found.candidates == [] and found.pruned.get("reach", 0) + found.pruned.get("outside", 0) == 4
     res = P.solve_pose(far)
-    assert res.status == 1 and not res.success
+    assert res.status is Status.INFEASIBLE and not res.success
     assert "reach" in [v["name"] for v in res.violations], res.message
     assert "4 sign-pattern families, 4 pruned" in res.message
 
@@ -236,7 +237,7 @@ def test_zigzag_stage1_cli(capsys):
 def test_zigzag_was_infeasible_to_the_two_pattern_search():
     """The bug of issue 8, kept as a regression: no start of the baseline reaches the +- pose."""
     pb = interpreted(problem_from_file(ZIGZAG))
-    assert not legacy_finds(pb, P._mb_for(pb))
+    assert not legacy_finds(pb, P.numeric_multibody(pb))
 
 
 def test_zigzag_full_plan_cli(capsys, tmp_path):
@@ -263,12 +264,11 @@ def test_full_plan_on_generated_problems(seed, n, limits):
     case = generated_case(seed, n, base="cm", limits=limits)
     pb = interpreted(case.problem)
     res = plan(pb)
-    assert res.status == 0 and res.success, res.message
+    assert res.status is Status.SUCCESS and res.success, res.message
     ap = res.approach
     sim = resim_module.resimulate(case.mb, pb, ap)              # independent of the loop's own call
     assert resim_module.check(pb, sim) == []
-    rep = G.evaluate(pb, sim.qT, ap["s"], case.mb)
-    rep.pop("_terms")
+    rep = G.evaluate(pb, sim.qT, ap["s"], case.mb).reports
     assert all(g.met for g in rep.values() if g.hard), {k: g.residual for k, g in rep.items() if not g.met}
     bound = np.asarray(pb.guidelines["omega_bound"].bound)
     for name, run in res.verification.runs.items():

@@ -18,11 +18,11 @@ ROBOT = str(PROBLEMS / "table1_planar.yaml")
 def base_problem() -> dict:
     return {
         "robot": ROBOT,
-        "initial": {"base_position": [0.0, 0.0], "base_angle_deg": 10.0, "q_deg": [30.0, 60.0],
-                    "base_velocity": [0.01, 0.0], "base_rate_deg": 1.0, "rates_deg": [2.0, -3.0]},
+        "state": {"base_position_m": [0.0, 0.0], "base_angle_deg": 10.0, "q_deg": [30.0, 60.0],
+                  "base_velocity_m_s": [0.01, 0.0], "base_rate_deg_s": 1.0, "dq_deg_s": [2.0, -3.0]},
         "target": {"point": [1.2, 1.5], "normal": [-3.0, -4.0], "approach_speed": 0.05},
         "contact": {"segment": [0.1, 1.0]},
-        "impact": {"force": 100.0, "duration": 0.01},
+        "impact": {"force_N": 100.0, "duration_s": 0.01},
         "guidelines": {"normal_links": {"tolerance_deg": 0.5, "hard": True},
                        "normal_impact": {"tolerance_deg": 1.0, "hard": False, "weight": 10.0},
                        "cop": {"tolerance": 1e-3},
@@ -46,8 +46,8 @@ def write(tmp_path, data, name="p.yaml"):
 
 def test_valid_file_reads_with_units_converted(tmp_path):
     pb = problem_from_file(write(tmp_path, base_problem()))
-    assert pb.initial.q == pytest.approx((0.0, 0.0, math.radians(10), math.radians(30), math.radians(60)), rel=1e-14, abs=1e-15)
-    assert pb.initial.v == pytest.approx((0.01, 0.0, math.radians(1), math.radians(2), math.radians(-3)), rel=1e-14, abs=1e-15)
+    assert pb.state.q == pytest.approx((0.0, 0.0, math.radians(10), math.radians(30), math.radians(60)), rel=1e-14, abs=1e-15)
+    assert pb.state.v == pytest.approx((0.01, 0.0, math.radians(1), math.radians(2), math.radians(-3)), rel=1e-14, abs=1e-15)
     assert pb.target.normal == pytest.approx((-0.6, -0.8), rel=1e-14, abs=1e-15)           # normalised
     assert pb.impact.impulse == pytest.approx(1.0, rel=1e-14, abs=1e-15)                   # force x duration
     assert pb.impulse_vector == pytest.approx((-0.6, -0.8), rel=1e-14, abs=1e-15)
@@ -58,9 +58,11 @@ def test_valid_file_reads_with_units_converted(tmp_path):
     assert pb.impact_mode.is_ic2 and pb.impact_mode.joint_modes(2) == ("actuated", "actuated")
     assert pb.impact.shape == "half_sine"                                                  # the default pulse
     assert pb.ic2_impulse_limit == pytest.approx(0.4 / (math.pi / 2), rel=1e-14, abs=1e-15)  # peak 40 N m, 0.01 s
-    assert pb.limits.q_max == pytest.approx((math.radians(170), math.radians(150)), rel=1e-14, abs=1e-15)
-    assert pb.limits.rate == pytest.approx((math.radians(20), math.radians(25)), rel=1e-14, abs=1e-15)
-    assert pb.limits.torque == (30, 35) and pb.limits.wheel_torque == 45
+    # limits: is applied to the problem's robot, the one source every stage reads
+    assert tuple(l.q_max for l in pb.robot.links) == pytest.approx((math.radians(170), math.radians(150)), rel=1e-14, abs=1e-15)
+    assert tuple(l.rate_limit for l in pb.robot.links) == pytest.approx((math.radians(20), math.radians(25)), rel=1e-14, abs=1e-15)
+    assert pb.robot.torque_limits == (45, 30, 35)                                          # wheel, joint1, joint2
+    assert {a.name: a.limit for a in pb.robot.actuators} == {"wheel": 45, "joint1": 30, "joint2": 35}
     assert pb.base.position == "box" and pb.base.box == ((-0.1, 0.1), (-0.2, 0.2))
     assert (pb.horizon.t_min, pb.horizon.t_max, pb.horizon.intervals, pb.horizon.fixed) == (4.0, 12.0, 25, False)
     assert pb.objective.omega_weights == (1.0, 2.0) and pb.objective.effort == 1e-2
@@ -72,13 +74,13 @@ def test_defaults_and_overrides(tmp_path):
     for k in ("limits", "base", "objective", "solver", "impact_mode"):
         del d[k]
     d["contact"] = {"segment": "tip"}
-    d["impact"] = {"impulse": 2.0}
+    d["impact"] = {"impulse_Ns": 2.0}
     d["horizon"] = {"time": 8.0}
     pb = problem_from_file(write(tmp_path, d))
     assert (pb.contact.s_min, pb.contact.s_max, pb.contact.tip_only) == (1.0, 1.0, True)
     assert math.isnan(pb.impact.duration) and pb.impact.impulse == 2.0
     assert pb.horizon.fixed and pb.horizon.t_max == 8.0
-    assert pb.limits.torque == (50.0, 50.0)               # from the robot file
+    assert pb.robot.torque_limits[1:] == (50.0, 50.0)     # from the robot file
     assert pb.impact_mode.joint_modes(2) == ("free", "free")
     assert pb.base.position == "fixed"
     d["base"] = {"actuation": "free"}
@@ -100,11 +102,11 @@ DELETE = object()
 ERRORS = [
     ("target", DELETE, r"target: expected a target section .*got nothing"),
     ("impact", DELETE, r"impact: expected an impact section .*got nothing"),
-    ("initial", DELETE, r"p.yaml: initial: expected an initial section \(at least q_deg\), got nothing"),
+    ("state", DELETE, r"p.yaml: state: expected a state section \(at least q_deg\), got nothing"),
     ("bogus", {"a": 1}, r"bogus: expected a known section"),
-    ("initial.q_deg", [30.0], r"initial.q_deg: expected a list of 2 finite numbers in deg"),
-    ("initial.q_deg", [30.0, 175.0], r"initial.q_deg\[1\]: expected an angle within joint 2's limits"),
-    ("initial.spin", 1.0, r"initial.spin: expected one of the known keys"),
+    ("state.q_deg", [30.0], r"state.q_deg: expected a list of 2 finite numbers in deg"),
+    ("state.q_deg", [30.0, 175.0], r"state.q_deg\[1\]: expected an angle within joint joint2's limits"),
+    ("state.spin", 1.0, r"state.spin: expected one of the known keys"),
     ("target.normal", [0.0, 0.0], r"target.normal: expected a non-zero direction vector"),
     ("target.point", [1.0], r"target.point: expected a list of 2 finite numbers in m"),
     ("target.approach_speed", -0.1, r"target.approach_speed: expected a number in \[1e-09, 100\] m/s, got -0.1"),
@@ -112,10 +114,10 @@ ERRORS = [
     ("contact.segment", [0.5, 2.0], r"contact.segment: expected \[s_min, s_max\] in m with 0 <= s_min <= s_max"),
     ("contact.segment", [0.8, 0.2], r"contact.segment: expected \[s_min, s_max\]"),
     ("contact.segment", "middle", r'contact.segment: expected "tip" or \[s_min, s_max\] in m'),
-    ("impact.impulse", 1.0, r"impact.force: expected either impulse or force"),
-    ("impact.duration", DELETE, r"impact.duration: expected duration \(s\) together with force"),
-    ("impact.force", "lots", r"impact.force: expected a number in \[1e-09, 1e\+07\] N, got 'lots'"),
-    ("impact.force", 0.0, r"impact.force: expected a number in \[1e-09, 1e\+07\] N, got 0.0"),
+    ("impact.impulse_Ns", 1.0, r"impact.force_N: expected either impulse_Ns or force_N"),
+    ("impact.duration_s", DELETE, r"impact.duration_s: expected duration_s \(s\) together with force_N"),
+    ("impact.force_N", "lots", r"impact.force_N: expected a number in \[1e-09, 1e\+07\] N, got 'lots'"),
+    ("impact.force_N", 0.0, r"impact.force_N: expected a number in \[1e-09, 1e\+07\] N, got 0.0"),
     ("guidelines.normal_links.tolerance_deg", 95.0, r"normal_links.tolerance_deg: expected a tolerance below 90"),
     ("guidelines.normal_links.hard", "yes", r"normal_links.hard: expected true or false"),
     ("guidelines.cop.tolerance", -1.0, r"guidelines.cop.tolerance: expected a number in \[0, 100\] m, got -1.0"),
@@ -151,13 +153,15 @@ ERRORS = [
     ("solver.tol", 0.0, r"solver.tol: expected a number in \[1e-16, 1\], got 0.0"),
     ("solver.stage2_max_iter", 0, r"solver.stage2_max_iter: expected an integer >= 1"),
     ("solver.compile", "yes", r"solver.compile: expected true or false, got 'yes'"),
-    ("initial", [1, 2], r"initial: expected a mapping"),
-    ("initial.rates_deg", [1.0], r"initial.rates_deg: expected a list of 2 finite numbers in deg/s"),
+    ("state", [1, 2], r"state: expected a mapping"),
+    ("state.dq_deg_s", [1.0], r"state.dq_deg_s: expected a list of 2 finite numbers in deg/s"),
     ("target.velocity", [0.1], r"target.velocity: expected a list of 2 finite numbers in m/s"),
     ("target.normal", [1.0, 0.0, 0.0], r"target.normal: expected a list of 2 finite numbers"),
     ("contact.segment", [-0.1, 0.5], r"contact.segment: expected \[s_min, s_max\] in m with 0 <= s_min"),
-    ("impact.duration", -0.01, r"impact.duration: expected a number in \[1e-06, 10000\] s, got -0.01"),
-    ("impact.force", DELETE, r"impact.impulse: expected impulse \(N s\) or force \(N\) with duration"),
+    ("impact.duration_s", -0.01, r"impact.duration_s: expected a number in \[1e-06, 10000\] s, got -0.01"),
+    ("impact.force_N", DELETE, r"impact.impulse_Ns: expected impulse_Ns \(N s\), or force_N \(N\) with duration_s"),
+    ("impact.shape", "square", r"impact.shape: expected one of rect, half_sine, got 'square'"),
+    ("impact.point", "cop", r"impact.point: expected no point key in this command's impact section"),
     ("guidelines.normal_impact.tolerance_deg", -1.0, r"guidelines.normal_impact.tolerance_deg: expected a number in \[0, 360\] deg"),
     ("guidelines.joint_at_cop", {"tolerance": -1e-3}, r"guidelines.joint_at_cop.tolerance: expected a number in \[0, 100\] m"),
     ("guidelines.omega_bound.bound", -0.1, r"guidelines.omega_bound.bound: expected a number in \[0, 1e\+06\], got -0.1"),
@@ -178,11 +182,11 @@ ERRORS = [
     # physically sane ranges (dynamics.schema.RANGES), with the full key path and the range in the message
     ("target.point", [1.0e308, 0.0], r"target.point\[0\]: expected a number in \[-10000, 10000\] m, got 1e\+308"),
     ("target.approach_speed", 1e300, r"target.approach_speed: expected a number in \[1e-09, 100\] m/s, got 1e\+300"),
-    ("initial.base_angle_deg", 1e308, r"initial.base_angle_deg: expected a number in \[-360, 360\] deg"),
-    ("initial.rates_deg", [1.0, 1e9], r"initial.rates_deg\[1\]: expected a number in \[-3600, 3600\] deg/s"),
-    ("initial.base_velocity", [0.0, 1e5], r"initial.base_velocity\[1\]: expected a number in \[-100, 100\] m/s"),
-    ("impact", {"impulse": 1e300}, r"impact.impulse: expected a number in \[1e-09, 1e\+06\] N s, got 1e\+300"),
-    ("impact.duration", 1e-300, r"impact.duration: expected a number in \[1e-06, 10000\] s, got 1e-300"),
+    ("state.base_angle_deg", 1e308, r"state.base_angle_deg: expected a number in \[-360, 360\] deg"),
+    ("state.dq_deg_s", [1.0, 1e9], r"state.dq_deg_s\[1\]: expected a number in \[-3600, 3600\] deg/s"),
+    ("state.base_velocity_m_s", [0.0, 1e5], r"state.base_velocity_m_s\[1\]: expected a number in \[-100, 100\] m/s"),
+    ("impact", {"impulse_Ns": 1e300}, r"impact.impulse_Ns: expected a number in \[1e-09, 1e\+06\] N s, got 1e\+300"),
+    ("impact.duration_s", 1e-300, r"impact.duration_s: expected a number in \[1e-06, 10000\] s, got 1e-300"),
     ("limits.joint_limits_deg", [[-1000, 1000], [-150, 150]],
      r"limits.joint_limits_deg\[0\]\[0\]: expected a number in \[-360, 360\] deg, got -1000"),
     ("limits.torque_limits", [10, 1e300], r"limits.torque_limits\[1\]: expected a number in \[1e-09, 1e\+06\] N m"),
@@ -211,6 +215,33 @@ def test_bad_problem_is_rejected(tmp_path, path, value, match):
     assert str(f) in str(exc.value)                # the message names the file
 
 
+#: Keys of earlier versions: refused with a message naming the key that replaced them.
+RENAMED = [
+    ("initial", "state", r"p.yaml: initial: this key was renamed: use state"),
+    ("state.base_position", "base_position_m", r"state.base_position: this key was renamed: use state.base_position_m"),
+    ("state.base_velocity", "base_velocity_m_s", r"state.base_velocity: this key was renamed: use state.base_velocity_m_s"),
+    ("state.base_rate_deg", "base_rate_deg_s", r"state.base_rate_deg: this key was renamed: use state.base_rate_deg_s"),
+    ("state.rates_deg", "dq_deg_s", r"state.rates_deg: this key was renamed: use state.dq_deg_s"),
+    ("impact.force", "force_N", r"impact.force: this key was renamed: use impact.force_N"),
+    ("impact.duration", "duration_s", r"impact.duration: this key was renamed: use impact.duration_s"),
+    ("impact.impulse", None, r"impact.impulse: this key was renamed: use impact.impulse_Ns"),
+]
+
+
+@pytest.mark.parametrize("old,new,match", RENAMED, ids=[r[0] for r in RENAMED])
+def test_old_keys_name_their_replacement(tmp_path, old, new, match):
+    d = copy.deepcopy(base_problem())
+    if old == "initial":
+        d["initial"] = d.pop("state")
+    elif new is None:
+        d["impact"] = {"impulse": 1.0, "duration_s": 0.01}
+    else:
+        sec, key = old.split(".")
+        d[sec][key] = d[sec].pop(new) if new in d[sec] else 1.0
+    with pytest.raises(ConfigError, match=match):
+        problem_from_file(write(tmp_path, d))
+
+
 def test_guideline_switches(tmp_path):
     d = base_problem()
     d["guidelines"] = {"normal_links": True, "cop": False, "normal_impact": {"hard": False}}
@@ -222,8 +253,8 @@ def test_guideline_switches(tmp_path):
 
 def test_ic2_torque_limit_needs_duration(tmp_path):
     d = base_problem()
-    d["impact"] = {"impulse": 1.0}
-    with pytest.raises(ConfigError, match=r"impact.duration: expected the impact duration in s"):
+    d["impact"] = {"impulse_Ns": 1.0}
+    with pytest.raises(ConfigError, match=r"impact.duration_s: expected the impact duration_s in s"):
         problem_from_file(write(tmp_path, d))
 
 

@@ -108,11 +108,49 @@ def test_compliant_contact_from_the_file(tmp_path, capsys):
     assert abs(w[0] - 0.1) < 1e-6
 
 
-def plan_json(tmp_path, q_rad, s=0.7167, problem=None, stage2=None, name="result.json", robot=None):
-    d = {"status": 0, "problem": str(problem or FILE),
-         "stage1": {"pose": {"q_rad": q_rad}, "contact": {"s_m": s}}, "stage2": stage2}
+_STAGE1_PLAN: dict = {}
+
+
+def _stage1_plan() -> dict:
+    """A real ``plan --stage1-only`` result of the Table 1 plan problem (computed once)."""
+    if not _STAGE1_PLAN:
+        from planner.planning import plan  # noqa: PLC0415
+
+        _STAGE1_PLAN.update(plan(ROOT / "problems" / "table1_plan.yaml", stage1_only=True).to_dict())
+    return json.loads(json.dumps(_STAGE1_PLAN))
+
+
+def plan_json(tmp_path, q_rad, s=0.7167, problem=None, stage2=None, name="result.json", robot=None, v=None):
+    """A plan result (README "Outputs", plan) with the pose ``q_rad`` and contact ``s``; ``stage2``
+    True adds a two-node approach ending at (q_rad, v); ``problem`` another problem file: the plan
+    records that problem's robot."""
+    from dynamics import load_robot  # noqa: PLC0415
+    from planner.result import robot_fingerprint  # noqa: PLC0415
+
+    d = _stage1_plan()
+    rb = load_robot(ROOT / "problems" / "table1_planar.yaml")
+    keys = rb.q_keys
+    d["stage1"]["q"] = dict(zip(keys, q_rad))
+    d["stage1"]["contact_s_m"] = s
+    if problem is not None:
+        from planner.config import ProblemFile  # noqa: PLC0415
+
+        other = ProblemFile(problem).robot if Path(problem).is_file() else rb
+        d["problem"] = str(problem)
+        d["robot"] = {"name": other.name, "fingerprint": robot_fingerprint(other)}
     if robot is not None:
         d["robot"] = robot
+    if stage2 is True:
+        v = v or [0.0] * len(q_rad)
+        traj = {"t_s": [0.0, 5.0]}
+        traj.update({f"q_{k}": [x, x] for k, x in zip(keys, q_rad)})
+        traj.update({f"v_{k}": [0.0, x] for k, x in zip(rb.v_keys, v)})
+        traj.update({f"tau_{a.key}": [0.0, None] for a in rb.actuators})
+        d["stage2"] = {"status": "success", "success": True, "message": "", "final_time_s": 5.0, "contact_s_m": s,
+                       "contact_point_m": [0.0, 0.0], "target_point_m": [0.0, 0.0],
+                       "contact_velocity_rel_m_s": [0.0, 0.0], "trajectory": traj}
+    elif stage2 is not None:
+        d["stage2"] = stage2
     p = tmp_path / name
     p.write_text(json.dumps(d))
     return p
@@ -120,8 +158,7 @@ def plan_json(tmp_path, q_rad, s=0.7167, problem=None, stage2=None, name="result
 
 def test_plan_replaces_state_and_point(tmp_path, capsys):
     q = [0.1, -0.2, 0.3, -1.2, 1.5]
-    v = [[0.0, 0.0], [0.0, 0.0], [0.0, 0.01], [0.0, -0.02], [0.0, 0.03]]
-    plan = plan_json(tmp_path, q, s=0.7167, stage2={"q": [[x, x] for x in q], "v": v})
+    plan = plan_json(tmp_path, q, s=0.7167, stage2=True, v=[0.0, 0.0, 0.01, -0.02, 0.03])
     code, out, _ = run(["simulate", FILE, "--plan", plan, "--json"], capsys)
     assert code == 0
     data = json.loads(out)
@@ -247,15 +284,13 @@ def test_missing_simulation_section(tmp_path, capsys):
 @pytest.mark.parametrize("make,match", [
     (lambda d: d / "missing.json", "missing.json: <file>: expected a readable plan result .*, got no such file"),
     (lambda d: (d / "bad.json").write_text("{not json") and d / "bad.json", "bad.json: <file>: expected valid JSON, got a JSON syntax error at line 1"),
-    (lambda d: plan_json(d, [0.0, 0.0, 0.0, 1.0]), "stage1.pose.q_rad: expected 5 coordinates"),
-    (lambda d: (d / "nopose.json").write_text(json.dumps({"status": 0, "stage1": {"contact": {"s_m": 0.7}}}))
-     and d / "nopose.json",
-     r"stage1.pose.q_rad: expected the plan's impact pose and contact point, got nothing \(missing stage1.pose.q_rad"),
+    (lambda d: plan_json(d, [0.0, 0.0, 0.0, 1.0]), r"stage1: expected a complete plan result .*without a valid q.joint2_rad"),
     (lambda d: plan_json(d, [0.0, 0.0, 0.0, -1.0, 1.0], problem=other_robot_problem(d)),
-     "problem: expected a plan for robot 'table1_planar'"),
+     "robot: expected a plan for robot 'table1_planar'.*got a plan for robot 'other'"),
     # A bad value in the plan result is blamed on the result file, not on the simulation file.
     (lambda d: plan_json(d, [0.0, 0.0, 0.0, -1.0, 1.0], s=1.4),
-     r"result.json: stage1.contact.s_m: expected a number in \[0, 1\] m, got 1.4"),
+     r"result.json: stage1.contact_s_m: expected a number in \[0, 1\] m, got 1.4"),
+    (lambda d: plan_json(d, [0.0, 0.0, 0.0, -1.0, None]), r"result.json: stage1.q: expected 5 finite numbers"),
     # The plan records its robot's fingerprint: caught even when its problem file is gone.
     (lambda d: plan_json(d, [0.0, 0.0, 0.0, -1.0, 1.0], problem=d / "gone.yaml",
                          robot={"name": "table1_planar", "fingerprint": "0123456789abcdef"}),
@@ -283,11 +318,11 @@ def test_console_script_exit_code():
 
 
 @pytest.mark.parametrize("kind,match", [
-    ("other_robot", "problem: expected a plan for robot 'table1_planar'"),
-    ("short_q", "stage1.pose.q_rad: expected 5 coordinates"),
-    ("bad_stage2", "stage2.q: expected 5 lists of equal length"),
-    ("no_stage1", "stage1: expected a preimpact plan result"),
-    ("s_string", "result.json: stage1.contact.s_m: expected a number in \\[0, 1\\] m, got 'tip'"),
+    ("other_robot", "robot: expected a plan for robot 'table1_planar'"),
+    ("short_q", "stage1: expected a complete plan result .*without a valid q.joint2_rad"),
+    ("bad_stage2", "stage2.trajectory: expected a complete plan result .*without a valid q_base_x_m"),
+    ("no_stage1", "kind: expected a preimpact plan result \\(kind plan\\)"),
+    ("s_string", "result.json: stage1: expected a complete plan result .*without a valid contact_s_m"),
 ])
 def test_apply_plan_api_errors(tmp_path, kind, match):
     from dynamics import ConfigError
@@ -303,7 +338,8 @@ def test_apply_plan_api_errors(tmp_path, kind, match):
     elif kind == "short_q":
         plan = plan_json(tmp_path, q[:4])
     elif kind == "bad_stage2":
-        plan = plan_json(tmp_path, q, stage2={"q": [[0.0]] * 3, "v": [[0.0]] * 3})
+        plan = plan_json(tmp_path, q, stage2={"status": "success", "success": True, "message": "",
+                                              "trajectory": {"t_s": [0.0]}})
     elif kind == "no_stage1":
         plan = tmp_path / "r.json"
         plan.write_text(json.dumps({"status": 0}))
@@ -334,7 +370,8 @@ def test_a_real_plan_result_is_accepted(tmp_path, capsys):
     capsys.readouterr()
     data = json.loads((out / "result.json").read_text())
     from dynamics import load_robot
-    assert data["robot"]["fingerprint"] == load_robot(ROOT / "problems" / "table1_planar.yaml").fingerprint()
+    from planner.result import robot_fingerprint
+    assert data["robot"]["fingerprint"] == robot_fingerprint(load_robot(ROOT / "problems" / "table1_planar.yaml"))
     code, _, err = run(["simulate", FILE, "--plan", out / "result.json", "--controller", "free"], capsys)
     assert code == 0, err
 
