@@ -144,7 +144,10 @@ def _g(d, *names, default=None):
 
 
 def verification_lines(verification, robot) -> list[str]:
-    """Text block of the plan's simulation check (planner.simulation.verify_plan)."""
+    """Text block of the plan's simulation check (planner.simulation.verify_plan): the check's own
+    ``report_lines()`` when it has them, else read from its JSON form."""
+    if hasattr(verification, "report_lines"):
+        return list(verification.report_lines())
     ver = verification.to_dict() if hasattr(verification, "to_dict") else verification
     if not ver:
         return []

@@ -57,6 +57,8 @@ def plan(problem: PlanProblem | str | Path, *, verify: bool = True, stage1_only:
     elif status is Status.SUCCESS:
         t1 = time.perf_counter()
         approach = plan_approach(mb, problem, target_pose)
+        if approach.status is Status.SUCCESS and approach.get("verification") is None:
+            _verify_unverified(mb, problem, approach)
         timings["stage2_s"] = time.perf_counter() - t1
         if approach.status is not Status.SUCCESS:
             status, message = Status(approach.status), f"stage 2 (approach): {approach.message}"
@@ -95,6 +97,22 @@ def _robust(problem: PlanProblem, mb, pose, notes: list, timings: dict):
         notes.append("stage 2 approaches the robust pose (robust.robust.pose); stage1 is the nominal pose")
         return robust, robust.pose
     return robust, pose
+
+
+def _verify_unverified(mb, problem: PlanProblem, approach) -> None:
+    """Re-simulate a solved approach that comes without a verdict (a stage 2 other than
+    plan_approach's verified one): no re-solve; the plan fails when the re-simulation misses."""
+    from . import resim  # noqa: PLC0415
+
+    sim = resim.resimulate(mb, problem, approach)
+    misses = resim.check(problem, sim)
+    approach.resim = sim
+    approach.verification = dict(verified=not misses, misses=misses, resolves=0,
+                                 margins=dict(approach.get("margins") or {}), rounds=[])
+    if misses:
+        approach.update(success=False, status=Status.INFEASIBLE,
+                        message="approach solved, but its independent re-simulation fails: "
+                                + "; ".join(resim.describe(m) for m in misses))
 
 
 def _get(d, *names, default=None):

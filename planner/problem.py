@@ -48,6 +48,7 @@ from dynamics.errors import ConfigError
 from dynamics.robot import Robot
 from dynamics.schema import Node
 
+from .blocks import PULSE_SHAPES as BLOCK_SHAPES
 from .blocks import State, read_impact, read_state
 from .config import ProblemFile
 from .robust_problem import RobustSpec, read_robust
@@ -298,6 +299,8 @@ def _impact(node: Node | None, robot: Robot, source: str) -> Impact:
     if node is None:
         raise _missing_section(source, "impact", "an impact section (impulse_Ns, or force_N and duration_s)")
     imp = read_impact(node, robot, require=("impulse_Ns",), allow=("impulse_Ns", "force_N", "duration_s", "shape"))
+    if node.has("shape") and node.value.get("shape") is None:  # "shape:" written without a value
+        node.child("shape").string(BLOCK_SHAPES)
     node.done()
     duration = imp.duration if imp.duration is not None else math.nan
     return Impact(imp.impulse, duration, imp.shape or "half_sine")

@@ -49,9 +49,9 @@ def _write(tmp_path, edit, name="p.yaml"):
 
 
 @pytest.mark.parametrize("value, match", [
-    ("triangle", r"impact.shape: expected one of half_sine, rect, got 'triangle'"),
-    (3, r"impact.shape: expected one of half_sine, rect, got 3"),
-    (None, r"impact.shape: expected one of half_sine, rect"),
+    ("triangle", r"impact.shape: expected one of rect, half_sine, got 'triangle'"),
+    (3, r"impact.shape: expected one of rect, half_sine, got 3"),
+    (None, r"impact.shape: expected one of rect, half_sine"),
 ])
 def test_bad_pulse_shape_is_rejected(tmp_path, value, match):
     path = _write(tmp_path, lambda d: d["impact"].update(shape=value))

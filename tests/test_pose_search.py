@@ -225,13 +225,15 @@ def test_zigzag_stage1_cli(capsys):
     out = capsys.readouterr()
     assert rc == 0, out.err + out.out
     d = json.loads(out.out)["stage1"]
-    assert np.allclose(d["pose"]["q_deg"], [30.0, 90.0, -90.0], atol=1e-3)
+    q = np.array([d["q"][k] for k in ("base_x_m", "base_y_m", "base_theta_rad", "joint1_rad", "joint2_rad",
+                                      "joint3_rad")])
+    assert np.allclose(np.degrees(np.arctan2(np.sin(q[3:]), np.cos(q[3:]))), [30.0, 90.0, -90.0], atol=1e-3)
     pb = problem_from_file(ZIGZAG)
     from dynamics import Multibody
 
     mb = Multibody(pb.robot)
-    om = reactions_numpy(mb, pb.robot, d["pose"]["q_rad"], d["contact"]["s_m"], np.asarray(pb.impulse_vector))
-    assert np.all(om <= 1e-6) and np.allclose(om, d["omega"], rtol=1e-6, atol=1e-12)
+    om = reactions_numpy(mb, pb.robot, q, d["contact_s_m"], np.asarray(pb.impulse_vector))
+    assert np.all(om <= 1e-6) and np.allclose(om, list(d["omega_tilde"].values()), rtol=1e-6, atol=1e-12)
 
 
 def test_zigzag_was_infeasible_to_the_two_pattern_search():
@@ -247,7 +249,7 @@ def test_zigzag_full_plan_cli(capsys, tmp_path):
     out = capsys.readouterr()
     assert rc == 0, out.err + out.out
     d = json.loads((tmp_path / "result.json").read_text())
-    assert d["status"] == 0 and d["stage2"]["status"] == 0
+    assert d["status"] == "success" and d["stage2"]["status"] == "success"
 
 
 # ---------------------------------------------------------------------- full plans
