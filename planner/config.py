@@ -21,7 +21,6 @@ SECTIONS = {
     "state": "preimpact analyze, preimpact plan, preimpact simulate",
     "impact": "preimpact analyze, preimpact plan, preimpact simulate",
     "analysis": "preimpact analyze",
-    "state": "preimpact plan, preimpact analyze, preimpact simulate",
     "target": "preimpact plan",
     "contact": "preimpact plan",
     "guidelines": "preimpact plan",
