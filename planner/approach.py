@@ -918,7 +918,7 @@ def _public_group(group: str, robot) -> str:
     return group
 
 
-_STATUS_OK = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+_IPOPT_SOLVED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
 
 def _report_violations(form: Formulation, problem: PlanProblem, xs: dict) -> list[dict]:
@@ -1031,7 +1031,7 @@ class ApproachSolver:
         ts = time.perf_counter()
         solver = self.solver
         sol = solver(x0=guess, p=pv, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
-        retried = solver.stats()["return_status"] not in _STATUS_OK and self._robust is not self.solver
+        retried = solver.stats()["return_status"] not in _IPOPT_SOLVED and self._robust is not self.solver
         if retried:
             solver = self._robust_solver()
             sol = solver(x0=guess, p=pv, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
@@ -1047,7 +1047,7 @@ class ApproachSolver:
         res.margins = {g: (margins or {}).get(g, GUIDELINE_MARGIN) for g in self.st.hard}
         res.margins.update({k: v for k, v in (margins or {}).items() if k.startswith(("joint_", "ic2_"))})
         res.offsets = {k: np.asarray(v, dtype=float).ravel().copy() for k, v in (offsets or {}).items()}
-        ok = ipopt_status in _STATUS_OK
+        ok = ipopt_status in _IPOPT_SOLVED
         if ok:
             res.update(success=True, status=Status.SUCCESS, message=f"approach solved ({ipopt_status}, {res.iterations} iterations)",
                        violations=[])
@@ -1195,7 +1195,7 @@ class ApproachSolver:
             lbx, ubx, lbg, ubg = _bounds(form, problem)
             sol = solver(x0=np.clip(x0, lbx, ubx), p=pv, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
             st = solver.stats()["return_status"]
-            if st in _STATUS_OK:
+            if st in _IPOPT_SOLVED:
                 break
         res.timings["least_violation_s"] = time.perf_counter() - ts
         res.least_violation_mode = mode

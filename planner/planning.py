@@ -115,18 +115,11 @@ def _verify_unverified(mb, problem: PlanProblem, approach) -> None:
                                 + "; ".join(resim.describe(m) for m in misses))
 
 
-def _get(d, *names, default=None):
-    """The first of ``names`` present in mapping ``d`` (the check's keys by their current name first)."""
-    for n in names:
-        if isinstance(d, dict) and n in d:
-            return d[n]
-    return default
-
-
 def ic2_torque_check(verification) -> dict | None:
-    """The IC2 torque part of the simulation check (None when the check did not run IC2)."""
+    """The IC2 torque part of the simulation check, in its JSON form (None when the check did not
+    run IC2)."""
     ver = verification.to_dict() if hasattr(verification, "to_dict") else verification
-    return _get(ver or {}, "ic2_torque")
+    return (ver or {}).get("ic2_torque")
 
 
 def saturation(verification) -> str:
@@ -135,8 +128,8 @@ def saturation(verification) -> str:
     it = ic2_torque_check(verification)
     if not it:
         return ""
-    ratio = float(_get(it, "ratio", default=math.nan) if _get(it, "ratio") is not None else math.nan)
-    frac = float(_get(it, "saturated_fraction", default=0.0) or 0.0)
+    ratio = math.nan if it.get("ratio") is None else float(it["ratio"])
+    frac = float(it.get("saturated_fraction") or 0.0)
     if (math.isfinite(ratio) and ratio > 1.0) or frac > 0.0:
         return (f"its IC2 pulse peaks at {ratio:.6g} x the joint torque limit and saturates on "
                 f"{100.0 * frac:.3g} % of the pulse samples")
