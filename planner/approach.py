@@ -56,7 +56,6 @@ from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
-from scipy.optimize import OptimizeResult
 
 from dynamics.errors import PreimpactError
 from dynamics.store import STORE
@@ -65,6 +64,7 @@ from dynamics.multibody import Multibody, parametric
 from . import guidelines as _gl
 from .kernels import FLAGS, load_kernels, source_digest
 from .problem import BOUND_GUIDELINES, DESIGN_GUIDELINES, PlanProblem
+from .result import Result
 from .series import TimeSeries
 from .vocabulary import Status
 
@@ -839,7 +839,7 @@ def initial_guess(mb: Multibody, problem: PlanProblem, form: Formulation, q_pose
 
 
 # ---------------------------------------------------------------------- the result
-class ApproachResult(OptimizeResult):
+class ApproachResult(Result):
     """Result of stage 2 (scipy OptimizeResult: attribute access to the keys).
 
     Attributes

@@ -29,18 +29,18 @@ import time
 import casadi as ca
 import numpy as np
 from scipy.integrate import solve_ivp
-from scipy.optimize import OptimizeResult
 
 from dynamics.kinematics import cm_positions
 from dynamics.multibody import Multibody
 
 from . import guidelines as _gl
 from .problem import PlanProblem
+from .result import Result
 from .series import TimeSeries
 from .vocabulary import Status
 
 
-class ResimResult(OptimizeResult):
+class ResimResult(Result):
     """Re-simulation of an approach (scipy OptimizeResult).
 
     Keys: status (Status.SUCCESS, or FAILED when solve_ivp failed on an interval), success,

@@ -18,7 +18,6 @@ from pathlib import Path
 
 import numpy as np
 from scipy.optimize import OptimizeResult
-
 from dynamics.errors import ConfigError
 
 from .outputs import atomic_write_text
@@ -87,7 +86,20 @@ def _num(x, key: str = "value") -> float:
         raise KeyError(key) from None
 
 
-class PoseResult(OptimizeResult):
+class Result(OptimizeResult):
+    """Base of the planner's results: scipy's OptimizeResult (attribute access to the keys) with a
+    short ``repr`` (scipy's recursive one fails on an empty nested dict and prints whole robots)."""
+
+    def __repr__(self) -> str:
+        status = self.get("status")
+        head = f"{type(self).__name__}(status={getattr(status, 'value', status)!r}"
+        if "message" in self:
+            msg = str(self["message"])
+            head += f", message={msg[:80] + '...' if len(msg) > 80 else msg!r}"
+        return head + f", keys: {', '.join(sorted(k for k in self if k not in ('status', 'message')))})"
+
+
+class PoseResult(Result):
     """Stage-1 impact pose.
 
     Attributes
@@ -201,7 +213,7 @@ def _alternative(a: dict, robot) -> dict:
     return out
 
 
-class PlanResult(OptimizeResult):
+class PlanResult(Result):
     """What ``preimpact plan`` (:func:`planner.plan`) produced.
 
     Attributes
