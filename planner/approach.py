@@ -930,6 +930,8 @@ def _report_violations(form: Formulation, problem: PlanProblem, xs: dict) -> lis
         e = float(xs[f"lv:{g}"][0, 0])
         kind, _, name = g.partition(":")
         unit = units.get(kind, _gl.UNITS.get(name, "-"))
+        if kind == "torque" and problem.robot.actuators[problem.robot.actuator_names.index(name)].unit == "N":
+            unit = "N"                                   # a thruster force
         if kind == "guideline" and name in BOUND_GUIDELINES:
             unit += "^2"
         if e > 1e-6 * sc:
@@ -941,11 +943,11 @@ def _describe(v: dict, problem: PlanProblem) -> str:
     kind, _, name = v["constraint"].partition(":")
     amt = v["amount"]
     if kind == "torque":
-        return f"torque limit of {name} exceeded by {amt:.4g} N m"
+        return f"{'force' if v['unit'] == 'N' else 'torque'} limit of {name} exceeded by {amt:.4g} {v['unit']}"
     if kind == "joint_rate":
-        return f"rate limit of joint {name} exceeded by {math.degrees(amt):.4g} deg/s"
+        return f"rate limit of {name} exceeded by {math.degrees(amt):.4g} deg/s"
     if kind == "joint_angle":
-        return f"angle limit of joint {name} exceeded by {math.degrees(amt):.4g} deg"
+        return f"angle limit of {name} exceeded by {math.degrees(amt):.4g} deg"
     if kind == "contact_position":
         return f"contact point misses the target by {amt:.4g} m (per axis)"
     if kind == "contact_velocity":
