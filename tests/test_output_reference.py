@@ -13,6 +13,7 @@ import json
 import re
 from pathlib import Path
 
+import pytest
 
 from planner.cli import main
 from planner.controllers import CONTROLLERS as SIMULATE_CONTROLLERS
@@ -105,7 +106,24 @@ def _header(doc: dict, kind: str) -> None:
     assert doc["schema_version"] == 1 and doc["kind"] == kind and doc["preimpact_version"]
 
 
-# The analyze and plan checks land with their pipelines' reference tables.
+# The analyze check lands with its pipeline's reference table.
+
+
+@pytest.mark.parametrize("name", ["table1_plan.yaml", "table1_tip.yaml", "infeasible_bound.yaml"])
+def test_plan_keys_and_trajectory_columns_are_documented(name, tmp_path, capsys):
+    """Every key of plan's JSON (a verified plan, a tip plan, an infeasible stage 1) and every
+    trajectory.csv column is in README "Outputs / plan"; result.json is the --json document."""
+    problem = PROBLEMS / name
+    doc = run_json(["plan", str(problem), "--json", "--out", str(tmp_path)], capsys)
+    _header(doc, "plan")
+    robot = _robot(problem)
+    check_keys("plan", flatten(doc), robot)
+    assert json.loads((tmp_path / "result.json").read_text()).keys() == doc.keys()
+    csv = tmp_path / "trajectory.csv"
+    if doc["stage2"] is not None:
+        check_keys("plan", csv.read_text().splitlines()[0].split(","), robot)
+    else:
+        assert not csv.exists()
 
 
 def test_simulate_keys_are_documented(capsys):
