@@ -165,7 +165,7 @@ def test_check_strikes_at_the_resimulated_final_state_and_approach_s(table1_plan
     assert list(d["q"]) == list(problem.robot.q_keys) and d["contact_s_m"] == ap.s
     assert set(d["controllers"]["ic2"]["metrics"]) >= {"omega_tilde", "peak_reaction_impact_N", "saturated_fraction"}
     text = report(res, problem)
-    assert "from the re-simulated final state" in text and f"at {ap.s:.6f} m along the last link" in text
+    assert "from the re-simulated final state" in text and f"s = {ap.s:.6f} m" in text
     assert "re-simulation (solve_ivp DOP853" in text and "): verified" in text
 
 

@@ -519,10 +519,12 @@ def test_plan_check_saturates_at_the_robots_actuator_limits(table1):
     cap on every N m actuator, thruster forces untouched; Robot.torque_limits is what saturates."""
     from types import SimpleNamespace
 
+    from planner.problem import with_limits
     from planner.simulation import check_robot
 
     def problem(robot, cap, ic2=True, torque=(30.0, 35.0), wheel=45.0):
-        return SimpleNamespace(robot=robot, limits=SimpleNamespace(torque=torque, wheel_torque=wheel),
+        # a plan problem's robot carries its limits: section (planner.problem.with_limits)
+        return SimpleNamespace(robot=with_limits(robot, torque=torque, wheel_torque=wheel),
                                impact_mode=SimpleNamespace(is_ic2=ic2, torque_limit=cap))
 
     assert check_robot(problem(table1, math.inf)).torque_limits == (45.0, 30.0, 35.0)
