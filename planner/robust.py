@@ -160,9 +160,9 @@ def pack_scenarios(problem: PlanProblem, sc: Scenarios) -> np.ndarray:
 
 def scenario_kernel(problem: PlanProblem) -> ca.Function:
     """The scenario kernel of ``problem``'s structure (:func:`_build_kernel`), built once per structure."""
-    from .pose import _structure_key
+    from .pose import structure_key
 
-    return STORE.get("robust_scenario_kernel", _structure_key(problem), lambda: _build_kernel(problem))
+    return STORE.get("robust_scenario_kernel", structure_key(problem), lambda: _build_kernel(problem))
 
 
 def _build_kernel(problem: PlanProblem) -> ca.Function:
@@ -251,9 +251,9 @@ def build_robust_nlp(problem: PlanProblem, k: int, objective: str, bound_cvar: b
     """The robust NLP of ``problem``'s structure for K scenarios and one risk measure, built once
     (:data:`dynamics.store.STORE`); the samples, the robot's numbers and the target are parameters.
     ``bound_cvar``: also the CVaR form of the omega_bound guideline over the scenarios."""
-    from .pose import _structure_key
+    from .pose import structure_key
 
-    key = _structure_key(problem) + (k, objective, bound_cvar, problem.solver.max_iter, problem.solver.tol)
+    key = structure_key(problem) + (k, objective, bound_cvar, problem.solver.max_iter, problem.solver.tol)
     if not STORE.has("robust_nlp", key):
         return STORE.get("robust_nlp", key, lambda: _build_nlp(problem, k, objective, bound_cvar))
     nlp = STORE.get("robust_nlp", key, None)

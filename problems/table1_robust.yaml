@@ -12,8 +12,8 @@
 # 1 / (1/m_b + r_mount^2 / I_b) = 75 kg instead of 300 kg) when its mount arm is
 # perpendicular to that reaction: the robust plan turns the base there.
 robot: table1_planar.yaml
-initial:
-  base_position: [0.0, 0.0]     # m
+state:
+  base_position_m: [0.0, 0.0]     # m
   base_angle_deg: 0.0
   q_deg: [30.0, 60.0]
 target:
@@ -23,8 +23,8 @@ target:
 contact:
   segment: [0.1, 1.0]           # m from joint 2 along link 2
 impact:
-  impulse: 1.0                  # N s
-  duration: 0.01                # s
+  impulse_Ns: 1.0                  # N s
+  duration_s: 0.01                # s
 guidelines:
   normal_links: {tolerance_deg: 0.01, hard: true}
   normal_impact: {tolerance_deg: 0.01, hard: true}
