@@ -211,6 +211,12 @@ def resim_lines(ap) -> list[str]:
 
 
 def run(args) -> int:
+    from .config import ProblemFile  # noqa: PLC0415
+
+    if getattr(ProblemFile(args.file, spatial_ok=True).robot, "kind", "planar") == "spatial":
+        from .spatial_plan import run_spatial_plan  # noqa: PLC0415
+
+        return run_spatial_plan(args)
     problem = problem_from_file(args.file)
     result = plan(problem, stage1_only=args.stage1_only, verify=not args.no_verify)
     if args.json:

@@ -55,7 +55,6 @@ numbers folded in, CoP from :mod:`dynamics.spatial.cop`) and polished alone on t
 
 from __future__ import annotations
 
-import enum
 import hashlib
 import math
 import time
@@ -73,8 +72,11 @@ from dynamics.spatial import impulse as _imp
 from dynamics.spatial.algebra import vec3
 from dynamics.spatial.cop import link_cop
 
+from dynamics.store import STORE
+
 from .kernels import FLAGS, load_kernels, source_digest
 from .spatial_pose_starts import SpatialSearch, search_starts
+from .vocabulary import Status
 from .spatial_problem import BOUNDS, EQUALITY, NOT_APPLICABLE_ALWAYS, SpatialPlanProblem, quat_matrix
 
 CENTRING_WEIGHT = 1e-4
@@ -95,33 +97,8 @@ UNITS = {"normal_links": "", "normal_impact": "", "cop": "m", "omega_bound": "",
          "base_jump": "m_s", "base_rate_jump": "rad_s"}
 
 
-class Status(str, enum.Enum):
-    """Outcome of a spatial stage 1 (str-valued: JSON writes the value)."""
-
-    OK = "ok"
-    INFEASIBLE = "infeasible"
-    FAILED = "failed"
-
-    @property
-    def exit_code(self) -> int:
-        return {"ok": 0, "infeasible": 3, "failed": 1}[self.value]
-
-
 class SpatialPoseError(PreimpactError):
     """The spatial stage 1 could not be set up."""
-
-
-def q_names(robot) -> tuple[str, ...]:
-    """The robot's configuration names (``robot.q_names`` once the model carries them)."""
-    names = getattr(robot, "q_names", None)
-    if names is not None:
-        return tuple(names)
-    return ("base_x", "base_y", "base_z", "base_qx", "base_qy", "base_qz", "base_qw") + tuple(l.joint for l in robot.links)
-
-
-def joint_names(robot) -> tuple[str, ...]:
-    names = getattr(robot, "joint_names", None)
-    return tuple(names) if names is not None else tuple(l.joint for l in robot.links)
 
 
 # ---------------------------------------------------------------------- applicability
@@ -340,9 +317,6 @@ class SpatialPoseNLP:
     fg: ca.Function | None = None
 
 
-_MEMORY: dict = {}
-
-
 def structure_key(problem: SpatialPlanProblem) -> tuple:
     """What the graph depends on: the robot's structure, the joint modes and which guideline rows
     exist (never the numbers: those are parameters)."""
@@ -373,8 +347,8 @@ def build_nlp(problem: SpatialPlanProblem, *, compile: bool | None = None, formu
         compile, stacked = False, False
     k_stack = STACK_SIZE if stacked else 0
     key = structure_key(problem) + (compile, formulation, problem.max_iter, problem.tol, k_stack)
-    if key in _MEMORY:
-        m = _MEMORY[key]
+    if STORE.has("spatial_pose_nlp", key):
+        m = STORE.get("spatial_pose_nlp", key, lambda: None)
         return SpatialPoseNLP(m.solver, m.x, m.p, m.g, 0.0, m.compiled, True, m.batch, m.batch_size, m.build_info,
                               formulation, m.fg)
     t0 = time.perf_counter()
@@ -445,8 +419,7 @@ def build_nlp(problem: SpatialPlanProblem, *, compile: bool | None = None, formu
         if k_stack:
             batch = _batch_nlp(nlp, k_stack, batch_opts)
     built = SpatialPoseNLP(solver, x, p, g, time.perf_counter() - t0, compile, hit, batch, k_stack, info, formulation, fg)
-    _MEMORY[key] = built
-    return built
+    return STORE.get("spatial_pose_nlp", key, lambda: built)
 
 
 #: Kernel translation units (the Hessian alone, the rest together), compiled in parallel.
@@ -658,15 +631,9 @@ def evaluate(problem: SpatialPlanProblem, q, s: float, d, *, slack: float = 1e-9
                 lam=np.array(out["lam"]).ravel(), direction=d)
 
 
-_NUMERIC: dict = {}
-
-
 def _numeric_mb(robot) -> SpatialMultibody:
-    key = robot.fingerprint()
-    if key not in _NUMERIC:
-        _NUMERIC.clear()
-        _NUMERIC[key] = SpatialMultibody(robot)
-    return _NUMERIC[key]
+    """The numeric (numbers folded in) model of ``robot``, independent of the NLP's parametric graph."""
+    return STORE.get("spatial_multibody_numeric", robot.fingerprint(), lambda: SpatialMultibody(robot))
 
 
 def _verified(ev: dict) -> bool:
@@ -706,10 +673,8 @@ class SpatialPoseResult(OptimizeResult):
 
     def to_dict(self, robot) -> dict:
         ev = self.check
-        names = q_names(robot)
-        jn = joint_names(robot)
-        units = ["m"] * 3 + [""] * 4 + ["rad"] * robot.n
-        keys = [f"{nm}_{u}" if u else nm for nm, u in zip(names, units)]
+        keys = robot.q_keys
+        jn = robot.joint_names
         gl = {}
         for k, r in ev["guidelines"].items():
             if not r["applicable"]:
@@ -749,7 +714,7 @@ def _result(problem, nlp, run, label, timings) -> SpatialPoseResult:
     d = xs["d"] / np.linalg.norm(xs["d"])
     ev = evaluate(problem, q, float(xs["s"][0]), d)
     ok = _verified(ev) and run["status"] in _CONVERGED
-    return SpatialPoseResult(status=Status.OK if ok else Status.INFEASIBLE, success=ok, message="", q=q,
+    return SpatialPoseResult(status=Status.SUCCESS if ok else Status.INFEASIBLE, success=ok, message="", q=q,
                              s=float(xs["s"][0]), direction=d, impulse=problem.impulse, check=ev, start=label,
                              ipopt_status=run["status"], iterations=run["iterations"], objective=run["f"],
                              timings=dict(timings), not_applicable=not_applicable(problem))
@@ -906,7 +871,7 @@ def _least_violation(problem, nlp, found, timings, total_iter, solves, log, sear
         viol.append(dict(name="outside", violation=-ev["outside_margin"], unit="m",
                          note="the robot would have to be inside the target"))
     if not viol:
-        best.update(status=Status.OK, success=True, message="impact pose found (after a relaxed re-solve)",
+        best.update(status=Status.SUCCESS, success=True, message="impact pose found (after a relaxed re-solve)",
                     timings=timings, iterations_total=total_iter, starts=log, search=search)
         return best
     names = ", ".join(f"{v['name']} (least violation {v['violation']:.3g}{' ' + v['unit'] if v['unit'] else ''})"
@@ -924,7 +889,7 @@ def _violation_total(ev) -> float:
 
 def pose_of(problem: SpatialPlanProblem, result: SpatialPoseResult) -> dict:
     """The pose keyed by the robot's configuration names."""
-    return dict(zip(q_names(problem.robot), [float(x) for x in result.q]))
+    return dict(zip(problem.robot.q_names, [float(x) for x in result.q]))
 
 
 def world_rotation(result) -> np.ndarray:

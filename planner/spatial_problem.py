@@ -38,6 +38,7 @@ from dynamics.errors import ConfigError
 from dynamics.schema import Node
 from dynamics.spatial.model import SpatialRobot
 
+from .blocks import read_state
 from .config import ProblemFile
 
 #: Equality guidelines (residual driven into [-tol, tol]) and bound guidelines (value <= bound + tol).
@@ -189,39 +190,11 @@ def matrix_quat(R) -> np.ndarray:
 
 
 def _state(node: Node | None, robot: SpatialRobot, source: str) -> tuple[tuple, tuple]:
-    n = robot.n
     if node is None:
         raise _missing(source, "state", "a state section (at least q_deg)")
-    node.mapping()
-    for old, new in (("base_position", "base_position_m"), ("rates_deg", "dq_deg_s"),
-                     ("base_rate_deg", "base_angular_velocity_deg_s"), ("base_velocity", "base_velocity_m_s")):
-        node.reject(old, f"(renamed {new})")
-    pos = node.child("base_position_m", [0.0, 0.0, 0.0]).vector(3, "position")
-    rpy_n, quat_n = node.optional("base_rpy_deg"), node.optional("base_quaternion_xyzw")
-    if rpy_n is not None and quat_n is not None:
-        raise quat_n.error("either base_rpy_deg or base_quaternion_xyzw, not both")
-    if quat_n is not None:
-        quat = np.asarray(quat_n.vector(4, unit="(a quaternion)", lo=-1e6, hi=1e6))
-        if np.linalg.norm(quat) < 1e-9:
-            raise quat_n.error("a non-zero quaternion [x, y, z, w]")
-        quat = quat / np.linalg.norm(quat)
-    else:
-        rpy = rpy_n.vector(3, "angle") if rpy_n is not None else (0.0, 0.0, 0.0)
-        quat = matrix_quat(_rotation([math.radians(a) for a in rpy]))
-    qn = node.child("q_deg")
-    qj = [math.radians(a) for a in qn.number_list("angle", length=n)]
-    vb = np.asarray(node.child("base_velocity_m_s", [0.0] * 3).vector(3, "velocity"))
-    wb = np.radians(node.child("base_angular_velocity_deg_s", [0.0] * 3).vector(3, "rate"))
-    dq = [math.radians(x) for x in node.child("dq_deg_s", [0.0] * n).number_list("rate", length=n)]
+    st = read_state(node, robot)
     node.done()
-    for i, (x, link) in enumerate(zip(qj, robot.links)):
-        if not link.q_min - 1e-12 <= x <= link.q_max + 1e-12:
-            raise ConfigError(source, f"{qn.key}[{i}]", f"an angle within joint {i + 1}'s limits "
-                              f"[{math.degrees(link.q_min):g}, {math.degrees(link.q_max):g}] deg", math.degrees(x))
-    R = quat_matrix(quat)  # the model's base velocities are in base axes
-    q0 = (*pos, *quat, *qj)
-    v0 = (*(R.T @ vb), *(R.T @ wb), *dq)
-    return tuple(float(x) for x in q0), tuple(float(x) for x in v0)
+    return tuple(float(x) for x in st.q), tuple(float(x) for x in st.v)
 
 
 def _target(node: Node | None, source: str, time: float) -> SpatialTarget:
