@@ -12,9 +12,13 @@ zero by its bounds when the guideline is hard).
 Contact geometry: the struck point is C = a + s e - r R_n^T nu in the last link's frame (a the
 segment start, e its unit direction, r the capsule radius, nu the target's outward normal, R_n
 the link's attitude): the point of the capsule facing the target. C meets the target point
-(``reach``); the segment's two ends lie at least r outside the target plane (``outside``, with
-the base CM and joints 1..n-1 on the outward side), which for a point on the segment at exactly
-r means the capsule touches the plane tangentially (or at an end cap).
+(``reach``); the base CM and joints 1..n-1 lie on the outward side of the target plane
+(``outside``). The capsule must touch the plane without crossing it, which happens in one of three
+*contact modes*, each a family of the search: on its side (the axis tangent to the plane,
+e . nu = 0, s anywhere on the admissible range), on the cap at the segment's far end (s at the
+end, e . nu <= 0) or at its near end (s = 0, e . nu >= 0) where the admissible range reaches
+them. Writing the modes apart keeps the constraints independent at a cap (a single "both ends
+outside" condition is implied by the reach there and made Ipopt's multipliers blow up).
 
 The impulse P = |P| d acts at C. The exact spatial impulse model (:func:`dynamics.spatial.impulse.
 impact_response`: M dv = J_C^T P, locked joints by their constraint rows, reactions by the RNEA on
@@ -91,8 +95,10 @@ IPOPT_OPTIONS = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
 BATCH_OPTIONS = {"ipopt.bound_relax_factor": 0.0, "ipopt.nlp_scaling_max_gradient": 100.0}
 _CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 #: Slack groups: the geometric constraints, then the guidelines.
-SLACKS = ("reach", "outside", "normal_links", "normal_impact", "cop", "omega_bound", "moment_bound", "base_jump",
+SLACKS = ("reach", "outside", "tangency", "normal_links", "normal_impact", "cop", "omega_bound", "moment_bound", "base_jump",
           "base_rate_jump")
+#: The geometric constraints (slacks opened in the elastic and least-violation passes).
+GEOMETRIC = frozenset({"reach", "outside", "tangency"})
 UNITS = {"normal_links": "", "normal_impact": "", "cop": "m", "omega_bound": "", "moment_bound": "m",
          "base_jump": "m_s", "base_rate_jump": "rad_s"}
 
@@ -106,12 +112,17 @@ def _has_cop(link) -> bool:
     return link_cop(link).rho > 0.0
 
 
+def link_cops(robot) -> list:
+    """:func:`dynamics.spatial.cop.link_cop` of every link (memoised per robot)."""
+    return STORE.get("spatial_link_cops", robot.fingerprint(), lambda: [link_cop(l) for l in robot.links])
+
+
 def applicability(problem: SpatialPlanProblem) -> dict:
     """Which guideline rows exist for this robot (part of the structure key): the normal-link
     pairs of links that both have a CoP, and whether the last link has a CoP (and a zero-reaction
     one, I^c_st = 0). Guidelines asked for but without rows are reported not applicable."""
     links = problem.robot.links
-    cops = [link_cop(l) for l in links]
+    cops = link_cops(problem.robot)
     pairs = tuple(i for i in range(1, len(links)) if cops[i].rho > 0 and cops[i - 1].rho > 0)
     last = cops[-1]
     return dict(pairs=pairs, last_cop=last.rho > 0, last_exact=bool(last.rho > 0 and last.exists))
@@ -216,12 +227,17 @@ def _cop_sym(link):
 
 
 def pose_expressions(problem: SpatialPlanProblem, model, q, s, d, P_mag, nrm, seg_a, seg_b, radius,
-                     formulation: str = "exact") -> dict:
+                     formulation: str = "explicit", dv_free=None) -> dict:
     """Every quantity of the pose as expressions of the symbols (or numbers) given.
 
-    ``model``: the parametric model (symbols) or the numeric robot. Returns the contact point
-    (world and link frame), the outside distances, the system CM, the impact terms and the
-    guideline residuals (bound ones squared, under ``<name>_sq``).
+    ``model``: the parametric model (symbols) or the numeric robot. ``formulation``:
+    ``implicit`` (``dv_free``, the velocity jumps of the DOFs that are not locked, are decision
+    variables and ``impulse_eq`` = the RNEA's generalized impulse at those DOFs must vanish:
+    M dv - J_C^T P = 0 written as one O(n) Newton-Euler pass, which also gives the reactions),
+    ``explicit`` (:func:`dynamics.spatial.impulse.impact_response`: the LDL^T solve in the graph)
+    or ``naive`` (M inverted symbolically). Returns the contact point (world and link frame),
+    the outside distances, the system CM, the impact terms and the guideline residuals (bound
+    ones squared, under ``<name>_sq``).
     """
     n = model.n
     app = applicability(problem)
@@ -234,8 +250,22 @@ def pose_expressions(problem: SpatialPlanProblem, model, q, s, d, P_mag, nrm, se
     P = P_mag * d
     modes = problem.joint_modes
     nact = len(problem.robot.actuated)
+    impulse_eq = ca.SX.zeros(0, 1)
     if formulation == "naive":
         terms = _naive_impact(model, kin, n, C_local, P, modes)
+    elif formulation == "implicit":
+        free = free_dofs(model.n, modes)
+        dv = ca.SX.zeros(model.nv)
+        for i, j in enumerate(free):
+            dv[j] = dv_free[i]
+        w = ca.SX.zeros(6, n + 1)
+        w[0:3, n] = P
+        w[3:6, n] = ca.cross(C - on, P)
+        tau, f = _dy.rnea(model, kin, ca.SX.zeros(model.nv), dv, w)
+        impulse_eq = tau[free]
+        Nw = ca.horzcat(*[kin.world[i][0] @ f[i][0:3] for i in range(1, n + 1)])
+        Tw = ca.horzcat(*[kin.world[i][0] @ f[i][3:6] for i in range(1, n + 1)])
+        terms = dict(dv=dv, N=Nw, T=Tw, lam=ca.vertcat(*[tau[6 + i] if modes[i] == "locked" else 0 for i in range(n)]))
     else:
         terms = _imp.impact_response(model, kin, ca.SX.zeros(model.nv), n, C_local, P, ca.SX.zeros(nact), modes)
     dv, N, T = terms["dv"], terms["N"], terms["T"]
@@ -269,14 +299,21 @@ def pose_expressions(problem: SpatialPlanProblem, model, q, s, d, P_mag, nrm, se
     else:
         nimp, cop = ca.SX.zeros(0, 1), ca.SX.zeros(0, 1)
     origins = [kin.point(0, base_cm)] + [kin.world[i][1] for i in range(1, n)]
-    ends = [on + Rn @ seg_a, on + Rn @ seg_b]
     # distances along the normal from the inertial origin; the NLP subtracts the target's
-    outside = ca.vertcat(*[ca.dot(o, nrm) for o in origins], *[ca.dot(x, nrm) - radius for x in ends])
+    outside = ca.vertcat(*[ca.dot(o, nrm) for o in origins])
+    # the capsule's axis against the target plane: 0 for a side contact (tangent), <= 0 at the
+    # far end's cap, >= 0 at the near end's cap (bounds by contact mode, see bounds())
+    tangency = ca.dot(Rn @ e, nrm)
     sys_cm = _dy.system_cm(model, kin)
-    return dict(C=C, C_local=C_local, outside_raw=outside, cm=sys_cm, dv=dv, N=N, T=T, lam=terms["lam"],
+    return dict(C=C, C_local=C_local, outside_raw=outside, tangency=tangency, impulse_eq=impulse_eq, cm=sys_cm, dv=dv, N=N, T=T, lam=terms["lam"],
                 omega_sq=omega_sq, moment_sq=ca.vertcat(*moment_sq), base_jump_sq=ca.sumsqr(dv_cm),
                 base_rate_jump_sq=ca.sumsqr(dv[3:6]), normal_links=nlinks, normal_impact=nimp, cop=cop, length=L,
                 dv_base_world=ca.vertcat(kin.world[0][0] @ dv_cm, kin.world[0][0] @ dv[3:6]))
+
+
+def free_dofs(n: int, modes) -> list[int]:
+    """Indices into v of the DOFs whose velocity jumps (the base's six and every joint not locked)."""
+    return [i for i in range(6 + n) if i < 6 or modes[i - 6] != "locked"]
 
 
 def _naive_impact(model, kin, k, p_local, P, modes) -> dict:
@@ -312,7 +349,7 @@ class SpatialPoseNLP:
     batch: ca.Function | None = None
     batch_size: int = 0
     build_info: dict | None = None
-    formulation: str = "exact"
+    formulation: str = "explicit"
     #: (x, p) -> (f, g) of one copy.
     fg: ca.Function | None = None
 
@@ -332,16 +369,22 @@ def _digest(*parts) -> str:
     return h.hexdigest()[:16]
 
 
-def build_nlp(problem: SpatialPlanProblem, *, compile: bool | None = None, formulation: str = "exact",
+FORMULATIONS = ("implicit", "explicit", "naive")
+
+
+def build_nlp(problem: SpatialPlanProblem, *, compile: bool | None = None, formulation: str = "explicit",
               stacked: bool = True) -> SpatialPoseNLP:
     """The stage-1 NLP for ``problem``'s structure (in-memory and, compiled, on-disk cached).
 
-    ``formulation``: ``exact`` (LDL^T impulse solve, compiled kernels, stacked starts) or
+    ``formulation``: ``explicit`` (default: the LDL^T impulse solve of
+    :mod:`dynamics.spatial.impulse` inside the graph), ``implicit`` (the velocity jumps are
+    variables and the impulse equations constraints, :func:`pose_expressions`; smaller kernels,
+    more iterations: benchmarks/spatial_plan.py), both compiled with stacked starts, or
     ``naive`` (the benchmark baseline: M inverted symbolically, one big SX graph handed to
     nlpsol, one solve per start, no kernels, no stacking).
     """
-    if formulation not in ("exact", "naive"):
-        raise SpatialPoseError(f"formulation must be exact or naive, got {formulation!r}")
+    if formulation not in FORMULATIONS:
+        raise SpatialPoseError(f"formulation must be one of {', '.join(FORMULATIONS)}, got {formulation!r}")
     compile = problem.compile if compile is None else compile
     if formulation == "naive":
         compile, stacked = False, False
@@ -362,7 +405,8 @@ def build_nlp(problem: SpatialPlanProblem, *, compile: bool | None = None, formu
     qj = x.add("qj", n)
     s = x.add("s", 1)
     d = x.add("d", 3)
-    sizes = dict(reach=3, outside=n + 2, normal_links=len(app["pairs"]), normal_impact=2 if app["last_cop"] else 0,
+    dv_free = x.add("dv", len(free_dofs(n, problem.joint_modes))) if formulation == "implicit" else None
+    sizes = dict(reach=3, outside=n, tangency=1, normal_links=len(app["pairs"]), normal_impact=2 if app["last_cop"] else 0,
                  cop=(2 if app["last_exact"] else 1) if app["last_cop"] else 0, omega_bound=n, moment_bound=n,
                  base_jump=1, base_rate_jump=1)
     sl = {k: x.add(f"slack_{k}", sizes[k]) for k in SLACKS}
@@ -380,10 +424,13 @@ def build_nlp(problem: SpatialPlanProblem, *, compile: bool | None = None, formu
     cm_t = p.add("cm_target", 3)
     p.add("robot", pmb.theta)
     q = ca.vertcat(base_pos, quat, qj)
-    ex = pose_expressions(problem, model, q, s, d, P_mag, nrm, seg_a, seg_b, radius, formulation)
+    ex = pose_expressions(problem, model, q, s, d, P_mag, nrm, seg_a, seg_b, radius, formulation, dv_free)
     g.add("reach_lo", ex["C"] - target + sl["reach"])
     g.add("reach_hi", ex["C"] - target - sl["reach"])
     g.add("outside", ex["outside_raw"] - ca.dot(target, nrm) + sl["outside"])
+    g.add("tangency_lo", ex["tangency"] + sl["tangency"])
+    g.add("tangency_hi", ex["tangency"] - sl["tangency"])
+    g.add("impulse_eq", ex["impulse_eq"])
     g.add("quat_norm", ca.sumsqr(quat) - 1)
     g.add("d_norm", ca.sumsqr(d) - 1)
     g.add("cone", ca.dot(d, nrm) - cos_cone)
@@ -493,17 +540,25 @@ def bounds(problem: SpatialPlanProblem, nlp: SpatialPoseNLP, start, relax=frozen
         plo, phi = np.full(3, -inf), np.full(3, inf)
     nrm = np.asarray(problem.target.normal, float)
     cone = problem.target.cone_half_angle > 0
-    lbx = dict(base_pos=plo, quat=-1.05, qj=start.q_lo, s=problem.contact.s_min, d=-1.0 if cone else nrm)
-    ubx = dict(base_pos=phi, quat=1.05, qj=start.q_hi, s=problem.contact.s_max, d=1.0 if cone else nrm)
+    L = float(np.linalg.norm(np.subtract(*problem.robot.links[-1].contact_segment)))
+    s_lo, s_hi = {"side": (problem.contact.s_min, problem.contact.s_max), "near_cap": (0.0, 0.0),
+                  "far_cap": (L, L)}[start.mode]
+    lbx = dict(base_pos=plo, quat=-1.05, qj=start.q_lo, s=s_lo, d=-1.0 if cone else nrm, dv=-inf)
+    ubx = dict(base_pos=phi, quat=1.05, qj=start.q_hi, s=s_hi, d=1.0 if cone else nrm, dv=inf)
     weights = {}
     for k in SLACKS:
-        present = k in gl or k in ("reach", "outside")
+        present = k in gl or k in ("reach", "outside", "tangency")
         soft = (k in gl and not gl[k].hard) or k in relax
         lbx[f"slack_{k}"] = 0.0
         ubx[f"slack_{k}"] = inf if (present and soft) else 0.0
         weights[f"w_{k}"] = weight if k in relax else (gl[k].weight if k in gl else 0.0)
-    lbg = {"reach_lo": 0.0, "reach_hi": -inf, "outside": 0.0, "quat_norm": 0.0, "d_norm": 0.0, "cone": 0.0}
-    ubg = {"reach_lo": inf, "reach_hi": 0.0, "outside": inf, "quat_norm": 0.0, "d_norm": 0.0, "cone": inf}
+    lbg = {"reach_lo": 0.0, "reach_hi": -inf, "outside": 0.0, "quat_norm": 0.0, "d_norm": 0.0, "cone": 0.0,
+           "impulse_eq": 0.0}
+    ubg = {"reach_lo": inf, "reach_hi": 0.0, "outside": inf, "quat_norm": 0.0, "d_norm": 0.0, "cone": inf,
+           "impulse_eq": 0.0}
+    # tangency rows: t + slack >= 0 and t - slack <= 0 (side), only the second (far cap), only the first (near cap)
+    lbg["tangency_lo"], ubg["tangency_lo"] = (-inf if start.mode == "far_cap" else 0.0), inf
+    lbg["tangency_hi"], ubg["tangency_hi"] = -inf, (inf if start.mode == "near_cap" else 0.0)
     on = bp.position == "cm"
     lbg["cm"], ubg["cm"] = (0.0, 0.0) if on else (-inf, inf)
     for k in EQUALITY:
@@ -522,8 +577,14 @@ def bounds(problem: SpatialPlanProblem, nlp: SpatialPoseNLP, start, relax=frozen
     return nlp.x.pack(lbx), nlp.x.pack(ubx), nlp.g.pack(lbg), nlp.g.pack(ubg), nlp.p.pack(par)
 
 
-def _guess(nlp, start) -> np.ndarray:
-    return nlp.x.pack(start.guess)
+def _guess(problem, nlp, start) -> np.ndarray:
+    """The start's blocks; the implicit formulation's velocity jumps from the exact impact there."""
+    g = dict(start.guess)
+    if "dv" in nlp.x.names():
+        q = np.r_[g["base_pos"], g["quat"], g["qj"]]
+        ev = evaluate(problem, q, float(g["s"]), g["d"])
+        g["dv"] = ev["dv"][free_dofs(problem.robot.n, problem.joint_modes)]
+    return nlp.x.pack(g)
 
 
 def _solve_once(nlp, x0, b) -> dict:
@@ -584,7 +645,7 @@ def evaluate(problem: SpatialPlanProblem, q, s: float, d, *, slack: float = 1e-9
     R0 = Rw[0]
     res: dict = {}
     app = applicability(problem)
-    cops = [link_cop(l) for l in robot.links]
+    cops = link_cops(robot)
 
     def radial(i):
         return Rw[i + 1] @ np.asarray(cops[i].frame)[:, 0]
@@ -715,6 +776,7 @@ def _result(problem, nlp, run, label, timings) -> SpatialPoseResult:
     ev = evaluate(problem, q, float(xs["s"][0]), d)
     ok = _verified(ev) and run["status"] in _CONVERGED
     return SpatialPoseResult(status=Status.SUCCESS if ok else Status.INFEASIBLE, success=ok, message="", q=q,
+                             x_blocks={k: np.asarray(v).copy() for k, v in xs.items()},
                              s=float(xs["s"][0]), direction=d, impulse=problem.impulse, check=ev, start=label,
                              ipopt_status=run["status"], iterations=run["iterations"], objective=run["f"],
                              timings=dict(timings), not_applicable=not_applicable(problem))
@@ -724,7 +786,7 @@ def _distinct(a: SpatialPoseResult, b: SpatialPoseResult) -> bool:
     return bool(np.max(np.abs(np.asarray(a.q[7:]) - np.asarray(b.q[7:]))) > 1e-3 or abs(a.s - b.s) > 1e-4)
 
 
-def solve_spatial_pose(problem: SpatialPlanProblem, *, compile: bool | None = None, formulation: str = "exact",
+def solve_spatial_pose(problem: SpatialPlanProblem, *, compile: bool | None = None, formulation: str = "explicit",
                        stacked: bool = True) -> SpatialPoseResult:
     """Solve the spatial stage 1 over every branch family; the best verified pose, with the runner-up.
 
@@ -741,14 +803,18 @@ def solve_spatial_pose(problem: SpatialPlanProblem, *, compile: bool | None = No
     geo = geometry(problem)
     found = search_starts(problem, geo)
     runs, total_iter, solves = [], 0, 0
-    hard = frozenset(k for k, g in problem.guidelines.items() if g.hard and k in SLACKS) | {"reach", "outside"}
+    hard = frozenset(k for k, g in problem.guidelines.items() if g.hard and k in SLACKS) | GEOMETRIC
     hard_b = [bounds(problem, nlp, st) for st in found.starts]
     todo = list(range(len(found.starts)))
-    if nlp.batch is not None and len(found.starts) > SOLO_MAX:
+    # The stack runs as long as its slowest copy and pays off when the copies converge together and
+    # the search can stop at the objective floor, i.e. when a zero-reaction CoP exists. Without one
+    # (the iiwa's flange) the copies took 7 to 200 iterations each and the stack cost more than
+    # solving them one at a time (README "Spatial planning").
+    if nlp.batch is not None and len(found.starts) > SOLO_MAX and applicability(problem)["last_exact"]:
         el_b = [bounds(problem, nlp, st, hard, ELASTIC_WEIGHT) for st in found.starts]
         while todo:
             chunk, todo = todo[:nlp.batch_size], todo[nlp.batch_size:]
-            rs = _solve_stack(nlp, [_guess(nlp, found.starts[i]) for i in chunk], [el_b[i] for i in chunk])
+            rs = _solve_stack(nlp, [_guess(problem, nlp, found.starts[i]) for i in chunk], [el_b[i] for i in chunk])
             total_iter += rs[0]["iterations"]
             solves += 1
             if rs[0]["status"] not in _CONVERGED:
@@ -767,10 +833,12 @@ def solve_spatial_pose(problem: SpatialPlanProblem, *, compile: bool | None = No
             if _at_floor(problem, nlp, runs, hard_b, timings):
                 todo = []
     for i in todo:
-        r = _solve_once(nlp, _guess(nlp, found.starts[i]), hard_b[i])
+        r = _solve_once(nlp, _guess(problem, nlp, found.starts[i]), hard_b[i])
         total_iter += r["iterations"]
         solves += 1
         runs.append((i, r))
+        if r["status"] in _CONVERGED and _at_floor(problem, nlp, runs, hard_b, timings):
+            break
     order = sorted((ir for ir in runs if math.isfinite(ir[1]["f"])), key=lambda ir: ir[1]["f"])
     best = None
     rest = []
@@ -789,7 +857,11 @@ def solve_spatial_pose(problem: SpatialPlanProblem, *, compile: bool | None = No
                            run["status"] in _CONVERGED else run, label, timings)
         if cand.success:
             best, rest = cand, order[pos + 1:]
+            best.family = found.starts[i]
             break
+    if best is not None:
+        best, extra_iter, extra_solves = _continue_across(problem, nlp, found, best, timings)
+        total_iter, solves = total_iter + extra_iter, solves + extra_solves
     timings["solve"] = time.perf_counter() - t0
     log = [dict(start=found.starts[i].label, ipopt_status=r["status"], iterations=r["iterations"], objective=r["f"],
                 batched=bool(r.get("batched"))) for i, r in runs]
@@ -812,6 +884,42 @@ def solve_spatial_pose(problem: SpatialPlanProblem, *, compile: bool | None = No
     return _least_violation(problem, nlp, found, timings, total_iter, solves, log, search)
 
 
+def _continue_across(problem, nlp, found: SpatialSearch, best, timings):
+    """A best pose with a branch joint on its family's 0 bound is a point of the neighbouring
+    family too, where the descent may go on: re-solve it there (the joint's half flipped), warm
+    from the pose, and keep the result when it verifies with a lower objective. Repeated while
+    the pose lands on another boundary (at most once per branch joint)."""
+    import dataclasses  # noqa: PLC0415
+
+    iters = solves = 0
+    for _ in found.branch_joints:
+        fam = best.family
+        qj = np.asarray(best.q[7:])
+        on = [j for j in found.branch_joints if abs(qj[j]) < 1e-6 and (fam.q_lo[j] == 0.0 or fam.q_hi[j] == 0.0)]
+        if not on:
+            break
+        lo, hi = fam.q_lo.copy(), fam.q_hi.copy()
+        for j in on:
+            if fam.q_lo[j] == 0.0:
+                lo[j], hi[j] = problem.q_min[j], 0.0
+            else:
+                lo[j], hi[j] = 0.0, problem.q_max[j]
+        if np.any(hi - lo <= 1e-9):
+            break
+        flipped = ", ".join(problem.robot.joint_names[j] for j in on)
+        nb = dataclasses.replace(fam, q_lo=lo, q_hi=hi, label=f"{fam.label}, continued across {flipped} = 0")
+        b = bounds(problem, nlp, nb)
+        x0 = nlp.x.pack(dict(best.x_blocks))
+        run = _solve_once(nlp, x0, b)
+        iters, solves = iters + run["iterations"], solves + 1
+        cand = _result(problem, nlp, run, nb.label, timings)
+        if not (cand.success and cand.objective < best.objective - 1e-12):
+            break
+        cand.family = nb
+        best = cand
+    return best, iters, solves
+
+
 def _hard_objective(nlp, x, b) -> float:
     """A stacked copy's objective with the hard problem's weights (inf when it needed a slack
     that the hard problem keeps at zero)."""
@@ -823,7 +931,7 @@ def _hard_objective(nlp, x, b) -> float:
 
 
 def _at_floor(problem, nlp, runs, hard_b, timings) -> bool:
-    cands = [(i, r) for i, r in runs if math.isfinite(r["f"])]
+    cands = [(i, r) for i, r in runs if math.isfinite(r["f"]) and (r.get("batched") or r["status"] in _CONVERGED)]
     if not cands:
         return False
     i, r = min(cands, key=lambda ir: ir[1]["f"])
@@ -835,11 +943,11 @@ def _least_violation(problem, nlp, found, timings, total_iter, solves, log, sear
     """Every hard guideline and the geometric constraints relaxed (l1 slacks at RELAX_WEIGHT),
     each start solved alone: the least violating pose names what cannot be met and by how much."""
     t0 = time.perf_counter()
-    relax = frozenset(k for k, g in problem.guidelines.items() if g.hard and k in SLACKS) | {"reach", "outside"}
+    relax = frozenset(k for k, g in problem.guidelines.items() if g.hard and k in SLACKS) | GEOMETRIC
     best, best_v = None, math.inf
     for st in found.starts:
         b = bounds(problem, nlp, st, relax, RELAX_WEIGHT)
-        run = _solve_once(nlp, _guess(nlp, st), b)
+        run = _solve_once(nlp, _guess(problem, nlp, st), b)
         total_iter += run["iterations"]
         solves += 1
         if run["status"] not in _CONVERGED:
@@ -855,7 +963,7 @@ def _least_violation(problem, nlp, found, timings, total_iter, solves, log, sear
         st = found.starts[0] if found.starts else None
         if st is None:
             raise SpatialPoseError("no start: every branch family is pruned by the joint limits")
-        run = dict(x=_guess(nlp, st), f=math.nan, status="not solved", iterations=0)
+        run = dict(x=_guess(problem, nlp, st), f=math.nan, status="not solved", iterations=0)
         r = _result(problem, nlp, run, st.label, timings)
         r.update(status=Status.FAILED, success=False, timings=timings, iterations_total=total_iter, starts=log,
                  search=search, message=f"the pose NLP did not converge from any start, even relaxed ({found.summary()})")

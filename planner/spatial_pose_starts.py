@@ -10,7 +10,8 @@ by its bounds ([q_min, 0] or [0, q_max]). The families therefore partition the a
 joint space: the union of their feasible sets is the whole feasible set, and no branch is
 left out. Each family is solved with the last link's contact direction in both senses
 (epsilon = +-1: the impulse along +s or -s for a link with a CoP, the struck side of the
-capsule otherwise), so there are 2^(k+1) starts for k branch joints.
+capsule otherwise), and with each end cap of the contact segment that the admissible range
+reaches (contact modes, :mod:`planner.spatial_pose`): up to 4 * 2^k starts for k branch joints.
 
 A family is pruned only when it provably holds no admissible pose: a branch joint whose
 half of the range lies outside its joint limits (a half-range of zero width). Nothing else
@@ -20,7 +21,7 @@ Each start puts the branch joints at +-|q| (the state's angle when it lies insid
 [20, 160] deg in magnitude, 90 deg otherwise, clipped into the half-range), the other joints
 at the state's angles, and then the base: its attitude is the rotation nearest the state's
 that turns the last link's contact direction (s, or the capsule side) onto the target
-normal times epsilon, and its position (free and box bases) the one that puts the contact
+normal times epsilon (side contacts), or the capsule's axis into the target (caps), and its position (free and box bases) the one that puts the contact
 point on the target (clipped into a box). A fixed or cm base keeps its position (the state's,
 or the one that puts the system CM at its momentum target), and the NLP closes the reach.
 """
@@ -51,6 +52,9 @@ class SpatialStart:
     """The family's joint bounds (rad): a branch joint restricted to its half-range."""
     pattern: tuple[int, ...]
     """(epsilon, sign of each branch joint)."""
+    mode: str = "side"
+    """Contact mode: ``side`` (the capsule tangent to the target plane), ``far_cap`` or ``near_cap``
+    (struck on the cap at the segment's end or start)."""
 
 
 @dataclass
@@ -64,8 +68,8 @@ class SpatialSearch:
     def summary(self) -> str:
         n_pruned = sum(self.pruned.values())
         names = ", ".join(str(j + 1) for j in self.branch_joints) or "none"
-        return (f"{self.families} branch families (branch joints {names}, x 2 contact senses), "
-                f"{n_pruned} pruned, {len(self.starts)} starts")
+        return (f"{self.families} branch families (branch joints {names}), {n_pruned} pruned, "
+                f"{len(self.starts)} starts (side contact in both senses and each reachable cap)")
 
 
 def chain_frames(robot, qj) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -170,15 +174,24 @@ def search_starts(problem: SpatialPlanProblem, geometry: dict) -> SpatialSearch:
             width = qhi[j] - qlo[j]
             qj[j] = float(np.clip(sg * mag, qlo[j] + 0.05 * width, qhi[j] - 0.05 * width))
         if empty:
-            pruned["joint limits"] = pruned.get("joint limits", 0) + 2
+            pruned["joint limits"] = pruned.get("joint limits", 0) + 1
             continue
         frames = chain_frames(robot, qj)
         Rn_b, on_b = frames[-1]
-        for eps in (1, -1):
-            # the base attitude nearest the state's that turns the contact direction onto eps * normal
-            u_world0 = R0 @ Rn_b @ u_local
-            R = _rotation_between(u_world0, eps * nrm) @ R0
-            c_b = on_b + Rn_b @ (a_seg + s0 * e)  # the contact segment point, base frame
+        L = geometry["length"]
+        variants = [("side", 1, s0, u_local), ("side", -1, s0, u_local)]
+        if L > 1e-12 and s_hi >= L - 1e-12:
+            variants.append(("far_cap", 1, L, e))  # the far end's axis points into the target: e . nu < 0
+        if L > 1e-12 and s_lo <= 1e-12:
+            variants.append(("near_cap", 1, 0.0, -e))
+        if L <= 1e-12:
+            variants = [("far_cap", 1, 0.0, u_local)]
+        for mode, eps, s_start, u in variants:
+            # the base attitude nearest the state's that turns the contact direction u onto -eps * normal
+            # for a cap (the axis into the target) and onto eps * normal for a side contact
+            u_world0 = R0 @ Rn_b @ u
+            R = _rotation_between(u_world0, (-nrm if mode != "side" else eps * nrm)) @ R0
+            c_b = on_b + Rn_b @ (a_seg + s_start * e)  # the contact segment point, base frame
             pos = q0[0:3].copy()
             if problem.base.position in ("free", "box"):
                 pos = target + geometry["radius"] * nrm - R @ c_b
@@ -188,7 +201,8 @@ def search_starts(problem: SpatialPlanProblem, geometry: dict) -> SpatialSearch:
                 pos = np.asarray(problem.cm_target, float) - R @ geometry["cm_base"](qj)
             quat = matrix_quat(R)
             sig = "".join("+" if sg > 0 else "-" for sg in signs) or "(none)"
-            guess = dict(base_pos=pos, quat=quat, qj=qj, s=s0, d=nrm)
-            starts.append(SpatialStart(label=f"branches {sig}, contact sense {'+' if eps > 0 else '-'}", guess=guess,
-                                       q_lo=qlo, q_hi=qhi, pattern=(eps, *signs)))
-    return SpatialSearch(starts, families * 2, bj, pruned)
+            guess = dict(base_pos=pos, quat=quat, qj=qj, s=s_start, d=nrm)
+            how = f"side, sense {'+' if eps > 0 else '-'}" if mode == "side" else mode.replace("_", " ")
+            starts.append(SpatialStart(label=f"branches {sig}, {how}", guess=guess, q_lo=qlo, q_hi=qhi,
+                                       pattern=(eps, *signs), mode=mode))
+    return SpatialSearch(starts, families, bj, pruned)

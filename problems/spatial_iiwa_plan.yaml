@@ -15,7 +15,7 @@ target:
   normal: [-1.0, 0.0, 0.0]          # outward normal of the target face
   cone_half_angle_deg: 10.0         # admissible impulse directions about the normal
 contact:
-  segment_m: [0.0, 0.045]           # anywhere on the flange capsule's axis
+  segment_m: [0.01, 0.045]          # the flange capsule from 1 cm above joint 7 to its face
 impact:
   impulse_Ns: 2.0
   duration_s: 0.02

@@ -2,7 +2,8 @@
 
 - A spatial robot with every axis along z is the planar robot: the spatial planner's pose,
   contact station and reactions must match the planar planner's to 1e-6.
-- The 7-DOF iiwa example's optimal pose and reactions are pinned in
+- The 7-DOF iiwa example's optimal pose and reactions (slow: a 13-DOF compile and 24 starts;
+  ``python3 -m pytest tests/test_spatial_pose.py -m slow``) are pinned in
   tests/reference/spatial_iiwa_pose.json (regenerate: ``python3 tests/test_spatial_pose.py --regenerate``).
 - Every guideline residual at a returned pose is recomputed from Pinocchio (KKT impulse solve,
   ``rnea`` reaction wrenches) and from the CoP formulas, not from the planner's own functions.
@@ -183,6 +184,7 @@ def _reference_doc(problem, res) -> dict:
             "base_velocity_jump_m_s": [float(x) for x in res.check["dv_base_world"][0:3]]}
 
 
+@pytest.mark.slow
 def test_iiwa_optimal_pose_is_pinned(iiwa):
     problem, res = iiwa
     assert res.status is Status.SUCCESS, res.message
@@ -201,6 +203,7 @@ def test_iiwa_optimal_pose_is_pinned(iiwa):
         np.testing.assert_allclose(got["reaction_impulse_Ns"][j], ref["reaction_impulse_Ns"][j], atol=1e-5)
 
 
+@pytest.mark.slow
 def test_iiwa_residuals_match_pinocchio(iiwa):
     problem, res = iiwa
     out = check_with_pinocchio(problem, res)
@@ -219,6 +222,7 @@ def test_iiwa_residuals_match_pinocchio(iiwa):
     assert ru is not None and ru.success and ru.objective >= res.objective - 1e-9
 
 
+@pytest.mark.slow
 def test_iiwa_cli_json(tmp_path):
     cp = subprocess.run([sys.executable, "-m", "planner", "plan", str(PROBLEMS / "spatial_iiwa_plan.yaml"),
                          "--stage1-only", "--json"], capture_output=True, text=True, cwd=ROOT)
