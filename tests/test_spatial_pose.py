@@ -239,6 +239,18 @@ def test_iiwa_cli_json(tmp_path):
     assert len(cp.stderr.strip().splitlines()) == 1
 
 
+@pytest.mark.slow
+def test_puma_striker_is_planned_onto_its_cop():
+    """The PUMA-like arm's striker bar has a zero-reaction CoP line: the plan puts the impact on it
+    with the impulse along s, and Pinocchio confirms every joint force vanishes."""
+    problem = spatial_problem_from_file(PROBLEMS / "spatial_puma_plan.yaml")
+    res = solve_spatial_pose(problem)
+    assert res.status is Status.SUCCESS, res.message
+    out = check_with_pinocchio(problem, res)
+    assert np.max(out["omega_bound"]) < 1e-8
+    assert out["base_jump"][0] < 1e-10
+
+
 # ---------------------------------------------------------------------- (d) generated answers
 def _generated(seed: int, base_position: str = "fixed"):
     """A random 3-joint chain, a random pose, the target at a point of its last link's segment
