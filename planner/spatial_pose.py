@@ -454,7 +454,7 @@ def build_nlp(problem: SpatialPlanProblem, *, compile: bool | None = None, formu
     batch_opts = dict(opts, **BATCH_OPTIONS)
     info, hit, batch = {}, False, None
     if compile:
-        kern, info = load_kernels(UNITS_C, _kernel_builder(nlp), "spose", _digest("spatial_pose", key[:-5]))
+        kern, info = load_kernels(UNITS_C, _kernel_builder(nlp), "spose", _digest("spatial_pose", structure_key(problem), formulation))
         solver = _kernel_nlp(kern, nlp, 1, opts, "spose")
         if k_stack:
             batch = _kernel_nlp(kern, nlp, k_stack, batch_opts, "spose_batch")
@@ -865,7 +865,7 @@ def solve_spatial_pose(problem: SpatialPlanProblem, *, compile: bool | None = No
     timings["solve"] = time.perf_counter() - t0
     log = [dict(start=found.starts[i].label, ipopt_status=r["status"], iterations=r["iterations"], objective=r["f"],
                 batched=bool(r.get("batched"))) for i, r in runs]
-    search = dict(families=found.families, pruned=dict(found.pruned), starts=len(found.starts), solves=solves,
+    search = dict(families=found.families, pruned=sum(found.pruned.values()), starts=len(found.starts), solves=solves,
                   branch_joints=[j + 1 for j in found.branch_joints])
     if best is not None:
         for i, run in rest:

@@ -328,6 +328,62 @@ def test_a_changed_mass_reuses_the_compiled_nlp():
     check_with_pinocchio(p2, res)
 
 
+def _documented_keys(robot) -> list:
+    """The key patterns of README.md's "Spatial planning" JSON table (placeholders expanded)."""
+    import re
+
+    text = (ROOT / "README.md").read_text().split("### Spatial planning", 1)[1].split("\n## ", 1)[0]
+    text = text.split("`--json` (and `--out DIR`", 1)[1]
+    subs = {"<joint>": robot.joint_names, "<q_key>": robot.q_keys,
+            "<guideline>": ("normal_links", "normal_impact", "cop", "joint_at_cop", "omega_bound", "moment_bound",
+                            "base_jump", "base_rate_jump"), "<unit>": ("", "_m", "_m_s", "_rad_s")}
+    pats = []
+    for line in text.splitlines():
+        if not line.startswith("|") or set(line) <= set("|- "):
+            continue
+        for key in re.findall(r"`([^`]+)`", line.split("|")[1]):
+            rx = re.escape(key)
+            for ph, names in subs.items():
+                rx = rx.replace(re.escape(ph), "(?:" + "|".join(re.escape(x) for x in names) + ")")
+            pats.append(re.compile(rx + r"\Z"))
+    return pats
+
+
+def _flatten(obj, prefix=""):
+    out = []
+    if isinstance(obj, dict):
+        for k, v in obj.items():
+            path = f"{prefix}.{k}" if prefix else str(k)
+            out.append(path)
+            out += _flatten(v, path)
+    elif isinstance(obj, list):
+        for item in obj:
+            if isinstance(item, (dict, list)):
+                out += _flatten(item, f"{prefix}[]")
+    return list(dict.fromkeys(out))
+
+
+def test_every_json_key_is_documented():
+    from planner.spatial_plan import to_dict
+
+    problem, _, _ = _generated(3)
+    res = solve_spatial_pose(problem)
+    doc = json.loads(json.dumps(to_dict(problem, res), default=float))
+    assert (doc["schema_version"], doc["kind"]) == (1, "plan")
+    pats = _documented_keys(problem.robot)
+    keys = _flatten(doc)
+    missing = [k for k in keys if not any(p.match(k) for p in pats)]
+    assert not missing, f"README's spatial plan table does not list {missing}"
+    # an infeasible result documents its violations too
+    tight = dataclasses.replace(problem, guidelines={"omega_bound": SpatialGuideline(
+        "omega_bound", 0.0, True, bound=(1e-6,) * problem.robot.n)})
+    bad = solve_spatial_pose(tight)
+    assert bad.status is Status.INFEASIBLE and "omega_bound" in bad.message and "least violation" in bad.message
+    keys = _flatten(json.loads(json.dumps(to_dict(tight, bad), default=float)))
+    missing = [k for k in keys if not any(p.match(k) for p in pats)]
+    assert not missing, f"README's spatial plan table does not list {missing}"
+
+
 # ---------------------------------------------------------------------- (e) bad input
 GOOD = """\
 robot: {robot}
