@@ -307,7 +307,7 @@ def SpatialProblemBase(robot, q, C, nu, base_position):
 
 @pytest.mark.parametrize("seed", [3, 11])
 def test_search_finds_a_pose_at_least_as_good_as_a_generated_one(seed):
-    problem, (q_gen, s_gen), f_gen = _generated(seed)
+    problem, _, f_gen = _generated(seed)
     res = solve_spatial_pose(problem)
     assert res.status is Status.SUCCESS, res.message
     f = float(np.sum(res.check["omega"] ** 2)) + (problem.robot.base.mass * np.linalg.norm(
