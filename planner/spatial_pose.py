@@ -53,8 +53,12 @@ kernels compiled through :func:`planner.kernels.load_kernels` (cached on disk by
 joint count, base actuation, joint modes, which guidelines apply); the starts
 (:mod:`planner.spatial_pose_starts`, one per branch family) are solved in stacked chunks of
 :data:`STACK_SIZE` copies of an elastic NLP (hard guidelines l1-penalised at
-:data:`ELASTIC_WEIGHT`), the best copies verified independently (numeric Functions with the
-numbers folded in, CoP from :mod:`dynamics.spatial.cop`) and polished alone on the hard problem.
+:data:`ELASTIC_WEIGHT`) when the last link has a zero-reaction CoP (the search can then stop at
+the objective floor), one at a time otherwise; the best copies are verified independently
+(numeric Functions with the numbers folded in, CoP from :mod:`dynamics.spatial.cop`) and
+polished alone on the hard problem, and a best pose on a branch boundary is continued into the
+neighbouring family. No start meeting the hard guidelines: every start is re-solved with them
+relaxed and the least violation names each guideline or constraint and its amount.
 """
 
 from __future__ import annotations
@@ -75,13 +79,18 @@ from dynamics.spatial import dynamics as _dy
 from dynamics.spatial import impulse as _imp
 from dynamics.spatial.algebra import vec3
 from dynamics.spatial.cop import link_cop
-
 from dynamics.store import STORE
 
 from .kernels import FLAGS, load_kernels, source_digest
 from .spatial_pose_starts import SpatialSearch, search_starts
+from .spatial_problem import (
+    BOUNDS,
+    EQUALITY,
+    NOT_APPLICABLE_ALWAYS,
+    SpatialPlanProblem,
+    quat_matrix,
+)
 from .vocabulary import Status
-from .spatial_problem import BOUNDS, EQUALITY, NOT_APPLICABLE_ALWAYS, SpatialPlanProblem, quat_matrix
 
 CENTRING_WEIGHT = 1e-4
 RELAX_WEIGHT = 1e4
@@ -934,7 +943,7 @@ def _at_floor(problem, nlp, runs, hard_b, timings) -> bool:
     cands = [(i, r) for i, r in runs if math.isfinite(r["f"]) and (r.get("batched") or r["status"] in _CONVERGED)]
     if not cands:
         return False
-    i, r = min(cands, key=lambda ir: ir[1]["f"])
+    _, r = min(cands, key=lambda ir: ir[1]["f"])
     res = _result(problem, nlp, dict(r, status="Solve_Succeeded"), "", timings)
     return bool(res.success and _floor_terms(problem, res.check) <= OBJECTIVE_FLOOR)
 

@@ -30,16 +30,23 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 sys.path.insert(0, str(ROOT))
 
+from spatial_cases import pin_model, random_robot  # noqa: E402
+
 from dynamics.errors import ConfigError  # noqa: E402
 from dynamics.spatial import SpatialMultibody  # noqa: E402
 from dynamics.spatial.cop import link_cop  # noqa: E402
 from planner.problem import problem_from_file  # noqa: E402
 from planner.spatial_pose import solve_spatial_pose  # noqa: E402
-from planner.spatial_problem import (SpatialContact, SpatialGuideline, SpatialPlanProblem,  # noqa: E402
-                                     SpatialTarget, SpatialBasePlacement, from_planar_problem,
-                                     spatial_problem_from_file)
+from planner.spatial_problem import (  # noqa: E402
+    SpatialBasePlacement,
+    SpatialContact,
+    SpatialGuideline,
+    SpatialPlanProblem,
+    SpatialTarget,
+    from_planar_problem,
+    spatial_problem_from_file,
+)
 from planner.vocabulary import Status  # noqa: E402
-from spatial_cases import pin_model, random_robot  # noqa: E402
 
 PROBLEMS = ROOT / "problems"
 REFERENCE = ROOT / "tests" / "reference" / "spatial_iiwa_pose.json"

@@ -245,17 +245,20 @@ def test_cli_check_prints_spatial_summary(capsys):
     assert "link7           no CoP: the CM lies on the joint axis" in out
 
 
-@pytest.mark.parametrize("command", ["plan"])
-def test_planar_commands_refuse_spatial_robots(capsys, command):
-    assert main([command, str(IIWA)]) == 2
-    err = capsys.readouterr().err
-    assert "robot.kind: expected a planar robot for this command" in err and err.count("\n") == 1
-
-
 def test_simulate_takes_spatial_robots_and_asks_for_the_run(capsys):
     assert main(["simulate", str(IIWA)]) == 2
     err = capsys.readouterr().err
     assert "simulation: expected a simulation section" in err and err.count("\n") == 1
+
+
+def test_plan_of_a_spatial_robot_says_stage_2_is_not_built(capsys):
+    # stage 1 is built (tests/test_spatial_pose.py); the spatial approach is not, and says so in one line
+    assert main(["plan", str(IIWA)]) == 2
+    err = capsys.readouterr().err
+    assert "spatial approach (stage 2) is not built yet" in err and err.count("\n") == 1
+    assert main(["plan", str(IIWA), "--stage1-only"]) == 2  # a robot file has no state: section
+    err = capsys.readouterr().err
+    assert "state" in err and err.count("\n") == 1
 
 
 def test_analyze_takes_spatial_robots_and_asks_for_the_impact(capsys):
