@@ -421,13 +421,12 @@ def from_planar_problem(problem) -> SpatialPlanProblem:
     last = problem.robot.links[-1]
     links = robot.links[:-1] + (dataclasses.replace(robot.links[-1], contact=((0.0, 0.0, 0.0),
                                                                               (last.length, 0.0, 0.0))),)
-    limits = problem.limits
-    links = tuple(dataclasses.replace(l, q_min=lo, q_max=hi) for l, lo, hi in zip(links, limits.q_min, limits.q_max))
-    robot = dataclasses.replace(robot, links=links)
-    q = problem.initial.q
+    robot = dataclasses.replace(robot, links=links)  # the planar robot carries the problem's limits already
+    state = problem.state
+    q = state.q
     th = q[2]
     q0 = (q[0], q[1], 0.0, 0.0, 0.0, math.sin(th / 2), math.cos(th / 2), *q[3:])
-    v = problem.initial.v
+    v = state.v
     c, s = math.cos(th), math.sin(th)
     v0 = (c * v[0] + s * v[1], -s * v[0] + c * v[1], 0.0, 0.0, 0.0, v[2], *v[3:])
     from .pose import contact_time  # noqa: PLC0415
