@@ -1,93 +1,76 @@
 """One impulsive impact, analysed with the exact multibody model (``preimpact analyze``).
 
-The problem file's ``impact:`` section (or command-line overrides) gives the
-configuration, the impact point and direction, the impulse and the joint
-modes. :func:`impact_input` validates them into an :class:`ImpactInput`;
-:func:`analyze` evaluates :meth:`dynamics.Multibody.impact_analysis` (the
-exact model: velocity jumps, joint reaction impulses, Omega~, eq. 7 beside it)
-and returns an :class:`AnalysisResult` with a readable :meth:`~AnalysisResult.table`
-and a JSON-ready :meth:`~AnalysisResult.to_dict`.
+:func:`analyze` is the library call under the command: it reads a problem file's ``state:``
+(the pre-impact state, :func:`planner.blocks.read_state`) and ``impact:`` sections (where,
+which direction, how hard: :func:`planner.blocks.read_impact`, plus this command's
+``joints`` and ``base_impulse``), applies the command-line overrides to the same keys, and
+returns an :class:`AnalysisResult` (planar robots, the exact model of
+:meth:`dynamics.Multibody.impact_analysis`: velocity jumps, joint reaction impulses,
+Omega~, eq. 7 beside it) or a :class:`planner.spatial_analysis.SpatialAnalysisResult`
+(spatial robots). Both carry ``status``, ``message``, ``timings``, a text :meth:`table`
+and :meth:`to_dict`, whose keys README "Outputs / analyze" lists.
 
-``impact:`` keys (SI unless the key says ``_deg``; README.md conventions)::
+``impact:`` keys of this command (the shared block's, README "impact: for analyze")::
 
-    x_b, y_b           base CM position, m (default 0)
-    theta_b_deg        base attitude, deg (default 0)
-    q_deg              joint angles, deg, n values (required)
-    base_velocity      [vx, vy] of the base CM, m/s (default at rest)
-    base_rate_deg      base rate, deg/s (default 0)
-    rates_deg          joint rates, deg/s, n values (default 0)
-    link               impacted link, 1..n (default n, the last)
-    at                 m along the link axis from its joint, "cop", "tip",
-                       or [x, y] in the link frame, m (required)
-    angle_deg          phi, counter-clockwise from the joint-to-CM line, deg
-    direction          or an inertial direction [dx, dy] (one of the two)
-    impulse            N s  (or force, N, with duration, s; duration alone
-    force, duration    beside impulse only sets the mean force reported)
-    joints             free | locked | ic2, or a list per joint of free,
+    link               impacted link, 1..n or its name (default the last)
+    point              tip, cop, best (spatial), a distance in m along the link axis, or
+                       [x, y(, z)] in the link frame, m (required)
+    angle_deg          planar: phi, counter-clockwise from the joint-to-CM line, deg
+    direction          or a direction [dx, dy(, dz)] (spatial also s: the link's CoP direction)
+    direction_axes     world (default) or link: the axes of ``direction``
+    impulse_Ns         N s (or force_N, N, with duration_s, s; duration_s beside
+    force_N            impulse_Ns only sets the mean force reported)
+    duration_s
+    joints             free | locked | ic2 (| ls spatial), or a list per joint of free,
                        locked or a number (actuated: torque impulse, N m s)
-    base_impulse       base actuator impulses: reaction wheel [M_z] (N m s),
-                       thrusters [P_x, P_y, M_z] (N s, N s, N m s); default 0
+    base_impulse       base actuator impulses in robot.actuators order (N s for a
+                       thruster force, N m s for a torque); default 0
+    regularization     spatial, joints: ls only: mu, 1/m^2
 
-``analysis:`` keys (plots only): ``omega_bound`` (Omega~ bound of the
-Fig. 5/6 plot, default 0.4), ``grid`` ([n_s, n_phi] of the heat map,
-default [81, 73]).
+``analysis:`` keys: ``omega_bound`` (planar plots, Omega~ bound, default 0.4), ``grid``
+(planar heat map [n_s, n_phi], default [81, 73]; spatial ratio map [n_along, n_around],
+default [41, 24]).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from scipy.optimize import OptimizeResult
 
 from dynamics.errors import ConfigError
 from dynamics.impulse import cop_point
-from dynamics.multibody import Multibody
+from dynamics.multibody import parametric
 from dynamics.robot import Robot
 from dynamics.schema import RANGES, Node
 
+from .blocks import ImpactBlock, State, read_impact, read_state
 from .config import ProblemFile
+from .vocabulary import Status, header
 
-JOINT_CHOICES = ("free", "locked", "ic2")
 CLI = "<command line>"
 """Source named in errors about command-line options."""
+
+#: Override name (the YAML key it replaces) -> its command-line option.
+OPTIONS = {"q_deg": "--q-deg", "link": "--link", "point": "--point", "angle_deg": "--angle-deg",
+           "direction": "--direction", "impulse_Ns": "--impulse", "joints": "--joints", "omega_bound": "--omega-bound"}
+#: The section each override belongs to.
+_SECTION_OF = {"q_deg": "state", "omega_bound": "analysis"}
+#: Overrides that replace another file key of their section (they are alternatives).
+_REPLACES = {"angle_deg": ("direction",), "direction": ("angle_deg",), "impulse_Ns": ("force_N",)}
+#: The impact-block keys analyze reads (``shape``, ``start_s``, ``frame`` belong to simulate).
+IMPACT_KEYS = ("link", "point", "angle_deg", "direction", "direction_axes", "impulse_Ns", "force_N", "duration_s")
 
 DEFAULT_OMEGA_BOUND = 0.4
 DEFAULT_GRID = (81, 73)
 
 
-@dataclass(frozen=True)
-class ImpactInput:
-    """A validated impact: everything :func:`analyze` needs, in SI units."""
-
-    q: tuple[float, ...]
-    """Generalized coordinates [x_b, y_b, theta_b, q_1..q_n] (m, rad)."""
-    v: tuple[float, ...]
-    """Pre-impact velocities dq/dt (m/s, rad/s)."""
-    link: int
-    """Impacted link, 1..n."""
-    point: tuple[float, float]
-    """Impact point in the link's frame (x along the axis from the joint, y normal), m."""
-    at: str
-    """How the point was given (``cop``, ``tip``, a distance, or a point)."""
-    impulse: tuple[float, float]
-    """Impact impulse on the robot, inertial frame, N s."""
-    joints: str | tuple[str, ...]
-    """``ic2`` or one mode per joint (``free``, ``locked``, ``actuated``)."""
-    dtau: tuple[float, ...]
-    """Actuator impulses in the order of ``robot.actuated`` (N m s, N s for thruster forces)."""
-    duration: float = math.nan
-    """Impact duration, s (NaN when not given): reports the mean force."""
-    omega_bound: float = DEFAULT_OMEGA_BOUND
-    """Omega~ bound of the feasible-impact plot."""
-    grid: tuple[int, int] = DEFAULT_GRID
-    """Heat-map grid: points along the last link x impact angles."""
-    source: str = "<input>"
-
-
-# --------------------------------------------------------------------------- parsing
+# --------------------------------------------------------------------------- command-line overrides
 def _cli_floats(text: str, option: str, what: str) -> list[float]:
     try:
         values = [float(x) for x in text.replace(" ", "").split(",") if x != ""]
@@ -107,239 +90,168 @@ def _number_or_text(text: str):
     return x if math.isfinite(x) else text
 
 
-def _cli_node(overrides: dict, name: str, option: str) -> Node | None:
-    """An override as a Node named after its option, or None when not given."""
-    raw = overrides.get(name)
-    if raw is None:
-        return None
+def _override_value(name: str, raw: Any, spatial: bool) -> Any:
+    """The YAML value an override stands for: strings are parsed as the command line writes them,
+    other values (from the Python API) are taken as they are."""
+    option = OPTIONS[name]
+    if not isinstance(raw, str):
+        return raw
+    if spatial and name in ("angle_deg", "omega_bound"):
+        raise ConfigError(CLI, option, f"no {option} for a spatial robot (give --direction DX,DY,DZ or s)", raw)
+    dim = "X,Y,Z" if spatial else "X,Y"
     if name == "q_deg":
-        value: Any = _cli_floats(raw, option, "comma-separated joint angles in deg")
-    elif name == "link":
+        return _cli_floats(raw, option, "comma-separated joint angles in deg")
+    if name == "link":
         try:
-            value = int(raw)
+            return int(raw)
         except ValueError:
-            raise ConfigError(CLI, option, "an integer link number", raw) from None
-    elif name == "at":
-        if raw in ("cop", "tip"):
-            value = raw
-        else:
-            xs = _cli_floats(raw, option, "a distance in m, cop, tip, or a point X,Y in m")
-            value = xs[0] if len(xs) == 1 else xs
-    elif name in ("angle_deg", "impulse"):
+            return raw                    # a link name
+    if name == "point":
+        if raw in ("tip", "cop", "best"):
+            return raw
+        xs = _cli_floats(raw, option, f"tip, cop{', best' if spatial else ''}, a distance in m along the link, "
+                                      f"or a point {dim} in m (link frame)")
+        return xs[0] if len(xs) == 1 else xs
+    if name == "direction":
+        if spatial and raw == "s":
+            return raw
+        return _cli_floats(raw, option, f"a direction D{dim.replace(',', ',D')}" + (" or s" if spatial else ""))
+    if name in ("angle_deg", "impulse_Ns", "omega_bound"):
         xs = _cli_floats(raw, option, "a number")
         if len(xs) != 1:
             raise ConfigError(CLI, option, "a single number", raw)
-        value = xs[0]
-    elif name == "direction":
-        value = _cli_floats(raw, option, "an inertial direction DX,DY")
-    elif name == "joints":
-        value = raw if raw in JOINT_CHOICES else [_number_or_text(x.strip()) for x in raw.split(",")]
-        if isinstance(value, list) and len(value) == 1:
-            value = value[0]
-    elif name == "omega_bound":
-        value = _cli_floats(raw, option, "a number")[0]
-    else:
-        raise KeyError(name)
-    return Node(value, CLI, option)
+        return xs[0]
+    if name == "joints":
+        value = raw if "," not in raw else [_number_or_text(x.strip()) for x in raw.split(",")]
+        return value
+    raise KeyError(name)  # pragma: no cover - OPTIONS lists the names above
 
 
-OPTIONS = {"q_deg": "--q-deg", "link": "--link", "at": "--at", "angle_deg": "--angle-deg",
-           "direction": "--direction", "impulse": "--impulse", "joints": "--joints", "omega_bound": "--omega-bound"}
+class _Overridden(Node):
+    """A section whose keys the command line may replace: an overridden key reads as a Node named
+    after its option (errors say ``<command line>: --q-deg: ...``); the file keys it replaces
+    (``direction`` for ``--angle-deg``...) are dropped, as if absent."""
+
+    def __init__(self, node: Node, cli: dict[str, Node], drop: tuple[str, ...] = ()):
+        value = {k: v for k, v in node.value.items() if k not in drop}
+        value.update({k: n.value for k, n in cli.items()})
+        super().__init__(value, node.source, node.key, node.base_dir)
+        self._cli = cli
+
+    def child(self, name, *default):
+        if name in self._cli:
+            self._used.add(name)
+            return self._cli[name]
+        return super().child(name, *default)
+
+    def withdraw(self, name: str) -> None:
+        """Take ``name`` out of the section (its reader has read it), so later readers see no such key."""
+        self.value.pop(name, None)
+        self._cli.pop(name, None)
+        self._used.add(name)
+
+    def optional(self, name):
+        if name in self._cli:
+            self._used.add(name)
+            return self._cli[name]
+        return super().optional(name)
 
 
-def impulse_magnitude(sec: Node, imp_cli: Node | None) -> tuple[float, float]:
-    """(impulse magnitude N s, duration s or NaN) of an ``impact:`` section: ``impulse``, or ``force``
-    with ``duration``; ``imp_cli`` (a command-line ``--impulse``) overrides both file keys, which are
-    consumed even then."""
-    imp_file, force_file = sec.optional("impulse"), sec.optional("force")     # consumed even when overridden
-    imp_node = imp_cli if imp_cli is not None else imp_file
-    force_node = None if imp_cli is not None else force_file
-    dur_node = sec.optional("duration")
-    duration = dur_node.number("duration") if dur_node is not None else math.nan
-    if imp_node is not None and force_node is not None:
-        raise force_node.error("either impulse or force (with duration), not both")
-    if imp_node is not None:
-        magnitude = imp_node.number("impulse", positive=True)
-    elif force_node is not None:
-        f = force_node.number("force", positive=True)
-        if dur_node is None:
-            raise ConfigError(sec.source, sec._child_key("duration"), "duration (s) together with force",  # noqa: SLF001
-                              raw="expected duration (s) together with force, got nothing (missing required key: "
-                                  "the impulse is force x duration)")
-        magnitude = f * duration
-    else:
-        raise ConfigError(sec.source, sec._child_key("impulse"),  # noqa: SLF001
-                          "impulse (N s) or force (N) with duration (s)",
-                          raw="expected impulse (N s) or force (N) with duration (s), got nothing (missing required key)")
-    return magnitude, duration
+def sections(pf: ProblemFile, overrides: dict | None) -> tuple[Node, Node, Node | None]:
+    """The ``state:``, ``impact:`` and ``analysis:`` sections of ``pf`` with ``overrides`` applied.
 
-
-def impact_input(pf: ProblemFile, overrides: dict | None = None) -> ImpactInput:
-    """Validate the problem file's ``impact:`` section with command-line overrides applied.
-
-    Parameters
-    ----------
-    pf : ProblemFile
-    overrides : dict, optional
-        Option values as strings, keyed as :data:`OPTIONS` (``q_deg``, ``link``, ``at``,
-        ``angle_deg``, ``direction``, ``impulse``, ``joints``, ``omega_bound``); None entries
-        are ignored. An override replaces the file's key (``angle_deg``/``direction`` and
-        ``impulse``/``force`` replace each other).
-
-    Raises
-    ------
-    ConfigError
-        Naming the file (or the command line), the key (or option), what was expected and what arrived.
+    ``overrides`` maps the names of :data:`OPTIONS` (the YAML keys) to command-line strings or
+    plain values; None entries are ignored. An override replaces the file's key
+    (``angle_deg`` / ``direction`` and ``impulse_Ns`` / ``force_N`` replace each other).
     """
     overrides = {k: v for k, v in (overrides or {}).items() if v is not None}
-    unknown = set(overrides) - set(OPTIONS)
+    if "at" in overrides:
+        raise ConfigError(CLI, "--at", "--point (the impact point's option and key were renamed to point)",
+                          overrides["at"])
+    unknown = sorted(set(overrides) - set(OPTIONS))
     if unknown:
-        raise KeyError(f"unknown override {sorted(unknown)[0]!r}")
-    robot = pf.robot
+        raise ValueError(f"unknown override {unknown[0]!r} (known: {', '.join(OPTIONS)})")
+    spatial = pf.robot.kind == "spatial"
+    if "angle_deg" in overrides and "direction" in overrides:
+        raise ConfigError(CLI, "--direction", "either --angle-deg or --direction, not both", overrides["direction"])
+    cli: dict[str, dict[str, Node]] = {"state": {}, "impact": {}, "analysis": {}}
+    for name, raw in overrides.items():
+        cli[_SECTION_OF.get(name, "impact")][name] = Node(_override_value(name, raw, spatial), CLI, OPTIONS[name])
+    out = {}
+    for name in ("impact", "state", "analysis"):
+        node = pf.section(name)
+        if node is None:
+            if name == "impact" and "point" not in overrides:
+                raise ConfigError(str(pf.path), "impact", "an impact section (or --point, --angle-deg or "
+                                  "--direction, and --impulse on the command line)",
+                                  raw="expected an impact section (or --point, --angle-deg or --direction, and "
+                                      "--impulse on the command line), got nothing (missing required section)")
+            if name == "state" and "q_deg" not in overrides:
+                raise ConfigError(str(pf.path), "state", "a state section (at least q_deg, deg)",
+                                  raw="expected a state section (at least q_deg, deg; or --q-deg on the command "
+                                      "line), got nothing (missing required section)")
+            if name == "analysis" and not cli[name]:
+                out[name] = None
+                continue
+            node = Node({}, str(pf.path), name, pf.root.base_dir)
+        node.mapping()
+        drop = tuple(d for k in cli[name] for d in _REPLACES.get(k, ()))
+        out[name] = _Overridden(node, cli[name], drop)
+    return out["state"], out["impact"], out["analysis"]
+
+
+# --------------------------------------------------------------------------- shared readers
+def require(node: Node, key: str, expected: str) -> None:
+    """Raise the missing-key error for ``key`` of ``node`` unless it is there."""
+    if not node.has(key) or node.value[key] is None:
+        raise ConfigError(node.source, f"{node.key}.{key}", expected,
+                          raw=f"expected {expected}, got nothing (missing required key)")
+
+
+def read_common(state_node: Node, impact_node: Node, robot) -> tuple[State, ImpactBlock, int]:
+    """The state, the impact block and the impacted link (1-based) of an analysis, planar or spatial."""
+    state = read_state(state_node, robot)
+    require(impact_node, "point", "the impact point (tip, cop, a distance in m along the link, or a point in "
+                                  "the link frame, m)")
+    if not (impact_node.has("impulse_Ns") or impact_node.has("force_N")):
+        raise ConfigError(impact_node.source, f"{impact_node.key}.impulse_Ns",
+                          "impulse_Ns (N s) or force_N (N) with duration_s (s)",
+                          raw="expected impulse_Ns (N s) or force_N (N) with duration_s (s), got nothing "
+                              "(missing required key)")
+    imp = read_impact(impact_node, robot, allow=IMPACT_KEYS)
+    k = robot.n if imp.link is None else imp.link + 1
+    return state, imp, k
+
+
+def joint_modes(node: Node, robot, k: int) -> tuple[str | tuple[str, ...], tuple[float, ...]]:
+    """``joints:`` of an analysis: one word for every joint (``free``, ``locked``, ``ic2``; spatial
+    also ``ls``) or a list per joint of ``free``, ``locked`` or a number (that joint ``actuated``
+    with that torque impulse, N m s). Returns the modes (``ic2``/``ls``, or one per joint) and the
+    joints' torque impulses."""
     n = robot.n
-    sec = pf.section("impact")
-    if sec is None:
-        sec = Node({}, str(pf.path), "impact", pf.root.base_dir)
-        if "q_deg" not in overrides or "at" not in overrides:
-            raise ConfigError(str(pf.path), "impact", "an impact section (or --q-deg, --at, --angle-deg and "
-                              "--impulse on the command line)",
-                              raw="expected an impact section (or --q-deg, --at, --angle-deg and --impulse on the "
-                                  "command line), got nothing (missing required section)")
-    sec.mapping()
+    spatial = robot.kind == "spatial"
+    choices = ("free", "locked", "ic2", "ls") if spatial else ("free", "locked", "ic2")
+    if isinstance(node.value, str):
+        mode = node.string(choices)
+        if mode in ("ic2", "ls"):
+            others = "free, locked or ls" if spatial else "free or locked"
+            if robot.base.actuation == "free":
+                raise node.error("free or locked for this robot (IC2 puts the same torque impulse on the base "
+                                 "through a reaction wheel or thrusters; the base's actuation is free)")
+            if mode == "ic2" and k != n:
+                raise node.error(f"{others} for an impact on link {k} (IC2 compensates impacts on the last "
+                                 f"link, {n})")
+            if mode == "ic2" and spatial:
+                from dynamics.spatial.cop import link_cop  # noqa: PLC0415
 
-    def pick(name: str, default: Any = None, *, required: bool = False) -> Node | None:
-        """The override, else the file's key, else the default (a Node named after the file's key)."""
-        cli = _cli_node(overrides, name, OPTIONS[name]) if name in OPTIONS else None
-        node = sec.optional(name)            # consumed either way, so done() accepts it
-        if cli is not None:
-            return cli
-        if node is not None:
-            return node
-        if required:
-            raise ConfigError(sec.source, sec._child_key(name), "this key",  # noqa: SLF001
-                              raw="expected this required key, got nothing (missing required key)")
-        return None if default is None else Node(default, sec.source, sec._child_key(name))  # noqa: SLF001
-
-    # configuration
-    x_b = pick("x_b", 0.0).number("position")
-    y_b = pick("y_b", 0.0).number("position")
-    theta_b = math.radians(pick("theta_b_deg", 0.0).number("angle"))
-    qn = pick("q_deg", required=True)
-    q_joints = qn.number_list("angle", length=n) if isinstance(qn.value, list) else None
-    if q_joints is None:
-        raise qn.error(f"a list of {n} joint angles in deg")
-    for i, (a, link) in enumerate(zip(q_joints, robot.links)):
-        if not math.radians(a) >= link.q_min - 1e-12 or not math.radians(a) <= link.q_max + 1e-12:
-            raise qn.error(f"joint {i + 1} within its limits [{math.degrees(link.q_min):g}, "
-                           f"{math.degrees(link.q_max):g}] deg", a)
-    vb = pick("base_velocity", [0.0, 0.0]).vector(2, "velocity")
-    wb = math.radians(pick("base_rate_deg", 0.0).number("rate"))
-    rates = pick("rates_deg", [0.0] * n).number_list("rate", length=n)
-    q = (x_b, y_b, theta_b) + tuple(math.radians(a) for a in q_joints)
-    v = (vb[0], vb[1], wb) + tuple(math.radians(r) for r in rates)
-
-    # impacted link and point
-    ln = pick("link", n)
-    if isinstance(ln.value, bool) or not isinstance(ln.value, int) or not 1 <= ln.value <= n:
-        raise ln.error(f"a link number in 1..{n}")
-    k = ln.value
-    link = robot.links[k - 1]
-    an = pick("at", required=True)
-    point, at_label = _point(an, robot, k)
-
-    # direction
-    ang_cli = _cli_node(overrides, "angle_deg", OPTIONS["angle_deg"])
-    dir_cli = _cli_node(overrides, "direction", OPTIONS["direction"])
-    ang_file, dir_file = sec.optional("angle_deg"), sec.optional("direction")
-    if ang_cli is not None and dir_cli is not None:
-        raise ConfigError(CLI, "--direction", "either --angle-deg or --direction, not both", dir_cli.value)
-    if ang_cli is not None or dir_cli is not None:
-        ang_node, dir_node = ang_cli, dir_cli
-    else:
-        if ang_file is not None and dir_file is not None:
-            raise dir_file.error("either angle_deg or direction, not both")
-        ang_node, dir_node = ang_file, dir_file
-    if ang_node is None and dir_node is None:
-        raise ConfigError(sec.source, sec._child_key("angle_deg"),  # noqa: SLF001
-                          "angle_deg (deg from the joint-to-CM line) or direction ([dx, dy])",
-                          raw="expected angle_deg (deg from the joint-to-CM line) or direction ([dx, dy]), "
-                              "got nothing (missing required key)")
-    theta_k = theta_b + math.radians(sum(q_joints[:k]))
-    if ang_node is not None:
-        phi = math.radians(ang_node.number("angle"))
-        a = theta_k + link.cm_angle + phi
-        u = (math.cos(a), math.sin(a))
-    else:
-        d = dir_node.vector(2, unit="(an inertial direction)", lo=-1e6, hi=1e6)
-        size = math.hypot(*d)
-        if not size > 0.0:
-            raise dir_node.error("a non-zero direction [dx, dy]")
-        u = (d[0] / size, d[1] / size)
-
-    # impulse
-    imp_cli = _cli_node(overrides, "impulse", OPTIONS["impulse"])
-    magnitude, duration = impulse_magnitude(sec, imp_cli)
-    P = (magnitude * u[0], magnitude * u[1])
-
-    # joint modes and actuator impulses
-    jn = pick("joints", "free")
-    joints, joint_dtau = _joints(jn, robot, k)
-    bn = sec.optional("base_impulse")
-    base_dtau = _base_impulse(bn, robot, joints)
-    dtau = base_dtau + joint_dtau
-
-    # plot settings
-    ana = pf.section("analysis")
-    bound_node = _cli_node(overrides, "omega_bound", OPTIONS["omega_bound"])
-    grid = DEFAULT_GRID
-    if ana is not None:
-        ana.mapping()
-        b = ana.optional("omega_bound")
-        g = ana.optional("grid")
-        ana.done()
-        bound_node = bound_node or b
-        if g is not None:
-            if not (isinstance(g.value, list) and len(g.value) == 2
-                    and all(isinstance(x, int) and not isinstance(x, bool) and 5 <= x <= 1001 for x in g.value)):
-                raise g.error("[n_s, n_phi]: two integers in 5..1001")
-            grid = tuple(g.value)
-    bound = DEFAULT_OMEGA_BOUND
-    if bound_node is not None:
-        bound = bound_node.number("ratio", unit="(Omega~ bound)", positive=True, hi=1.0)
-    sec.done()
-    return ImpactInput(q=q, v=v, link=k, point=point, at=at_label, impulse=P, joints=joints, dtau=dtau,
-                       duration=duration, omega_bound=bound, grid=grid, source=str(pf.path))
-
-
-def _point(node: Node, robot: Robot, k: int) -> tuple[tuple[float, float], str]:
-    link = robot.links[k - 1]
-    where = f"link {k} (0..{link.length:g} m from its joint along the axis)"
-    if node.value == "cop":
-        c = np.array(cop_point(robot, k)).ravel()
-        if c[0] > link.length + 1e-12:
-            raise node.error(f"a point on {where}; its CoP is beyond the link, at {c[0]:.4g} m")
-        return (float(c[0]), float(c[1])), "cop"
-    if node.value == "tip":
-        return (link.length, 0.0), "tip"
-    if isinstance(node.value, list):
-        x, y = node.vector(2, "body_offset")
-    elif isinstance(node.value, (int, float)) and not isinstance(node.value, bool):
-        x, y = node.number("body_offset"), 0.0
-    else:
-        raise node.error("a distance in m along the link axis, cop, tip, or [x, y] in the link frame (m)")
-    if not 0.0 <= x <= link.length:
-        raise node.error(f"a point on {where}", node.value)
-    label = f"{x:g} m" if y == 0.0 else f"({x:g}, {y:g}) m"
-    return (x, y), label
-
-
-def joint_mode_list(node: Node, n: int, choices: tuple[str, ...]) -> tuple[tuple[str, ...], tuple[float, ...]]:
-    """Modes and torque impulses (N m s) of a per-joint ``joints:`` list: ``free``, ``locked``, or a
-    number (that joint ``actuated`` with that torque impulse); ``choices`` are the whole-robot words
-    the message offers instead of a list."""
+                if link_cop(robot.links[-1]).rho == 0.0:
+                    raise node.error(f"free, locked or ls: the IC2 rule needs a CoP on the last link and "
+                                     f"{robot.links[-1].name} has its CM on its joint axis")
+            return mode, (0.0,) * n
+        return (mode,) * n, (0.0,) * n
     if not isinstance(node.value, list):
-        raise node.error(f"one of {', '.join(choices)}, or a list of {n} entries (free, locked, or a "
-                         "torque impulse in N m s)")
+        raise node.error(f"one of {', '.join(choices)}, or a list of {n} entries (free, locked, or a torque "
+                         "impulse in N m s)")
     entries = list(node.items())
     if len(entries) != n:
         raise node.error(f"a list of {n} joint modes (free, locked, or a torque impulse in N m s)")
@@ -354,130 +266,236 @@ def joint_mode_list(node: Node, n: int, choices: tuple[str, ...]) -> tuple[tuple
     return tuple(modes), tuple(dtau)
 
 
-def _joints(node: Node, robot: Robot, k: int) -> tuple[str | tuple[str, ...], tuple[float, ...]]:
-    n = robot.n
-    if isinstance(node.value, str):
-        mode = node.string(JOINT_CHOICES)
-        if mode == "ic2":
-            if k != n:
-                raise node.error(f"free or locked for an impact on link {k} (IC2 compensates impacts on the "
-                                 f"last link, {n})")
-            if robot.base.actuation == "free":
-                raise node.error("free or locked for this robot (IC2 puts the same torque impulse on the base "
-                                 "through a reaction wheel or thrusters; the base's actuation is free)")
-            return "ic2", (0.0,) * n
-        return (mode,) * n, (0.0,) * n
-    return joint_mode_list(node, n, JOINT_CHOICES)
-
-
-def _base_impulse(node: Node | None, robot: Robot, joints) -> tuple[float, ...]:
-    act = robot.base.actuation
-    count = {"free": 0, "reaction_wheel": 1, "thrusters": 3}[act]
+def base_impulse(node: Node | None, robot, joints) -> tuple[float, ...]:
+    """``base_impulse``: the base actuators' impulses in ``robot.actuators`` order (N s for a thruster
+    force, N m s for a torque; a single wheel may be a bare number); zeros when absent."""
+    base = robot.actuators[:len(robot.actuators) - robot.n]
     if node is None:
-        return (0.0,) * count
-    if act == "free":
+        return (0.0,) * len(base)
+    if not base:
         raise node.error("no base_impulse: the robot's base has no actuators (actuation: free)")
-    if joints == "ic2":
-        raise node.error("no base_impulse with joints: ic2 (IC2 sets the base torque impulse)")
-    if act == "reaction_wheel":
-        if isinstance(node.value, list):
-            return node.vector(1, "torque_impulse")
+    if joints in ("ic2", "ls"):
+        raise node.error(f"no base_impulse with joints: {joints} (it sets the base impulses)")
+    if len(base) == 1 and not isinstance(node.value, list):
         return (node.number("torque_impulse"),)
-    px, py, mz = node.vector(3, unit="N s, N s, N m s", lo=-RANGES["impulse"].hi, hi=RANGES["impulse"].hi)
-    return (px, py, mz)
+    units = sorted({"N s" if a.unit == "N" else "N m s" for a in base}, reverse=True)
+    if units == ["N m s"]:
+        return node.vector(len(base), "torque_impulse")
+    hi = RANGES["impulse"].hi
+    return node.vector(len(base), unit=", ".join(units), lo=-hi, hi=hi)
 
 
-# --------------------------------------------------------------------------- result
-def _dof_names(robot: Robot) -> list[str]:
-    names = ["x_b", "y_b", "theta_b"] + [f"q_{i + 1}" for i in range(robot.n)]
-    return [names[d] for d in robot.actuated]
+def read_grid(node: Node | None, default: tuple[int, int], lo: tuple[int, int], hi: int, expected: str) -> tuple[int, int]:
+    """``analysis.grid``: two integers, the first in lo[0]..hi, the second in lo[1]..hi."""
+    if node is None:
+        return default
+    g = node.value
+    if not (isinstance(g, list) and len(g) == 2 and all(isinstance(x, int) and not isinstance(x, bool) for x in g)
+            and lo[0] <= g[0] <= hi and lo[1] <= g[1] <= hi):
+        raise node.error(expected)
+    return tuple(g)
 
 
-@dataclass(frozen=True, eq=False)
-class AnalysisResult:
-    """The exact impulsive response of one impact (SI units; README.md conventions).
+def named(names, values) -> dict:
+    """``{name: value}`` of a vector over named items (VOCAB: an object keyed by the name)."""
+    return {nm: (v.tolist() if isinstance(v, np.ndarray) else v) for nm, v in zip(names, values)}
 
-    ``to_dict()`` gives the JSON written by ``preimpact analyze --json``; ``table()`` the text report.
+
+def finite_or_none(x: float) -> float | None:
+    return float(x) if math.isfinite(x) else None
+
+
+def actuator_entries(robot, dtau, duration: float) -> dict:
+    """Applied actuator impulses keyed by actuator name: ``torque_impulse_Nms`` (motors, wheels),
+    ``force_impulse_Ns`` (thrusters), and their means over ``duration`` (None without one)."""
+    acts = robot.actuators
+    torque = {a.name: float(x) for a, x in zip(acts, dtau) if a.unit == "Nm"}
+    force = {a.name: float(x) for a, x in zip(acts, dtau) if a.unit == "N"}
+    fin = math.isfinite(duration)
+    out = {"torque_impulse_Nms": torque, "mean_torque_Nm": {k: x / duration for k, x in torque.items()} if fin else None}
+    if force:
+        out["force_impulse_Ns"] = force
+        out["mean_force_N"] = {k: x / duration for k, x in force.items()} if fin else None
+    return out
+
+
+# --------------------------------------------------------------------------- planar input
+@dataclass(frozen=True)
+class ImpactInput:
+    """A validated planar impact: everything :func:`evaluate` needs, in SI units."""
+
+    q: tuple[float, ...]
+    """Generalized coordinates [x_b, y_b, theta_b, q_1..q_n] (m, rad)."""
+    v: tuple[float, ...]
+    """Pre-impact velocities dq/dt (m/s, rad/s)."""
+    link: int
+    """Impacted link, 1..n."""
+    point: tuple[float, float]
+    """Impact point in the link's frame (x along the axis from the joint, y normal), m."""
+    point_kind: str
+    """How the point was given: ``tip``, ``cop``, ``along`` (a distance) or ``local`` ([x, y])."""
+    impulse: tuple[float, float]
+    """Impact impulse on the robot, inertial frame, N s."""
+    joints: str | tuple[str, ...]
+    """``ic2`` or one mode per joint (``free``, ``locked``, ``actuated``)."""
+    dtau: tuple[float, ...]
+    """Actuator impulses in ``robot.actuators`` order (N m s, N s for thruster forces)."""
+    duration: float = math.nan
+    """Impact duration, s (NaN when not given): reports the mean force."""
+    omega_bound: float = DEFAULT_OMEGA_BOUND
+    """Omega~ bound of the feasible-impact plot (dimensionless)."""
+    grid: tuple[int, int] = DEFAULT_GRID
+    """Heat-map grid: points along the last link x impact angles."""
+    source: str = "<input>"
+
+
+def impact_input(pf: ProblemFile, overrides: dict | None = None) -> ImpactInput:
+    """Validate a planar problem file's ``state:``, ``impact:`` and ``analysis:`` sections with
+    ``overrides`` applied (see :func:`sections`).
+
+    Raises
+    ------
+    ConfigError
+        Naming the file (or the command line), the key (or option), what was expected and what arrived.
     """
+    robot = pf.robot
+    n = robot.n
+    state_node, sec, ana = sections(pf, overrides)
+    state, imp, k = read_common(state_node, sec, robot)
+    link = robot.links[k - 1]
+    point = _planar_point(sec.child("point"), robot, k)
+    if imp.angle is None and imp.direction is None:
+        require(sec, "angle_deg", "angle_deg (deg from the joint-to-CM line) or direction ([dx, dy])")
+    theta_k = state.q[2] + sum(state.q[3:3 + k])
+    if imp.angle is not None:
+        a = theta_k + link.cm_angle + imp.angle
+        u = (math.cos(a), math.sin(a))
+    elif imp.direction_axes == "link":
+        c, s = math.cos(theta_k), math.sin(theta_k)
+        u = (c * imp.direction[0] - s * imp.direction[1], s * imp.direction[0] + c * imp.direction[1])
+    else:
+        u = imp.direction
+    duration = imp.duration if imp.duration is not None else math.nan
+    joints, joint_dtau = joint_modes(sec.child("joints", "free"), robot, k)
+    dtau = base_impulse(sec.optional("base_impulse"), robot, joints) + joint_dtau
+    bound, grid = DEFAULT_OMEGA_BOUND, DEFAULT_GRID
+    if ana is not None:
+        b = ana.optional("omega_bound")
+        grid = read_grid(ana.optional("grid"), DEFAULT_GRID, (5, 5), 1001, "[n_s, n_phi]: two integers in 5..1001")
+        ana.done()
+        if b is not None:
+            bound = b.number("ratio", unit="(Omega~ bound)", positive=True, hi=1.0)
+    sec.done()
+    state_node.done()
+    return ImpactInput(q=state.q, v=state.v, link=k, point=point[0], point_kind=point[1],
+                       impulse=(imp.impulse * u[0], imp.impulse * u[1]), joints=joints, dtau=dtau,
+                       duration=duration, omega_bound=bound, grid=grid, source=str(pf.path))
 
-    robot: Robot
-    input: ImpactInput
-    point: np.ndarray
-    """Impact point, inertial, m."""
-    impulse: np.ndarray
-    """Impulse P on the robot, inertial, N s."""
-    modes: tuple[str, ...]
-    """Mode of each joint (``actuated`` for IC2)."""
-    dv: np.ndarray
-    """Velocity jump of every DOF (nv): base CM velocity (m/s, inertial), base rate and joint rates (rad/s)."""
-    N: np.ndarray
-    """Reaction impulse on link i through joint i, inertial (2 x n), N s."""
-    N_local: np.ndarray
-    """The same in link i's frame: x along the link, y normal (2 x n), N s."""
-    T: np.ndarray
-    """Moment impulse carried by each joint (n), N m s: the motor's torque impulse, a brake's, or 0 if free."""
-    omega: np.ndarray
-    """Omega~ = |N_i| / |P| at every joint, exact (n)."""
-    omega_eq7: np.ndarray
-    """Omega~ of the fixed-pivot chain (eq. 7 applied link by link, each joint held still) (n)."""
-    lam: np.ndarray
-    """Brake impulses of locked joints (n), N m s."""
-    dtau: np.ndarray
-    """Actuator impulses applied, in ``robot.actuated`` order."""
-    T_before: float
-    T_after: float
-    """Kinetic energy before and after, J."""
-    dp: np.ndarray
-    """Linear momentum jump, N s."""
-    dL: float
-    """Angular momentum jump about the inertial origin, N m s."""
-    c_id: float
-    """C_ID of the impact (eq. 8; NaN for an impulse along the joint-to-CM line)."""
-    phi: float
-    """Impact angle from the joint-to-CM line to P, rad."""
-    r_tilde: float
-    """Offset from the CoP, eq. (36)/(40)."""
-    omega_single: float
-    """Eq. (7) for the impacted link alone on a fixed joint."""
-    files: tuple[str, ...] = field(default=())
-    """Plot files written (set by the CLI)."""
+
+def _planar_point(node: Node, robot: Robot, k: int) -> tuple[tuple[float, float], str]:
+    link = robot.links[k - 1]
+    where = f"link {k} (0..{link.length:g} m from its joint along the axis)"
+    if node.value == "cop":
+        c = np.array(cop_point(robot, k)).ravel()
+        if c[0] > link.length + 1e-12:
+            raise node.error(f"a point on {where}; its CoP is beyond the link, at {c[0]:.4g} m")
+        return (float(c[0]), float(c[1])), "cop"
+    if node.value == "tip":
+        return (link.length, 0.0), "tip"
+    if isinstance(node.value, list):
+        (x, y), kind = node.vector(2, "body_offset"), "local"
+    elif isinstance(node.value, (int, float)) and not isinstance(node.value, bool):
+        x, y, kind = node.number("body_offset"), 0.0, "along"
+    else:
+        raise node.error("tip, cop, a distance in m along the link axis, or [x, y] in the link frame (m) "
+                         "(best: spatial robots only)")
+    if not 0.0 <= x <= link.length:
+        raise node.error(f"a point on {where}", node.value)
+    return (x, y), kind
+
+
+# --------------------------------------------------------------------------- planar result
+class AnalysisResult(OptimizeResult):
+    """The exact impulsive response of one planar impact (SI units; README "Conventions").
+
+    Attributes
+    ----------
+    status : Status
+        ``success`` (the model was evaluated; bad input raises instead).
+    message : str
+    timings : dict
+        ``read_s`` (validating the input), ``evaluate_s`` (the impulse model), s.
+    robot : Robot
+    input : ImpactInput
+    point : ndarray (2,)
+        Impact point, inertial, m.
+    impulse : ndarray (2,)
+        Impulse P on the robot, inertial, N s.
+    modes : tuple of str
+        Mode of each joint (``actuated`` for IC2).
+    dv : ndarray (nv,)
+        Velocity jump: base CM velocity (m/s, inertial), base rate and joint rates (rad/s).
+    N, N_local : ndarray (2, n)
+        Reaction impulse on link i through joint i, inertial and in link i's frame, N s.
+    T : ndarray (n,)
+        Moment impulse carried by each joint, N m s: the motor's torque impulse, a brake's, or 0 if free.
+    omega, omega_eq7 : ndarray (n,)
+        Omega~ = |N_i| / |P| at every joint, exact and by eq. (7) applied link by link (fixed pivots).
+    lam : ndarray (n,)
+        Brake impulses of locked joints, N m s.
+    dtau : ndarray
+        Actuator impulses applied, ``robot.actuators`` order.
+    kinetic_energy_before, kinetic_energy_after : float
+        J.
+    dp : ndarray (2,)
+        Linear momentum jump, N s.
+    dL : float
+        Angular momentum jump about the inertial origin, N m s.
+    c_id, phi, r_tilde, omega_single : float
+        C_ID (eq. 8; NaN along the joint-to-CM line), the impact angle from that line (rad), the
+        offset from the CoP (eq. 36/40) and eq. (7) for the impacted link alone on a fixed joint.
+    files : tuple of str
+        Plot files written.
+    """
 
     @property
     def impulse_norm(self) -> float:
         return float(np.linalg.norm(self.impulse))
 
     def to_dict(self) -> dict:
-        """JSON-ready dictionary; keys documented in the analysis notes (readme-analysis.md)."""
+        """The JSON of ``preimpact analyze --json`` (README "Outputs / analyze")."""
         r, inp = self.robot, self.input
         k = inp.link
         link = r.links[k - 1]
-        names = _dof_names(r)
-        joints = []
-        for i in range(r.n):
-            joints.append({
-                "joint": i + 1, "mode": self.modes[i],
-                "reaction_Ns": self.N[:, i].tolist(), "reaction_local_Ns": self.N_local[:, i].tolist(),
-                "omega_tilde": float(self.omega[i]), "omega_tilde_eq7": float(self.omega_eq7[i]),
-                "torque_impulse_Nms": float(self.T[i]), "rate_jump_rad_s": float(self.dv[3 + i]),
-            })
-        nan_to_none = (lambda x: None if not math.isfinite(x) else float(x))
+        joints = r.joint_names
+        mode = {"ic2": "ic2"}.get(inp.joints if isinstance(inp.joints, str) else "", None)
         return {
-            "robot": r.name, "file": inp.source,
-            "q": list(inp.q), "v": list(inp.v),
+            **header("analysis"), "status": Status(self.status).value, "message": self.message,
+            "timings": dict(self.timings), "file": inp.source, "robot": r.name, "robot_kind": "planar",
+            "q": named(r.q_keys, inp.q), "v": named(r.v_keys, inp.v),
             "impact": {
-                "link": k, "at": inp.at, "point_local_m": list(inp.point), "point_m": self.point.tolist(),
-                "impulse_Ns": self.impulse.tolist(), "impulse_magnitude_Ns": self.impulse_norm,
-                "duration_s": nan_to_none(inp.duration), "phi_deg": math.degrees(self.phi),
-                "c_id": nan_to_none(self.c_id), "r_tilde": nan_to_none(self.r_tilde),
-                "omega_tilde_eq7_single": float(self.omega_single),
-                "l_cop_m": link.l_cop, "c_md": link.c_md,
+                "link": r.link_names[k - 1], "point": inp.point_kind, "point_local_m": list(inp.point),
+                "point_m": self.point.tolist(), "direction": (self.impulse / self.impulse_norm).tolist(),
+                "impulse_Ns": self.impulse_norm, "impulse_vector_Ns": self.impulse.tolist(),
+                "duration_s": finite_or_none(inp.duration), "angle_deg": math.degrees(self.phi),
+                "c_id": finite_or_none(self.c_id), "r_tilde": finite_or_none(self.r_tilde),
+                "omega_tilde_eq7_single": float(self.omega_single), "l_cop_m": link.l_cop, "c_md": link.c_md,
             },
-            "joint_modes": "ic2" if inp.joints == "ic2" else list(self.modes),
-            "joints": joints,
-            "base": {"velocity_jump_m_s": self.dv[0:2].tolist(), "rate_jump_rad_s": float(self.dv[2])},
-            "actuator_impulses": {nm: float(x) for nm, x in zip(names, self.dtau)},
-            "momentum": {"linear_jump_Ns": self.dp.tolist(), "angular_jump_Nms": float(self.dL)},
-            "energy": {"before_J": self.T_before, "after_J": self.T_after, "change_J": self.T_after - self.T_before},
+            "joint_modes": named(joints, [mode or m for m in self.modes]),
+            "omega_tilde": named(joints, self.omega.tolist()),
+            "omega_tilde_max": float(self.omega.max()),
+            "omega_tilde_eq7": named(joints, self.omega_eq7.tolist()),
+            "reaction_impulse_Ns": named(joints, self.N.T.tolist()),
+            "reaction_impulse_local_Ns": named(joints, self.N_local.T.tolist()),
+            "axial_moment_impulse_Nms": named(joints, self.T.tolist()),
+            "brake_impulse_Nms": named(joints, self.lam.tolist()),
+            "joint_rate_jump_rad_s": named(joints, self.dv[3:].tolist()),
+            "v_jump": named(r.v_keys, self.dv.tolist()),
+            "base_velocity_jump_m_s": self.dv[0:2].tolist(), "base_rate_jump_rad_s": float(self.dv[2]),
+            **actuator_entries(r, self.dtau, inp.duration),
+            "momentum_jump_Ns": self.dp.tolist(), "angular_momentum_jump_Nms": float(self.dL),
+            "kinetic_energy_before_J": self.kinetic_energy_before, "kinetic_energy_after_J": self.kinetic_energy_after,
+            "kinetic_energy_change_J": self.kinetic_energy_after - self.kinetic_energy_before,
             "files": list(self.files),
         }
 
@@ -490,14 +508,16 @@ class AnalysisResult:
         joints_deg = ", ".join(f"{math.degrees(a):g}" for a in q[3:])
         rest = "at rest" if not any(inp.v) else "v = [" + ", ".join(f"{x:.4g}" for x in inp.v) + "] (m/s, rad/s)"
         mode = "IC2 (every joint and the base: the same torque impulse)" if inp.joints == "ic2" else \
-            ", ".join(f"{i + 1}: {m}" for i, m in enumerate(self.modes))
+            ", ".join(f"{nm}: {m}" for nm, m in zip(r.joint_names, self.modes))
         c_id = f"{self.c_id:.4f}" if math.isfinite(self.c_id) else "undefined (impulse along the joint-CM line)"
         r_t = f"{self.r_tilde:.4f}" if math.isfinite(self.r_tilde) else "-"
+        given = {"along": f"{inp.point[0]:g} m", "local": f"({inp.point[0]:g}, {inp.point[1]:g}) m"}.get(
+            inp.point_kind, inp.point_kind)
         lines = [
             f"impact analysis: robot {r.name!r} ({inp.source})",
             f"  pose: base ({q[0]:g}, {q[1]:g}) m, {math.degrees(q[2]):g} deg; joints [{joints_deg}] deg; {rest}",
-            f"  impact on link {k} at {inp.at} (link frame ({inp.point[0]:.4f}, {inp.point[1]:.4f}) m, "
-            f"inertial ({self.point[0]:.4f}, {self.point[1]:.4f}) m)",
+            f"  impact on link {k} ({r.link_names[k - 1]}) at {given} (link frame ({inp.point[0]:.4f}, "
+            f"{inp.point[1]:.4f}) m, inertial ({self.point[0]:.4f}, {self.point[1]:.4f}) m)",
             f"  impulse {self.impulse_norm:.4g} N s along ({self.impulse[0] / self.impulse_norm:.4f}, "
             f"{self.impulse[1] / self.impulse_norm:.4f}), phi = {math.degrees(self.phi):.2f} deg from the "
             "joint-CM line" + (f"; mean force {self.impulse_norm / inp.duration:.4g} N over {inp.duration:g} s"
@@ -506,59 +526,82 @@ class AnalysisResult:
             f"eq. (7) for link {k} alone: Omega~ = {self.omega_single:.4f}",
             f"  joints: {mode}",
             "",
-            f"  {'joint':>5} {'mode':>9} {'N_x local':>11} {'N_y local':>11} {'Omega~':>9} {'Omega~':>9} "
+            f"  {'joint':>8} {'mode':>9} {'N_x local':>11} {'N_y local':>11} {'Omega~':>9} {'Omega~':>9} "
             f"{'torque imp.':>12} {'rate jump':>11}",
-            f"  {'':>5} {'':>9} {'N s':>11} {'N s':>11} {'exact':>9} {'eq. (7)':>9} {'N m s':>12} {'rad/s':>11}",
+            f"  {'':>8} {'':>9} {'N s':>11} {'N s':>11} {'exact':>9} {'eq. (7)':>9} {'N m s':>12} {'rad/s':>11}",
         ]
         shown = ("ic2",) * r.n if inp.joints == "ic2" else self.modes
-        for i in range(r.n):
-            lines.append(f"  {i + 1:>5} {shown[i]:>9} {self.N_local[0, i]:>11.4e} {self.N_local[1, i]:>11.4e} "
+        for i, nm in enumerate(r.joint_names):
+            lines.append(f"  {nm:>8} {shown[i]:>9} {self.N_local[0, i]:>11.4e} {self.N_local[1, i]:>11.4e} "
                          f"{self.omega[i]:>9.4f} {self.omega_eq7[i]:>9.4f} {self.T[i]:>12.4e} {self.dv[3 + i]:>11.4e}")
         lines += [
             "",
             f"  base velocity jump: ({self.dv[0]:.4e}, {self.dv[1]:.4e}) m/s, rate {self.dv[2]:.4e} rad/s",
         ]
-        if len(self.dtau) > r.n:
-            base = ", ".join(f"{nm} {x:.4e}" for nm, x in zip(_dof_names(r), self.dtau) if not nm.startswith("q"))
+        nb = len(self.dtau) - r.n
+        if nb:
+            base = ", ".join(f"{a.name} {x:.4e}" for a, x in zip(r.actuators[:nb], self.dtau[:nb]))
             lines.append(f"  base actuator impulses: {base} (N s / N m s)")
         lines += [
             f"  momentum jump: linear ({self.dp[0]:.4e}, {self.dp[1]:.4e}) N s, angular about the origin "
             f"{self.dL:.4e} N m s",
-            f"  kinetic energy: {self.T_before:.6g} J before, {self.T_after:.6g} J after "
-            f"(change {self.T_after - self.T_before:+.4e} J)",
+            f"  kinetic energy: {self.kinetic_energy_before:.6g} J before, {self.kinetic_energy_after:.6g} J after "
+            f"(change {self.kinetic_energy_after - self.kinetic_energy_before:+.4e} J)",
             "  eq. (7) column: each link on a fixed joint (the paper's quasi-static assumption); "
             "exact: free-floating multibody impulse model",
         ]
         return "\n".join(lines)
 
 
-def analyze(robot: Robot, inp: ImpactInput, mb: Multibody | None = None) -> AnalysisResult:
-    """Evaluate the exact impulse model for ``inp`` on ``robot``.
-
-    Parameters
-    ----------
-    robot : Robot
-    inp : ImpactInput
-        From :func:`impact_input` (or built directly).
-    mb : Multibody, optional
-        Reuse the Functions of an existing model of ``robot``.
-    """
-    mb = mb or Multibody(robot)
-    f = mb.impact_analysis(inp.link, inp.joints)
-    out = f(q=inp.q, v=inp.v, p=inp.point, P=inp.impulse, dtau=inp.dtau)
+def evaluate(robot: Robot, inp: ImpactInput) -> AnalysisResult:
+    """Evaluate the exact impulse model for ``inp`` on ``robot`` (the parametric Functions of its
+    structure, shared through :data:`dynamics.store.STORE`)."""
+    t0 = time.perf_counter()
+    f = parametric(robot).impact_analysis(inp.link, inp.joints)
+    out = f(q=inp.q, v=inp.v, p=inp.point, P=inp.impulse, dtau=inp.dtau, theta=robot.parameter_values())
     a = {key: np.array(val, dtype=float) for key, val in out.items()}
     modes = ("actuated",) * robot.n if inp.joints == "ic2" else tuple(inp.joints)
     return AnalysisResult(
+        status=Status.SUCCESS, message="exact impulse model evaluated", timings={"evaluate_s": time.perf_counter() - t0},
         robot=robot, input=inp, point=a["point"].ravel(), impulse=np.array(inp.impulse, dtype=float), modes=modes,
         dv=a["dv"].ravel(), N=a["N"].reshape(2, robot.n), N_local=a["N_local"].reshape(2, robot.n),
         T=a["T"].ravel(), omega=a["omega"].ravel(), omega_eq7=a["omega_eq7"].ravel(), lam=a["lam"].ravel(),
-        dtau=a["dtau_applied"].ravel(), T_before=a["T_before"].item(), T_after=a["T_after"].item(),
-        dp=a["dp"].ravel(), dL=a["dL"].item(), c_id=a["c_id"].item(), phi=a["phi"].item(),
-        r_tilde=a["r_tilde"].item(), omega_single=a["omega_single"].item())
+        dtau=a["dtau_applied"].ravel(), kinetic_energy_before=a["T_before"].item(),
+        kinetic_energy_after=a["T_after"].item(), dp=a["dp"].ravel(), dL=a["dL"].item(), c_id=a["c_id"].item(),
+        phi=a["phi"].item(), r_tilde=a["r_tilde"].item(), omega_single=a["omega_single"].item(), files=())
 
 
-def analyze_file(path: str | Path, overrides: dict | None = None) -> AnalysisResult:
-    """Load a problem file, apply ``overrides`` and analyse its impact."""
-    pf = ProblemFile(path)
-    return analyze(pf.robot, impact_input(pf, overrides))
+# --------------------------------------------------------------------------- the library call
+def analyze(problem: ProblemFile | str | Path, overrides: dict | None = None):
+    """Analyse the impact of a problem file (planar or spatial robot).
 
+    Parameters
+    ----------
+    problem : ProblemFile, str or Path
+        A loaded problem file or its path.
+    overrides : dict, optional
+        Values replacing the file's keys, keyed by the YAML key (``q_deg``, ``link``, ``point``,
+        ``angle_deg``, ``direction``, ``impulse_Ns``, ``joints``, ``omega_bound``): command-line
+        strings (``"-90,90"``) or plain values.
+
+    Returns
+    -------
+    AnalysisResult or planner.spatial_analysis.SpatialAnalysisResult
+
+    Raises
+    ------
+    ConfigError
+        Bad input, naming the file (or the option), the key, what was expected and what arrived.
+    """
+    t0 = time.perf_counter()
+    pf = problem if isinstance(problem, ProblemFile) else ProblemFile(problem, spatial_ok=True)
+    if pf.robot.kind == "spatial":
+        from .spatial_analysis import evaluate_spatial, spatial_impact_input  # noqa: PLC0415
+
+        inp, evaluate_fn = spatial_impact_input(pf, overrides), evaluate_spatial
+    else:
+        inp, evaluate_fn = impact_input(pf, overrides), evaluate
+    read_s = time.perf_counter() - t0
+    res = evaluate_fn(pf.robot, inp)
+    res.timings = {"read_s": read_s, **res.timings}
+    return res

@@ -18,7 +18,7 @@ from .blocks import RENAMED_TOP, renamed
 #: Top-level sections of a problem file, and the command that reads each.
 SECTIONS = {
     "robot": "every command",
-    "state": "preimpact analyze, preimpact plan, preimpact simulate",
+    "state": "preimpact analyze, preimpact plan, preimpact simulate, preimpact reproduce",
     "impact": "preimpact analyze, preimpact plan, preimpact simulate",
     "analysis": "preimpact analyze",
     "target": "preimpact plan",

@@ -406,7 +406,7 @@ OPTION_CASES = [
     (["--impulse", "1e-300"], r"<command line>: --impulse: expected a number in \[1e-09, 1e\+06\] N s, got 1e-300"),
     (["--impulse", "1e400"], r"<command line>: --impulse: expected a number, got '1e400'"),
     (["--q-deg", "0,1e308"], r"<command line>: --q-deg\[1\]: expected a number in \[-360, 360\] deg, got 1e\+308"),
-    (["--at", "1e300"], r"<command line>: --at: expected a number in \[-100, 100\] m, got 1e\+300"),
+    (["--point", "1e300"], r"<command line>: --point: expected a number in \[-100, 100\] m, got 1e\+300"),
 ]
 
 

@@ -16,7 +16,7 @@ import yaml
 from dynamics.errors import ConfigError
 from planner.cli import main
 from planner.config import ProblemFile
-from planner.spatial_analysis import analyze_spatial, spatial_impact_input
+from planner.analysis import analyze
 from conftest import PROBLEMS
 from test_spatial_impulse import reference
 
@@ -32,8 +32,7 @@ def run_cli(capsys, *argv):
 
 
 def result(path, **overrides):
-    pf = ProblemFile(path, spatial_ok=True)
-    return analyze_spatial(pf.robot, spatial_impact_input(pf, overrides))
+    return analyze(path, overrides)
 
 
 def check_against_pinocchio(res):
@@ -60,29 +59,30 @@ def check_against_pinocchio(res):
     assert np.allclose(res.dL, np.cross(res.point, res.impulse) + base_torque, atol=TOL * scale)
 
 
-@pytest.mark.parametrize("overrides", [{}, {"at": "tip", "joints": "locked"}, {"joints": "free,locked,1.5,free,locked,free"},
-                                       {"at": "tip", "joints": "ic2"}, {"at": "tip", "joints": "ls"},
-                                       {"link": "3", "at": "cop", "direction": "s"}])
+@pytest.mark.parametrize("overrides", [{}, {"point": "tip", "joints": "locked"},
+                                       {"joints": "free,locked,1.5,free,locked,free"},
+                                       {"point": "tip", "joints": "ic2"}, {"point": "tip", "joints": "ls"},
+                                       {"link": "3", "point": "cop", "direction": "s"}])
 def test_puma_report_matches_pinocchio(overrides):
     check_against_pinocchio(result(PUMA, **overrides))
 
 
 def test_iiwa_report_matches_pinocchio():
     check_against_pinocchio(result(IIWA))
-    check_against_pinocchio(result(IIWA, at="0.01,0.02,0.03", joints="ls"))
+    check_against_pinocchio(result(IIWA, point="0.01,0.02,0.03", joints="ls"))
 
 
 def test_puma_cop_impact_sends_nothing_through_any_joint():
     res = result(PUMA)
-    assert res.input.at == "cop"
+    assert res.input.point_kind == "cop"
     assert np.abs(res.N).max() <= 1e-12 * res.impulse_norm and np.abs(res.T).max() <= 1e-12
     assert np.abs(res.dv[:6 + res.robot.n - 1]).max() <= 1e-12   # inboard bodies do not move
     # anywhere else on the bar: a reaction (free joints), taken out again by IC2
-    tip = result(PUMA, at="tip")
+    tip = result(PUMA, point="tip")
     assert tip.ratio > 0.05
-    ic2 = result(PUMA, at="tip", joints="ic2")
+    ic2 = result(PUMA, point="tip", joints="ic2")
     assert np.abs(ic2.N).max() <= 1e-12 and ic2.best_ratio <= 1e-9
-    ls = result(PUMA, at="tip", joints="ls")
+    ls = result(PUMA, point="tip", joints="ls")
     assert ls.ratio < tip.ratio
 
 
@@ -91,7 +91,7 @@ def test_ratio_map_is_one_call_of_the_single_impact_and_the_best_point_is_no_wor
     pts, r = res.grid_points, res.grid_ratio
     assert pts.shape[1] == np.prod(res.input.grid) and r.shape == (pts.shape[1],)
     for j in (0, 17, pts.shape[1] - 1):
-        single = result(IIWA, at=",".join(repr(float(x)) for x in pts[:, j]))
+        single = result(IIWA, point=[float(x) for x in pts[:, j]])
         assert abs(single.ratio - r[j]) <= 1e-12
     assert res.best_ratio <= r.min() + 1e-15
     # at: best is that point, and it lies on the flange capsule
@@ -107,7 +107,7 @@ def test_iiwa_table_says_there_is_no_cop_and_shows_the_best_point(capsys):
     assert rc == 0 and err == ""
     assert "link 7 has NO CoP: its CM lies on its joint axis" in out
     assert "at best" in out and "least over link 7's contact capsule" in out
-    rows = [l for l in out.splitlines() if re.match(r"\s+\d\s+free\s", l)]
+    rows = [l for l in out.splitlines() if re.match(r"\s+joint\d\s+free\s", l)]
     assert len(rows) == 7
 
 
@@ -119,19 +119,40 @@ def test_puma_table_prints_eq35_printed_and_corrected(capsys):
 
 
 def test_json_and_plots(capsys, tmp_path):
-    rc, out, _ = run_cli(capsys, PUMA, "--at", "tip", "--joints", "ic2", "--json", "--plot", tmp_path / "plots")
+    rc, out, _ = run_cli(capsys, PUMA, "--point", "tip", "--joints", "ic2", "--json", "--plot", tmp_path / "plots")
     assert rc == 0
     d = json.loads(out)
-    assert d["kind"] == "spatial" and d["joint_modes"] == "ic2" and len(d["joints"]) == 6
-    j = d["joints"][0]
-    for key in ("reaction_Ns", "reaction_local_Ns", "moment_Nms", "moment_local_Nms", "axial_moment_Nms",
-                "bearing_moment_Nms", "omega_tilde", "rate_jump_rad_s"):
-        assert key in j
-    assert set(d["base"]) >= {"velocity_jump_m_s", "angular_velocity_jump_rad_s"}
-    assert d["cop"][5]["cop_exists"] and d["cop"][0]["l_n_m"] is None
-    assert d["actuator_mean_torques"]["joint6"] == pytest.approx(d["actuator_impulses"]["joint6"] / 0.02)
+    res = result(PUMA, point="tip", joints="ic2")
+    robot = res.robot
+    assert d["kind"] == "analysis" and d["robot_kind"] == "spatial" and d["status"] == "success"
+    assert list(d["q"]) == list(robot.q_keys) and list(d["v"]) == list(robot.v_keys)
+    assert d["joint_modes"] == {j: "ic2" for j in robot.joint_names}
+    for key in ("omega_tilde", "reaction_impulse_Ns", "reaction_impulse_local_Ns", "moment_impulse_Nms",
+                "moment_impulse_local_Nms", "axial_moment_impulse_Nms", "bearing_moment_impulse_Nms",
+                "brake_impulse_Nms", "joint_rate_jump_rad_s"):
+        assert list(d[key]) == list(robot.joint_names), key
+    assert d["reaction_impulse_Ns"]["joint1"] == pytest.approx(res.N[:, 0].tolist(), abs=1e-15)
+    assert d["base_angular_velocity_jump_rad_s"] == pytest.approx(res.dv_base_world[3:6].tolist(), abs=1e-15)
+    assert d["v_jump"]["base_wx_rad_s"] == pytest.approx(res.dv[3], abs=1e-15)
+    assert d["cop"]["striker"]["exists"] and d["cop"][robot.link_names[0]]["l_n_m"] is None
+    assert set(d["torque_impulse_Nms"]) == set(robot.actuator_names)          # wheels and motors: all N m s
+    assert d["mean_torque_Nm"]["joint6"] == pytest.approx(d["torque_impulse_Nms"]["joint6"] / 0.02)
+    assert d["best_point"]["link"] == "striker" and d["best_point"]["omega_tilde_max"] <= d["omega_tilde_max"]
     assert [p.rsplit("/", 1)[1] for p in d["files"]] == ["pose_3d.png", "ratio_map.png"]
     assert all((tmp_path / "plots" / f).stat().st_size > 10_000 for f in ("pose_3d.png", "ratio_map.png"))
+
+
+def test_planar_and_spatial_emit_the_same_keys_for_the_same_quantities(capsys):
+    """Every key the planar analysis shares with the spatial one has the same shape of value: the
+    spatial analysis adds keys (moments, CoP, best point) and removes only planar closed forms."""
+    planar = analyze(PROBLEMS / "table1_analyze.yaml").to_dict()
+    spatial = result(PUMA).to_dict()
+    planar_only = {"omega_tilde_eq7", "base_rate_jump_rad_s"}
+    spatial_only = {"moment_impulse_Nms", "moment_impulse_local_Nms", "bearing_moment_impulse_Nms", "cop",
+                    "best_point", "base_angular_velocity_jump_rad_s"}
+    assert set(planar) - planar_only == set(spatial) - spatial_only
+    assert set(planar["impact"]) - {"angle_deg", "c_id", "r_tilde", "omega_tilde_eq7_single", "l_cop_m",
+                                    "c_md"} == set(spatial["impact"])
 
 
 def readme_commands():
@@ -161,47 +182,66 @@ def base_doc() -> dict:
 
 
 YAML_CASES = [
-    ({"q_deg": [1, 2]}, r"impact\.q_deg: expected a list of 6 finite numbers in deg"),
-    ({"q_deg": [0, 0, 0, 0, 0, 400]}, r"impact\.q_deg\[5\]: expected a number in \[-360, 360\] deg, got 400"),
-    ({"q_deg": [0, 0, 0, 0, 150, 0]}, r"impact\.q_deg: expected joint 5 within its limits \[-100, 100\] deg, got 150"),
-    ({"q_deg": None}, r"impact\.q_deg: expected this required key, got nothing"),
-    ({"link": 7}, r"impact\.link: expected a link number in 1\.\.6, got 7"),
-    ({"at": "middle"}, r"impact\.at: expected tip, cop, best, or \[x, y, z\]"),
-    ({"at": [0.1, 0.0]}, r"impact\.at: expected a list of 3 finite numbers in m"),
-    ({"at": [500, 0, 0]}, r"impact\.at\[0\]: expected a number in \[-100, 100\] m"),
-    ({"link": 1, "direction": [1, 0, 0]}, r"impact\.at: expected tip, best or a point: link 1 \(waist\) has no CoP"),
-    ({"link": 5, "at": "tip"}, r"impact\.direction: expected a direction \[dx, dy, dz\]: link 5 \(wrist_pitch\) has no CoP"),
-    ({"link": 3, "at": "best"}, r"impact\.at: expected tip, cop or a point for link 3 \(best searches the last link, 6\)"),
-    ({"direction": [0, 0, 0]}, r"impact\.direction: expected a non-zero direction"),
-    ({"direction": "up"}, r"impact\.direction: expected a direction \[dx, dy, dz\] or s"),
-    ({"direction": [1, 0]}, r"impact\.direction: expected a list of 3 finite numbers"),
-    ({"direction_axes": "link"}, r"impact\.direction_axes: expected no direction_axes with direction: s"),
-    ({"direction": [1, 0, 0], "direction_axes": "body"}, r"impact\.direction_axes: expected one of world, link"),
-    ({"angle_deg": 90}, r"impact\.angle_deg: expected no angle_deg key for a spatial robot"),
-    ({"impulse": 0}, r"impact\.impulse: expected a number in \[1e-09, 1e\+06\] N s, got 0"),
-    ({"impulse": None}, r"impact\.impulse: expected impulse \(N s\) or force \(N\) with duration \(s\)"),
-    ({"force": 10}, r"impact\.force: expected either impulse or force"),
-    ({"joints": "stiff"}, r"impact\.joints: expected one of free, locked, ic2, ls, got 'stiff'"),
-    ({"joints": ["free"]}, r"impact\.joints: expected a list of 6 joint modes"),
-    ({"joints": ["free"] * 5 + ["braked"]}, r"impact\.joints\[5\]: expected one of free, locked, got 'braked'"),
-    ({"joints": "ic2", "link": 3}, r"impact\.joints: expected free, locked or ls for an impact on link 3"),
-    ({"regularization": 0.1}, r"impact\.regularization: expected no regularization unless joints: ls"),
-    ({"joints": "ls", "regularization": 0}, r"impact\.regularization: expected a number in \[1e-09, 1e\+12\] 1/m\^2"),
-    ({"base_impulse": [1, 2]}, r"impact\.base_impulse: expected a list of 3 finite numbers in N m s"),
-    ({"joints": "ic2", "base_impulse": [0, 0, 1]}, r"impact\.base_impulse: expected no base_impulse with joints: ic2"),
-    ({"base_rpy_deg": [0, 0]}, r"impact\.base_rpy_deg: expected a list of 3 finite numbers in deg"),
-    ({"base_velocity": [0, 0, 1000]}, r"impact\.base_velocity\[2\]: expected a number in \[-100, 100\] m/s"),
-    ({"spin": 3}, r"impact\.spin: .*unknown key"),
+    ({"state.q_deg": [1, 2]}, r"state\.q_deg: expected a list of 6 finite numbers in deg"),
+    ({"state.q_deg": [0, 0, 0, 0, 0, 400]}, r"state\.q_deg\[5\]: expected a number in \[-360, 360\] deg, got 400"),
+    ({"state.q_deg": [0, 0, 0, 0, 150, 0]}, r"state\.q_deg\[4\]: expected an angle within joint joint5's limits "
+                                            r"\[-100, 100\] deg, got 150"),
+    ({"state.q_deg": None}, r"state\.q_deg: expected this required key, got nothing"),
+    ({"impact.link": 7}, r"impact\.link: expected an integer <= 6, got 7"),
+    ({"impact.point": "middle"}, r"impact\.point: expected tip, cop, best, a distance in m along the link, or "
+                                 r"\[x, y, z\]"),
+    ({"impact.point": 0.1}, r"impact\.point: expected tip, cop, best, or \[x, y, z\] in the link frame"),
+    ({"impact.point": [0.1, 0.0]}, r"impact\.point: expected a list of 3 finite numbers in m"),
+    ({"impact.point": [500, 0, 0]}, r"impact\.point\[0\]: expected a number in \[-100, 100\] m"),
+    ({"impact.link": 1, "impact.direction": [1, 0, 0]},
+     r"impact\.point: expected tip, best or a point: link 1 \(waist\) has no CoP"),
+    ({"impact.link": 5, "impact.point": "tip"},
+     r"impact\.direction: expected a direction \[dx, dy, dz\]: link 5 \(wrist_pitch\) has no CoP"),
+    ({"impact.link": 3, "impact.point": "best"},
+     r"impact\.point: expected tip, cop or a point for link 3 \(best searches the last link, 6\)"),
+    ({"impact.direction": [0, 0, 0]}, r"impact\.direction: expected a non-zero direction"),
+    ({"impact.direction": "up"}, r"impact\.direction: expected a list of 3 finite numbers"),
+    ({"impact.direction": None}, r"impact\.direction: expected a direction \[dx, dy, dz\] or s, got nothing"),
+    ({"impact.direction": [1, 0]}, r"impact\.direction: expected a list of 3 finite numbers"),
+    ({"impact.direction_axes": "link"}, r"impact\.direction_axes: expected no direction_axes with direction: s"),
+    ({"impact.direction": [1, 0, 0], "impact.direction_axes": "body"},
+     r"impact\.direction_axes: expected one of world, link"),
+    ({"impact.angle_deg": 90}, r"impact\.angle_deg: expected no angle_deg key for a spatial robot"),
+    ({"impact.impulse_Ns": 0}, r"impact\.impulse_Ns: expected a number in \[1e-09, 1e\+06\] N s, got 0"),
+    ({"impact.impulse_Ns": None},
+     r"impact\.impulse_Ns: expected impulse_Ns \(N s\) or force_N \(N\) with duration_s \(s\)"),
+    ({"impact.force_N": 10}, r"impact\.force_N: expected either impulse_Ns or force_N"),
+    ({"impact.joints": "stiff"}, r"impact\.joints: expected one of free, locked, ic2, ls, got 'stiff'"),
+    ({"impact.joints": ["free"]}, r"impact\.joints: expected a list of 6 joint modes"),
+    ({"impact.joints": ["free"] * 5 + ["braked"]}, r"impact\.joints\[5\]: expected one of free, locked, got 'braked'"),
+    ({"impact.joints": "ic2", "impact.link": 3}, r"impact\.joints: expected free, locked or ls for an impact on link 3"),
+    ({"impact.regularization": 0.1}, r"impact\.regularization: expected no regularization unless joints: ls"),
+    ({"impact.joints": "ls", "impact.regularization": 0},
+     r"impact\.regularization: expected a number in \[1e-09, 1e\+12\] 1/m\^2"),
+    ({"impact.base_impulse": [1, 2]}, r"impact\.base_impulse: expected a list of 3 finite numbers in N m s"),
+    ({"impact.joints": "ic2", "impact.base_impulse": [0, 0, 1]},
+     r"impact\.base_impulse: expected no base_impulse with joints: ic2"),
+    ({"state.base_rpy_deg": [0, 0]}, r"state\.base_rpy_deg: expected a list of 3 finite numbers in deg"),
+    ({"state.base_angle_deg": 10}, r"state\.base_angle_deg: expected no base_angle_deg key for a spatial robot"),
+    ({"state.base_velocity_m_s": [0, 0, 1000]}, r"state\.base_velocity_m_s\[2\]: expected a number in \[-100, 100\] m/s"),
+    ({"impact.spin": 3}, r"impact\.spin: .*unknown key"),
+    # keys of earlier versions name their replacement
+    ({"impact.at": "tip"}, r"impact\.at: .*use impact\.point"),
+    ({"impact.base_rpy_deg": [0, 0, 0]}, r"impact\.base_rpy_deg: .*use state\.base_rpy_deg"),
+    ({"impact.base_position": [0, 0, 0]}, r"impact\.base_position: .*use state\.base_position_m"),
+    ({"state.base_angular_velocity": [0, 0, 0]}, r"state\.base_angular_velocity: .*use state\.base_angular_velocity_deg_s"),
 ]
 
 
 def mutated(tmp_path, changes, analysis=None):
     doc = base_doc()
-    for key, value in changes.items():
+    for where, value in changes.items():
+        section, key = where.split(".")
+        doc.setdefault(section, {})
         if value is None:
-            doc["impact"].pop(key, None)
+            doc[section].pop(key, None)
         else:
-            doc["impact"][key] = value
+            doc[section][key] = value
     if analysis is not None:
         doc["analysis"] = analysis
     path = tmp_path / "case.yaml"
@@ -232,11 +272,12 @@ def test_bad_spatial_analysis_section(tmp_path, capsys, analysis, match):
 @pytest.mark.parametrize("argv,match", [
     (["--angle-deg", "90"], r"--angle-deg: expected no --angle-deg for a spatial robot"),
     (["--omega-bound", "0.3"], r"--omega-bound: expected no --omega-bound for a spatial robot"),
-    (["--at", "1,2"], r"--at: expected a list of 3 finite numbers"),
-    (["--at", "x,y,z"], r"--at: expected tip, cop, best, or a point X,Y,Z"),
+    (["--point", "1,2"], r"--point: expected a list of 3 finite numbers"),
+    (["--point", "x,y,z"], r"--point: expected tip, cop, best, a distance in m along the link, or a point X,Y,Z"),
+    (["--at", "tip"], r"--at: expected --point"),
     (["--direction", "1,0"], r"--direction: expected a list of 3 finite numbers"),
     (["--joints", "ic3"], r"--joints: expected one of free, locked, ic2, ls"),
-    (["--link", "two"], r"--link: expected an integer link number"),
+    (["--link", "two"], r"--link: expected a link number 1\.\.6 or a link name"),
 ])
 def test_bad_spatial_options(capsys, argv, match):
     rc, out, err = run_cli(capsys, PUMA, *argv)
@@ -246,22 +287,21 @@ def test_bad_spatial_options(capsys, argv, match):
 def test_iiwa_refuses_ic2_and_cop(capsys):
     for argv, match in ((["--joints", "ic2"], r"impact\.joints|--joints: expected free, locked or ls: the IC2 rule needs a "
                                                r"CoP on the last link and link7 has its CM on its joint axis"),
-                        (["--at", "cop"], r"--at: expected tip, best or a point: link 7 \(link7\) has no CoP")):
+                        (["--point", "cop"], r"--point: expected tip, best or a point: link 7 \(link7\) has no CoP")):
         rc, out, err = run_cli(capsys, IIWA, *argv)
         assert rc == 2 and err.count("\n") == 1 and re.search(match, err), err
 
 
 def test_api_raises_config_errors(tmp_path):
-    pf = ProblemFile(mutated(tmp_path, {"link": 9}), spatial_ok=True)
-    with pytest.raises(ConfigError, match=r"impact\.link: expected a link number in 1\.\.6"):
-        spatial_impact_input(pf)
+    pf = ProblemFile(mutated(tmp_path, {"impact.link": 9}), spatial_ok=True)
+    with pytest.raises(ConfigError, match=r"impact\.link: expected an integer <= 6"):
+        analyze(pf)
 
 
 def test_direction_in_link_axes_is_rotated_to_the_world(tmp_path):
     """PUMA link 6's s is (0, 1, 0) in its axes: [0, 1, 0] with direction_axes: link is direction: s."""
     s_res = result(PUMA)
-    pf = ProblemFile(mutated(tmp_path, {"direction": [0, 2.0, 0], "direction_axes": "link"}), spatial_ok=True)
-    link_res = analyze_spatial(pf.robot, spatial_impact_input(pf))
+    link_res = analyze(mutated(tmp_path, {"impact.direction": [0, 2.0, 0], "impact.direction_axes": "link"}))
     assert np.allclose(link_res.impulse, s_res.impulse, atol=1e-15)
-    world = result(PUMA, direction=",".join(repr(float(x)) for x in s_res.impulse))
+    world = result(PUMA, direction=[float(x) for x in s_res.impulse])
     assert np.allclose(world.impulse, s_res.impulse, atol=1e-15)
