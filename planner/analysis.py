@@ -49,7 +49,7 @@ from dynamics.multibody import parametric
 from dynamics.robot import Robot
 from dynamics.schema import RANGES, Node
 
-from .blocks import ImpactBlock, State, read_impact, read_state
+from .blocks import RENAMED_IMPACT, ImpactBlock, State, read_impact, read_state, renamed
 from .config import ProblemFile
 from .vocabulary import Status, header
 
@@ -211,6 +211,7 @@ def require(node: Node, key: str, expected: str) -> None:
 def read_common(state_node: Node, impact_node: Node, robot) -> tuple[State, ImpactBlock, int]:
     """The state, the impact block and the impacted link (1-based) of an analysis, planar or spatial."""
     state = read_state(state_node, robot)
+    renamed(impact_node, RENAMED_IMPACT)  # an old key is named before a missing new one
     require(impact_node, "point", "the impact point (tip, cop, a distance in m along the link, or a point in "
                                   "the link frame, m)")
     if not (impact_node.has("impulse_Ns") or impact_node.has("force_N")):
@@ -218,6 +219,10 @@ def read_common(state_node: Node, impact_node: Node, robot) -> tuple[State, Impa
                           "impulse_Ns (N s) or force_N (N) with duration_s (s)",
                           raw="expected impulse_Ns (N s) or force_N (N) with duration_s (s), got nothing "
                               "(missing required key)")
+    if impact_node.has("force_N") and not impact_node.has("impulse_Ns") and not impact_node.has("duration_s"):
+        raise ConfigError(impact_node.source, f"{impact_node.key}.duration_s", "duration_s (s) together with force_N",
+                          raw="expected duration_s (s) together with force_N, got nothing (missing required key: the "
+                              "impulse is force_N x duration_s)")
     imp = read_impact(impact_node, robot, allow=IMPACT_KEYS)
     k = robot.n if imp.link is None else imp.link + 1
     return state, imp, k

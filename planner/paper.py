@@ -8,9 +8,11 @@ come from :mod:`dynamics.percussion`, the impulsive impact from
 :class:`dynamics.Multibody`, the time-domain runs from
 :mod:`planner.simulation` (see :func:`_simulate`).
 
-CSV files have one header row naming each column with its unit in brackets
-(``t [s]``, ``N_x [N]``, ``omega_tilde [-]``) and hold exactly the numbers that
-are plotted. Regenerate them with ``preimpact reproduce --out DIR``.
+CSV files have one header row naming each column with its unit as a key suffix
+(``t_s``, ``reaction_joint2_local_x_N``, ``omega_tilde``: README "Conventions"), the
+names taken from the robot, and hold exactly the numbers that are plotted; curves
+are long format (one row per curve and sample). :func:`reproduce` is the library
+call under ``preimpact reproduce``.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ import csv
 import math
 import os
 import sys
+import time
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -30,17 +33,18 @@ import matplotlib  # noqa: E402
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from scipy.optimize import OptimizeResult  # noqa: E402
 
 from dynamics import percussion as pc  # noqa: E402
-from dynamics.errors import ConfigError, SolverError  # noqa: E402
+from dynamics.errors import ConfigError, SolverError, excerpt  # noqa: E402
 from dynamics.multibody import Multibody  # noqa: E402
 from dynamics.robot import Robot  # noqa: E402
 from dynamics.schema import RANGES, Node  # noqa: E402
 
 from .config import ProblemFile  # noqa: E402
 from .outputs import atomic_open, save_figure  # noqa: E402
-from .simulation import PHASES, ForcePulse, Scenario, check_work, simulate_many  # noqa: E402
-from .vocabulary import Phase  # noqa: E402
+from .simulation import ForcePulse, Scenario, check_work, simulate_many  # noqa: E402
+from .vocabulary import Phase, Status, header  # noqa: E402
 
 FIGURE_IDS = ("table1", "fig4", "fig5", "fig6", "fig10a", "fig10b", "fig10c", "fig11", "fig12")
 CONTROLLERS = ("free", "ic2", "ic2-eq51", "ic2-ref")
@@ -62,14 +66,14 @@ class Artifact:
     files: list[Path] = field(default_factory=list)
     """PNG and CSV files written."""
     key: dict[str, str] = field(default_factory=dict)
-    """Key figures, label -> formatted value with unit."""
+    """Key figures, label -> formatted value with unit (the printed summary)."""
     values: dict[str, float] = field(default_factory=dict)
-    """The same key figures as numbers (SI), for callers and tests."""
+    """The same key figures as numbers, keyed with their unit suffix (``l_cop_link1_m``)."""
 
 
 # --------------------------------------------------------------------------- output helpers
 def _write_csv(path: Path, header: list[str], rows) -> Path:
-    """Write ``rows`` under ``header`` (each entry ``name [unit]``); floats round-trip exactly (repr)."""
+    """Write ``rows`` under ``header`` (names with their unit suffix); floats round-trip exactly (repr)."""
     with atomic_open(path, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(header)
@@ -148,11 +152,14 @@ class ImpactCase:
 
 @dataclass(frozen=True)
 class ImpactSpec:
-    """The validated ``figure:`` section of a time-domain figure (Figs. 10-12)."""
+    """The validated ``state:`` and ``figure:`` sections of a time-domain figure (Figs. 10-12)."""
 
-    q_joints: tuple[float, ...]
-    """Joint angles at the impact, rad (base at the origin, at rest)."""
+    q: tuple[float, ...]
+    """Generalized coordinates at the impact (``state:``), m and rad."""
+    v: tuple[float, ...]
+    """Velocities at the impact, m/s and rad/s."""
     link: int
+    """Struck link, 1-based (the last)."""
     cases: tuple[ImpactCase, ...]
     sweep: str
     """``point``, ``angle`` or ``none``: what varies between cases."""
@@ -164,16 +171,24 @@ class ImpactSpec:
     """Pulse duration, s."""
     controllers: tuple[str, ...]
     reaction_joints: tuple[int, ...]
+    """1-based joints whose reactions are plotted."""
     t_end: float
-    step: float
+    """End of the simulation, s."""
+    output_step: float
+    """Output sample step, s."""
+
+
+#: Keys of ``figure:`` (and of its ``impact:``) that earlier versions used.
+RENAMED_FIGURE = {"q_deg": "state.q_deg", "step": "output_step_s", "dt_out": "output_step_s", "t_end": "t_end_s"}
 
 
 def _point_values(node: Node, link, where_cop: float) -> list[tuple[float, bool]]:
-    """``point:`` as a number, ``cop``, or a list of those -> [(m, is_cop)]."""
-    raw = node.value if isinstance(node.value, list) else [node.value]
+    """``sweep.point:`` a list of distances (m) and ``cop`` -> [(m, is_cop)]."""
+    if not isinstance(node.value, list) or not node.value:
+        raise node.error("a non-empty list of distances in m along the link, or cop")
     out = []
-    for i, v in enumerate(raw):
-        sub = Node(v, node.source, f"{node.key}[{i}]" if isinstance(node.value, list) else node.key)
+    for sub in node.items():
+        v = sub.value
         if v == "cop":
             out.append((where_cop, True))
         elif isinstance(v, str):
@@ -183,38 +198,83 @@ def _point_values(node: Node, link, where_cop: float) -> list[tuple[float, bool]
             if x > link.length + 1e-12:
                 raise sub.error(f"a point on the link, at most its length {link.length:g} m")
             out.append((x, abs(x - where_cop) < 1e-12))
-    if not out:
-        raise node.error("a number in m, cop, or a non-empty list of them")
     return out
 
 
+def _angle_deg(node: Node, value: float) -> float:
+    if not 0.0 < value < 180.0:
+        raise node.error("an impact angle in (0, 180) deg, measured from the link axis")
+    return value
+
+
 def _impact_spec(pf: ProblemFile, expected_id: str) -> ImpactSpec:
+    from .blocks import RENAMED_IMPACT, read_impact, read_state, renamed  # noqa: PLC0415
+
     fig = _figure_node(pf, expected_id)
+    renamed(fig, RENAMED_FIGURE, "figure")
     robot = pf.robot
-    qn = fig.child("q_deg")
-    q = qn.vector(robot.n, "angle")
-    imp = fig.child("impact").mapping()
-    link_node = imp.child("link")
-    k = link_node.integer(lo=1, hi=robot.n)
+    state_node = pf.section("state")
+    if state_node is None:
+        raise ConfigError(str(pf.path), "state", "a state section (q_deg: the joint angles at the impact)",
+                          raw="expected a state section (q_deg: the joint angles at the impact), got nothing "
+                              "(missing required section)")
+    state = read_state(state_node, robot)
+    state_node.done()
+    imp_node = fig.child("impact").mapping()
+    sweep_node = fig.optional("sweep")
+    swept = None
+    if sweep_node is not None:
+        sweep_node.mapping()
+        keys = [k for k in ("point", "angle_deg") if sweep_node.has(k)]
+        if len(keys) != 1:
+            raise sweep_node.error("one key, point or angle_deg, holding the list of values to sweep")
+        swept = keys[0]
+        if imp_node.has(swept):
+            raise ConfigError(imp_node.source, f"{imp_node.key}.{swept}", f"no {swept} (figure.sweep.{swept} "
+                              "gives its values)", imp_node.value[swept])
+    if isinstance(imp_node.value.get("point"), list) or isinstance(imp_node.value.get("angle_deg"), list):
+        key = "point" if isinstance(imp_node.value.get("point"), list) else "angle_deg"
+        raise ConfigError(imp_node.source, f"{imp_node.key}.{key}", f"one value (a list of values to sweep goes "
+                          f"under figure.sweep.{key})", imp_node.value[key])
+    renamed(imp_node, RENAMED_IMPACT)
+    for k, what in (("link", "the struck link"), ("force_N", "the force, N"), ("start_s", "the pulse start, s"),
+                    ("duration_s", "the pulse duration, s")) + tuple(
+            (k, w) for k, w in (("point", "the impact point, m or cop"), ("angle_deg", "the impact angle, deg"))
+            if k != swept):
+        if not imp_node.has(k):
+            raise ConfigError(imp_node.source, f"{imp_node.key}.{k}", what,
+                              raw=f"expected {what}, got nothing (missing required key)")
+    imp = read_impact(imp_node, robot, allow=("link", "point", "angle_deg", "force_N", "start_s", "duration_s"))
+    imp_node.done()
+    link_node = imp_node.child("link")
+    k = imp.link + 1
     if k != robot.n:
         raise link_node.error(f"the last link ({robot.n}): IC2 and the figures concern impacts on it")
     link = robot.links[k - 1]
     if link.cm_offset != 0.0:
         raise link_node.error("a link whose CM is on its axis (the paper's figures assume it)")
-    points = _point_values(imp.child("point"), link, link.l_cop)
-    an = imp.child("angle_deg")
-    angles = list(an.number_list("angle")) if isinstance(an.value, list) else [an.number("angle")]
-    if not angles:
-        raise an.error("a number in deg or a non-empty list of them")
-    for a in angles:
-        if not 0.0 < a < 180.0:
-            raise an.error("impact angles in (0, 180) deg, measured from the link axis")
-    if len(points) > 1 and len(angles) > 1:
-        raise an.error("a single angle when `point` is a list (one sweep per figure)")
-    force = imp.child("force").number("force", positive=True)
-    start = imp.child("start").number("time")
-    duration = imp.child("duration").number("duration")
-    imp.done()
+    if swept == "point":
+        points = _point_values(sweep_node.child("point"), link, link.l_cop)
+    else:
+        pn = imp_node.child("point")
+        if imp.point.kind == "cop":
+            points = [(link.l_cop, True)]
+        elif imp.point.kind == "along":
+            points = _point_values(Node([pn.value], pn.source, pn.key), link, link.l_cop)
+        else:
+            raise pn.error("a distance in m from the link's joint, or cop")
+    if swept == "angle_deg":
+        an = sweep_node.child("angle_deg")
+        angles = [_angle_deg(a, a.number("angle")) for a in an.items()] if isinstance(an.value, list) else []
+        if not angles:
+            raise an.error("a non-empty list of impact angles in deg")
+    else:
+        angles = [_angle_deg(imp_node.child("angle_deg"), math.degrees(imp.angle))]
+    if sweep_node is not None:
+        sweep_node.done()
+    force, start, duration = imp.force, imp.start, imp.duration
+    if force is None:
+        raise imp_node.error("force_N (a force pulse; impulse_Ns is not a figure key)", key=f"{imp_node.key}.force_N")
     cn = fig.child("controllers")
     ctrl = tuple(c.string(CONTROLLERS) for c in cn.items())
     if not ctrl or len(set(ctrl)) != len(ctrl):
@@ -224,30 +284,37 @@ def _impact_spec(pf: ProblemFile, expected_id: str) -> ImpactSpec:
     if expected_id.startswith("fig10") and len(ctrl) != 1:
         raise cn.error("a single controller (Fig. 10 draws one curve per impact case)")
     rn = fig.child("reaction_joints")
-    rj = tuple(j.integer(lo=1, hi=robot.n) for j in rn.items())
+    rj = tuple(_joint_number(j, robot) for j in rn.items())
     if not rj:
-        raise rn.error(f"a non-empty list of joint numbers in 1..{robot.n}")
-    t_end = fig.child("t_end").number("time", positive=True)
-    step = fig.child("step").number("time", positive=True)
+        raise rn.error(f"a non-empty list of joint names ({', '.join(robot.joint_names)})")
+    t_end = fig.child("t_end_s").number("time", positive=True)
+    step = fig.child("output_step_s").number("time", positive=True)
     if t_end < start + duration:
-        raise fig.child("t_end").error(f"a time after the pulse ends ({start + duration:g} s)")
+        raise fig.child("t_end_s").error(f"a time after the pulse ends ({start + duration:g} s)")
     if step > duration / 5:
-        raise fig.child("step").error(f"a step at most a fifth of the pulse duration ({duration / 5:g} s)")
+        raise fig.child("output_step_s").error(f"a step at most a fifth of the pulse duration ({duration / 5:g} s)")
     fig.done()
-    cases = []
-    if len(angles) > 1:
+    if swept == "angle_deg":
         (l, cop), sweep = points[0], "angle"
         cases = [ImpactCase(f"{a:g} deg", l, math.radians(a), cop) for a in angles]
     else:
-        sweep = "point" if len(points) > 1 else "none"
+        sweep = "point" if swept == "point" else "none"
         a = angles[0]
         cases = [ImpactCase("CoP %.4g m" % l if cop else f"{l:g} m", l, math.radians(a), cop) for l, cop in points]
     # every case under every controller: bounded before the first run (planner.simulation.check_work)
     probe = Scenario(q0=(), v0=(), t_end=t_end, dt_out=step, source=str(pf.path),
                      impact=ForcePulse(link=k, s=0.0, magnitude=force, duration=duration, t0=start))
-    check_work(robot, probe, runs=len(cases) * len(ctrl), key="figure.t_end")
-    return ImpactSpec(tuple(math.radians(x) for x in q), k, tuple(cases), sweep, force, start, duration, ctrl, rj,
-                      t_end, step)
+    check_work(robot, probe, runs=len(cases) * len(ctrl), key="figure.t_end_s")
+    return ImpactSpec(state.q, state.v, k, tuple(cases), sweep, force, start, duration, ctrl, rj, t_end, step)
+
+
+def _joint_number(node: Node, robot) -> int:
+    """A joint of ``reaction_joints``: its name (or its 1-based number), as a 1-based number."""
+    if isinstance(node.value, str):
+        if node.value not in robot.joint_names:
+            raise node.error(f"a joint name ({', '.join(robot.joint_names)})")
+        return robot.joint_names.index(node.value) + 1
+    return node.integer(lo=1, hi=robot.n)
 
 
 # --------------------------------------------------------------------------- closed-form figure specs
@@ -316,10 +383,10 @@ def table1(pf: ProblemFile, out: Path) -> Artifact:
         lc = pc.l_cop(link.mass, link.inertia, link.rho)
         rows.append([i, link.name, link.mass, link.inertia, link.joint_distance, link.rho, lc, p, lc - p,
                      pc.r_cop(link.mass, link.inertia, link.rho), pc.c_md(link.mass, link.inertia, link.rho)])
-        art.values[f"l_cop_{i}"] = lc
-        art.key[f"l_cop link {i}"] = f"{lc:.4f} m (printed {p:g})"
-    header = ["link [-]", "name [-]", "mass [kg]", "inertia_cm [kg m^2]", "joint_distance [m]", "cm [m]",
-              "l_cop [m]", "l_cop_printed [m]", "l_cop_minus_printed [m]", "r_cop [m]", "c_md [-]"]
+        art.values[f"l_cop_{link.name}_m"] = lc
+        art.key[f"l_cop {link.name}"] = f"{lc:.4f} m (printed {p:g})"
+    header = ["link_number", "link", "mass_kg", "inertia_cm_kgm2", "joint_distance_m", "cm_m",
+              "l_cop_m", "l_cop_printed_m", "l_cop_minus_printed_m", "r_cop_m", "c_md"]
     art.files.append(_write_csv(out / "table1.csv", header, rows))
     f, ax = plt.subplots(figsize=(8, 1.2 + 0.4 * robot.n))
     ax.axis("off")
@@ -345,11 +412,10 @@ def fig4(pf: ProblemFile, out: Path) -> Artifact:
     # Fig. 4a: AD of eq. (7) with respect to phi (NaN at the cone point C_ID = 1, phi = 90 deg).
     da = np.array([pc.d_omega_d_phi(np.full(ns, c), np.radians(phi_grid)) for c in cids])
     db = np.array([pc.d_omega_d_cid(cid_grid, np.full(ns, math.radians(p))) for p in phis])
-    art.files.append(_write_csv(out / "fig4a.csv",
-                                ["phi [deg]"] + [f"d_omega_d_phi at c_id={c:g} [1/rad]" for c in cids],
-                                np.column_stack([phi_grid, da.T])))
-    art.files.append(_write_csv(out / "fig4b.csv", ["c_id [-]"] + [f"d_omega_d_cid at phi={p:g}deg [-]" for p in phis],
-                                np.column_stack([cid_grid, db.T])))
+    art.files.append(_write_csv(out / "fig4a.csv", ["c_id", "phi_deg", "d_omega_d_phi_per_rad"],
+                                [[c, x, y] for c, row in zip(cids, da) for x, y in zip(phi_grid, row)]))
+    art.files.append(_write_csv(out / "fig4b.csv", ["phi_deg", "c_id", "d_omega_d_c_id"],
+                                [[p, x, y] for p, row in zip(phis, db) for x, y in zip(cid_grid, row)]))
     f, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.2))
     for c, row in zip(cids, da):
         a1.plot(phi_grid, row, label=f"C_ID = {c:g}", lw=2.2 if c == 1.0 else 1.2)
@@ -382,7 +448,7 @@ def fig5(pf: ProblemFile, out: Path) -> Artifact:
     pmin = pc.phi_min(w)
     phi = np.linspace(pmin, math.pi - pmin, ns)
     lo, hi = np.array([pc.c_id_range(p, w) for p in phi]).T
-    art.files.append(_write_csv(out / "fig5.csv", ["phi [deg]", "c_id_lower [-]", "c_id_upper [-]"],
+    art.files.append(_write_csv(out / "fig5.csv", ["phi_deg", "c_id_lower", "c_id_upper"],
                                 np.column_stack([np.degrees(phi), lo, hi])))
     cmin, cmax = pc.c_id_max(w)
     f, ax = plt.subplots(figsize=(6.5, 4.5))
@@ -396,7 +462,7 @@ def fig5(pf: ProblemFile, out: Path) -> Artifact:
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     art.files.append(_save(f, out / "fig5.png"))
-    art.values.update(phi_min=pmin, c_id_max_minus=cmin, c_id_max_plus=cmax)
+    art.values.update(phi_min_rad=pmin, c_id_max_minus=cmin, c_id_max_plus=cmax)
     art.key["phi_min"] = f"{math.degrees(pmin):.2f} deg"
     art.key["C_ID,max"] = f"{cmin:.4g} / {cmax:.4g}"
     return art
@@ -414,8 +480,8 @@ def fig6(pf: ProblemFile, out: Path) -> Artifact:
     lcop = pc.l_cop(link.mass, link.inertia, link.rho)
     cid = np.linspace(0.0, 2.0, ns)
     curves = np.array([pc.omega_tilde(cid, np.full(ns, math.radians(p))) for p in phis])
-    art.files.append(_write_csv(out / "fig6.csv", ["c_id [-]"] + [f"omega_tilde at phi={p:g}deg [-]" for p in phis],
-                                np.column_stack([cid, curves.T])))
+    art.files.append(_write_csv(out / "fig6.csv", ["phi_deg", "c_id", "omega_tilde"],
+                                [[p, x, y] for p, row in zip(phis, curves) for x, y in zip(cid, row)]))
     b, c = pc.c_id_range(math.radians(ex), w)
     a, d = pc.c_id_max(w)
     pts = {"A": (a, 90.0), "B": (b, ex), "C": (c, ex), "D": (d, 90.0), "H": (1.0, ex)}
@@ -425,8 +491,8 @@ def fig6(pf: ProblemFile, out: Path) -> Artifact:
         # eq. (40): C_ID = 1 + C_MD r~ turns a C_ID into an impact point on the chosen link.
         rt = (x - 1.0) / cmd
         rows.append([name, x, p, om, rt, lcop + rt * rcop])
-    art.files.append(_write_csv(out / "fig6_points.csv", ["point [-]", "c_id [-]", "phi [deg]", "omega_tilde [-]",
-                                                          "r_tilde [-]", f"l_link{k} [m]"], rows))
+    art.files.append(_write_csv(out / "fig6_points.csv", ["point", "c_id", "phi_deg", "omega_tilde", "r_tilde",
+                                                          "point_along_link_m"], rows))
     f, ax = plt.subplots(figsize=(7, 4.8))
     for p, row in zip(phis, curves):
         ax.plot(cid, row, lw=2 if p in (90.0, ex) else 1, label=f"phi = {p:g} deg")
@@ -440,7 +506,7 @@ def fig6(pf: ProblemFile, out: Path) -> Artifact:
     ax.legend(fontsize=7, loc="upper center", ncol=3)
     ax.grid(alpha=0.3)
     art.files.append(_save(f, out / "fig6.png"))
-    art.values.update(c_id_B=b, c_id_C=c, l_B=rows[1][5], l_C=rows[2][5])
+    art.values.update(c_id_b=b, c_id_c=c, point_b_m=rows[1][5], point_c_m=rows[2][5])
     art.key["B / C (eq. 7)"] = f"C_ID = {b:.4f} / {c:.4f}"
     art.key[f"admissible IP on link {k}"] = f"{rows[1][5]:.4f} .. {rows[2][5]:.4f} m"
     return art
@@ -449,10 +515,10 @@ def fig6(pf: ProblemFile, out: Path) -> Artifact:
 # --------------------------------------------------------------------------- impact figures (10-12)
 def _impact_geometry(robot: Robot, spec: ImpactSpec, case: ImpactCase):
     """q, v, the contact point in the link frame and the unit force direction (inertial)."""
-    q = np.concatenate([[0.0, 0.0, 0.0], spec.q_joints])
+    q = np.asarray(spec.q, float)
     theta = sum(q[2:3 + spec.link])  # absolute angle of the impacted link
     direction = np.array([math.cos(theta + case.angle), math.sin(theta + case.angle)])
-    return q, np.zeros(robot.nv), np.array([case.point, 0.0]), direction
+    return q, np.asarray(spec.v, float), np.array([case.point, 0.0]), direction
 
 
 def _impulse_case(mb: Multibody, spec: ImpactSpec, case: ImpactCase, controller: str) -> dict:
@@ -486,7 +552,7 @@ def _simulate(robot: Robot, spec: ImpactSpec, case: ImpactCase) -> dict:
     q, v, _, _ = _impact_geometry(robot, spec, case)
     pulse = ForcePulse(link=spec.link, s=case.point, magnitude=spec.force, duration=spec.duration, t0=spec.start,
                        angle=case.angle, shape="rect", frame="space")
-    sc = Scenario(q0=list(q), v0=list(v), t_end=spec.t_end, impact=pulse, dt_out=spec.step)
+    sc = Scenario(q0=list(q), v0=list(v), t_end=spec.t_end, impact=pulse, dt_out=spec.output_step)
     runs = dict(zip(spec.controllers, simulate_many(robot, sc, list(spec.controllers)).values()))
     for name, res in runs.items():
         if not res.success:
@@ -505,8 +571,12 @@ class CaseResult:
     """The SimulationResult of planner.simulation."""
 
     def window(self, spec: ImpactSpec) -> np.ndarray:
-        """Samples inside the pulse (the simulation's phase 1), as a boolean mask."""
-        return np.asarray(self.sim.phase) == Phase.IMPACT
+        """Samples inside the pulse (the simulation's impact phase), as a boolean mask."""
+        return np.array([p is Phase.IMPACT for p in self.phases()])
+
+    def phases(self) -> list[Phase]:
+        """The phase of every sample."""
+        return [Phase(p) for p in self.sim.phase]
 
     def reaction(self, j: int) -> np.ndarray:
         """Local reaction force at joint j over time, 2 x N, N."""
@@ -540,10 +610,12 @@ def _impact_figure(pf: ProblemFile, out: Path, fid: str) -> tuple[Artifact, Impa
                 row += [nx, ny, math.hypot(nx, ny), imp["omega"][j - 1]]
             row += list(imp["tau"])
             rows.append(row)
-    header = ["case [-]", "point [m]", "angle [deg]", "controller [-]"]
+    header = ["case", "point_m", "angle_deg", "controller"]
     for j in spec.reaction_joints:
-        header += [f"N{j}_x_mean [N]", f"N{j}_y_mean [N]", f"N{j}_mean_norm [N]", f"omega_tilde_{j} [-]"]
-    header += [f"tau_{nm}_mean [N m]" for nm in robot.actuator_names]
+        nm = robot.joint_names[j - 1]
+        header += [f"reaction_{nm}_local_x_mean_N", f"reaction_{nm}_local_y_mean_N", f"reaction_{nm}_mean_norm_N",
+                   f"omega_tilde_{nm}"]
+    header += [f"tau_{a.name}_mean_{a.unit}" for a in robot.actuators]
     art.files.append(_write_csv(out / f"{fid}_impulse.csv", header, rows))
     return art, spec, results
 
@@ -555,15 +627,16 @@ def _sweep_value(spec: ImpactSpec, case: ImpactCase) -> float:
 def _time_series_csv(path: Path, spec: ImpactSpec, results: list[CaseResult], joints, robot: Robot,
                      torques: bool) -> Path:
     """Long-format time series: one row per case, controller and sample."""
-    header = ["case [-]", "point [m]", "angle [deg]", "controller [-]", "t [s]", "phase [-]"]
+    header = ["case", "point_m", "angle_deg", "controller", "t_s", "phase"]
     for j in joints:
-        header += [f"N{j}_x [N]", f"N{j}_y [N]", f"N{j}_norm [N]"]
+        nm = robot.joint_names[j - 1]
+        header += [f"reaction_{nm}_local_x_N", f"reaction_{nm}_local_y_N", f"reaction_{nm}_norm_N"]
     if torques:
-        header += [f"tau_{nm} [N m]" for nm in robot.actuator_names]
+        header += [f"tau_{a.key}" for a in robot.actuators]
     rows = []
     for r in results:
         t = np.asarray(r.sim.t)
-        cols = [t, np.array([PHASES.index(p) for p in r.sim.phase], float)]
+        cols = [t, [p.value for p in r.phases()]]
         for j in joints:
             n = r.reaction(j)
             cols += [n[0], n[1], np.linalg.norm(n, axis=0)]
@@ -571,7 +644,7 @@ def _time_series_csv(path: Path, spec: ImpactSpec, results: list[CaseResult], jo
             cols += list(np.asarray(r.sim.tau).reshape(len(robot.actuated), -1))
         for k in range(len(t)):
             rows.append([r.case.label, r.case.point, math.degrees(r.case.angle), r.controller]
-                        + [float(cols[0][k]), int(cols[1][k])] + [float(c[k]) for c in cols[2:]])
+                        + [float(cols[0][k]), cols[1][k]] + [float(c[k]) for c in cols[2:]])
     return _write_csv(path, header, rows)
 
 
@@ -587,9 +660,10 @@ def _reaction_sweep(pf: ProblemFile, out: Path, fid: str, title: str) -> Artifac
     art.files.append(_time_series_csv(out / f"{fid}.csv", spec, results, [j], pf.robot, torques=False))
     peak = np.array([r.peak_impact(spec, j) for r in results])
     mean = np.array([r.mean_impact(spec, j) for r in results])
+    jn = pf.robot.joint_names[j - 1]
     art.files.append(_write_csv(out / f"{fid}_summary.csv",
-                                ["case [-]", "point [m]", "angle [deg]", f"N{j}_peak_impact [N]",
-                                 f"N{j}_mean_impact [N]", f"N{j}_impulse_model_mean [N]"],
+                                ["case", "point_m", "angle_deg", f"reaction_{jn}_peak_impact_N",
+                                 f"reaction_{jn}_mean_impact_N", f"reaction_{jn}_impulse_model_mean_N"],
                                 [[r.case.label, r.case.point, math.degrees(r.case.angle), pk, mn, im]
                                  for r, pk, mn, im in zip(results, peak, mean, imp)]))
     f, axes = plt.subplots(1, 3, figsize=(15, 4.3))
@@ -604,13 +678,13 @@ def _reaction_sweep(pf: ProblemFile, out: Path, fid: str, title: str) -> Artifac
         axes[1].plot(t, nl[1], label=r.case.label, **style)
     for ax, comp in zip(axes[:2], ("x (along link)", "y (normal)")):
         ax.axvspan(spec.start, spec.start + spec.duration, color="0.9")
-        ax.set(xlabel="t (s)", ylabel=f"N{j} local {comp} (N)")
+        ax.set(xlabel="t (s)", ylabel=f"{jn} reaction, local {comp} (N)")
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7, ncol=2)
     axes[2].plot(xs[order], peak[order], "ko-", label="peak during pulse (simulation)")
     axes[2].plot(xs[order], mean[order], "s--", color="C0", label="pulse mean (simulation)")
     axes[2].plot(xs[order], imp[order], "x:", color="C1", label="pulse mean (impulse model)")
-    axes[2].set(xlabel=xlabel, ylabel=f"|N{j}| (N)")
+    axes[2].set(xlabel=xlabel, ylabel=f"|{jn} reaction| (N)")
     axes[2].legend(fontsize=8)
     axes[2].grid(alpha=0.3)
     joints = "free joints" if spec.controllers[0] == "free" else spec.controllers[0]
@@ -618,10 +692,13 @@ def _reaction_sweep(pf: ProblemFile, out: Path, fid: str, title: str) -> Artifac
     metric = peak
     art.files.append(_save(f, out / f"{fid}.png"))
     i = int(np.argmin(metric))
-    art.values.update(argmin=float(xs[i]), min_reaction=float(metric[i]), max_reaction=float(metric.max()),
-                      impulse_max=float(imp.max()), impulse_min=float(imp.min()))
-    art.key[f"argmin peak |N{j}|"] = f"{xs[i]:.4g} {unit} ({metric[i]:.3g} N vs max {metric.max():.4g} N)"
-    art.key[f"impulse model |N{j}|"] = f"{imp.min():.2g} .. {imp.max():.4g} N"
+    art.values.update({f"argmin_{'angle_deg' if spec.sweep == 'angle' else 'point_m'}": float(xs[i]),
+                       f"reaction_{jn}_peak_impact_min_N": float(metric[i]),
+                       f"reaction_{jn}_peak_impact_max_N": float(metric.max()),
+                       f"reaction_{jn}_impulse_model_mean_max_N": float(imp.max()),
+                       f"reaction_{jn}_impulse_model_mean_min_N": float(imp.min())})
+    art.key[f"argmin peak |{jn} reaction|"] = f"{xs[i]:.4g} {unit} ({metric[i]:.3g} N vs max {metric.max():.4g} N)"
+    art.key[f"impulse model |{jn} reaction|"] = f"{imp.min():.2g} .. {imp.max():.4g} N"
     return art
 
 
@@ -658,7 +735,7 @@ def fig11(pf: ProblemFile, out: Path) -> Artifact:
                 ax.plot(np.asarray(r.sim.t), r.reaction(j)[col], label=r.controller,
                         lw=1.6 if r.controller.startswith("ic2") else 1.1)
             ax.axvspan(spec.start, spec.start + spec.duration, color="0.9")
-            ax.set(xlabel="t (s)", ylabel=f"N{j} local {comp} (N)")
+            ax.set(xlabel="t (s)", ylabel=f"{robot.joint_names[j - 1]} reaction, local {comp} (N)")
             ax.grid(alpha=0.3)
             ax.legend(fontsize=8)
     f.suptitle(f"Fig. 11a: joint reactions, {spec.force:g} N for {spec.duration:g} s at {spec.cases[0].point:g} m "
@@ -678,23 +755,25 @@ def fig11(pf: ProblemFile, out: Path) -> Artifact:
         art.files.append(_save(f, out / "fig11b.png"))
     rows = []
     for j in spec.reaction_joints:
-        row = [j]
+        jn = robot.joint_names[j - 1]
+        row = [jn]
         for ctrl in spec.controllers:
             r = by_ctrl[ctrl]
             pk, mn = r.peak_impact(spec, j), r.mean_impact(spec, j)
             post = float(r.sim.metrics.peak("post_impact")[j - 1])
             # After the pulse the reactions depend on the controller's post-impact mode: CSV only.
-            art.values.update({f"{ctrl}_peak_{j}": pk, f"{ctrl}_mean_{j}": mn})
+            art.values.update({f"{ctrl}_reaction_{jn}_peak_impact_N": pk, f"{ctrl}_reaction_{jn}_mean_impact_N": mn})
             row += [pk, mn, post]
         rows.append(row)
         for ctrl in spec.controllers:
             if "free" in by_ctrl and ctrl.startswith("ic2"):
-                fr, ic = art.values[f"free_peak_{j}"], art.values[f"{ctrl}_peak_{j}"]
-                art.values[f"{ctrl}_reduction_{j}"] = 1.0 - ic / fr
-                art.key[f"peak |N{j}| in pulse free -> {ctrl}"] = \
+                fr = art.values[f"free_reaction_{jn}_peak_impact_N"]
+                ic = art.values[f"{ctrl}_reaction_{jn}_peak_impact_N"]
+                art.values[f"{ctrl}_reduction_{jn}"] = 1.0 - ic / fr
+                art.key[f"peak |{jn} reaction| in pulse free -> {ctrl}"] = \
                     f"{fr:.4g} -> {ic:.3g} N ({100 * (1 - ic / fr):.1f}% less)"
-    header = ["joint [-]"] + [f"{c}_{m} [N]" for c in spec.controllers
-                              for m in ("peak_impact", "mean_impact", "peak_post")]
+    header = ["joint"] + [f"{c}_{m}_N" for c in spec.controllers
+                          for m in ("reaction_peak_impact", "reaction_mean_impact", "reaction_peak_post_impact")]
     art.files.append(_write_csv(out / "fig11_summary.csv", header, rows))
     return art
 
@@ -713,9 +792,9 @@ def fig12(pf: ProblemFile, out: Path) -> Artifact:
     mean_tau = np.array([_time_mean(r.sim.t, np.asarray(r.sim.tau).reshape(len(robot.actuated), -1), r.window(spec))
                          for r in ic2])
     art.files.append(_write_csv(out / "fig12_summary.csv",
-                                ["case [-]", "point [m]"]
-                                + [f"tau_{nm}_mean_impact [N m]" for nm in robot.actuator_names]
-                                + [f"tau_{nm}_impulse_model [N m]" for nm in robot.actuator_names],
+                                ["case", "point_m"]
+                                + [f"tau_{a.name}_mean_impact_{a.unit}" for a in robot.actuators]
+                                + [f"tau_{a.name}_impulse_model_{a.unit}" for a in robot.actuators],
                                 [[r.case.label, r.case.point] + list(m) + list(im)
                                  for r, m, im in zip(ic2, mean_tau, imp_tau)]))
     f, (a1, a2) = plt.subplots(1, 2, figsize=(12, 4.3))
@@ -743,13 +822,14 @@ def fig12(pf: ProblemFile, out: Path) -> Artifact:
     t = mean_tau[:, jcol]
     art.files.append(_save(f, out / "fig12.png"))
     cross = _zero_crossings(xs, t)
+    jn = robot.joint_names[spec.link - 1]
     if cross:
-        art.values["zero_crossing"] = cross[0]
+        art.values[f"tau_{jn}_zero_crossing_m"] = cross[0]
         art.key[f"joint-{spec.link} torque sign change"] = f"{cross[0]:.4f} m (CoP {lcop:.4f} m)"
     at = [i for i, r in enumerate(ic2) if r.case.at_cop]
     if at:
-        art.values["tau_at_cop"] = float(t[at[0]])
-        art.values["tau_max_abs"] = float(np.max(np.abs(t)))
+        art.values[f"tau_{jn}_at_cop_Nm"] = float(t[at[0]])
+        art.values[f"tau_{jn}_max_abs_Nm"] = float(np.max(np.abs(t)))
         art.key["torque at CoP / max"] = f"{t[at[0]]:.3g} / {np.max(np.abs(t)):.4g} N m"
     return art
 
@@ -779,9 +859,9 @@ GENERATORS: dict[str, Callable[[ProblemFile, Path], Artifact]] = {
 
 
 def write_values(path: Path, artifacts: list[Artifact]) -> Path:
-    """Write the key numbers of ``artifacts`` as CSV rows (figure, key, value in SI units)."""
+    """Write the key numbers of ``artifacts`` as CSV rows: figure, key (with its unit suffix), value."""
     rows = [[a.name, k, float(v)] for a in artifacts for k, v in a.values.items()]
-    return _write_csv(Path(path), ["figure [-]", "key [-]", "value [SI]"], rows)
+    return _write_csv(Path(path), ["figure", "key", "value"], rows)
 
 
 def figure_id(pf: ProblemFile) -> str:
@@ -799,3 +879,92 @@ def generate(pf: ProblemFile, out: Path) -> Artifact:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     return GENERATORS[figure_id(pf)](pf, out)
+
+
+#: Where the figure files live beside the source (a checkout; they are not installed).
+SOURCE_PROBLEMS = Path(__file__).resolve().parents[1] / "problems" / "paper"
+
+
+def default_problems() -> Path:
+    """``problems/paper`` of the current directory when there is one, else that of the source tree."""
+    here = Path("problems") / "paper"
+    return here if here.is_dir() else SOURCE_PROBLEMS
+
+
+def problem_files(directory: Path, option: str = "--problems") -> dict[str, ProblemFile]:
+    """Figure id -> problem file, for every ``*.yaml`` of ``directory`` (one file per id)."""
+    if not directory.is_dir():
+        raise ConfigError("<command line>", option, "a directory of figure problem files",
+                          raw=f"expected a directory of figure problem files, got {excerpt(str(directory))} "
+                              "(no such directory)")
+    found: dict[str, ProblemFile] = {}
+    for path in sorted(directory.glob("*.yaml")):
+        pf = ProblemFile(path)
+        fid = figure_id(pf)
+        if fid in found:
+            raise ConfigError(str(path), "figure.id", f"an id not used by another file ({found[fid].path.name})", fid)
+        found[fid] = pf
+    return found
+
+
+class ReproduceResult(OptimizeResult):
+    """The figures ``preimpact reproduce`` made.
+
+    Attributes
+    ----------
+    status : Status
+        ``success`` (a figure that cannot be made raises).
+    message : str
+    timings : dict
+        ``<figure id>_s`` per figure and ``total_s``, s.
+    out : Path
+        The output directory.
+    artifacts : list of Artifact
+        Per figure: its files, printed key figures and key numbers.
+    """
+
+    def to_dict(self) -> dict:
+        """The JSON of ``preimpact reproduce --json`` (README "Outputs / reproduce")."""
+        return {**header("reproduce"), "status": Status(self.status).value, "message": self.message,
+                "timings": dict(self.timings), "out": str(self.out),
+                "figures": {a.name: {"source": a.source, "files": [str(f) for f in a.files], "values": dict(a.values)}
+                            for a in self.artifacts}}
+
+
+def reproduce(out: str | Path, only: list[str] | None = None, problems: str | Path | None = None,
+              progress: Callable[[str], None] | None = None) -> ReproduceResult:
+    """Regenerate the paper's figures named by ``only`` (default all) from the figure files of
+    ``problems`` (default :func:`default_problems`) into ``out``.
+
+    Raises
+    ------
+    ConfigError
+        An unknown id, a missing directory or figure file, two files with one id, an invalid key.
+    """
+    wanted = list(FIGURE_IDS) if only is None else list(only)
+    bad = [w for w in wanted if w not in FIGURE_IDS]
+    if bad or not wanted:
+        raise ConfigError("<command line>", "--only", "comma-separated ids from " + ", ".join(FIGURE_IDS),
+                          ",".join(wanted))
+    directory = Path(problems) if problems is not None else default_problems()
+    files = problem_files(directory)
+    missing = [w for w in wanted if w not in files]
+    if missing:
+        raise ConfigError(str(directory), "--only", "figures that have a problem file here", ", ".join(missing))
+    out = Path(out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError("<command line>", "--out", "a writable directory",
+                          raw=f"cannot create {out} ({exc.strerror})") from None
+    t_all = time.perf_counter()
+    artifacts, timings = [], {}
+    for i, fid in enumerate(wanted):
+        if progress is not None and len(wanted) > 1:
+            progress(f"reproduce: {fid} ({i + 1} of {len(wanted)})")
+        t0 = time.perf_counter()
+        artifacts.append(generate(files[fid], out))
+        timings[f"{fid}_s"] = time.perf_counter() - t0
+    timings["total_s"] = time.perf_counter() - t_all
+    return ReproduceResult(status=Status.SUCCESS, message=f"{len(artifacts)} figures written to {out}",
+                           timings=timings, out=out, artifacts=artifacts)

@@ -61,15 +61,15 @@ def closed_form(tmp_path_factory):
 # ----------------------------------------------------------------------------- Table 1
 def test_table1_cops(closed_form):
     csvp = closed_form / "table1.csv"
-    lcop = column(csvp, "l_cop [m]")
-    printed = column(csvp, "l_cop_printed [m]")
+    lcop = column(csvp, "l_cop_m")
+    printed = column(csvp, "l_cop_printed_m")
     robot = yaml.safe_load((ROOT / "problems" / "table1_planar.yaml").read_text())["robot"]
     by_hand = [l["cm"] + l["inertia"] / (l["mass"] * l["cm"]) for l in robot["links"]]
     np.testing.assert_allclose(lcop, by_hand, rtol=0, atol=1e-12)
     np.testing.assert_allclose(lcop, [0.67, 0.716666666667], atol=1e-9)
     # Table 1 prints the CoPs rounded to two decimals.
     assert [round(x, 2) for x in lcop] == list(printed)
-    cmd = column(csvp, "c_md [-]")
+    cmd = column(csvp, "c_md")
     np.testing.assert_allclose(cmd, [3.33 / (3.33 + 30 * 0.09), 2.5 / (2.5 + 20 * 0.09)], atol=1e-12)
     assert_png(closed_form / "table1.png")
 
@@ -77,38 +77,40 @@ def test_table1_cops(closed_form):
 # ----------------------------------------------------------------------------- Fig. 4
 def test_fig4_sensitivities_match_finite_differences(closed_form):
     header, rows = read_csv(closed_form / "fig4a.csv")
+    assert header == ["c_id", "phi_deg", "d_omega_d_phi_per_rad"]          # long format: one row per sample
     data = np.array([[float(x) for x in r] for r in rows])
-    phi = np.radians(data[:, 0])
     h = 1e-6
     peaks = {}
-    for j, name in enumerate(header[1:], start=1):
-        c = float(name.split("c_id=")[1].split()[0])
+    for c in sorted(set(data[:, 0])):
+        curve = data[data[:, 0] == c]
+        phi, slope = np.radians(curve[:, 1]), curve[:, 2]
         fd = (eq7(c, phi + h) - eq7(c, phi - h)) / (2 * h)
-        ok = ~np.isnan(data[:, j]) & (np.abs(phi - math.pi / 2) > 1e-3)  # the cone point has no derivative
-        assert ok.sum() >= phi.size - 1, name          # NaNs only at the cone point, so the check below bites
-        np.testing.assert_allclose(data[ok, j], fd[ok], atol=1e-6)
-        peaks[c] = np.nanmax(np.abs(data[:, j]))
+        ok = ~np.isnan(slope) & (np.abs(phi - math.pi / 2) > 1e-3)  # the cone point has no derivative
+        assert ok.sum() >= phi.size - 1, c             # NaNs only at the cone point, so the check below bites
+        np.testing.assert_allclose(slope[ok], fd[ok], atol=1e-6)
+        peaks[c] = np.nanmax(np.abs(slope))
     # Section 3.1: the angle sensitivity is largest for an impact at the CoP.
     assert max(peaks, key=peaks.get) == 1.0
     header, rows = read_csv(closed_form / "fig4b.csv")
+    assert header == ["phi_deg", "c_id", "d_omega_d_c_id"]
     data = np.array([[float(x) for x in r] for r in rows])
-    cid = data[:, 0]
-    for j, name in enumerate(header[1:], start=1):
-        p = math.radians(float(name.split("phi=")[1].split("deg")[0]))
+    for p_deg in sorted(set(data[:, 0])):
+        curve = data[data[:, 0] == p_deg]
+        p, cid, slope = math.radians(p_deg), curve[:, 1], curve[:, 2]
         fd = (eq7(cid + h, p) - eq7(cid - h, p)) / (2 * h)
         ok = np.abs(cid - 1.0) > 1e-3
-        np.testing.assert_allclose(data[ok, j], fd[ok], atol=1e-6)
+        np.testing.assert_allclose(slope[ok], fd[ok], atol=1e-6)
         if abs(p - math.pi / 2) < 1e-12:
             # ... and at phi = 90 deg the C_ID sensitivity has the constant magnitude 1.
-            np.testing.assert_allclose(np.abs(data[ok, j]), 1.0, atol=1e-12)
+            np.testing.assert_allclose(np.abs(slope[ok]), 1.0, atol=1e-12)
     assert_png(closed_form / "fig4.png")
 
 
 # ----------------------------------------------------------------------------- Fig. 5
 def test_fig5_region_boundary_is_eq7_at_the_bound(closed_form):
     csvp = closed_form / "fig5.csv"
-    phi = np.radians(column(csvp, "phi [deg]"))
-    lo, hi = column(csvp, "c_id_lower [-]"), column(csvp, "c_id_upper [-]")
+    phi = np.radians(column(csvp, "phi_deg"))
+    lo, hi = column(csvp, "c_id_lower"), column(csvp, "c_id_upper")
     inner = slice(1, -1)  # the end points sit on phi_min, where the root is taken at zero
     np.testing.assert_allclose(eq7(lo[inner], phi[inner]), 0.4, atol=1e-9)
     np.testing.assert_allclose(eq7(hi[inner], phi[inner]), 0.4, atol=1e-9)
@@ -123,24 +125,24 @@ def test_fig5_region_boundary_is_eq7_at_the_bound(closed_form):
 def test_fig6_points_b_c_at_eq7_not_the_misprint(closed_form):
     header, rows = read_csv(closed_form / "fig6_points.csv")
     pts = {r[0]: dict(zip(header, r)) for r in rows}
-    b, c = float(pts["B"]["c_id [-]"]), float(pts["C"]["c_id [-]"])
+    b, c = float(pts["B"]["c_id"]), float(pts["C"]["c_id"])
     assert (b, c) == pytest.approx((0.7793, 1.2207), abs=5e-5)
     assert eq7(b, math.radians(70)) == pytest.approx(0.4, abs=1e-12)
     assert eq7(c, math.radians(70)) == pytest.approx(0.4, abs=1e-12)
     # The text of Section 3.3 reads 0.68 / 1.32: that belongs to phi = 75.3 deg, not 70.
     assert abs(b - 0.68) > 0.09 and abs(c - 1.32) > 0.09
     assert eq7(0.68, math.radians(75.3)) == pytest.approx(0.4, abs=2e-3)
-    assert float(pts["A"]["c_id [-]"]) == pytest.approx(0.6, abs=1e-12)     # eq. (38): 1 -/+ 0.4
-    assert float(pts["D"]["c_id [-]"]) == pytest.approx(1.4, abs=1e-12)
+    assert float(pts["A"]["c_id"]) == pytest.approx(0.6, abs=1e-12)     # eq. (38): 1 -/+ 0.4
+    assert float(pts["D"]["c_id"]) == pytest.approx(1.4, abs=1e-12)
     # eq. (40) turns C_ID into an impact point on link 2: l = l_cop + r_cop (C_ID - 1) / C_MD.
     cmd2, rcop2 = 2.5 / (2.5 + 1.8), 2.5 / 6.0
-    assert float(pts["B"]["l_link2 [m]"]) == pytest.approx(L_COP_2 + rcop2 * (b - 1) / cmd2, abs=1e-12)
+    assert float(pts["B"]["point_along_link_m"]) == pytest.approx(L_COP_2 + rcop2 * (b - 1) / cmd2, abs=1e-12)
     # The curves are eq. (7).
     header, rows = read_csv(closed_form / "fig6.csv")
+    assert header == ["phi_deg", "c_id", "omega_tilde"]
     data = np.array([[float(x) for x in r] for r in rows])
-    for j, name in enumerate(header[1:], start=1):
-        p = math.radians(float(name.split("phi=")[1].split("deg")[0]))
-        np.testing.assert_allclose(data[:, j], eq7(data[:, 0], p), atol=1e-9)
+    assert len(set(data[:, 0])) == 6                                      # one curve per phi_deg of fig6.yaml
+    np.testing.assert_allclose(data[:, 2], eq7(data[:, 1], np.radians(data[:, 0])), atol=1e-9)
     assert_png(closed_form / "fig6.png")
 
 
@@ -176,23 +178,36 @@ _DELETE = object()
 
 @pytest.mark.parametrize("edit, match", [
     (_set(["figure", "colour"], "red"), r"figure\.colour: expected one of the known keys.*got unknown key"),
-    (_set(["figure", "impact", "point"], [0.5, 1.5]), r"figure\.impact\.point\[1\]: expected a point on the link"),
-    (_set(["figure", "impact", "point"], "tip"),
-     r"figure\.impact\.point: expected a distance in m from the link's joint, or cop"),
-    (_set(["figure", "impact", "angle_deg"], [60, 90]), r"figure\.impact\.angle_deg: expected a single angle"),
-    (_set(["figure", "impact", "angle_deg"], 0), r"figure\.impact\.angle_deg: expected impact angles in \(0, 180\)"),
-    (_set(["figure", "impact", "force"], -5), r"figure\.impact\.force: expected a number in \[1e-09, 1e\+07\] N, got -5"),
+    (_set(["figure", "sweep", "point"], [0.5, 1.5]), r"figure\.sweep\.point\[1\]: expected a point on the link"),
+    (_set(["figure", "impact", "point"], 0.5), r"figure\.impact\.point: expected no point \(figure\.sweep\.point "
+                                              r"gives its values\)"),
+    (_set(["figure", "sweep", "angle_deg"], [60, 90]), r"figure\.sweep: expected one key, point or angle_deg"),
+    (_set(["figure", "impact", "angle_deg"], [60, 90]),
+     r"figure\.impact\.angle_deg: expected one value \(a list of values to sweep goes under figure\.sweep\.angle_deg\)"),
+    (_set(["figure", "impact", "angle_deg"], 0), r"figure\.impact\.angle_deg: expected an impact angle in \(0, 180\)"),
+    (_set(["figure", "impact", "force_N"], -5), r"figure\.impact\.force_N: expected a number in \[1e-09, 1e\+07\] N, "
+                                               r"got -5"),
     (_set(["figure", "impact", "link"], 1), r"figure\.impact\.link: expected the last link \(2\)"),
-    (_set(["figure", "impact", "duration"], _DELETE), r"figure\.impact\.duration: expected this required key"),
+    (_set(["figure", "impact", "duration_s"], _DELETE),
+     r"figure\.impact\.duration_s: expected the pulse duration, s, got nothing \(missing required key\)"),
     (_set(["figure", "controllers"], ["free", "pid"]), r"figure\.controllers\[1\]: expected one of free, ic2"),
     (_set(["figure", "controllers"], ["free", "ic2"]), r"figure\.controllers: expected a single controller"),
     (_set(["figure", "reaction_joints"], [3]), r"figure\.reaction_joints\[0\]: expected an integer <= 2"),
-    (_set(["figure", "t_end"], 0.005), r"figure\.t_end: expected a time after the pulse ends"),
-    (_set(["figure", "step"], 0.01), r"figure\.step: expected a step at most a fifth"),
-    (_set(["figure", "q_deg"], [90]), r"figure\.q_deg: expected a list of 2 finite numbers in deg"),
+    (_set(["figure", "reaction_joints"], ["elbow"]),
+     r"figure\.reaction_joints\[0\]: expected a joint name \(joint1, joint2\)"),
+    (_set(["figure", "t_end_s"], 0.005), r"figure\.t_end_s: expected a time after the pulse ends"),
+    (_set(["figure", "output_step_s"], 0.01), r"figure\.output_step_s: expected a step at most a fifth"),
+    (_set(["state", "q_deg"], [90]), r"state\.q_deg: expected a list of 2 finite numbers in deg"),
+    (_set(["state"], _DELETE), r"state: expected a state section \(q_deg"),
     (_set(["figure", "id"], "fig99"), r"figure\.id: expected one of table1, fig4"),
     (_set(["figure"], _DELETE), r"figure: expected a figure section \(id and its keys\), got nothing"),
     (_set(["figures"], {}), r"figures: expected a known section"),
+    # keys of earlier versions name their replacement
+    (_set(["figure", "step"], 1e-4), r"figure\.step: .*use figure\.output_step_s"),
+    (_set(["figure", "t_end"], 0.03), r"figure\.t_end: .*use figure\.t_end_s"),
+    (_set(["figure", "q_deg"], [-90, 90]), r"figure\.q_deg: .*use state\.q_deg"),
+    (_set(["figure", "impact", "force"], 1000), r"figure\.impact\.force: .*use figure\.impact\.force_N"),
+    (_set(["figure", "impact", "start"], 0.0), r"figure\.impact\.start: .*use figure\.impact\.start_s"),
 ])
 def test_bad_problem_file_is_one_line_exit_2(tmp_path, capsys, edit, match):
     d = _fig10a_with(tmp_path, edit)
@@ -212,16 +227,22 @@ def _offset_robot(data):
 
 
 @pytest.mark.parametrize("fid, edit, match", [
-    ("fig10a", _set(["figure", "impact", "point"], []), r"figure\.impact\.point: expected a number in m, cop, or a non-empty"),
-    ("fig10a", _set(["figure", "impact", "point"], [0.5, "end"]),
-     r"figure\.impact\.point\[1\]: expected a distance in m from the link's joint, or cop"),
-    ("fig10a", _set(["figure", "impact", "point"], [0.0, 0.5]), r"figure\.impact\.point\[0\]: expected a number in \[1e-09, 100\] m \(or cop\), got 0.0"),
-    ("fig10a", _set(["figure", "impact", "angle_deg"], []), r"figure\.impact\.angle_deg: expected a number in deg or a non-empty"),
-    ("fig10a", _set(["figure", "impact", "start"], -1), r"figure\.impact\.start: expected a number in \[0, 1e\+06\] s, got -1"),
+    ("fig10a", _set(["figure", "sweep", "point"], []),
+     r"figure\.sweep\.point: expected a non-empty list of distances in m along the link, or cop"),
+    ("fig10a", _set(["figure", "sweep", "point"], [0.5, "end"]),
+     r"figure\.sweep\.point\[1\]: expected a distance in m from the link's joint, or cop"),
+    ("fig10a", _set(["figure", "sweep", "point"], [0.0, 0.5]),
+     r"figure\.sweep\.point\[0\]: expected a number in \[1e-09, 100\] m \(or cop\), got 0.0"),
+    ("fig11", _set(["figure", "impact", "point"], "tip"),
+     r"figure\.impact\.point: expected a distance in m from the link's joint, or cop"),
+    ("fig10b", _set(["figure", "sweep", "angle_deg"], []),
+     r"figure\.sweep\.angle_deg: expected a non-empty list of impact angles in deg"),
+    ("fig10a", _set(["figure", "impact", "start_s"], -1),
+     r"figure\.impact\.start_s: expected a number in \[0, 1e\+06\] s, got -1"),
     ("fig10a", _offset_robot, r"figure\.impact\.link: expected a link whose CM is on its axis"),
     ("fig10a", _set(["figure", "controllers"], []), r"figure\.controllers: expected a non-empty list of distinct controllers"),
     ("fig10a", _set(["figure", "controllers"], ["free", "free"]), r"figure\.controllers: expected a non-empty list of distinct"),
-    ("fig10a", _set(["figure", "reaction_joints"], []), r"figure\.reaction_joints: expected a non-empty list of joint numbers"),
+    ("fig10a", _set(["figure", "reaction_joints"], []), r"figure\.reaction_joints: expected a non-empty list of joint names"),
     ("fig12", _set(["figure", "controllers"], ["free"]), r"figure\.controllers: expected a list naming an IC2 controller"),
     ("fig5", _set(["figure", "omega_bound"], 1.5), r"figure\.omega_bound: expected a number in \[1e-09, 1\] \(Omega~ bound\), got 1.5"),
     ("fig5", _set(["figure", "samples"], 5), r"figure\.samples: expected an integer >= 11"),
@@ -280,15 +301,16 @@ def _summary(path: Path) -> dict[str, dict[str, str]]:
 
 
 def _window_peak(path: Path, case: str, j: int, controller: str | None = None) -> float:
-    """max |N_j| over the pulse samples (phase 1) of one case, recomputed from the time-series CSV."""
-    return float(np.max(column(path, f"N{j}_norm [N]", where=lambda r: r["case [-]"] == case and r["phase [-]"] == "1"
-                               and (controller is None or r["controller [-]"] == controller))))
+    """max |N_j| over the pulse samples (phase impact) of one case, recomputed from the time-series CSV."""
+    return float(np.max(column(path, f"reaction_joint{j}_norm_N",
+                               where=lambda r: r["case"] == case and r["phase"] == "impact"
+                               and (controller is None or r["controller"] == controller))))
 
 
 def test_fig10a_joint2_reaction_smallest_at_the_cop(timed):
     s = _summary(timed / "fig10a_summary.csv")
-    pts = np.array([float(r["point [m]"]) for r in s.values()])
-    peak = np.array([float(r["N2_peak_impact [N]"]) for r in s.values()])
+    pts = np.array([float(r["point_m"]) for r in s.values()])
+    peak = np.array([float(r["reaction_joint2_peak_impact_N"]) for r in s.values()])
     grid_step = 0.1
     # The extra case at the CoP itself has the smallest peak of all (not merely one near it).
     assert abs(pts[np.argmin(peak)] - L_COP_2) <= 1e-12
@@ -299,11 +321,12 @@ def test_fig10a_joint2_reaction_smallest_at_the_cop(timed):
     assert peak[~on_grid][0] < 0.01 * peak.max()
     # The plotted time series hold these peaks.
     for case, row in s.items():
-        assert _window_peak(timed / "fig10a.csv", case, 2) == pytest.approx(float(row["N2_peak_impact [N]"]), rel=1e-12)
+        assert _window_peak(timed / "fig10a.csv", case, 2) == pytest.approx(float(row["reaction_joint2_peak_impact_N"]),
+                                                                              rel=1e-12)
     # Independent cross-check: the pulse-mean reaction of the simulation is the exact impulse model's
     # reaction impulse / duration, up to the links' small rotation during 0.01 s.
-    mean = np.array([float(r["N2_mean_impact [N]"]) for r in s.values()])
-    imp = np.array([float(r["N2_impulse_model_mean [N]"]) for r in s.values()])
+    mean = np.array([float(r["reaction_joint2_mean_impact_N"]) for r in s.values()])
+    imp = np.array([float(r["reaction_joint2_impulse_model_mean_N"]) for r in s.values()])
     big = imp > 50.0
     np.testing.assert_allclose(mean[big], imp[big], rtol=0.02)
     assert imp[~on_grid][0] < 1e-9 * imp.max()  # exactly zero at the CoP in the impulse model
@@ -313,15 +336,15 @@ def test_fig10a_joint2_reaction_smallest_at_the_cop(timed):
 
 def test_fig10b_joint2_reaction_smallest_for_a_normal_impact(timed):
     s = _summary(timed / "fig10b_summary.csv")
-    ang = np.array([float(r["angle [deg]"]) for r in s.values()])
-    peak = np.array([float(r["N2_peak_impact [N]"]) for r in s.values()])
+    ang = np.array([float(r["angle_deg"]) for r in s.values()])
+    peak = np.array([float(r["reaction_joint2_peak_impact_N"]) for r in s.values()])
     assert ang[np.argmin(peak)] == 90.0
     assert np.sort(peak)[0] < 0.1 * np.sort(peak)[1]
     # Impulse model: at the CoP only the along-axis part F cos(phi) reaches joint 2, and the chain is
     # linear in it, so |N2| / |cos phi| is one constant and phi, 180 - phi give the same reaction.
     imp = _summary(timed / "fig10b_impulse.csv")
-    a = np.radians([float(r["angle [deg]"]) for r in imp.values()])
-    n2 = np.array([float(r["N2_mean_norm [N]"]) for r in imp.values()])
+    a = np.radians([float(r["angle_deg"]) for r in imp.values()])
+    n2 = np.array([float(r["reaction_joint2_mean_norm_N"]) for r in imp.values()])
     oblique = np.abs(np.cos(a)) > 1e-6
     ratio = n2[oblique] / np.abs(np.cos(a[oblique]))
     np.testing.assert_allclose(ratio, ratio[0], rtol=1e-9)
@@ -331,13 +354,13 @@ def test_fig10b_joint2_reaction_smallest_for_a_normal_impact(timed):
 
 def test_fig10c_joint1_reaction_smallest_at_90deg_with_joint2_at_cop1(timed, capsys):
     s = _summary(timed / "fig10c_summary.csv")
-    ang = np.array([float(r["angle [deg]"]) for r in s.values()])
-    peak = np.array([float(r["N1_peak_impact [N]"]) for r in s.values()])
+    ang = np.array([float(r["angle_deg"]) for r in s.values()])
+    peak = np.array([float(r["reaction_joint1_peak_impact_N"]) for r in s.values()])
     assert ang[np.argmin(peak)] == 90.0
     assert peak.min() < 0.5 * np.sort(peak)[1]
     # With links normal and joint 2 on link 1's CoP, the impulse model filters every angle completely:
     # the along-axis part arrives at link 1 as a normal impact at its CoP (physics notes, IC2 section).
-    imp = column(timed / "fig10c_impulse.csv", "N1_mean_norm [N]")
+    imp = column(timed / "fig10c_impulse.csv", "reaction_joint1_mean_norm_N")
     assert imp.max() < 1e-9 * 1000.0
     # ... so what the simulation shows comes from the links turning during the pulse: small next to 1 kN.
     assert peak.max() < 0.01 * 1000.0
@@ -346,23 +369,25 @@ def test_fig10c_joint1_reaction_smallest_at_90deg_with_joint2_at_cop1(timed, cap
 
 def test_fig11_ic2_cuts_the_reactions_during_the_impact(timed):
     s = _summary(timed / "fig11_summary.csv")
-    for j in ("1", "2"):
-        free, ic2 = float(s[j]["free_peak_impact [N]"]), float(s[j]["ic2_peak_impact [N]"])
+    for j in (1, 2):
+        row = s[f"joint{j}"]
+        free, ic2 = float(row["free_reaction_peak_impact_N"]), float(row["ic2_reaction_peak_impact_N"])
         assert ic2 < 0.25 * free, (j, free, ic2)
-        assert _window_peak(timed / "fig11a.csv", "1 m", int(j), "free") == pytest.approx(free, rel=1e-12)
-        assert _window_peak(timed / "fig11a.csv", "1 m", int(j), "ic2") == pytest.approx(ic2, rel=1e-12)
+        assert _window_peak(timed / "fig11a.csv", "1 m", j, "free") == pytest.approx(free, rel=1e-12)
+        assert _window_peak(timed / "fig11a.csv", "1 m", j, "ic2") == pytest.approx(ic2, rel=1e-12)
     # Free joints at the tip, 100 N: the pulse-mean reaction is the exact impulse model's within 5 %
     # (the pulse lasts 0.1 s, so the links turn more than in Fig. 10).
-    imp = {r["controller [-]"]: r for r in _summary_rows(timed / "fig11_impulse.csv")}
-    assert float(s["2"]["free_mean_impact [N]"]) == pytest.approx(float(imp["free"]["N2_mean_norm [N]"]), rel=0.05)
+    imp = {r["controller"]: r for r in _summary_rows(timed / "fig11_impulse.csv")}
+    assert float(s["joint2"]["free_reaction_mean_impact_N"]) == pytest.approx(
+        float(imp["free"]["reaction_joint2_mean_norm_N"]), rel=0.05)
     # 11b: during the pulse the joint-2 torque is eq. (52), (l_cop - l) F, and the wheel and joint 1 apply
     # the same torque (eq. 53 and the remark after it).
-    win = lambda r: r["phase [-]"] == "1"  # noqa: E731
-    tau2 = column(timed / "fig11b.csv", "tau_joint2 [N m]", where=win)
+    win = lambda r: r["phase"] == "impact"  # noqa: E731
+    tau2 = column(timed / "fig11b.csv", "tau_joint2_Nm", where=win)
     assert tau2[0] == pytest.approx((L_COP_2 - 1.0) * 100.0, rel=1e-9)
     np.testing.assert_allclose(tau2, (L_COP_2 - 1.0) * 100.0, rtol=0.01)
-    np.testing.assert_allclose(column(timed / "fig11b.csv", "tau_joint1 [N m]", where=win), tau2, rtol=1e-9)
-    np.testing.assert_allclose(column(timed / "fig11b.csv", "tau_wheel [N m]", where=win), tau2, rtol=1e-9)
+    np.testing.assert_allclose(column(timed / "fig11b.csv", "tau_joint1_Nm", where=win), tau2, rtol=1e-9)
+    np.testing.assert_allclose(column(timed / "fig11b.csv", "tau_wheel_Nm", where=win), tau2, rtol=1e-9)
     assert_png(timed / "fig11a.png")
     assert_png(timed / "fig11b.png")
 
@@ -374,8 +399,8 @@ def _summary_rows(path: Path) -> list[dict[str, str]]:
 
 def test_fig12_ic2_torque_changes_sign_at_the_cop(timed):
     rows = _summary_rows(timed / "fig12_summary.csv")
-    x = np.array([float(r["point [m]"]) for r in rows])
-    tau = np.array([float(r["tau_joint2_mean_impact [N m]"]) for r in rows])
+    x = np.array([float(r["point_m"]) for r in rows])
+    tau = np.array([float(r["tau_joint2_mean_impact_Nm"]) for r in rows])
     beyond, inside = x > L_COP_2 + 1e-9, x < L_COP_2 - 1e-9
     assert np.all(tau[beyond] < 0) and np.all(tau[inside] > 0)  # clockwise beyond the CoP (Section 6.2)
     at = np.abs(x - L_COP_2) < 1e-9
@@ -396,7 +421,7 @@ def test_summary_table_names_every_figure_and_its_key_numbers(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "0.7167 m (printed 0.72)" in out and "0.6700 m (printed 0.67)" in out
     assert "C_ID = 0.7793 / 1.2207" in out
-    assert "argmin peak |N2|: 90 deg" in out
+    assert "argmin peak |joint2 reaction|: 90 deg" in out
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
         ["table1.csv", "table1.png", "fig6.csv", "fig6_points.csv", "fig6.png", "fig10b.csv", "fig10b.png",
          "fig10b_summary.csv", "fig10b_impulse.csv"])
@@ -417,6 +442,20 @@ def test_key_numbers_match_the_regression_reference(closed_form, timed):
     for k, v in ref.items():
         # atol covers the round-off-level reactions (1e-14 N) of the exact CoP cases.
         assert got[k] == pytest.approx(v, rel=1e-6, abs=1e-6), k
+
+
+def test_json_is_the_library_result(tmp_path, capsys):
+    """``reproduce --json`` prints planner.paper.reproduce's document: the header, per figure its
+    files and key numbers (those of ``--values``)."""
+    assert main(["reproduce", "--out", str(tmp_path), "--only", "table1,fig5", "--json", "--values",
+                 str(tmp_path / "v.csv")]) == 0
+    doc = __import__("json").loads(capsys.readouterr().out)
+    assert (doc["schema_version"], doc["kind"], doc["status"]) == (1, "reproduce", "success")
+    assert set(doc["timings"]) == {"table1_s", "fig5_s", "total_s"} and list(doc["figures"]) == ["table1", "fig5"]
+    values = {(r[0], r[1]): float(r[2]) for r in read_csv(tmp_path / "v.csv")[1]}
+    assert {(f, k): v for f, d in doc["figures"].items() for k, v in d["values"].items()} == values
+    assert doc["figures"]["table1"]["values"]["l_cop_link2_m"] == pytest.approx(L_COP_2, abs=1e-12)
+    assert sorted(Path(f).name for f in doc["figures"]["fig5"]["files"]) == ["fig5.csv", "fig5.png"]
 
 
 def test_out_that_is_a_file_is_one_line_exit_2(tmp_path, capsys):

@@ -2,17 +2,19 @@
 # 1 kN, 0.01 s force pulse at points 0.1 .. 1.0 m along link 2 (and at its
 # CoP); local reaction force at joint 2.
 robot: ../table1_planar.yaml
+state:
+  q_deg: [-90, 90]         # base at the origin, at rest
 figure:
   id: fig10a
-  q_deg: [-90, 90]
   impact:
     link: 2
-    point: [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, cop]   # m from joint 2; cop = link 2's CoP
     angle_deg: 90          # force direction from the link axis, counter-clockwise
-    force: 1000            # N
-    start: 0.0             # s
-    duration: 0.01         # s
+    force_N: 1000
+    start_s: 0.0
+    duration_s: 0.01
+  sweep:
+    point: [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, cop]   # m from joint 2; cop = link 2's CoP
   controllers: [free]
-  reaction_joints: [2]
-  t_end: 0.03              # s
-  step: 1.0e-4             # s
+  reaction_joints: [joint2]
+  t_end_s: 0.03
+  output_step_s: 1.0e-4

@@ -9,17 +9,19 @@ robot:
   links:
     - {name: link1, mass: 30, inertia: 3.33, cm: 0.3, joint_distance: 0.67, length: 1.0}
     - {name: link2, mass: 20, inertia: 2.5, cm: 0.3, joint_distance: 1.0, length: 1.0}
+state:
+  q_deg: [-90, 90]
 figure:
   id: fig10c
-  q_deg: [-90, 90]
   impact:
     link: 2
     point: cop
+    force_N: 1000
+    start_s: 0.0
+    duration_s: 0.01
+  sweep:
     angle_deg: [30, 45, 60, 75, 90, 105, 120, 135, 150]
-    force: 1000
-    start: 0.0
-    duration: 0.01
   controllers: [free]
-  reaction_joints: [1]
-  t_end: 0.03
-  step: 1.0e-4
+  reaction_joints: [joint1]
+  t_end_s: 0.03
+  output_step_s: 1.0e-4
