@@ -364,7 +364,6 @@ def impact_input(pf: ProblemFile, overrides: dict | None = None) -> ImpactInput:
         Naming the file (or the command line), the key (or option), what was expected and what arrived.
     """
     robot = pf.robot
-    n = robot.n
     state_node, sec, ana = sections(pf, overrides)
     state, imp, k = read_common(state_node, sec, robot)
     link = robot.links[k - 1]

@@ -65,7 +65,7 @@ def sensitivity(result: AnalysisResult, path: Path) -> Path:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
     fig.suptitle(f"Fig. 4 sensitivities, link {result.input.link} of {result.robot.name}")
-    return _save(fig, path)
+    return save_plot(fig, path)
 
 
 def feasible_region(result: AnalysisResult, path: Path) -> Path:
@@ -110,7 +110,7 @@ def feasible_region(result: AnalysisResult, path: Path) -> Path:
     for ax in (ax1, ax2):
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc="upper right")
-    return _save(fig, path)
+    return save_plot(fig, path)
 
 
 #: Heat-map cost, measured on the Table 1 robot (2 links, 2 loaded cores): 24 s and 460 MB more
@@ -178,7 +178,7 @@ def heat_map(result: AnalysisResult, path: Path, mb: Multibody | None = None) ->
     mode = "IC2" if result.input.joints == "ic2" else "/".join(result.modes)
     fig.suptitle(f"{robot.name}: joints {mode}, q = [{', '.join(f'{math.degrees(a):g}' for a in result.input.q[3:])}]"
                  f" deg; dashed: exact Omega~ = {W:g}, dotted (last joint): eq. (7) = {W:g}")
-    return _save(fig, path)
+    return save_plot(fig, path)
 
 
 def write_plots(result: AnalysisResult, outdir: Path, mb: Multibody | None = None) -> list[Path]:
@@ -192,7 +192,8 @@ def write_plots(result: AnalysisResult, outdir: Path, mb: Multibody | None = Non
             heat_map(result, outdir / "omega_heatmap.png", mb)]
 
 
-def _save(fig, path: Path) -> Path:
+def save_plot(fig, path: Path) -> Path:
+    """Lay out, write (atomically, 110 dpi) and close ``fig``; a failed write is a one-line PreimpactError."""
     fig.tight_layout()
     try:
         save_figure(fig, path, dpi=110)

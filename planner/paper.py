@@ -320,8 +320,11 @@ def _joint_number(node: Node, robot) -> int:
 # --------------------------------------------------------------------------- closed-form figure specs
 def _table1_spec(pf: ProblemFile) -> tuple[float, ...]:
     """``figure:`` of Table 1: the printed CoP column, m."""
+    from .blocks import renamed  # noqa: PLC0415
+
     fig = _figure_node(pf, "table1")
-    printed = fig.child("printed_cop").vector(pf.robot.n, "body_offset")
+    renamed(fig, {"printed_cop": "printed_cop_m"}, "figure")
+    printed = fig.child("printed_cop_m").vector(pf.robot.n, "body_offset")
     fig.done()
     return printed
 
@@ -472,7 +475,6 @@ def fig6(pf: ProblemFile, out: Path) -> Artifact:
     """Fig. 6: Omega~(C_ID) on constant-angle lines, and the Section 3.3 example points."""
     w, phis, ex, k, ns = _fig6_spec(pf)
     _check_points(pf, ns * len(phis), FIG6_SECONDS_PER_POINT, f"{len(phis)} lines x {ns} samples")
-    pmin = pc.phi_min(w)
     art = Artifact("fig6", str(pf.path))
     link = pf.robot.links[k - 1]
     cmd = pc.c_md(link.mass, link.inertia, link.rho)
@@ -927,8 +929,8 @@ class ReproduceResult(OptimizeResult):
         """The JSON of ``preimpact reproduce --json`` (README "Outputs / reproduce")."""
         return {**header("reproduce"), "status": Status(self.status).value, "message": self.message,
                 "timings": dict(self.timings), "out": str(self.out),
-                "figures": {a.name: {"source": a.source, "files": [str(f) for f in a.files], "values": dict(a.values)}
-                            for a in self.artifacts}}
+                "figures": [{"id": a.name, "source": a.source, "files": [str(f) for f in a.files],
+                             "values": dict(a.values)} for a in self.artifacts]}
 
 
 def reproduce(out: str | Path, only: list[str] | None = None, problems: str | Path | None = None,

@@ -6,7 +6,7 @@
 * ``ratio_map.png``: the reaction ratio max_i |F_i| / |P| over the last link's contact
   capsule (station along the segment x angle around it; a curve along the segment when
   the radius is 0), same impulse direction and joint modes, the least marked. The
-  values come from one mapped call (:func:`planner.spatial_analysis.analyze_spatial`).
+  values come from one mapped call (:func:`planner.spatial_analysis.evaluate_spatial`).
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .analysis_plots import _save  # noqa: E402
+from .analysis_plots import save_plot  # noqa: E402
 from .spatial_analysis import SpatialAnalysisResult  # noqa: E402
 from dynamics.errors import PreimpactError  # noqa: E402
 
@@ -56,7 +56,7 @@ def pose_3d(result: SpatialAnalysisResult, path: Path) -> Path:
     ax.set_zlabel("z (m)")
     ax.set_title(f"{result.robot.name}: impact on link {result.input.link}, |F_i|/|P| at the joints")
     ax.legend(fontsize=7, loc="upper left")
-    return _save(fig, path)
+    return save_plot(fig, path)
 
 
 def ratio_map(result: SpatialAnalysisResult, path: Path) -> Path:
@@ -81,7 +81,7 @@ def ratio_map(result: SpatialAnalysisResult, path: Path) -> Path:
     ax.set_xlabel(f"station along link {result.robot.n}'s contact segment (m)")
     ax.set_title("reaction ratio over impact points of the last link (same impulse, same joints)")
     ax.legend(fontsize=8)
-    return _save(fig, path)
+    return save_plot(fig, path)
 
 
 def write_spatial_plots(result: SpatialAnalysisResult, outdir: Path) -> list[Path]:

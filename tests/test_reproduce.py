@@ -252,7 +252,9 @@ def _offset_robot(data):
     ("fig6", _set(["figure", "link"], 3), r"figure\.link: expected an integer <= 2"),
     ("fig4", _set(["figure", "c_id"], []), r"figure\.c_id: expected a non-empty list of numbers"),
     ("fig4", _set(["figure", "samples"], 200000), r"figure\.samples: expected an integer <= 100001"),
-    ("table1", _set(["figure", "printed_cop"], [0.67]), r"figure\.printed_cop: expected a list of 2 finite numbers in m"),
+    ("table1", _set(["figure", "printed_cop_m"], [0.67]),
+     r"figure\.printed_cop_m: expected a list of 2 finite numbers in m"),
+    ("table1", _set(["figure", "printed_cop"], [0.67, 0.72]), r"figure\.printed_cop: .*use figure\.printed_cop_m"),
 ])
 def test_bad_figure_rules_are_one_line_exit_2(tmp_path, capsys, fid, edit, match):
     d = _figure_with(tmp_path, edit, fid)
@@ -451,11 +453,12 @@ def test_json_is_the_library_result(tmp_path, capsys):
                  str(tmp_path / "v.csv")]) == 0
     doc = __import__("json").loads(capsys.readouterr().out)
     assert (doc["schema_version"], doc["kind"], doc["status"]) == (1, "reproduce", "success")
-    assert set(doc["timings"]) == {"table1_s", "fig5_s", "total_s"} and list(doc["figures"]) == ["table1", "fig5"]
+    figures = {f["id"]: f for f in doc["figures"]}
+    assert set(doc["timings"]) == {"table1_s", "fig5_s", "total_s"} and list(figures) == ["table1", "fig5"]
     values = {(r[0], r[1]): float(r[2]) for r in read_csv(tmp_path / "v.csv")[1]}
-    assert {(f, k): v for f, d in doc["figures"].items() for k, v in d["values"].items()} == values
-    assert doc["figures"]["table1"]["values"]["l_cop_link2_m"] == pytest.approx(L_COP_2, abs=1e-12)
-    assert sorted(Path(f).name for f in doc["figures"]["fig5"]["files"]) == ["fig5.csv", "fig5.png"]
+    assert {(f, k): v for f, d in figures.items() for k, v in d["values"].items()} == values
+    assert figures["table1"]["values"]["l_cop_link2_m"] == pytest.approx(L_COP_2, abs=1e-12)
+    assert sorted(Path(f).name for f in figures["fig5"]["files"]) == ["fig5.csv", "fig5.png"]
 
 
 def test_out_that_is_a_file_is_one_line_exit_2(tmp_path, capsys):

@@ -3,4 +3,4 @@
 robot: ../table1_planar.yaml
 figure:
   id: table1
-  printed_cop: [0.67, 0.72]   # m, Table 1's CoP column (link 1, link 2), rounded in print
+  printed_cop_m: [0.67, 0.72]  # Table 1's CoP column (link 1, link 2), rounded in print
