@@ -21,6 +21,8 @@ _EXPORTS = {
     "plan": "planner.planning",
     "PlanResult": "planner.result",
     "analyze": "planner.analysis",
+    "check": "planner.validation",
+    "reproduce": "planner.paper",
     "simulate": "planner.simulation",
     "campaign": "planner.campaign",
     "CampaignResult": "planner.campaign.run",

@@ -208,14 +208,14 @@ def test_work_estimate_is_above_what_a_run_uses():
 def test_figure_sweep_over_the_work_limit_is_refused(tmp_path, capsys):
     data = yaml.safe_load((PROBLEMS / "paper" / "fig10a.yaml").read_text())
     data["robot"] = str(PROBLEMS / "table1_planar.yaml")
-    data["figure"]["t_end"] = 1.0e5
+    data["figure"]["t_end_s"] = 1.0e5
     d = tmp_path / "figs"
     d.mkdir()
     (d / "fig10a.yaml").write_text(yaml.safe_dump(data))
     code, out, err = _run(["reproduce", "--out", tmp_path / "o", "--problems", d, "--only", "fig10a"], capsys)
     assert code == 2 and out == ""
     lines = err.strip().splitlines()
-    assert len(lines) == 1 and "figure.t_end" in lines[0] and "x 11 runs" in lines[0]
+    assert len(lines) == 1 and "figure.t_end_s" in lines[0] and "x 11 runs" in lines[0]
 
 
 @pytest.mark.parametrize("n,ok", [(200, True), (201, False), (1000, False)])
@@ -251,7 +251,7 @@ def test_integrator_failure_is_one_line(tmp_path, capsys):
     (Exit 1 today; 2 once forces have a physically sane range.)"""
     data = yaml.safe_load((PROBLEMS / "paper" / "fig12.yaml").read_text())
     data["robot"] = str(PROBLEMS / "table1_planar.yaml")
-    data["figure"]["impact"]["force"] = 1.0e308
+    data["figure"]["impact"]["force_N"] = 1.0e308
     d = tmp_path / "figs"
     d.mkdir()
     (d / "fig12.yaml").write_text(yaml.safe_dump(data))
