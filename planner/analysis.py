@@ -3,7 +3,7 @@
 :func:`analyze` is the library call under the command: it reads a problem file's ``state:``
 (the pre-impact state, :func:`planner.blocks.read_state`) and ``impact:`` sections (where,
 which direction, how hard: :func:`planner.blocks.read_impact`, plus this command's
-``joints`` and ``base_impulse``), applies the command-line overrides to the same keys, and
+``joints`` and the base actuators' impulses), applies the command-line overrides to the same keys, and
 returns an :class:`AnalysisResult` (planar robots, the exact model of
 :meth:`dynamics.Multibody.impact_analysis`: velocity jumps, joint reaction impulses,
 Omega~, eq. 7 beside it) or a :class:`planner.spatial_analysis.SpatialAnalysisResult`
@@ -23,8 +23,8 @@ and :meth:`to_dict`, whose keys README "Outputs / analyze" lists.
     duration_s
     joints             free | locked | ic2 (| ls spatial), or a list per joint of free,
                        locked or a number (actuated: torque impulse, N m s)
-    base_impulse       base actuator impulses in robot.actuators order (N s for a
-                       thruster force, N m s for a torque); default 0
+    torque_impulse_Nms base actuators' torque impulses by name ({wheel: 0.1}), N m s
+    force_impulse_Ns   thrusters' force impulses by name ({thrust_x: 0.5}), N s; default 0
     regularization     spatial, joints: ls only: mu, 1/m^2
 
 ``analysis:`` keys: ``omega_bound`` (planar plots, Omega~ bound, default 0.4), ``grid``
@@ -271,23 +271,33 @@ def joint_modes(node: Node, robot, k: int) -> tuple[str | tuple[str, ...], tuple
     return tuple(modes), tuple(dtau)
 
 
-def base_impulse(node: Node | None, robot, joints) -> tuple[float, ...]:
-    """``base_impulse``: the base actuators' impulses in ``robot.actuators`` order (N s for a thruster
-    force, N m s for a torque; a single wheel may be a bare number); zeros when absent."""
+def base_impulse(sec: Node, robot, joints) -> tuple[float, ...]:
+    """The base actuators' impulses of an ``impact:`` section, in ``robot.actuators`` order:
+    ``torque_impulse_Nms`` (wheels, thruster torques, N m s) and ``force_impulse_Ns`` (thruster
+    forces, N s), each an object keyed by the actuator's name (the output keys of the same
+    quantities); absent actuators are 0. The joints' torque impulses come from ``joints``."""
+    renamed(sec, {"base_impulse": "torque_impulse_Nms (wheels, N m s) and force_impulse_Ns (thrusters, N s), "
+                                  "objects keyed by the actuator's name"}, "impact")
     base = robot.actuators[:len(robot.actuators) - robot.n]
-    if node is None:
-        return (0.0,) * len(base)
-    if not base:
-        raise node.error("no base_impulse: the robot's base has no actuators (actuation: free)")
-    if joints in ("ic2", "ls"):
-        raise node.error(f"no base_impulse with joints: {joints} (it sets the base impulses)")
-    if len(base) == 1 and not isinstance(node.value, list):
-        return (node.number("torque_impulse"),)
-    units = sorted({"N s" if a.unit == "N" else "N m s" for a in base}, reverse=True)
-    if units == ["N m s"]:
-        return node.vector(len(base), "torque_impulse")
-    hi = RANGES["impulse"].hi
-    return node.vector(len(base), unit=", ".join(units), lo=-hi, hi=hi)
+    values = {a.name: 0.0 for a in base}
+    for key, unit, kind in (("torque_impulse_Nms", "Nm", "torque_impulse"), ("force_impulse_Ns", "N", "impulse")):
+        node = sec.optional(key)
+        if node is None:
+            continue
+        if not base:
+            raise node.error(f"no {key}: the robot's base has no actuators (actuation: free)")
+        if joints in ("ic2", "ls"):
+            raise node.error(f"no {key} with joints: {joints} (it sets the base impulses)")
+        names = [a.name for a in base if a.unit == unit]
+        if not isinstance(node.value, dict):
+            raise node.error(f"a mapping from base actuator name ({', '.join(names) or 'none here'}) to its impulse")
+        for name in node.value:
+            if name not in names:
+                raise ConfigError(node.source, f"{node.key}.{name}",
+                                  f"a base actuator of this robot with a {unit} unit ({', '.join(names) or 'none'}; "
+                                  "a joint's torque impulse is given in joints)", name)
+            values[name] = node.child(name).number(kind)
+    return tuple(values[a.name] for a in base)
 
 
 def read_grid(node: Node | None, default: tuple[int, int], lo: tuple[int, int], hi: int, expected: str) -> tuple[int, int]:
@@ -381,7 +391,7 @@ def impact_input(pf: ProblemFile, overrides: dict | None = None) -> ImpactInput:
         u = imp.direction
     duration = imp.duration if imp.duration is not None else math.nan
     joints, joint_dtau = joint_modes(sec.child("joints", "free"), robot, k)
-    dtau = base_impulse(sec.optional("base_impulse"), robot, joints) + joint_dtau
+    dtau = base_impulse(sec, robot, joints) + joint_dtau
     bound, grid = DEFAULT_OMEGA_BOUND, DEFAULT_GRID
     if ana is not None:
         b = ana.optional("omega_bound")

@@ -1,7 +1,7 @@
 """One impulsive impact on a spatial robot, analysed exactly (``preimpact analyze`` on ``kind: spatial``).
 
 The spatial twin of :mod:`planner.analysis`, with its readers (``state:``, ``impact:``,
-``joints``, ``base_impulse``, the command-line overrides) and its output keys where the
+``joints``, the base actuators' impulses, the command-line overrides) and its output keys where the
 quantity is the same: :func:`spatial_impact_input` validates the sections into a
 :class:`SpatialImpactInput`; :func:`evaluate_spatial` evaluates the exact 3-D impulse model
 (:meth:`dynamics.spatial.SpatialMultibody.impact`, IC2 by
@@ -12,8 +12,8 @@ dispatches here for a spatial robot.
 Spatial specifics of ``impact:`` (README "Spatial analysis walk-through"): ``point: best``
 (the point of the last link's contact capsule with the least reaction ratio), ``point: cop``
 (the link's CoP point, l_s = 0), ``direction: s`` (the link's CoP impulse direction),
-``joints: ls`` with ``regularization`` (mu, 1/m^2, default 1e-2), ``base_impulse`` wheels
-[Mx, My, Mz] (N m s) or thrusters [Px, Py, Pz, Mx, My, Mz] (N s, N m s), base axes. No
+``joints: ls`` with ``regularization`` (mu, 1/m^2, default 1e-2), ``torque_impulse_Nms``
+(``wheel_x..z`` or ``thrust_torque_x..z``) and ``force_impulse_Ns`` (``thrust_x..z``), base axes. No
 ``angle_deg``. ``analysis:`` key: ``grid`` ([n_along, n_around] of the reaction-ratio map
 and of the ``best`` search; default [41, 24]).
 
@@ -147,7 +147,7 @@ def spatial_impact_input(pf: ProblemFile, overrides: dict | None = None) -> Spat
         if joints != "ls":
             raise mu_node.error("no regularization unless joints: ls")
         mu = mu_node.number("weight", unit="1/m^2", positive=True)
-    base_dtau = base_impulse(sec.optional("base_impulse"), robot, joints)
+    base_dtau = base_impulse(sec, robot, joints)
     grid = DEFAULT_GRID
     if ana is not None:
         grid = read_grid(ana.optional("grid"), DEFAULT_GRID, (3, 1), MAX_GRID,

@@ -252,9 +252,15 @@ YAML_CASES = [
     ({"state.q_deg": None}, r"state\.q_deg: expected this required key, got nothing \(missing required key\)"),
     ({"impact.spin": 3}, r"impact\.spin: .*unknown key"),
     ({"state.spin": 3}, r"state\.spin: .*unknown key"),
-    ({"impact.base_impulse": [1, 2]}, r"impact\.base_impulse: expected a list of 1 finite numbers in N m s"),
-    ({"impact.joints": "ic2", "impact.base_impulse": 0.1},
-     r"impact\.base_impulse: expected no base_impulse with joints: ic2"),
+    ({"impact.torque_impulse_Nms": [1, 2]}, r"impact\.torque_impulse_Nms: expected a mapping from base actuator name "
+                                            r"\(wheel\) to its impulse"),
+    ({"impact.torque_impulse_Nms": {"joint1": 1.0}},
+     r"impact\.torque_impulse_Nms\.joint1: expected a base actuator of this robot with a Nm unit \(wheel; a joint's"),
+    ({"impact.force_impulse_Ns": {"thrust_x": 1.0}},
+     r"impact\.force_impulse_Ns\.thrust_x: expected a base actuator of this robot with a N unit \(none"),
+    ({"impact.torque_impulse_Nms": {"wheel": "x"}}, r"impact\.torque_impulse_Nms\.wheel: expected a number"),
+    ({"impact.joints": "ic2", "impact.torque_impulse_Nms": {"wheel": 0.1}},
+     r"impact\.torque_impulse_Nms: expected no torque_impulse_Nms with joints: ic2"),
     ({"impact.joints": 3}, r"impact\.joints: expected one of free, locked, ic2, or a list of 2 entries"),
     ({"impact.joints": ["free", "lots"]}, r"impact\.joints\[1\]: expected one of free, locked, got 'lots'"),
     ({"impact.link": True}, r"impact\.link: expected an integer in \[1, 2\], got True"),
@@ -283,6 +289,8 @@ RENAMED_CASES = [
     ({"impact.base_rate_deg": 0.0}, r"impact\.base_rate_deg: .*use state\.base_rate_deg_s"),
     ({"state.rates_deg": [0, 0]}, r"state\.rates_deg: .*use state\.dq_deg_s"),
     ({"state.base_position": [0, 0]}, r"state\.base_position: .*use state\.base_position_m"),
+    ({"impact.base_impulse": 0.1}, r"impact\.base_impulse: .*use impact\.torque_impulse_Nms \(wheels, N m s\) and "
+                                   r"force_impulse_Ns"),
 ]
 
 
@@ -322,9 +330,34 @@ def test_ic2_needs_base_actuators(tmp_path, capsys):
         impact_input(ProblemFile(path))
     rc, _, err = run_cli(capsys, path)
     assert rc == 2 and "reaction wheel or thrusters" in err
-    path = _mutated(tmp_path, {"impact.base_impulse": 1.0}, robot=FREE_BASE_ROBOT)
-    with pytest.raises(ConfigError, match=r"impact\.base_impulse: expected no base_impulse: the robot's base has no"):
+    path = _mutated(tmp_path, {"impact.torque_impulse_Nms": {"wheel": 1.0}}, robot=FREE_BASE_ROBOT)
+    with pytest.raises(ConfigError, match=r"impact\.torque_impulse_Nms: expected no torque_impulse_Nms: the robot's "
+                                          r"base has no"):
         impact_input(ProblemFile(path))
+
+
+def test_base_actuator_impulses_enter_the_momentum(tmp_path):
+    """A wheel's torque impulse M on the base adds exactly M to the robot's angular momentum (the wheel's
+    own momentum is not modelled) and nothing to its linear momentum; a thruster's force impulse F at the
+    base CM (at the origin, base axes = world here) adds F to the linear momentum and nothing about the
+    origin; a thruster torque adds its M. Each is reported under its actuator's name."""
+    ref = analyze(FILE)
+    wheel = analyze(_mutated(tmp_path, {"impact.torque_impulse_Nms": {"wheel": 0.3}}))
+    assert wheel.dL - ref.dL == pytest.approx(0.3, abs=1e-13)
+    assert np.allclose(wheel.dp, ref.dp, atol=1e-14)
+    assert wheel.to_dict()["torque_impulse_Nms"] == {"wheel": 0.3, "joint1": 0.0, "joint2": 0.0}
+    robot = yaml.safe_load(open(ROBOT))["robot"]
+    robot["base"]["actuation"] = "thrusters"
+    robot["base"].pop("wheel_torque_limit", None)
+    free = analyze(_mutated(tmp_path, {}, robot=robot))
+    thr = analyze(_mutated(tmp_path, {"impact.force_impulse_Ns": {"thrust_x": 0.5, "thrust_y": -0.2},
+                                      "impact.torque_impulse_Nms": {"thrust_torque": 0.1}}, robot=robot))
+    assert np.allclose(thr.dp - free.dp, [0.5, -0.2], atol=1e-13)
+    assert thr.dL - free.dL == pytest.approx(0.1, abs=1e-13)
+    d = thr.to_dict()
+    assert d["force_impulse_Ns"] == {"thrust_x": 0.5, "thrust_y": -0.2}
+    assert d["torque_impulse_Nms"] == {"thrust_torque": 0.1, "joint1": 0.0, "joint2": 0.0}
+    assert d["mean_force_N"]["thrust_x"] == pytest.approx(0.5 / 0.01)
 
 
 ANALYSIS_CASES = [

@@ -218,9 +218,11 @@ YAML_CASES = [
     ({"impact.regularization": 0.1}, r"impact\.regularization: expected no regularization unless joints: ls"),
     ({"impact.joints": "ls", "impact.regularization": 0},
      r"impact\.regularization: expected a number in \[1e-09, 1e\+12\] 1/m\^2"),
-    ({"impact.base_impulse": [1, 2]}, r"impact\.base_impulse: expected a list of 3 finite numbers in N m s"),
-    ({"impact.joints": "ic2", "impact.base_impulse": [0, 0, 1]},
-     r"impact\.base_impulse: expected no base_impulse with joints: ic2"),
+    ({"impact.torque_impulse_Nms": {"wheel_w": 1.0}},
+     r"impact\.torque_impulse_Nms\.wheel_w: expected a base actuator of this robot with a Nm unit \(wheel_x, wheel_y, "
+     r"wheel_z; a joint's"),
+    ({"impact.joints": "ic2", "impact.torque_impulse_Nms": {"wheel_z": 1.0}},
+     r"impact\.torque_impulse_Nms: expected no torque_impulse_Nms with joints: ic2"),
     ({"state.base_rpy_deg": [0, 0]}, r"state\.base_rpy_deg: expected a list of 3 finite numbers in deg"),
     ({"state.base_angle_deg": 10}, r"state\.base_angle_deg: expected no base_angle_deg key for a spatial robot"),
     ({"state.base_velocity_m_s": [0, 0, 1000]}, r"state\.base_velocity_m_s\[2\]: expected a number in \[-100, 100\] m/s"),
@@ -296,6 +298,16 @@ def test_api_raises_config_errors(tmp_path):
     pf = ProblemFile(mutated(tmp_path, {"impact.link": 9}), spatial_ok=True)
     with pytest.raises(ConfigError, match=r"impact\.link: expected an integer <= 6"):
         analyze(pf)
+
+
+def test_wheel_impulses_enter_the_angular_momentum(tmp_path):
+    """Base at the origin with the world's axes: wheel torque impulses [Mx, 0, Mz] (base axes) add exactly
+    that to the angular momentum about the origin; the linear momentum stays the impulse."""
+    ref = result(PUMA)
+    res = analyze(mutated(tmp_path, {"impact.torque_impulse_Nms": {"wheel_x": 0.1, "wheel_z": 0.2}}))
+    assert np.allclose(res.dL - ref.dL, [0.1, 0.0, 0.2], atol=1e-13)
+    assert np.allclose(res.dp, res.impulse, atol=1e-14)
+    check_against_pinocchio(res)
 
 
 def test_direction_in_link_axes_is_rotated_to_the_world(tmp_path):
