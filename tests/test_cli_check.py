@@ -79,3 +79,31 @@ def test_console_script_entry_point():
     assert res.returncode == 0, res.stderr
     assert res.stderr == ""
     _check_summary(res.stdout)
+
+
+@pytest.mark.parametrize("name, checked", [
+    ("table1_analyze.yaml", {"robot": ["robot"], "analysis": ["state", "impact", "analysis"]}),
+    ("spatial_puma_analyze.yaml", {"robot": ["robot"], "analysis": ["state", "impact", "analysis"]}),
+    ("table1_simulate.yaml", {"robot": ["robot"], "simulation": ["simulation"], "controllers": ["controllers"]}),
+    ("paper/fig11.yaml", {"robot": ["robot"], "figure": ["state", "figure"]}),
+])
+def test_check_json_says_what_was_validated(capsys, name, checked):
+    """``check --json``: the check header, the robot, and per check the sections it read (spatial analysis
+    files are validated by the spatial analysis' reader)."""
+    path = TABLE1.parent / name
+    assert main(["check", str(path), "--json"]) == 0
+    doc = __import__("json").loads(capsys.readouterr().out)
+    assert (doc["schema_version"], doc["kind"], doc["status"]) == (1, "check", "success")
+    assert doc["checked"] == checked and doc["file"] == str(path)
+    assert doc["figure_id"] == ("fig11" if "fig11" in name else None)
+
+
+def test_check_runs_the_spatial_analysis_reader(tmp_path, capsys):
+    """A bad key in a spatial analysis file is found by check, as analyze would find it."""
+    text = (TABLE1.parent / "spatial_puma_analyze.yaml").read_text().replace("point: cop", "point: middle")
+    path = tmp_path / "bad.yaml"
+    path.write_text(text.replace("robot: spatial_puma_satellite.yaml",
+                                 f"robot: {TABLE1.parent / 'spatial_puma_satellite.yaml'}"))
+    assert main(["check", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "bad.yaml: impact.point: expected tip, cop, best" in err
