@@ -11,7 +11,7 @@
   impact location along the last link's joint-to-CM line x the impact angle,
   for the file's robot, configuration and joint modes, the CoP marked; the
   dashed line is the bound W of the exact value, the dotted one eq. (7)'s.
-  Evaluated with ``Multibody.impact_scan(...).map(N)``: one call for the grid.
+  Evaluated with the parametric ``Multibody.impact_scan(...).map(N)``: one call for the grid.
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ import numpy as np  # noqa: E402
 
 from dynamics import percussion  # noqa: E402
 from dynamics.errors import PreimpactError  # noqa: E402
-from dynamics.multibody import Multibody  # noqa: E402
+from dynamics.multibody import parametric  # noqa: E402
 
 from .analysis import AnalysisResult  # noqa: E402
 from .outputs import save_figure  # noqa: E402
@@ -121,7 +121,7 @@ GRID_SECONDS_PER_POINT = 25e-6
 PROGRESS_AFTER = 5.0
 
 
-def omega_grid(result: AnalysisResult, mb: Multibody | None = None):
+def omega_grid(result: AnalysisResult):
     """Exact and eq. (7) Omega~ over impact location x angle on the last link.
 
     Returns
@@ -132,7 +132,6 @@ def omega_grid(result: AnalysisResult, mb: Multibody | None = None):
     eq7 : (n_phi, n_s) eq. (7) for the last link alone
     """
     robot = result.robot
-    mb = mb or Multibody(robot)
     n = robot.n
     link = robot.links[-1]
     n_s, n_phi = result.input.grid
@@ -144,19 +143,21 @@ def omega_grid(result: AnalysisResult, mb: Multibody | None = None):
     if seconds > PROGRESS_AFTER:
         print(f"preimpact analyze: heat map of {n_s} x {n_phi} impacts, estimated {seconds:.0f} s",
               file=sys.stderr, flush=True)
-    scan = mb.impact_scan(n, joints).map(S.size)
+    # the parametric Functions of the robot's structure (dynamics.store.STORE): built once per structure
+    scan = parametric(robot).impact_scan(n, joints).map(S.size)
     out = scan(q=result.input.q, v=result.input.v, s=S.ravel()[None, :], phi=PHI.ravel()[None, :],
-               impulse=result.impulse_norm, dtau=result.input.dtau if joints != "ic2" else np.zeros(len(robot.actuated)))
+               impulse=result.impulse_norm, dtau=result.input.dtau if joints != "ic2" else np.zeros(len(robot.actuated)),
+               theta=robot.parameter_values())
     exact = np.array(out["omega"]).reshape(n, n_phi, n_s)
     eq7 = np.array(out["omega_single"]).reshape(n_phi, n_s)
     return s, phi, exact, eq7
 
 
-def heat_map(result: AnalysisResult, path: Path, mb: Multibody | None = None) -> Path:
+def heat_map(result: AnalysisResult, path: Path) -> Path:
     """Exact multibody Omega~ at each joint over impact location x angle, CoP marked."""
     robot = result.robot
     n = robot.n
-    s, phi, exact, eq7 = omega_grid(result, mb)
+    s, phi, exact, eq7 = omega_grid(result)
     W = result.input.omega_bound
     link = robot.links[-1]
     fig, axes = plt.subplots(1, n, figsize=(4.6 * n + 0.8, 4.2), squeeze=False)
@@ -181,7 +182,7 @@ def heat_map(result: AnalysisResult, path: Path, mb: Multibody | None = None) ->
     return save_plot(fig, path)
 
 
-def write_plots(result: AnalysisResult, outdir: Path, mb: Multibody | None = None) -> list[Path]:
+def write_plots(result: AnalysisResult, outdir: Path) -> list[Path]:
     """Write the three plots into ``outdir`` (created if missing); returns the paths."""
     outdir = Path(outdir)
     try:
@@ -189,7 +190,7 @@ def write_plots(result: AnalysisResult, outdir: Path, mb: Multibody | None = Non
     except OSError as exc:
         raise PreimpactError(f"--plot: cannot create the directory {str(outdir)!r} ({exc.strerror})") from None
     return [sensitivity(result, outdir / "sensitivity.png"), feasible_region(result, outdir / "feasible_region.png"),
-            heat_map(result, outdir / "omega_heatmap.png", mb)]
+            heat_map(result, outdir / "omega_heatmap.png")]
 
 
 def save_plot(fig, path: Path) -> Path:

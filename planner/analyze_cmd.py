@@ -27,7 +27,8 @@ def add_arguments(p) -> None:
                    help="planar impact angle from the link's joint-to-CM line, deg, counter-clockwise (90: normal)")
     p.add_argument("--direction", metavar="DX,DY[,DZ]|s",
                    help="impulse direction (instead of --angle-deg; spatial: s = the link's CoP direction)")
-    p.add_argument("--impulse", metavar="P", help="impulse magnitude, N s (overrides impact.impulse_Ns or force_N)")
+    p.add_argument("--impulse", metavar="P", dest="impulse_Ns",
+                   help="impulse magnitude, N s (overrides impact.impulse_Ns or force_N)")
     p.add_argument("--joints", metavar="free|locked|ic2|ls|M1,M2,..",
                    help="joint modes: free, locked, ic2, ls (spatial), or one of free/locked/a torque impulse "
                         "(N m s) per joint")
@@ -39,9 +40,8 @@ def add_arguments(p) -> None:
 def run(args) -> int:
     if args.at is not None:
         raise ConfigError(CLI, "--at", "--point (the option was renamed with the impact.point key)", args.at)
-    dest = {"q_deg": "q_deg", "link": "link", "point": "point", "angle_deg": "angle_deg", "direction": "direction",
-            "impulse_Ns": "impulse", "joints": "joints", "omega_bound": "omega_bound"}
-    result = analyze(args.file, {name: getattr(args, dest[name]) for name in OPTIONS})
+    # each option's dest is the YAML key it overrides
+    result = analyze(args.file, {name: getattr(args, name) for name in OPTIONS})
     if args.plot:
         if result.robot.kind == "spatial":
             from .spatial_plots import write_spatial_plots as write  # noqa: PLC0415  (matplotlib only when asked)
