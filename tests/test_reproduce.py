@@ -361,7 +361,7 @@ def test_fig10c_joint1_reaction_smallest_at_90deg_with_joint2_at_cop1(timed, cap
     assert ang[np.argmin(peak)] == 90.0
     assert peak.min() < 0.5 * np.sort(peak)[1]
     # With links normal and joint 2 on link 1's CoP, the impulse model filters every angle completely:
-    # the along-axis part arrives at link 1 as a normal impact at its CoP (physics notes, IC2 section).
+    # the along-axis part arrives at link 1 as a normal impact at its CoP, where joint 2 sits.
     imp = column(timed / "fig10c_impulse.csv", "reaction_joint1_mean_norm_N")
     assert imp.max() < 1e-9 * 1000.0
     # ... so what the simulation shows comes from the links turning during the pulse: small next to 1 kN.

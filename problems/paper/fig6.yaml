@@ -1,7 +1,7 @@
 # Fig. 6: Omega~ against C_ID on lines of constant impact angle (eq. 7), with
 # the design example of Section 3.3 (phi = 70 deg, Omega~ = 0.4). Points B and
 # C are placed at the eq. (7) values 0.779 / 1.221 (the text's 0.68 / 1.32 is
-# a misprint, see the physics notes).
+# a misprint: README "Known deviations from the paper").
 robot: ../table1_planar.yaml
 figure:
   id: fig6
