@@ -47,7 +47,7 @@ from dynamics.errors import ConfigError
 from dynamics.impulse import cop_point
 from dynamics.multibody import parametric
 from dynamics.robot import Robot
-from dynamics.schema import RANGES, Node
+from dynamics.schema import Node
 
 from .blocks import RENAMED_IMPACT, ImpactBlock, State, read_impact, read_state, renamed
 from .config import ProblemFile

@@ -23,7 +23,12 @@ def run(args) -> int:
         print(dumps(result.to_dict()))
     else:
         print(result.problem.robot.summary())
-        words = {"plan": lambda s: f"plan ({', '.join(s)})", "analysis": lambda s: f"analysis ({', '.join(s)})",
-                 "figure": lambda s: f"figure ({result.figure_id})"}
-        print("checked: " + "; ".join(words.get(name, lambda s: name)(secs) for name, secs in result.checked.items()))
+        print("checked: " + "; ".join(_checked(name, secs, result.figure_id) for name, secs in result.checked.items()))
     return result.status.exit_code
+
+
+def _checked(name: str, sections: tuple[str, ...], figure_id: str | None) -> str:
+    """One entry of the summary's last line: ``plan (initial, ...)``, ``figure (fig11)``, ``simulation``."""
+    if name in ("plan", "analysis"):
+        return f"{name} ({', '.join(sections)})"
+    return f"figure ({figure_id})" if name == "figure" else name

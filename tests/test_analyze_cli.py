@@ -5,6 +5,7 @@ from __future__ import annotations
 import copy
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -174,7 +175,7 @@ def test_direction_and_force_duration_are_equivalent_forms(tmp_path):
 def test_off_axis_cop_is_found_from_the_file(tmp_path):
     """A robot whose last CM is off the axis: at: cop and angle_deg: 90 give zero reactions (on the joint-CM line)."""
     doc = base_doc()
-    robot = yaml.safe_load(open(ROBOT))["robot"]
+    robot = yaml.safe_load(Path(ROBOT).read_text())["robot"]
     robot["links"][1]["cm_offset"] = 0.1
     doc["robot"] = robot
     doc["impact"]["point"] = "cop"
@@ -346,7 +347,7 @@ def test_base_actuator_impulses_enter_the_momentum(tmp_path):
     assert wheel.dL - ref.dL == pytest.approx(0.3, abs=1e-13)
     assert np.allclose(wheel.dp, ref.dp, atol=1e-14)
     assert wheel.to_dict()["torque_impulse_Nms"] == {"wheel": 0.3, "joint1": 0.0, "joint2": 0.0}
-    robot = yaml.safe_load(open(ROBOT))["robot"]
+    robot = yaml.safe_load(Path(ROBOT).read_text())["robot"]
     robot["base"]["actuation"] = "thrusters"
     robot["base"].pop("wheel_torque_limit", None)
     free = analyze(_mutated(tmp_path, {}, robot=robot))
@@ -381,7 +382,7 @@ def test_cop_beyond_the_link_and_missing_sections(tmp_path, capsys):
     """point: cop on a link whose CoP lies past its end (eq. 12: 0.3 + 10 / 6 = 1.967 m > 1 m) is refused;
     a file without an impact (or state) section needs it on the command line."""
     doc = base_doc()
-    robot = yaml.safe_load(open(ROBOT))["robot"]
+    robot = yaml.safe_load(Path(ROBOT).read_text())["robot"]
     robot["links"][1]["inertia"] = 10.0
     doc["robot"], doc["impact"]["point"] = robot, "cop"
     with pytest.raises(ConfigError, match=r"impact\.point: expected a point on link 2 .*; its CoP is beyond the "
