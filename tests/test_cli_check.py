@@ -84,7 +84,8 @@ def test_console_script_entry_point():
 @pytest.mark.parametrize("name, checked", [
     ("table1_analyze.yaml", {"robot": ["robot"], "analysis": ["state", "impact", "analysis"]}),
     ("spatial_puma_analyze.yaml", {"robot": ["robot"], "analysis": ["state", "impact", "analysis"]}),
-    ("table1_simulate.yaml", {"robot": ["robot"], "simulation": ["simulation"], "controllers": ["controllers"]}),
+    ("table1_simulate.yaml", {"robot": ["robot"], "simulation": ["state", "impact", "simulation"],
+                              "controllers": ["controllers"]}),
     ("paper/fig11.yaml", {"robot": ["robot"], "figure": ["state", "figure"]}),
 ])
 def test_check_json_says_what_was_validated(capsys, name, checked):
