@@ -90,15 +90,15 @@ def from_plan_problem(path: Path, source: str) -> Base:
 def from_analysis_problem(path: Path, pf) -> Base:
     robot = pf.robot
     if getattr(robot, "kind", "planar") == "spatial":
-        from planner.spatial_analysis import analyze_spatial, spatial_impact_input  # noqa: PLC0415
+        from planner.spatial_analysis import evaluate_spatial, spatial_impact_input  # noqa: PLC0415
 
         inp = spatial_impact_input(pf, {})
         if inp.joints == "ls":
             raise ConfigError(str(path), "impact.joints", "free, locked, ic2 or a list of modes for a campaign "
                               "(ls is a per-case optimisation)", "ls")
-        # at: best is the analysis's search over the contact capsule: the campaign perturbs its answer
+        # point: best is the analysis's search over the contact capsule: the campaign perturbs its answer
         point = tuple(float(x) for x in (inp.point if inp.point is not None else
-                                         analyze_spatial(robot, inp).point_local))
+                                         evaluate_spatial(robot, inp).point_local))
     else:
         from planner.analysis import impact_input  # noqa: PLC0415
 
