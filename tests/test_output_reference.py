@@ -17,6 +17,7 @@ import pytest
 
 from planner.cli import main
 from planner.controllers import CONTROLLERS as SIMULATE_CONTROLLERS
+from planner.spatial_controllers import CONTROLLERS as SPATIAL_CONTROLLERS
 
 ROOT = Path(__file__).resolve().parents[1]
 PROBLEMS = ROOT / "problems"
@@ -24,7 +25,7 @@ README = (ROOT / "README.md").read_text()
 
 GUIDELINES = ("normal_links", "normal_impact", "cop", "joint_at_cop", "omega_bound", "base_jump", "base_rate_jump")
 #: Controller names: analyze's joint modes and every simulate controller (the ic2 variants too).
-CONTROLLERS = ("free", "locked", "pd", "ctc", "ic2", "ls", *SIMULATE_CONTROLLERS)
+CONTROLLERS = ("free", "locked", "pd", "ctc", "ic2", "ls", *SIMULATE_CONTROLLERS, *SPATIAL_CONTROLLERS)
 #: Names that must not appear as keys any more (one name per quantity: VOCAB).
 BANNED = re.compile(r"(^|\.)(omega|T|s|base_dv|theta_b|x_b|y_b|q_\d+|q\d+|q_link\d+|dq_link\d+|"
                     r"peak_impact|actuator_impulses)$")
@@ -106,7 +107,28 @@ def _header(doc: dict, kind: str) -> None:
     assert doc["schema_version"] == 1 and doc["kind"] == kind and doc["preimpact_version"]
 
 
-# The analyze check lands with its pipeline's reference table.
+@pytest.mark.parametrize("name", ["table1_analyze.yaml", "spatial_iiwa_analyze.yaml", "spatial_puma_analyze.yaml"])
+def test_analyze_keys_are_documented(name, capsys):
+    """Planar and spatial analyze emit only keys of README "Outputs / analyze"."""
+    doc = run_json(["analyze", str(PROBLEMS / name), "--json"], capsys)
+    _header(doc, "analysis")
+    check_keys("analyze", flatten(doc), _robot(PROBLEMS / name))
+
+
+@pytest.mark.parametrize("name", ["table1_plan.yaml", "table1_simulate.yaml", "spatial_iiwa_analyze.yaml"])
+def test_check_keys_are_documented(name, capsys):
+    doc = run_json(["check", str(PROBLEMS / name), "--json"], capsys)
+    _header(doc, "check")
+    check_keys("check", flatten(doc), _robot(PROBLEMS / name))
+
+
+def test_reproduce_keys_and_columns_are_documented(tmp_path, capsys):
+    doc = run_json(["reproduce", "--out", str(tmp_path), "--only", "table1,fig11", "--json"], capsys)
+    _header(doc, "reproduce")
+    robot = _robot(PROBLEMS / "table1_planar.yaml")
+    check_keys("reproduce", flatten(doc), robot)
+    for csv in sorted(tmp_path.glob("*.csv")):
+        check_keys("reproduce", csv.read_text().splitlines()[0].split(","), robot)
 
 
 @pytest.mark.parametrize("name", ["table1_plan.yaml", "table1_tip.yaml", "infeasible_bound.yaml"])
@@ -126,8 +148,10 @@ def test_plan_keys_and_trajectory_columns_are_documented(name, tmp_path, capsys)
         assert not csv.exists()
 
 
-def test_simulate_keys_are_documented(capsys):
-    problem = PROBLEMS / "table1_simulate.yaml"
-    doc = run_json(["simulate", str(problem), "--json", "--controller", "all"], capsys)
+@pytest.mark.parametrize("name, extra", [("table1_simulate.yaml", ["--controller", "all"]),
+                                         ("spatial_iiwa_simulate.yaml", [])])
+def test_simulate_keys_are_documented(name, extra, capsys):
+    problem = PROBLEMS / name
+    doc = run_json(["simulate", str(problem), "--json", *extra], capsys)
     _header(doc, "simulation")
     check_keys("simulate", flatten(doc), _robot(problem))
