@@ -66,6 +66,10 @@ MAX_STAGES = 5
 #: Joint rates are held this fraction inside their limits at the check points (the collocation
 #: polynomial may bulge between them; the re-simulation checks a dense grid).
 RATE_MARGIN = 1e-3
+#: When the re-simulation contradicts a plan, the mesh is refined (N -> 2 N) at most this often.
+MAX_REFINEMENTS = 2
+#: Re-solves with wider joint angle / rate margins before the mesh is refined.
+MAX_MARGIN_RESOLVES = 3
 #: Ipopt's options for the approach (quiet; Ipopt relaxes bounds by 1e-8 by default: keep that
 #: far below the limits' tolerance of the re-simulation).
 IPOPT_OPTIONS = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False, "ipopt.linear_solver": "mumps",
@@ -123,7 +127,7 @@ class SpatialApproachProblem:
     pose_tolerance: float = 1e-4
     """Largest joint angle and base attitude deviation from the pose at T, rad."""
     effort_weight: float = 1.0
-    """Weight of sum_i (tau_i / limit_i)^2 dt in the objective (1/s; a unit limit for unlimited actuators)."""
+    """Weight of the effort integral sum_i tau_i^2 dt in the objective, 1/(N^2 m^2 s) (N for thrusters)."""
     smooth_weight: float = 1e-4
     """Weight of the integral of the squared joint accelerations, s^3/rad^2."""
     collision: object = None
@@ -413,7 +417,7 @@ class Formulation:
             t_nodes = h * ca.DM(np.arange(1, N + 1)[None, :])
             D = cf.map(N, [False, True], [False], {})(ca.vertcat(q[:, 1:], t_nodes),
                                                      ca.vertcat(p["theta"], p["geometry"]))   # ncol x N
-        # objective: effort (torques relative to their limits), smoothness of the joint motion
+        # objective: effort (squared torques), smoothness of the joint motion
         f = h * ca.sum2(ca.sum1(ca.diag(p["w_tau"]) @ tau**2))
         f += p["w_smooth"] * h * ca.sum2(ca.sum1(acc[6:, :]**2) @ sp(np.kron(eye, A[-1, :][:, None])))
         pt = ca.vertcat(p["theta"], T, p["target"], p["target_vel"], p["normal"], p["speed"], p["pose_q"],
@@ -534,11 +538,11 @@ class Formulation:
     # ---------------------------------------------------------------- numbers
     def parameters(self, problem: SpatialApproachProblem) -> np.ndarray:
         r, tg = problem.robot, problem.target
-        lims = np.array([a.limit if math.isfinite(a.limit) else 1.0 for a in r.actuators])
+        lims = np.array([a.limit for a in r.actuators])
         seg = r.links[-1].contact_segment
         vals = {"theta": r.parameter_values(), "T": problem.final_time, "target": tg.point, "target_vel": tg.velocity,
                 "normal": tg.normal, "speed": tg.approach_speed, "pose_q": problem.pose[7:],
-                "pose_quat": problem.pose[3:7], "w_tau": problem.effort_weight / lims**2,
+                "pose_quat": problem.pose[3:7], "w_tau": np.full(len(lims), problem.effort_weight),
                 "w_smooth": problem.smooth_weight, "seg": list(seg[0]) + list(seg[1]),
                 "contact_radius": r.links[-1].contact_radius}
         if self.col is not None:
@@ -572,14 +576,18 @@ class Formulation:
                 out.append(1e-2)
         return np.array(out, float)
 
-    def bounds(self, problem: SpatialApproachProblem):
-        """lbx, ubx, lbg, ubg."""
+    def bounds(self, problem: SpatialApproachProblem, margins: dict | None = None):
+        """lbx, ubx, lbg, ubg. ``margins``: ``joint_angle:<joint>`` (rad held inside the angle limits)
+        and ``joint_rate:<joint>`` (fraction of the rate limit held free, instead of RATE_MARGIN)."""
         r, N, d, nq, nv = problem.robot, self.N, self.d, self.nq, self.nv
+        margins = margins or {}
         inf = np.inf
         L = float(np.linalg.norm(np.subtract(*r.links[-1].contact_segment[::-1])))
-        qlo = np.array([l.q_min for l in r.links])
-        qhi = np.array([l.q_max for l in r.links])
-        rate = np.array([l.rate_limit * (1.0 - RATE_MARGIN) for l in r.links])
+        shrink = np.array([margins.get(f"joint_angle:{j}", 0.0) for j in r.joint_names])
+        qlo = np.array([l.q_min for l in r.links]) + shrink
+        qhi = np.array([l.q_max for l in r.links]) - shrink
+        rate = np.array([l.rate_limit * (1.0 - margins.get(f"joint_rate:{j}", RATE_MARGIN))
+                         for j, l in zip(r.joint_names, r.links)])
         tl = np.array([a.limit for a in r.actuators])
         lq, uq = np.full((nq, N + 1), -inf), np.full((nq, N + 1), inf)
         lv_, uv_ = np.full((nv, N + 1), -inf), np.full((nv, N + 1), inf)
@@ -798,12 +806,24 @@ class SpatialApproachSolver:
             pre = name[:len(name) - len(base_name)]
             return funcs[base_name][pre]
 
-        # a derivative is looked up in the library of the Function it differentiates: one unit per kernel
-        units = [((k, f"jac_{k}", f"adj1_{k}", f"jac_adj1_{k}", f"hess_{k}"), STAGE_FLAGS if k == "spatial_approach_stage"
-                  else FLAGS) for k in builds]
-        key = source_digest("spatial_approach", form.robot.structure_key(), form.dynamics,
-                            form.col.structure_key() if form.col is not None else None, _module_digest())
-        kern, info = load_kernels(units, build, "sappr", key)
+        # a derivative is looked up in the library of the Function it differentiates: one unit per
+        # kernel; the collision kernel has its own key (the dynamics do not depend on the pairs)
+        def unit(k):
+            return ((k, f"jac_{k}", f"adj1_{k}", f"jac_adj1_{k}", f"hess_{k}"),
+                    STAGE_FLAGS if k == "spatial_approach_stage" else FLAGS)
+
+        digest = _module_digest()
+        key = source_digest("spatial_approach", form.robot.structure_key(), form.dynamics, digest)
+        kern, info = load_kernels([unit("spatial_approach_stage"), unit("spatial_approach_terminal")], build,
+                                  "sappr", key)
+        if form.col is not None:
+            ck, cinfo = load_kernels([unit("spatial_collision")], build, "sappr_col",
+                                     source_digest("spatial_collision", form.robot.structure_key(),
+                                                   form.col.structure_key(), digest))
+            kern.update(ck)
+            info = dict(info, compiled=info["compiled"] + cinfo["compiled"], cached=info["cached"] and cinfo["cached"],
+                        compile=info["compile"] + cinfo["compile"], generate=info["generate"] + cinfo["generate"],
+                        libraries=info["libraries"] + cinfo["libraries"])
         out = {"stage": kern["spatial_approach_stage"], "stage_jac": kern["jac_spatial_approach_stage"],
                "stage_hess": kern["hess_spatial_approach_stage"], "terminal": kern["spatial_approach_terminal"],
                "info": info}
@@ -835,14 +855,14 @@ class SpatialApproachSolver:
         return self._solvers[name]
 
     def solve(self, problem: SpatialApproachProblem, *, solver: str | None = None, x0=None,
-              least_violation: bool = True) -> SpatialApproachResult:
+              least_violation: bool = True, margins: dict | None = None) -> SpatialApproachResult:
         t0 = time.perf_counter()
         if structure_key(problem) != structure_key(self.problem0):
             raise SpatialApproachError("this solver was built for another structure (robot structure, N, d, collision pairs)")
         name = solver or problem.solver
         form = self.form
         pv = form.parameters(problem)
-        lbx, ubx, lbg, ubg = form.bounds(problem)
+        lbx, ubx, lbg, ubg = form.bounds(problem, margins)
         S = self.solver(name, lbg, ubg)
         guess = initial_guess(problem, form) if x0 is None else np.asarray(x0, float)
         guess = np.clip(guess, lbx, ubx)
@@ -1077,21 +1097,190 @@ def plan_spatial_approach(problem: SpatialApproachProblem, pose=None, *, verify:
     if pose is not None:
         arr = pose_from_mapping(problem.robot, pose) if isinstance(pose, dict) else np.asarray(pose, float).ravel()
         problem = replace(problem, pose=tuple(arr))
-    t0 = time.perf_counter()
-    S = solver_for(problem, compile=compile)
-    res = S.solve(problem, solver=solver)
-    res.timings["build_s"] = time.perf_counter() - t0 - res.timings["total_s"]
-    if verify and res.status == Status.SUCCESS:
-        from . import spatial_resim  # noqa: PLC0415
+    from . import spatial_resim  # noqa: PLC0415
 
+    t_start = time.perf_counter()
+    refinements, margins, resolves = [], {}, 0
+    while True:
+        t0 = time.perf_counter()
+        S = solver_for(problem, compile=compile)
+        res = S.solve(problem, solver=solver, margins=margins)
+        res.margins = dict(margins)
+        res.timings["build_s"] = time.perf_counter() - t0 - res.timings["total_s"]
+        if not (verify and res.status == Status.SUCCESS):
+            break
         sim = spatial_resim.resimulate(problem, res)
         misses = spatial_resim.check(problem, res, sim)
         res.verification, res.misses = sim, misses
         res.timings["resimulate_s"] = sim.timings["simulate_s"]
-        if misses:
+        if not misses:
+            res.message += "; verified by re-simulation" + (f" (mesh refined to N = {problem.intervals})"
+                                                             if refinements else "")
+            break
+        # A joint that rides its angle or rate limit overshoots it between the check points by the
+        # polynomial's bulge: hold it that much (twice) inside and re-solve on the same mesh, at most
+        # MAX_MARGIN_RESOLVES times; any other miss is the collocation's discretisation error:
+        # refine the mesh (the kernels do not depend on N: no compilation), at most MAX_REFINEMENTS times.
+        if all(m["kind"] == "limit" and m["name"].startswith(("joint_angle:", "joint_rate:")) for m in misses) \
+                and resolves < MAX_MARGIN_RESOLVES:
+            resolves += 1
+            for m in misses:
+                if m["name"].startswith("joint_angle:"):
+                    margins[m["name"]] = 2.0 * (margins.get(m["name"], 0.0) + m["value"])
+                else:
+                    j = problem.robot.joint_index(m["name"].partition(":")[2])
+                    lim = problem.robot.links[j].rate_limit
+                    margins[m["name"]] = min(0.5, 2.0 * (margins.get(m["name"], RATE_MARGIN) + m["value"] / lim))
+            continue
+        if len(refinements) >= MAX_REFINEMENTS or 2 * problem.intervals > MAX_INTERVALS:
             res.update(success=False, status=Status.NOT_VERIFIED,
                        message="the re-simulation contradicts the plan: "
-                               + "; ".join(spatial_resim.describe(m) for m in misses))
-        else:
-            res.message += "; verified by re-simulation"
+                               + "; ".join(spatial_resim.describe(m) for m in misses)
+                               + (f" (after refining the mesh to N = {problem.intervals})" if refinements else ""))
+            break
+        refinements.append(problem.intervals)
+        problem = replace(problem, intervals=2 * problem.intervals)
+    res.refinements = refinements
+    res.timings["plan_s"] = time.perf_counter() - t_start
     return res
+
+
+# ---------------------------------------------------------------------- problem files
+#: Sections of a spatial approach problem file (problems/spatial_iiwa_approach.yaml).
+APPROACH_SECTIONS = ("robot", "state", "pose", "target", "horizon", "approach", "collision", "solver")
+
+
+def terminal_pose(robot, q0, v0, joints, quat, final_time: float) -> np.ndarray:
+    """The full pose (nq) for the joint angles and base attitude at T: the base position that puts the
+    system CM where the initial linear momentum carries it (c(T) = c(0) + p T / m), as it must be
+    without thrusters."""
+    mb = numeric_multibody(robot)
+    theta = robot.parameter_values()
+    q0, v0 = np.asarray(q0, float), np.asarray(v0, float)
+    p0 = np.array(mb.momentum(q0, v0, theta)[0]).ravel()
+    c0 = np.array(mb.system_cm(q0, theta)).ravel()
+    q = np.concatenate([np.zeros(3), np.asarray(quat, float) / np.linalg.norm(quat), np.asarray(joints, float)])
+    off = np.array(mb.system_cm(q, theta)).ravel()
+    q[0:3] = c0 + p0 / robot.total_mass * final_time - off
+    return q
+
+
+def contact_point_at(problem: SpatialApproachProblem, q, s: float) -> np.ndarray:
+    """Inertial contact point of the configuration q at the distance s along the contact segment."""
+    form = Formulation(problem)
+    robot = problem.robot
+    seg = robot.links[-1].contact_segment
+    r, _ = _contact_fn(form)(q, np.zeros(robot.nv), s, problem.target.normal, list(seg[0]) + list(seg[1]),
+                             robot.links[-1].contact_radius, robot.parameter_values())
+    return np.array(r).ravel()
+
+
+def load_spatial_approach(path) -> SpatialApproachProblem:
+    """Read a spatial approach problem file (README "Spatial approach"): one-line ConfigErrors."""
+    from pathlib import Path  # noqa: PLC0415
+
+    from dynamics.errors import ConfigError, excerpt  # noqa: PLC0415
+    from dynamics.robot import robot_from_root  # noqa: PLC0415
+    from dynamics.schema import Node, load_yaml  # noqa: PLC0415
+
+    from . import blocks  # noqa: PLC0415
+    from . import collision as _col  # noqa: PLC0415
+
+    root = load_yaml(path).mapping()
+    src = str(path)
+    for key in root.value:
+        if key not in APPROACH_SECTIONS:
+            raise ConfigError(src, root._child_key(key), f"a known section ({', '.join(APPROACH_SECTIONS)})",  # noqa: SLF001
+                              raw=f"expected a known section ({', '.join(APPROACH_SECTIONS)}), got {excerpt(key, 40)}")
+    robot = robot_from_root(root)
+    if getattr(robot, "kind", "planar") != "spatial":
+        raise ConfigError(src, "robot.kind", "a spatial robot", "planar")
+    sn = root.optional("state")
+    st = blocks.read_state(sn, robot)
+    sn.done()
+    hz = root.child("horizon", {}).mapping()
+    T = hz.child("final_time_s", 3.0).number("time", positive=True)
+    N = hz.child("intervals", 50).integer(lo=1, hi=MAX_INTERVALS)
+    d = hz.child("stages", 3).integer(lo=1, hi=MAX_STAGES)
+    hz.done()
+    pn = root.child("pose").mapping()
+    qj = [math.radians(x) for x in pn.child("q_deg").number_list("angle", length=robot.n)]
+    if pn.has("base_quaternion_xyzw"):
+        quat = np.array(pn.child("base_quaternion_xyzw").vector(4, unit="-", lo=-1, hi=1))
+        if not np.linalg.norm(quat) > 1e-6:
+            raise pn.child("base_quaternion_xyzw").error("a non-zero quaternion x, y, z, w")
+    else:
+        quat = blocks._rpy_quaternion(np.radians(pn.child("base_rpy_deg", [0.0, 0.0, 0.0]).vector(3, "angle")))  # noqa: SLF001
+    s_c = pn.child("contact_s_m", 0.0).number("body_offset", nonneg=True)
+    pn.done()
+    pose = terminal_pose(robot, st.q, st.v, qj, quat, T)
+    tn = root.child("target").mapping()
+    vel = tn.child("velocity_m_s", [0.0, 0.0, 0.0]).vector(3, "velocity")
+    nrm_n = tn.child("normal")
+    nrm = np.array(nrm_n.vector(3, unit="-", lo=-1e6, hi=1e6))
+    if not np.linalg.norm(nrm) > 1e-12:
+        raise nrm_n.error("a non-zero normal (normalised on loading)")
+    nrm = nrm / np.linalg.norm(nrm)
+    speed = tn.child("approach_speed_m_s").number("velocity", positive=True)
+    pt_n = tn.optional("point_m")
+    shape_n = tn.optional("shape")
+    shape = shape_n.string(_col.TARGET_SHAPES) if shape_n else "none"
+    size = (0.0, 0.0, 0.0)
+    if shape == "sphere":
+        size = (tn.child("radius_m").number("length"), 0.0, 0.0)
+    elif shape == "box":
+        size = tn.child("size_m").vector(3, "length")
+    tn.done()
+    an = root.child("approach", {}).mapping()
+    tol = math.radians(an.child("pose_tolerance_deg", 0.01).number("angle", positive=True))
+    w_e = an.child("effort_weight", 1.0).number("weight")
+    w_s = an.child("smooth_weight", 1e-4).number("weight")
+    an.done()
+    sv = root.child("solver", {}).mapping()
+    ocp = sv.child("ocp", "ipopt").string(SOLVERS)
+    stol = sv.child("tol", 1e-8).number("tolerance", positive=True)
+    iters = sv.child("max_iter", 500).integer(lo=1, hi=100000)
+    sv.done()
+    seg = robot.links[-1].contact_segment
+    L = float(np.linalg.norm(np.subtract(seg[1], seg[0])))
+    if s_c > L:
+        raise ConfigError(src, "pose.contact_s_m", f"a distance along the contact segment in [0, {L:.4g}] m", s_c)
+    target0 = SpatialTarget(point=(0.0, 0.0, 0.0), velocity=tuple(vel), normal=tuple(nrm), approach_speed=speed)
+    prob = SpatialApproachProblem(robot=robot, q0=st.q, v0=st.v, target=target0, pose=tuple(pose), final_time=T,
+                                  intervals=N, stages=d, pose_tolerance=tol, effort_weight=w_e, smooth_weight=w_s,
+                                  solver=ocp, tol=stol, max_iter=iters)
+    if pt_n is not None:
+        point = np.array(pt_n.vector(3, "position"))
+    else:  # the target point where the pose puts the contact point at T (moving back to t = 0)
+        point = contact_point_at(prob, pose, s_c) - np.asarray(vel) * T
+    prob = replace(prob, target=replace(target0, point=tuple(point)))
+    cn = root.optional("collision")
+    if cn is not None:
+        cn.mapping()
+        clr = cn.child("clearance_m").number("length", nonneg=True) if cn.has("clearance_m") else 0.0
+        r_n = cn.optional("radius_m")
+        radii = None
+        if r_n is not None:
+            if isinstance(r_n.value, dict):
+                r_n.mapping()
+                radii = tuple(r_n.child(name, getattr(l, "collision_radius", 0.0)).number("body_offset", nonneg=True)
+                              if r_n.has(name) else l.collision_radius for name, l in zip(robot.link_names, robot.links))
+                r_n.done()
+            else:
+                radii = (r_n.number("body_offset", nonneg=True),) * robot.n
+        ex_n = cn.optional("exempt_s")
+        box, box_xyz = robot.base.collision_box, robot.base.collision_box_xyz
+        bb_n = cn.optional("base_box")
+        if bb_n is not None:   # the problem's base box replaces the robot file's
+            from dynamics.spatial.loader import collision_box  # noqa: PLC0415
+
+            cb = collision_box(bb_n)
+            box, box_xyz = cb["collision_box"], cb["collision_box_xyz"]
+        base_on = cn.child("base", True).boolean()
+        cn.done()
+        model = _col.model_for(robot, clr, radii=radii, base_box=box if base_on else None,
+                               base_box_xyz=box_xyz, target_shape=shape, target_size=size,
+                               exempt_time=ex_n.number("time") if ex_n is not None else None)
+        prob = replace(prob, collision=model)
+    del Node, Path
+    return prob

@@ -10,7 +10,8 @@ YAML form (README.md, "Spatial robots")::
         - {name: link1, axis: [0, 0, 1], mass: 4, cm: [...], inertia: [[...]...],
            next: {xyz: [...], rpy_deg: [...]}, joint_limits_deg: [-170, 170]}
         - ...                                   # the last link has ``tool:`` instead of ``next:``
-        # optional on any link: contact: {from: [m], to: [m], radius: m}, the struck segment
+        # optional on any link: contact: {from: [m], to: [m], radius: m}, the struck segment;
+        # collision_radius: m (planner.collision's capsule); on the base: collision_box: {size, xyz}
 
 URDF form::
 
@@ -134,8 +135,24 @@ def _yaml_base(node: Node) -> SpatialBase:
     mass, inertia = _mass_inertia(node)
     xyz, rpy = pose(node.optional("mount"))
     opts = _base_options(node)
+    opts.update(collision_box(node.optional("collision_box")))
     node.done()
     return SpatialBase(mass=mass, inertia=inertia, mount_xyz=xyz, mount_rpy=rpy, **opts)
+
+
+def collision_box(node: Node | None) -> dict:
+    """``collision_box: {size: [lx, ly, lz], xyz: [x, y, z]}``: the base's collision box (m)."""
+    if node is None:
+        return {}
+    node.mapping()
+    size_n = node.child("size")
+    size = size_n.vector(3, "body_offset")
+    if not all(x > 0 for x in size):
+        raise size_n.error("three positive side lengths in m")
+    xyz_n = node.optional("xyz")
+    xyz = xyz_n.vector(3, "body_offset") if xyz_n else (0.0, 0.0, 0.0)
+    node.done()
+    return {"collision_box": tuple(size), "collision_box_xyz": tuple(xyz)}
 
 
 def _yaml_link(node: Node, i: int, last: bool) -> SpatialLink:
@@ -155,6 +172,9 @@ def _yaml_link(node: Node, i: int, last: bool) -> SpatialLink:
         xyz, rpy = pose(node.child("next"))
     lim = _limits(node)
     lim.update(_contact(node.optional("contact")))
+    cr = node.optional("collision_radius")
+    if cr is not None:
+        lim["collision_radius"] = cr.number("body_offset", nonneg=True)
     node.done()
     return SpatialLink(name=name, joint=joint, mass=mass, cm=cm, inertia=inertia, axis=axis,
                        next_xyz=xyz, next_rpy=rpy, **lim)

@@ -66,6 +66,10 @@ class SpatialBase:
     """Reaction-wheel torque limit per axis, N m."""
     thrust_limit: float = math.inf
     """Thruster force limit per axis, N."""
+    collision_box: tuple | None = None
+    """Full side lengths of the base's collision box, base axes, m (None: no base collision shape)."""
+    collision_box_xyz: Vec3 = (0.0, 0.0, 0.0)
+    """Centre of the collision box in the base frame, m."""
 
 
 @dataclass(frozen=True)
@@ -101,6 +105,9 @@ class SpatialLink:
     the joint origin to the next joint's origin (the tool point on the last link)."""
     contact_radius: float = 0.0
     """Radius of the contact capsule around that segment, m (0: a line)."""
+    collision_radius: float = 0.0
+    """Radius of the link's collision capsule around the segment joint -> next joint (tool point on
+    the last link), m (planner.collision; 0: a line)."""
 
     @property
     def contact_segment(self) -> tuple:

@@ -158,6 +158,7 @@ def robot_from_urdf_node(node: Node) -> SpatialRobot:
     node.done()
 
     np = _np()
+    radii = collision_radii(path)
     links = []
     placements = [root_in_base * model.jointPlacements[chain[0]]] + [model.jointPlacements[j] for j in chain[1:]]
     placements.append(ft.placement)
@@ -193,7 +194,9 @@ def robot_from_urdf_node(node: Node) -> SpatialRobot:
             q_min=lo if np.isfinite(lo) and abs(lo) < 1e6 else -math.inf,
             q_max=hi if np.isfinite(hi) and abs(hi) < 1e6 else math.inf,
             torque_limit=eff if np.isfinite(eff) and 0 < eff < 1e9 else math.inf,
-            rate_limit=vel if np.isfinite(vel) and 0 < vel < 1e9 else math.inf))
+            rate_limit=vel if np.isfinite(vel) and 0 < vel < 1e9 else math.inf,
+            collision_radius=max([radii.get(f.name, 0.0) for f in model.frames
+                                  if f.type == pin.FrameType.BODY and f.parentJoint == j] + [0.0])))
     I0 = body.inertia
     base = SpatialBase(mass=float(body.mass), inertia=tuple(tuple(float(x) for x in r) for r in 0.5 * (I0 + I0.T)),
                        mount_xyz=b_xyz, mount_rpy=b_rpy, cm=tuple(float(x) for x in body.lever), **opts)
@@ -213,3 +216,39 @@ def _np():
     import numpy  # noqa: PLC0415
 
     return numpy
+
+
+def collision_radii(path) -> dict:
+    """{URDF link name: capsule radius, m} from the primitives of its ``<collision>`` elements: a
+    cylinder's or capsule's radius, a sphere's, the half cross-diagonal of a box's two smaller sides
+    (the capsule along its long side that encloses it); the largest over a link's elements. Meshes
+    are not read (no entry). Fixed children lumped into a body add theirs to it (the caller takes
+    the largest over the body's frames)."""
+    import xml.etree.ElementTree as ET  # noqa: PLC0415
+
+    out: dict = {}
+    try:
+        root = ET.parse(str(path)).getroot()
+    except (ET.ParseError, OSError):
+        return out
+    for link in root.iter("link"):
+        best = None
+        for colg in link.findall("collision"):
+            geo = colg.find("geometry")
+            if geo is None:
+                continue
+            for shape in geo:
+                r = None
+                try:
+                    if shape.tag in ("cylinder", "capsule", "sphere"):
+                        r = float(shape.get("radius"))
+                    elif shape.tag == "box":
+                        a, b, _c = sorted(float(x) for x in shape.get("size").split())
+                        r = 0.5 * math.hypot(a, b)
+                except (TypeError, ValueError):
+                    r = None
+                if r is not None and math.isfinite(r) and r >= 0:
+                    best = r if best is None else max(best, r)
+        if best is not None:
+            out[link.get("name")] = best
+    return out
