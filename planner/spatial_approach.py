@@ -76,9 +76,10 @@ IPOPT_OPTIONS = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False,
                  "ipopt.mu_strategy": "adaptive", "ipopt.bound_relax_factor": 1e-12}
 FATROP_OPTIONS = {"fatrop.print_level": 0, "print_time": False}
 SOLVERS = ("ipopt", "fatrop")
-#: C flags of the stage kernel's library: its Hessian-vector products are most of the solve time
-#: (benchmarks/spatial_approach.py), and a few short functions compile quickly at -O1.
-STAGE_FLAGS = "-O1"
+#: C flags of the stage kernel's library. -O1 makes its Hessian-vector products faster but the cold
+#: build several times longer (README "Spatial approach": 207 s against 65 s on the loaded
+#: 2-core machine), and Ipopt's own linear algebra dominates the solve: -O0, as planner.kernels.FLAGS.
+STAGE_FLAGS = "-O0"
 
 
 class SpatialApproachError(PreimpactError):
@@ -466,7 +467,7 @@ class Formulation:
         lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", self.ng)
         rest = lam_f * gr["f"] + ca.dot(lam_g, gr["g"])
         mu = ca.reshape(ca.gradient(rest, Y), Y.shape[0], Y.shape[1])
-        if ca.jacobian(mu, ca.vertcat(X, ca.vec(Y))).nnz():
+        if ca.depends_on(mu, ca.vertcat(X, ca.vec(Y))):   # a dependency test: cheap at any N
             raise SpatialApproachError("the stage outputs must enter the NLP rows linearly")
         nz = Z.shape[0]
         Hm = stage_hess.map(self.N * self.d, [False, True, False], [False], {})(Z, gr["theta"], mu)
