@@ -190,3 +190,34 @@ def test_pair_rule_on_the_iiwa():
     assert [i for k, i, _ in m.pairs if k == "base"] == [2, 3, 4, 5, 6, 7]
     assert [i for k, i, _ in m.pairs if k == "target"] == list(range(1, 8))
     assert list(itertools.chain(m.pair_names(robot)))[0] == "link1-link3"
+
+
+def test_collision_geometry_from_yaml_and_urdf(tmp_path):
+    import yaml
+    from pathlib import Path
+
+    from dynamics import load_robot
+    from dynamics.errors import ConfigError
+    from dynamics.spatial.urdf import collision_radii
+
+    src = yaml.safe_load((Path(__file__).resolve().parents[1] / "problems" / "spatial_iiwa_satellite.yaml").read_text())
+    src["robot"]["links"][2]["collision_radius"] = 0.065
+    src["robot"]["base"]["collision_box"] = {"size": [1.8, 1.6, 1.6], "xyz": [0.0, 0.1, 0.0]}
+    p = tmp_path / "r.yaml"
+    p.write_text(yaml.safe_dump(src))
+    robot = load_robot(p)
+    assert robot.links[2].collision_radius == 0.065 and robot.links[0].collision_radius == 0.0
+    assert robot.base.collision_box == (1.8, 1.6, 1.6) and robot.base.collision_box_xyz == (0.0, 0.1, 0.0)
+    src["robot"]["base"]["collision_box"] = {"size": [1.8, 0.0, 1.6]}
+    p.write_text(yaml.safe_dump(src))
+    with pytest.raises(ConfigError, match="collision_box.size"):
+        load_robot(p)
+    urdf = tmp_path / "a.urdf"
+    urdf.write_text("""<robot name="a">
+      <link name="l1"><collision><geometry><cylinder radius="0.04" length="0.3"/></geometry></collision>
+                      <collision><geometry><sphere radius="0.05"/></geometry></collision></link>
+      <link name="l2"><collision><geometry><box size="0.06 0.4 0.08"/></geometry></collision></link>
+      <link name="l3"><collision><geometry><mesh filename="x.stl"/></geometry></collision></link>
+    </robot>""")
+    r = collision_radii(urdf)
+    assert r["l1"] == 0.05 and r["l2"] == pytest.approx(0.05, abs=1e-12) and "l3" not in r
