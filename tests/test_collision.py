@@ -44,7 +44,9 @@ def _box_point_distance(x, half):
 
 def brute_segment_box(a, b, half):
     g = np.linspace(0, 1, 4001)
-    vals = np.array([_box_point_distance(a + t * (b - a), half) for t in g])
+    X = a[None] + g[:, None] * (b - a)[None]
+    ex = np.maximum(np.abs(X) - half[None], 0.0)
+    vals = np.linalg.norm(ex, axis=1) + np.minimum(np.max(np.abs(X) - half[None], axis=1), 0.0)
     i = int(np.argmin(vals))
     lo, hi = g[max(i - 1, 0)], g[min(i + 1, g.size - 1)]
     r = minimize_scalar(lambda t: _box_point_distance(a + t * (b - a), half), bounds=(lo, hi), method="bounded",
@@ -121,13 +123,14 @@ def test_capsule_halfspace_exact():
 def test_capsule_box_matches_brute_force_outside():
     half = np.array([0.4, 0.25, 0.6])
     checked = 0
+    sa_, sb_ = ca.SX.sym("a", 3), ca.SX.sym("b", 3)
+    f = ca.Function("f", [sa_, sb_], [col.capsule_box(sa_, sb_, 0.0, ca.DM.zeros(3), ca.DM.eye(3), ca.DM(half))])
     for _ in range(150):
         a, b = RNG.uniform(-1.5, 1.5, 3), RNG.uniform(-1.5, 1.5, 3)
         ref = brute_segment_box(a, b, half)
         if abs(ref) < 1e-3:  # touching: inside the blend of the smooth max
             continue
-        f = lambda a_, b_: col.capsule_box(a_, b_, 0.0, ca.DM.zeros(3), ca.DM.eye(3), ca.DM(half))  # noqa: E731
-        assert _num(f, a, b) == pytest.approx(ref, abs=1e-6)
+        assert float(f(a, b)) == pytest.approx(ref, abs=1e-6)
         checked += 1
     assert checked > 60
 
@@ -137,11 +140,12 @@ def test_capsule_box_rotated_and_overlapping():
     assert np.allclose(R.T @ R, np.eye(3), atol=1e-12)
     half = np.array([0.2, 0.3, 0.1])
     c = np.array([0.5, -0.2, 0.1])
+    sa_, sb_ = ca.SX.sym("a", 3), ca.SX.sym("b", 3)
+    fr = ca.Function("f", [sa_, sb_], [col.capsule_box(sa_, sb_, 0.03, ca.DM(c), ca.DM(R), ca.DM(half))])
     for _ in range(40):
         a, b = RNG.uniform(-1, 1.5, 3), RNG.uniform(-1, 1.5, 3)
         ref = brute_segment_box(R.T @ (a - c), R.T @ (b - c), half)
-        f = lambda a_, b_: col.capsule_box(a_, b_, 0.03, ca.DM(c), ca.DM(R), ca.DM(half))  # noqa: E731
-        d = _num(f, a, b)
+        d = float(fr(a, b))
         if abs(ref) > 1e-3:  # outside, or overlapping (the depth), away from the blend of the surface
             assert d == pytest.approx(ref - 0.03, abs=1e-6)
     # a segment through the box centre is inside: negative distance
