@@ -60,11 +60,28 @@ def _plan_bounds(problem) -> dict:
 
 
 def from_plan_problem(path: Path, source: str) -> Base:
-    from planner.plan_cmd import plan  # noqa: PLC0415
+    from planner.planning import plan  # noqa: PLC0415
     from planner.problem import problem_from_file  # noqa: PLC0415
 
     problem = problem_from_file(path)
-    result = plan(problem)
+    return _from_plan(problem, plan(problem), path, source)
+
+
+def from_plan_result(path: Path, source: str) -> Base:
+    """A saved plan (``result.json`` of ``preimpact plan --out``): its recorded problem file gives
+    the robot, impact and bounds; the saved pose and struck state are used as they are (no re-plan)."""
+    from planner.problem import problem_from_file  # noqa: PLC0415
+    from planner.result import PlanResult  # noqa: PLC0415
+
+    result = PlanResult.load(path)
+    problem_path = Path(str(result.problem))
+    if not problem_path.is_file():
+        raise ConfigError(str(path), "problem", "the path of the plan's problem file (it gives the robot, the impact "
+                          "and the bounds)", str(problem_path))
+    return _from_plan(problem_from_file(problem_path), result, path, source)
+
+
+def _from_plan(problem, result, path: Path, source: str) -> Base:
     if not result.success:
         raise ConfigError(source, "campaign.base", "a plan that meets its hard guidelines (a campaign perturbs a "
                           "feasible plan)", raw=f"expected a plan that meets its hard guidelines, got {path.name}: "
@@ -72,7 +89,10 @@ def from_plan_problem(path: Path, source: str) -> Base:
     robot = problem.robot
     ver = result.get("verification") or {}
     if ver.get("q") is not None:
-        q, v, s = np.asarray(ver["q"], float), np.asarray(ver["v"], float), float(ver["contact_s_m"])
+        # a saved plan holds the struck state keyed by the robot's coordinate names
+        q, v = (np.asarray([x[k] for k in keys] if isinstance(x, dict) else x, float)
+                for x, keys in ((ver["q"], robot.q_keys), (ver["v"], robot.v_keys)))
+        s = float(ver["contact_s_m"])
     else:
         q, v, s = np.asarray(result.pose.q, float), np.zeros(robot.nv), float(result.pose.s)
     P = np.asarray(problem.impulse_vector, float)
@@ -139,13 +159,16 @@ def from_simulation_problem(path: Path, pf) -> Base:
 
 
 def load_base(path: Path, source: str) -> Base:
-    """The base problem at ``path`` (a plan, analysis or simulation problem file)."""
+    """The base problem at ``path``: a plan, analysis or simulation problem file, or a saved plan
+    (``result.json``)."""
     from planner.config import ProblemFile  # noqa: PLC0415
 
     path = Path(path)
     if not path.is_file():
         raise ConfigError(source, "campaign.base", "the path of a plan, analysis or simulation problem file relative "
                           "to the campaign file", str(path))
+    if path.suffix == ".json":
+        return from_plan_result(path, source)
     pf = ProblemFile(path, spatial_ok=True)
     sections = set(pf.sections())
     if {"target", "contact"} & sections:
