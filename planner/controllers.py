@@ -377,55 +377,65 @@ def controller_torque(c: Controller, ctx: LoopContext):
 
 
 # ---------------------------------------------------------------------- problem-file section
-#: Per-kind settings a problem file's ``controllers:`` section may give, with their units.
+#: Per-kind settings a problem file's ``controllers:`` section may give, with their units
+#: (``-`` for a choice among :data:`SETTING_CHOICES` or a dimensionless number).
 SETTINGS = {
     "ctc": {"wn": "rad/s", "zeta": "-", "model_error": "-"},
     "pd": {"kp": "N m/rad", "kd": "N m s/rad"},
-    "ic2": {"wn": "rad/s", "zeta": "-", "model_error": "-", "damping": "N m s/rad", "glide_time": "s"},
+    "ic2": {"wn": "rad/s", "zeta": "-", "model_error": "-", "damping": "N m s/rad", "glide_time": "s",
+            "law": "-", "during": "-", "post": "-"},
 }
+SETTING_CHOICES = {"law": IC2_LAWS, "during": DURING, "post": POST_MODES}
+
+
+def read_controllers_section(node, registry, settings_table, choices, default) -> tuple[list[str], dict, str]:
+    """Read a ``controllers:`` section (planar or spatial): ``run: [...]`` names from ``registry``
+    (default ``default``) and, per kind of ``settings_table``, its settings (choices from
+    ``choices``, numbers checked by kind). Returns (run, settings by kind, source)."""
+    settings: dict[str, dict] = {}
+    run = list(default)
+    source = "<controllers>"
+    if node is None:
+        return run, settings, source
+    node.mapping()
+    source = node.source
+    rn = node.optional("run")
+    if rn is not None:
+        run = [it.string(tuple(registry)) for it in rn.items()]
+        if not run:
+            raise rn.error("a non-empty list of controller names")
+        if len(set(run)) != len(run):
+            raise rn.error("a list of distinct controller names")
+    for kind, keys in settings_table.items():
+        kn = node.optional(kind)
+        if kn is None:
+            continue
+        kn.mapping()
+        vals = {}
+        for key, unit in keys.items():
+            c = kn.optional(key)
+            if c is None:
+                continue
+            if key in choices:
+                vals[key] = c.string(choices[key])
+            elif key == "glide_time":
+                vals[key] = c.number("duration")
+            elif key in ("wn", "zeta", "mu"):
+                vals[key] = c.number("gain", unit=unit, positive=True)
+            elif key == "model_error":
+                vals[key] = c.number("ratio", unit="(relative error)", lo=-0.99, hi=10.0)
+            else:
+                vals[key] = c.number("gain", unit=unit)
+        kn.done()
+        settings[kind] = vals
+    node.done()
+    return run, settings, source
 
 
 def controllers_from_node(node, names=None) -> list[Controller]:
     """Controllers named by the ``controllers:`` section (``run: [...]``, default free and ic2), or by
     ``names`` (overriding ``run``), each with the settings of its kind (``ctc:``, ``pd:``, ``ic2:``)."""
-    settings: dict[str, dict] = {}
-    run = ["free", "ic2"]
-    source = "<controllers>"
-    if node is not None:
-        node.mapping()
-        source = node.source
-        rn = node.optional("run")
-        if rn is not None:
-            run = [it.string(tuple(CONTROLLERS)) for it in rn.items()]
-            if not run:
-                raise rn.error("a non-empty list of controller names")
-            if len(set(run)) != len(run):
-                raise rn.error("a list of distinct controller names")
-        for kind, keys in SETTINGS.items():
-            kn = node.optional(kind)
-            if kn is None:
-                continue
-            kn.mapping()
-            vals = {}
-            for key, unit in keys.items():
-                c = kn.optional(key)
-                if c is not None:
-                    if key == "glide_time":
-                        vals[key] = c.number("duration")
-                    elif key in ("wn", "zeta"):
-                        vals[key] = c.number("gain", unit=unit, positive=True)
-                    elif key == "model_error":
-                        vals[key] = c.number("ratio", unit="(relative error)", lo=-0.99, hi=10.0)
-                    else:
-                        vals[key] = c.number("gain", unit=unit)
-            if kind == "ic2":
-                for key, choices in (("law", IC2_LAWS), ("during", DURING), ("post", POST_MODES)):
-                    c = kn.optional(key)
-                    if c is not None:
-                        vals[key] = c.string(choices)
-            kn.done()
-            settings[kind] = vals
-        node.done()
+    run, settings, source = read_controllers_section(node, CONTROLLERS, SETTINGS, SETTING_CHOICES, ("free", "ic2"))
     if names is not None:
         run = list(names)
     out = []

@@ -393,42 +393,9 @@ _CHOICES = {"law": LAWS, "during": DURING, "post": POST_MODES, "lock": LOCKS}
 
 def controllers_from_node(node, names=None, default=("free", "ic2")) -> list[SpatialController]:
     """Controllers named by a spatial ``controllers:`` section (``run: [...]``) or by ``names``."""
-    settings: dict[str, dict] = {}
-    run = list(default)
-    source = "<controllers>"
-    if node is not None:
-        node.mapping()
-        source = node.source
-        rn = node.optional("run")
-        if rn is not None:
-            run = [it.string(tuple(CONTROLLERS)) for it in rn.items()]
-            if not run:
-                raise rn.error("a non-empty list of controller names")
-            if len(set(run)) != len(run):
-                raise rn.error("a list of distinct controller names")
-        for kind, keys in SETTINGS.items():
-            kn = node.optional(kind)
-            if kn is None:
-                continue
-            kn.mapping()
-            vals = {}
-            for key, unit in keys.items():
-                cn = kn.optional(key)
-                if cn is None:
-                    continue
-                if key in _CHOICES:
-                    vals[key] = cn.string(_CHOICES[key])
-                elif key == "glide_time":
-                    vals[key] = cn.number("duration")
-                elif key in ("wn", "zeta", "mu"):
-                    vals[key] = cn.number("gain", unit=unit, positive=True)
-                elif key == "model_error":
-                    vals[key] = cn.number("ratio", unit="(relative error)", lo=-0.99, hi=10.0)
-                else:
-                    vals[key] = cn.number("gain", unit=unit)
-            kn.done()
-            settings[kind] = vals
-        node.done()
+    from .controllers import read_controllers_section  # noqa: PLC0415
+
+    run, settings, source = read_controllers_section(node, CONTROLLERS, SETTINGS, _CHOICES, default)
     if names is not None:
         run = list(names)
     return [controller_from_name(nm, source, **settings) for nm in run]
