@@ -43,6 +43,7 @@ def moving_series(robot, n=30):
     return TimeSeries.of(robot, t, q, v, reactions=react, phase=phase)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("problem", ["spatial_iiwa_satellite.yaml", "table1_planar.yaml"])
 def test_gif_written_with_the_frames_and_motion(tmp_path, problem):
     robot = load_problem(PROBLEMS / problem).robot

@@ -81,6 +81,7 @@ def solved(name, base):
     return _SOLVED[name]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", list(CASES))
 def test_resimulation_reaches_contact(name, table1_plan):
     problem, mb, pose, res, sim = solved(name, table1_plan)
@@ -199,6 +200,7 @@ def test_compiled_solver_is_cached_and_agrees(table1_plan, monkeypatch):
     assert np.array_equal(a.q, b.q)     # the same solver object, the same warm start: the same answer
 
 
+@pytest.mark.slow
 def test_infeasible_horizon_names_the_constraint(table1_plan):
     """2 s is too short for 1 N m torques (rates unlimited): the report names the torque limit."""
     robot = with_limits(table1_plan.robot, torque=(1.0, 1.0), wheel_torque=1.0, rate=(100.0, 100.0))
@@ -277,6 +279,7 @@ def _robot_problem(tmp_path, name):
     return replace(problem, target=tg), mb, (q, s)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", list(ROBOTS))
 def test_other_robots(name, tmp_path):
     problem, mb, pose = _robot_problem(tmp_path, name)

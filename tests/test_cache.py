@@ -264,6 +264,7 @@ def test_pose_kernel_damaged_library_is_rebuilt_and_warm_load_needs_no_compiler(
     assert warm.cache_hit and capsys.readouterr().err == ""
 
 
+@pytest.mark.slow
 def test_sigint_during_a_real_compile_leaves_nothing_behind(tmp_path):
     """Ctrl-C while the C compiler runs: exit 130, one line, no ``*.part`` in the cache and no
     build directory left in TMPDIR. The compiler is a wrapper that signals when it has started

@@ -238,6 +238,7 @@ def test_killed_campaign_resumes_without_recomputing(tmp_path, client):
     assert resumed["summary"]["statistics"] == json.loads(json.dumps(whole.to_dict()))["summary"]["statistics"]
 
 
+@pytest.mark.slow
 def test_unreachable_scheduler_is_one_line(tmp_path, capsys):
     path = write_campaign(tmp_path, base="table1_analyze.yaml", cases=10, batch=5)
     t0 = time.monotonic()

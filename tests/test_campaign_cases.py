@@ -150,6 +150,7 @@ def _pin_reference(robot, q, k, p, P):
     return dv, N
 
 
+@pytest.mark.slow
 def test_spatial_cases_equal_pinocchio():
     robot = load_robot(PROBLEMS / "spatial_iiwa_satellite.yaml")
     q = np.zeros(robot.nq)

@@ -68,6 +68,7 @@ def _in_band(u, w=col.SMOOTH_WIDTH):
     return abs(u) < 2 * w or abs(u - 1) < 2 * w
 
 
+@pytest.mark.slow
 def test_segment_segment_matches_brute_force():
     checked = 0
     for _ in range(120):

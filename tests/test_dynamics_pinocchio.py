@@ -240,6 +240,7 @@ def test_table1_matches_pinocchio(table1, revolute, data):
     _check(pair.compare(q, v, tau, w_ext, points))
 
 
+@pytest.mark.slow
 @settings(max_examples=100, deadline=None)
 @given(data=st.data())
 def test_random_chains_match_pinocchio(data):

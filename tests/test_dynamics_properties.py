@@ -195,6 +195,7 @@ def free_chain():
     return Multibody(robot)
 
 
+@pytest.mark.slow
 def test_free_base_conserves_momentum_under_joint_torques(free_chain):
     mb = free_chain
     rng = np.random.default_rng(11)
@@ -272,6 +273,7 @@ def test_generalized_jacobian_predicts_point_velocity_at_zero_momentum(free_chai
     assert np.abs(J[:, 3:] @ v[3:] - J @ v).max() > 1e-3
 
 
+@pytest.mark.slow
 def test_constant_force_on_a_link_changes_momentum_by_its_impulse(free_chain):
     """A constant inertial force F at a point of link 2: p(t) = p0 + F t, L(t) = L0 + int r_p x F dt."""
     mb = free_chain

@@ -258,6 +258,7 @@ def test_mutants_are_reproducible():
     assert a == b and len({m for m, _ in a}) >= 3
 
 
+@pytest.mark.slow
 def test_fuzz_every_file_every_command(tmp_path):
     failures, runs = problems_with_contract_broken(QUICK, tmp_path)
     assert runs == QUICK * len(FILES) * 5

@@ -275,6 +275,7 @@ def along_line(q, k, link, P):
     return (e @ P) * e
 
 
+@pytest.mark.slow
 @HYP
 @given(data=st.data())
 def test_ic2_leaves_the_free_response_to_the_along_axis_component(data):

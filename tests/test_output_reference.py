@@ -150,6 +150,7 @@ def test_plan_keys_and_trajectory_columns_are_documented(name, tmp_path, capsys)
 
 @pytest.mark.parametrize("name, extra", [("table1_simulate.yaml", ["--controller", "all"]),
                                          ("spatial_iiwa_simulate.yaml", [])])
+@pytest.mark.slow
 def test_simulate_keys_are_documented(name, extra, capsys):
     problem = PROBLEMS / name
     doc = run_json(["simulate", str(problem), "--json", *extra], capsys)

@@ -34,6 +34,7 @@ def _close(a, b, rtol=1e-12):
     assert np.max(np.abs(a[finite] - b[finite]), initial=0.0) <= rtol * scale
 
 
+@pytest.mark.slow
 @settings(max_examples=15, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
 @given(robot=robots(n_min=1, n_max=5), seed=st.integers(0, 2**31 - 1))
 def test_parametric_functions_equal_the_numeric_ones(robot, seed):
@@ -95,6 +96,7 @@ def _perturbed(problem):
     return replace(problem, robot=dataclasses.replace(robot.with_parameters(theta * scale), name="perturbed"))
 
 
+@pytest.mark.slow
 def test_perturbed_robot_reuses_the_compiled_libraries(fresh_store, tmp_path, monkeypatch):
     """Plan Table 1 compiled into an empty cache; then a robot with other masses, inertias and lengths
     plans with the C compiler unavailable (any call raises), the libraries on disk untouched, and its

@@ -286,6 +286,7 @@ def test_resimulation_fault_tightens_or_exits_3(capsys, monkeypatch, tmp_path, d
         assert "NOT verified" in cap.out and "misses: hard guideline" in cap.out
 
 
+@pytest.mark.slow
 def test_erratic_resimulation_fault_exits_3(capsys, monkeypatch, tmp_path):
     """A fault of 3e-4 rad that flips its sign at every re-simulation: planning against the drift
     cannot follow it, nor can a finer mesh (the drift does not shrink): exit 3 naming the guideline
@@ -443,6 +444,7 @@ def _ic2_limited(pb, impulse_limit):
                                               / pb.impact.duration))
 
 
+@pytest.mark.slow
 def test_approach_bounds_the_ic2_torque_impulse_at_contact(ic2_free_contact):
     """With the IC2 torque limit set so that stage 1's bound is D / 2 (the pose meets it by far),
     the approach's terminal IC2 torque impulse (fresh Multibody Function at its q, s) is held
@@ -467,6 +469,7 @@ def test_approach_bounds_the_ic2_torque_impulse_at_contact(ic2_free_contact):
     assert resim_module.check(p2, sim) == []
 
 
+@pytest.mark.slow
 def test_ic2_limit_no_pose_can_meet_is_named(ic2_free_contact):
     """The contact held 5 cm beyond the CoP (IC2 then needs about 0.05 |P| N m s, eq. 53) and a bound
     of 1e-3 N m s: stage 2 alone (warm-started from the pose) reports the IC2 torque impulse limit,
@@ -493,6 +496,7 @@ def test_resim_check_names_an_ic2_impulse_over_the_limit(ic2_free_contact):
     assert "IC2 torque impulse at the re-simulated contact exceeds its limit" in resim_module.describe(miss[0])
 
 
+@pytest.mark.slow
 def test_plan_whose_check_saturates_is_not_a_success(ic2_free_contact, monkeypatch):
     """The full plan with the bound at D / 2 succeeds and its simulation check does not saturate;
     the same plan whose check saturates (a stand-in verify_plan reporting the 1.57 peak of the

@@ -283,6 +283,7 @@ def _target_from_pose(mb, pb, th_b, q1, sign, s, tilt):
 @settings(max_examples=24, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(th_b=st.floats(-1.0, 1.0), q1=st.floats(-1.2, 1.2), sign=st.sampled_from([-1.0, 1.0]),
        s=st.floats(0.1, 1.0), tilt=st.sampled_from([0.0, 0.0, 0.0, 0.05]), bound=st.sampled_from([0.05, 0.5]))
+@pytest.mark.slow
 def test_random_targets_plan_or_report(plan_problem, fresh_mb, th_b, q1, sign, s, tilt, bound):
     """A plan meeting every hard guideline (checked independently), or a clear infeasibility report."""
     pb0 = plan_problem

@@ -105,6 +105,7 @@ def test_wrap_into(angle, lo, hi, want, out):
 @given(seed=st.integers(0, 10 ** 6), n=st.integers(2, 6), base=st.sampled_from(["cm", "fixed", "free"]),
        tol_deg=st.sampled_from([0.01, 2.0]), perturb=st.sampled_from([0.0, 0.95]),
        contact=st.sampled_from(["cop", "tip"]))
+@pytest.mark.slow
 def test_generating_family_is_never_pruned(seed, n, base, tol_deg, perturb, contact):
     """The family of a feasible pose always gets a start, also for a pose at the edge of wide
     tolerance bands (the pruning margins); for a fixed or CM-placed base with the pose at the
@@ -137,6 +138,7 @@ def test_generating_family_is_never_pruned(seed, n, base, tol_deg, perturb, cont
 @settings(max_examples=30, deadline=None)
 @given(seed=st.integers(0, 10 ** 6), n=st.integers(2, 6), base=st.sampled_from(["cm", "fixed", "free", "box"]),
        mode=st.sampled_from(["free", "free", "ic2", "mixed"]), perturb=st.sampled_from([0.0, 0.0, 0.9]))
+@pytest.mark.slow
 def test_stage1_finds_a_pose_as_good_as_the_generating_one(seed, n, base, mode, perturb):
     """Stage 1 succeeds, with an objective no worse than the generating pose's, on every
     problem built from a feasible pose; the pose passes the independent checks and, with free
@@ -149,6 +151,7 @@ def test_stage1_finds_a_pose_as_good_as_the_generating_one(seed, n, base, mode, 
     check_pose(case, res, omega_tiny=mode in ("free", "ic2") and perturb == 0.0)
 
 
+@pytest.mark.slow
 @settings(max_examples=10, deadline=None)
 @given(seed=st.integers(0, 10 ** 6), base=st.sampled_from(["cm", "fixed", "free"]))
 def test_stage1_compiled_on_random_robots_of_one_structure(seed, base):
@@ -161,6 +164,7 @@ def test_stage1_compiled_on_random_robots_of_one_structure(seed, base):
     check_pose(case, res, omega_tiny=True)
 
 
+@pytest.mark.slow
 def test_the_two_pattern_search_missed_these_problems():
     """The baseline's starts (all +90 or all -90 deg), each solved alone on the hard problem,
     miss some of these problems: the generated set does exercise the sign patterns it never saw."""
@@ -242,6 +246,7 @@ def test_zigzag_was_infeasible_to_the_two_pattern_search():
     assert not legacy_finds(pb, P.numeric_multibody(pb))
 
 
+@pytest.mark.slow
 def test_zigzag_full_plan_cli(capsys, tmp_path):
     """The full `preimpact plan` (stage 2, its re-simulation and the simulation check) exits 0 on
     the zig-zag case."""
@@ -258,6 +263,7 @@ def test_zigzag_full_plan_cli(capsys, tmp_path):
     (22, 4, "full"),          # was a strict xfail: the re-simulated pose missed the 0.01 deg bands
     (500, 5, "full"), (605, 6, "full"),
 ])
+@pytest.mark.slow
 def test_full_plan_on_generated_problems(seed, n, limits):
     """`plan` with stage 2 and the simulation check: status 0; the approach's re-simulated final
     state (planner.resim: solve_ivp under the planned torques) meets every hard guideline, on

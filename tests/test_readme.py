@@ -66,6 +66,7 @@ def test_readme_command_runs(command, scratch, capsys):
     assert rc == 0, f"{command!r} exited {rc}: {captured.err.strip()[:500]}"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("index", range(len(_python_blocks())))
 def test_readme_python_example_runs(index, scratch, capsys):
     code = _python_blocks()[index]

@@ -309,6 +309,7 @@ def _window_peak(path: Path, case: str, j: int, controller: str | None = None) -
                                and (controller is None or r["controller"] == controller))))
 
 
+@pytest.mark.slow
 def test_fig10a_joint2_reaction_smallest_at_the_cop(timed):
     s = _summary(timed / "fig10a_summary.csv")
     pts = np.array([float(r["point_m"]) for r in s.values()])

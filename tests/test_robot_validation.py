@@ -22,6 +22,7 @@ from robot_cases import PROBLEM_CASES, ROBOT_CASES, TABLE1, TABLE1_DATA, message
 LOADERS = {"load_robot": load_robot, "ProblemFile": ProblemFile}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("loader", LOADERS)
 @pytest.mark.parametrize("case_id, edit, key, expected, got", ROBOT_CASES, ids=[c[0] for c in ROBOT_CASES])
 def test_bad_robot_file(tmp_path, loader, case_id, edit, key, expected, got):

@@ -91,6 +91,7 @@ def test_kernel_matches_case_by_case_model(free_base, mode):
     np.testing.assert_allclose(got, oracle_omega(problem, q, 0.6, sc), rtol=0, atol=1e-12)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("objective", R.OBJECTIVES)
 def test_robust_objective_equals_independent_evaluation(free_base, objective):
     nominal = solve_pose(free_base)

@@ -93,6 +93,7 @@ CONTACT = {"type": "contact", "link": 2, "point": 1.0,
                       "damping": 0.3}}
 
 
+@pytest.mark.slow
 def test_compliant_contact_from_the_file(tmp_path, capsys):
     p = write_problem(tmp_path, change={"impact": CONTACT, "simulation.t_end": 0.4})
     code, out, err = run(["simulate", p, "--json"], capsys)

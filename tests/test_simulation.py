@@ -87,6 +87,7 @@ def test_reactions_match_pinocchio_joint_forces(table1):
     assert worst < 1e-9
 
 
+@pytest.mark.slow
 @settings(max_examples=8, deadline=None)
 @given(n=st.integers(2, 3), seed=st.integers(0, 10_000), ctrl=st.sampled_from(["free", "ic2-eq51", "ctc", "pd"]))
 def test_reactions_match_pinocchio_on_random_chains(n, seed, ctrl):

@@ -162,6 +162,7 @@ def readme_commands():
     return [line[2:].strip() for line in sec.splitlines() if line.startswith("$ preimpact ")]
 
 
+@pytest.mark.slow
 def test_readme_spatial_walkthrough_commands_run(capsys, monkeypatch, tmp_path):
     cmds = readme_commands()
     assert len(cmds) >= 3

@@ -73,6 +73,7 @@ def iiwa_plan():
     return pb, sa.plan_spatial_approach(pb, compile=False)
 
 
+@pytest.mark.slow
 def test_resimulation_verifies_the_plan(iiwa_plan):
     pb, res = iiwa_plan
     assert res.status == Status.SUCCESS, res.message
@@ -169,6 +170,7 @@ def test_collision_constraint_removes_a_collision(iiwa_plan):
     assert res.verification.clearance["min_clearance_m"] >= sr.CLEARANCE_FRACTION * clearance
 
 
+@pytest.mark.slow
 def test_changed_mass_reuses_compiled_libraries(monkeypatch, fresh_store):
     from dynamics import codegen
 

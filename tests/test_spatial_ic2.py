@@ -33,6 +33,7 @@ def case(seed, actuation):
     return rng, robot, SpatialMultibody(robot), q, v, p
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed,actuation", [(s, a) for s in range(6) for a in ("reaction_wheels", "thrusters")])
 def test_ic2_zeroes_every_joint_force_and_leaves_only_the_uncompensable_part(seed, actuation):
     rng, robot, mb, q, v, p = case(seed, actuation)

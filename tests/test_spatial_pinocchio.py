@@ -57,6 +57,7 @@ def evaluate(robot, f, **kw):
     return f(mb)(**kw, theta=robot.parameter_values())
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", SEEDS)
 def test_random_chain_matches_pinocchio(seed):
     robot, q, v, a, tau, w = case(seed)

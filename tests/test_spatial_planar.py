@@ -12,6 +12,7 @@ generalized forces Q_s = T Q_p, and reactions, momentum and energy compare direc
 
 from __future__ import annotations
 
+import pytest
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -89,6 +90,7 @@ def test_table1_as_spatial(table1):
     compare(table1, 0)
 
 
+@pytest.mark.slow
 @settings(max_examples=25)
 @given(robots(n_min=1, n_max=6), st.integers(0, 2**31))
 def test_random_planar_chains_as_spatial(robot, seed):

@@ -143,6 +143,7 @@ def check_with_pinocchio(problem: SpatialPlanProblem, res, tol=1e-8):
 # band; the planar solver stops about 1e-6 rad from that band's centre (its normal_links residual
 # is 1.6e-6 against the spatial planner's 1e-10, at solver.tol 1e-10 to 1e-13 alike), so its pose
 # is compared at 3e-6 rad. Table 1's pose is fixed by the guidelines and compared at 1e-6.
+@pytest.mark.slow
 @pytest.mark.parametrize("name, pose_tol", [("table1_plan.yaml", TOL), ("zigzag3_plan.yaml", 3e-6)])
 def test_parallel_axes_match_the_planar_planner(name, pose_tol):
     from planner.pose import solve_pose
@@ -312,6 +313,7 @@ def SpatialProblemBase(robot, q, C, nu, base_position):
                               base=SpatialBasePlacement(base_position), omega_weights=(1.0,) * robot.n, max_iter=500)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", [3, 11])
 def test_search_finds_a_pose_at_least_as_good_as_a_generated_one(seed):
     problem, _, f_gen = _generated(seed)
@@ -370,6 +372,7 @@ def _flatten(obj, prefix=""):
     return list(dict.fromkeys(out))
 
 
+@pytest.mark.slow
 def test_every_json_key_is_documented():
     from planner.spatial_plan import to_dict
 

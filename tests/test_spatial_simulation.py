@@ -69,6 +69,7 @@ def contact_run(iiwa):
     return sc, simulate(iiwa, sc, "free")
 
 
+@pytest.mark.slow
 def test_contact_conserves_robot_and_target_momentum(contact_run):
     sc, res = contact_run
     assert res.impact_window is not None and res.metrics["contact_duration_s"] > 0
@@ -157,6 +158,7 @@ def test_reactions_match_pinocchio_rnea(iiwa):
         assert rel(tau, Q) < 1e-8 * max(1.0, np.abs(tau).max()) / max(1e-12, np.abs(Q).max()) + 1e-8
 
 
+@pytest.mark.slow
 def test_ic2_couple_lowers_the_peak_joint_force(puma):
     """The PUMA-like striker has a CoP: the couple rule takes most of the joint forces away."""
     q = np.r_[0, 0, 0, 0, 0, 0, 1, np.radians([10, -40, 60, 20, 30, -15])]
@@ -191,6 +193,7 @@ def test_couple_rule_refused_without_a_cop(iiwa):
         simulate(iiwa, sc, "ic2")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("controller", ["free", "ic2"])
 def test_planar_twin_reproduces_the_planar_simulator(controller):
     """Table 1 written as a spatial robot (all axes along z) gives the planar simulator's reactions."""
@@ -296,6 +299,7 @@ def test_cli_simulate_spatial_json(tmp_path, capsys):
     assert abs(sum(m["applied_impulse_Ns"]) + 2.0) < 1e-6      # 2 N s straight down
 
 
+@pytest.mark.slow
 def test_cli_simulate_spatial_animate(tmp_path, capsys):
     code, out, _ = _cli(["simulate", _spatial_file(tmp_path), "--controller", "free", "--animate", tmp_path / "a"],
                         capsys)
