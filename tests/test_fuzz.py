@@ -265,6 +265,7 @@ def test_fuzz_every_file_every_command(tmp_path):
     _check(failures)
 
 
+@pytest.mark.slow
 @pytest.mark.thorough
 def test_fuzz_thorough(tmp_path):
     failures, runs = problems_with_contract_broken(THOROUGH, tmp_path)

@@ -56,6 +56,7 @@ def test_the_readme_has_examples():
     assert len(_commands()) >= 5 and _python_blocks()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("command", _commands())
 def test_readme_command_runs(command, scratch, capsys):
     from planner.cli import main  # noqa: PLC0415

@@ -325,6 +325,7 @@ def test_search_finds_a_pose_at_least_as_good_as_a_generated_one(seed):
     check_with_pinocchio(problem, res)
 
 
+@pytest.mark.slow
 def test_a_changed_mass_reuses_the_compiled_nlp():
     problem, _, _ = _generated(3)
     first = solve_spatial_pose(problem)

@@ -87,12 +87,14 @@ def test_contact_conserves_robot_and_target_momentum(contact_run):
     assert m["separation_velocity_m_s"] > 0
 
 
+@pytest.mark.slow
 def test_contact_quaternions_stay_unit(contact_run):
     _, res = contact_run
     assert np.abs(np.linalg.norm(res.q[3:7], axis=0) - 1).max() < 1e-9
     assert np.abs(np.linalg.norm(res.target[3:7], axis=0) - 1).max() < 1e-9
 
 
+@pytest.mark.slow
 def test_tumbling_base_quaternion_norm_and_attitude(iiwa):
     """A fast tumble for 1.5 s with the arm locked: the quaternion norm stays within 1e-9 of 1, the
     joints do not move, and momentum and energy are conserved."""
@@ -108,6 +110,7 @@ def test_tumbling_base_quaternion_norm_and_attitude(iiwa):
     assert rel(res.energy, np.full(res.energy.size, res.energy[0])) < 1e-8
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("shape", ["rect", "half_sine"])
 def test_pulse_reaction_impulse_converges_to_the_impulse_model(iiwa, shape):
     """The integral of the reactions over a pulse of impulse P tends to the exact impulsive reaction
@@ -132,6 +135,7 @@ def test_pulse_reaction_impulse_converges_to_the_impulse_model(iiwa, shape):
     assert errs[2] < 0.25 * errs[0] and errs[2] < 5e-3
 
 
+@pytest.mark.slow
 def test_reactions_match_pinocchio_rnea(iiwa):
     """The joint wrenches of the simulated motion are Pinocchio's RNEA data.f (joint axes) for the
     simulated q, v, vdot and the pulse force as an external force."""
@@ -171,6 +175,7 @@ def test_ic2_couple_lowers_the_peak_joint_force(puma):
     assert np.all(ic2["omega_tilde"] < free["omega_tilde"])
 
 
+@pytest.mark.slow
 def test_ic2_ls_lowers_the_reaction_impulses_of_a_short_pulse(iiwa):
     """The least-squares map (optimal in impulse form) lowers every joint's Omega~ for a short
     pulse; over a 20 ms pulse the wrist rates it builds up load the joints more than free joints
