@@ -118,3 +118,38 @@ def load_kernels(units: list[tuple[tuple[str, ...], str]], build: Callable[[str]
     info["libraries"] = [str(p) for p in libs]
     kernels = {k: ca.external(k, str(lib)) for (names, _), lib in zip(units, libs) for k in names}
     return kernels, info
+
+
+def stacked_kernel_nlp(kern: dict, nlp: dict, k: int, opts: dict, name: str, prefix: str) -> ca.Function:
+    """Ipopt on k independent copies of an NLP (objectives summed), as an MX graph over its
+    compiled kernels ``<prefix>_fg``, ``_grad_f``, ``_jac_g``, ``_hess``: the copies are the
+    columns of one variable matrix (parameters shared), the Jacobian and the Hessian
+    block-diagonal. k = 1 is the single-start NLP."""
+    nx, npar, ng = nlp["x"].numel(), nlp["p"].numel(), nlp["g"].numel()
+    X, P = ca.MX.sym("x", nx, k), ca.MX.sym("p", npar)
+    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", ng * k)
+    shared = [False, True]
+    f, g = kern[f"{prefix}_fg"].map(k, shared, [True, False], {})(X, P)
+    _, grad = kern[f"{prefix}_grad_f"].map(k, shared, [True, False], {})(X, P)
+    _, J = kern[f"{prefix}_jac_g"].map(k, shared, [True, False], {})(X, P)
+    H = kern[f"{prefix}_hess"].map(k, shared + [True, False], [False], {})(X, P, lam_f, ca.reshape(lam_g, ng, k))
+    x, gv = ca.vec(X), ca.vec(g)
+    blocks = (lambda M: ca.diagcat(*ca.horzsplit(M, nx))) if k > 1 else (lambda M: M)
+    o = dict(opts)
+    o["grad_f"] = ca.Function("nlp_grad_f", [x, P], [f, ca.vec(grad)], ["x", "p"], ["f", "grad_f_x"])
+    o["jac_g"] = ca.Function("nlp_jac_g", [x, P], [gv, blocks(J)], ["x", "p"], ["g", "jac_g_x"])
+    o["hess_lag"] = ca.Function("nlp_hess_l", [x, P, lam_f, lam_g], [blocks(H)], ["x", "p", "lam_f", "lam_g"],
+                                ["triu_hess_gamma_x_x"])
+    # The kernels have no derivatives of their own: no parameter multipliers (nothing reads them).
+    o["calc_lam_p"] = False
+    o["no_nlp_grad"] = True
+    return ca.nlpsol(name, "ipopt", {"x": x, "p": P, "f": f, "g": gv}, o)
+
+
+def stacked_nlp(nlp: dict, k: int, opts: dict, prefix: str) -> ca.Function:
+    """K independent copies of an uncompiled single-start NLP stacked into one (objectives summed):
+    the SX block is mapped over the K columns of an MX matrix of variables (parameters shared)."""
+    block = ca.Function(f"{prefix}_block", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]], ["x", "p"], ["f", "g"])
+    X, P = ca.MX.sym("x", nlp["x"].numel(), k), ca.MX.sym("p", nlp["p"].numel())
+    f, g = block.map(k, [False, True], [True, False], {})(X, P)
+    return ca.nlpsol(f"{prefix}_batch", "ipopt", {"x": ca.vec(X), "p": P, "f": f, "g": ca.vec(g)}, opts)

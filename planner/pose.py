@@ -65,7 +65,7 @@ from dynamics.kinematics import body_origins, body_point
 from dynamics.multibody import Multibody, parametric
 
 from . import guidelines as G
-from .kernels import FLAGS, load_kernels, source_digest
+from .kernels import FLAGS, load_kernels, source_digest, stacked_kernel_nlp, stacked_nlp
 from .pose_starts import Search, search_starts
 from .problem import BOUND_GUIDELINES, DESIGN_GUIDELINES, PlanProblem
 from .result import PoseResult
@@ -309,9 +309,9 @@ def build_nlp(problem: PlanProblem, mb: Multibody | None = None, *, compile: boo
     if compile:
         lib_key = source_digest("pose", formulation, structure_key(problem))
         kern, info = load_kernels(POSE_UNITS, _pose_kernel_builder(nlp), "pose", lib_key)
-        solver = _kernel_nlp(kern, nlp, 1, opts, "pose")
+        solver = stacked_kernel_nlp(kern, nlp, 1, opts, "pose", "pose")
         if n_starts:
-            batch = _kernel_nlp(kern, nlp, n_starts, batch_opts, "pose_batch")
+            batch = stacked_kernel_nlp(kern, nlp, n_starts, batch_opts, "pose_batch", "pose")
             xs, ps = ca.MX.sym("x", nlp["x"].numel(), n_starts), ca.MX.sym("p", nlp["p"].numel())
             fk = kern["pose_fg"].map(n_starts, [False, True], [False, False], {})(xs, ps)[0]
             objective = ca.Function("pose_objective", [xs, ps], [fk], ["x", "p"], ["f"])
@@ -319,7 +319,7 @@ def build_nlp(problem: PlanProblem, mb: Multibody | None = None, *, compile: boo
     else:
         solver = ca.nlpsol("pose", "ipopt", nlp, opts)
         if n_starts:
-            batch = _batch_nlp(nlp, n_starts, batch_opts)
+            batch = stacked_nlp(nlp, n_starts, batch_opts, "pose")
             objective = ca.Function("pose_objective", [nlp["x"], nlp["p"]], [f], ["x", "p"], ["f"]).map(
                 n_starts, [False, True], [False], {})
     built = PoseNLP(solver, x, p, g, time.perf_counter() - t0, compiled, hit, batch, n_starts, objective, info)
@@ -342,19 +342,7 @@ def _n_starts(problem: PlanProblem) -> int:
     return STACK_SIZE
 
 
-def _batch_nlp(nlp: dict, k: int, opts: dict) -> ca.Function:
-    """K independent copies of the single-start NLP stacked into one (objectives summed).
 
-    The single-start SX function is mapped over the K columns of an MX matrix of variables
-    (parameters shared), so the generated code holds one copy of the block and its
-    derivatives; the Jacobian and Hessian are block-diagonal.
-    """
-    block = ca.Function("pose_block", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]], ["x", "p"], ["f", "g"])
-    stacked = block.map(k, [False, True], [True, False], {})
-    xs = ca.MX.sym("x", nlp["x"].numel(), k)
-    ps = ca.MX.sym("p", nlp["p"].numel())
-    f, g = stacked(xs, ps)
-    return ca.nlpsol("pose_batch", "ipopt", {"x": ca.vec(xs), "p": ps, "f": f, "g": ca.vec(g)}, opts)
 
 
 def _stack_batch(blocks: list[np.ndarray]) -> np.ndarray:
@@ -395,29 +383,7 @@ def _pose_kernel_builder(nlp: dict):
     return build
 
 
-def _kernel_nlp(kern: dict, nlp: dict, k: int, opts: dict, name: str) -> ca.Function:
-    """Ipopt on k independent copies of the pose NLP (objectives summed), as an MX graph over the
-    compiled kernels: the copies are the columns of one variable matrix (parameters shared), the
-    Jacobian and the Hessian block-diagonal. k = 1 is the single-start NLP."""
-    nx, npar, ng = nlp["x"].numel(), nlp["p"].numel(), nlp["g"].numel()
-    X, P = ca.MX.sym("x", nx, k), ca.MX.sym("p", npar)
-    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", ng * k)
-    shared = [False, True]
-    f, g = kern["pose_fg"].map(k, shared, [True, False], {})(X, P)
-    _, grad = kern["pose_grad_f"].map(k, shared, [True, False], {})(X, P)
-    _, J = kern["pose_jac_g"].map(k, shared, [True, False], {})(X, P)
-    H = kern["pose_hess"].map(k, shared + [True, False], [False], {})(X, P, lam_f, ca.reshape(lam_g, ng, k))
-    x, gv = ca.vec(X), ca.vec(g)
-    blocks = (lambda M: ca.diagcat(*ca.horzsplit(M, nx))) if k > 1 else (lambda M: M)
-    o = dict(opts)
-    o["grad_f"] = ca.Function("nlp_grad_f", [x, P], [f, ca.vec(grad)], ["x", "p"], ["f", "grad_f_x"])
-    o["jac_g"] = ca.Function("nlp_jac_g", [x, P], [gv, blocks(J)], ["x", "p"], ["g", "jac_g_x"])
-    o["hess_lag"] = ca.Function("nlp_hess_l", [x, P, lam_f, lam_g], [blocks(H)], ["x", "p", "lam_f", "lam_g"],
-                                ["triu_hess_gamma_x_x"])
-    # The kernels have no derivatives of their own: no parameter multipliers (nothing reads them).
-    o["calc_lam_p"] = False
-    o["no_nlp_grad"] = True
-    return ca.nlpsol(name, "ipopt", {"x": x, "p": P, "f": f, "g": gv}, o)
+
 
 
 # ---------------------------------------------------------------------- numbers

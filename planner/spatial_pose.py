@@ -81,7 +81,7 @@ from dynamics.spatial.algebra import vec3
 from dynamics.spatial.cop import link_cop
 from dynamics.store import STORE
 
-from .kernels import FLAGS, load_kernels, source_digest
+from .kernels import FLAGS, load_kernels, source_digest, stacked_kernel_nlp, stacked_nlp
 from .spatial_pose_starts import SpatialSearch, search_starts
 from .spatial_problem import (
     BOUNDS,
@@ -464,16 +464,16 @@ def build_nlp(problem: SpatialPlanProblem, *, compile: bool | None = None, formu
     info, hit, batch = {}, False, None
     if compile:
         kern, info = load_kernels(UNITS_C, _kernel_builder(nlp), "spose", _digest("spatial_pose", structure_key(problem), formulation))
-        solver = _kernel_nlp(kern, nlp, 1, opts, "spose")
+        solver = stacked_kernel_nlp(kern, nlp, 1, opts, "spose", "spose")
         if k_stack:
-            batch = _kernel_nlp(kern, nlp, k_stack, batch_opts, "spose_batch")
+            batch = stacked_kernel_nlp(kern, nlp, k_stack, batch_opts, "spose_batch", "spose")
         hit = info["cached"]
         fg = kern["spose_fg"]
     else:
         fg = ca.Function("spose_fg", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]], ["x", "p"], ["f", "g"])
         solver = ca.nlpsol("spose", "ipopt", nlp, opts)
         if k_stack:
-            batch = _batch_nlp(nlp, k_stack, batch_opts)
+            batch = stacked_nlp(nlp, k_stack, batch_opts, "spose")
     built = SpatialPoseNLP(solver, x, p, g, time.perf_counter() - t0, compile, hit, batch, k_stack, info, formulation, fg)
     return STORE.get("spatial_pose_nlp", key, lambda: built)
 
@@ -502,34 +502,10 @@ def _kernel_builder(nlp: dict):
     return build
 
 
-def _kernel_nlp(kern: dict, nlp: dict, k: int, opts: dict, name: str) -> ca.Function:
-    """Ipopt on k independent copies (the columns of one variable matrix, parameters shared) as an
-    MX graph over the compiled kernels, with block-diagonal Jacobian and Hessian."""
-    nx, npar, ng = nlp["x"].numel(), nlp["p"].numel(), nlp["g"].numel()
-    X, P = ca.MX.sym("x", nx, k), ca.MX.sym("p", npar)
-    lf, lg = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", ng * k)
-    sh = [False, True]
-    f, g = kern["spose_fg"].map(k, sh, [True, False], {})(X, P)
-    _, grad = kern["spose_grad_f"].map(k, sh, [True, False], {})(X, P)
-    _, J = kern["spose_jac_g"].map(k, sh, [True, False], {})(X, P)
-    H = kern["spose_hess"].map(k, sh + [True, False], [False], {})(X, P, lf, ca.reshape(lg, ng, k))
-    xv, gv = ca.vec(X), ca.vec(g)
-    blocks = (lambda M: ca.diagcat(*ca.horzsplit(M, nx))) if k > 1 else (lambda M: M)
-    o = dict(opts)
-    o["grad_f"] = ca.Function("nlp_grad_f", [xv, P], [f, ca.vec(grad)], ["x", "p"], ["f", "grad_f_x"])
-    o["jac_g"] = ca.Function("nlp_jac_g", [xv, P], [gv, blocks(J)], ["x", "p"], ["g", "jac_g_x"])
-    o["hess_lag"] = ca.Function("nlp_hess_l", [xv, P, lf, lg], [blocks(H)], ["x", "p", "lam_f", "lam_g"],
-                                ["triu_hess_gamma_x_x"])
-    o["calc_lam_p"] = False
-    o["no_nlp_grad"] = True
-    return ca.nlpsol(name, "ipopt", {"x": xv, "p": P, "f": f, "g": gv}, o)
 
 
-def _batch_nlp(nlp: dict, k: int, opts: dict) -> ca.Function:
-    block = ca.Function("spose_block", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]], ["x", "p"], ["f", "g"])
-    X, P = ca.MX.sym("x", nlp["x"].numel(), k), ca.MX.sym("p", nlp["p"].numel())
-    f, g = block.map(k, [False, True], [True, False], {})(X, P)
-    return ca.nlpsol("spose_batch", "ipopt", {"x": ca.vec(X), "p": P, "f": f, "g": ca.vec(g)}, opts)
+
+
 
 
 # ---------------------------------------------------------------------- numbers
