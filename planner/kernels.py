@@ -120,6 +120,36 @@ def load_kernels(units: list[tuple[tuple[str, ...], str]], build: Callable[[str]
     return kernels, info
 
 
+def nlp_kernel_units(prefix: str) -> tuple:
+    """Translation units of the kernels of a single-copy SX NLP (:func:`nlp_kernel_builder`): the
+    Hessian of the Lagrangian (two thirds of the code) alone, the rest together, so the two compile
+    in parallel (benchmarks/builds.py)."""
+    return (((f"{prefix}_hess",), FLAGS), ((f"{prefix}_fg", f"{prefix}_grad_f", f"{prefix}_jac_g"), FLAGS))
+
+
+def nlp_kernel_builder(nlp: dict, prefix: str) -> Callable[[str], ca.Function]:
+    """``build(name)`` of the kernels ``<prefix>_fg``, ``_grad_f``, ``_jac_g`` and ``_hess`` of the
+    single-copy SX NLP ``nlp`` (keys x, p, f, g), the four :func:`stacked_kernel_nlp` calls."""
+    x, p, f, g = nlp["x"], nlp["p"], nlp["f"], nlp["g"]
+
+    def build(name: str) -> ca.Function:
+        opts = {"cse": True}
+        if name == f"{prefix}_fg":
+            return ca.Function(name, [x, p], [f, g], ["x", "p"], ["f", "g"], opts)
+        if name == f"{prefix}_grad_f":
+            return ca.Function(name, [x, p], [f, ca.gradient(f, x)], ["x", "p"], ["f", "grad_f_x"], opts)
+        if name == f"{prefix}_jac_g":
+            return ca.Function(name, [x, p], [g, ca.jacobian(g, x)], ["x", "p"], ["g", "jac_g_x"], opts)
+        if name == f"{prefix}_hess":
+            lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", g.numel())
+            H = ca.triu(ca.hessian(lam_f * f + ca.dot(lam_g, g), x)[0])
+            return ca.Function(name, [x, p, lam_f, lam_g], [H], ["x", "p", "lam_f", "lam_g"],
+                               ["triu_hess_gamma_x_x"], opts)
+        raise KeyError(name)
+
+    return build
+
+
 def stacked_kernel_nlp(kern: dict, nlp: dict, k: int, opts: dict, name: str, prefix: str) -> ca.Function:
     """Ipopt on k independent copies of an NLP (objectives summed), as an MX graph over its
     compiled kernels ``<prefix>_fg``, ``_grad_f``, ``_jac_g``, ``_hess``: the copies are the

@@ -55,6 +55,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from types import SimpleNamespace
 
 import casadi as ca
 import numpy as np
@@ -65,7 +66,7 @@ from dynamics.kinematics import body_origins, body_point
 from dynamics.multibody import Multibody, parametric
 
 from . import guidelines as G
-from .kernels import FLAGS, load_kernels, source_digest, stacked_kernel_nlp, stacked_nlp
+from .kernels import load_kernels, nlp_kernel_builder, nlp_kernel_units, source_digest, stacked_kernel_nlp, stacked_nlp
 from .pose_starts import Search, search_starts
 from .problem import BOUND_GUIDELINES, DESIGN_GUIDELINES, PlanProblem
 from .result import PoseResult
@@ -206,6 +207,74 @@ def naive_impact_terms(problem: PlanProblem, q, s, P, robot=None) -> dict:
     return dict(dv=dv, N=N, omega_sq=omega_sq, dtau=dtau, T=T)
 
 
+def stage1_graph(problem: PlanProblem, pmb, *, naive=None) -> SimpleNamespace:
+    """The blocks, rows and objective terms of stage 1 that the pose NLP (:func:`build_nlp`) and the
+    robust NLP (:mod:`planner.robust`) share, on the parametric model ``pmb``.
+
+    Returns a namespace with the blocks ``x``, ``p``, ``g`` (callers may append their own after these),
+    the symbols ``q``, ``s``, ``normal``, ``impulse``, ``w_omega``, the guideline residuals ``res`` and
+    impact terms ``terms`` (:func:`planner.guidelines.residual_expressions`), and ``f_rest``: the
+    objective without the Omega~ term (base jump, slack penalties, centring). ``naive(q, s, normal,
+    impulse)``, when given, supplies the impact terms (the baseline formulation).
+    """
+    robot = pmb.model
+    n = robot.n
+    x, p, g = Blocks("x"), Blocks("p"), Blocks("g")
+    base_xy = x.add("base_xy", 2)
+    theta_b = x.add("theta_b", 1)
+    qj = x.add("qj", n)
+    s = x.add("s", 1)
+    sizes = dict(reach=2, outside=n, normal_links=max(n - 1, 0), normal_impact=1, cop=1, omega_bound=n,
+                 base_jump=1, base_rate_jump=1, ic2_limit=len(robot.actuated) if problem.impact_mode.is_ic2 else 0)
+    sl = {name: x.add(f"slack_{name}", sizes[name]) for name in SLACKS}
+
+    target = p.add("target", 2)
+    normal = p.add("normal", 2)
+    impulse = p.add("impulse", 1)
+    w_omega = p.add("w_omega", n)
+    w_base = p.add("w_base", 1)
+    w_slack = {name: p.add(f"w_{name}", 1) for name in SLACKS}
+    w_centre = p.add("w_centre", 1)
+    p_cm = p.add("cm_target", 2)
+    p.add("robot", pmb.theta)
+
+    q = ca.vertcat(base_xy, theta_b, qj)
+    terms = naive(q, s, normal, impulse) if naive is not None else None
+    res, terms = G.residual_expressions(pmb, problem, q, s, normal, impulse, terms=terms)
+    contact = body_point(robot, q, n, ca.vertcat(s, 0))
+
+    # Geometric constraints (hard unless relaxed): contact at the target, robot outside the target.
+    g.add("reach_lo", contact - target + sl["reach"])
+    g.add("reach_hi", contact - target - sl["reach"])
+    origins = body_origins(robot, q)  # base CM, joints 1..n
+    side = [ca.dot(origins[k] - target, normal) for k in range(n)]  # base CM and joints 1..n-1
+    g.add("outside", ca.vertcat(*side) + sl["outside"])
+    # System CM placement (active only for base position "cm"; infinite bounds otherwise).
+    g.add("cm", pmb.system_cm(q=q, **pmb.params_in)["c"] - p_cm)
+    # Equality-type guidelines: -tol <= r + slack and r - slack <= tol.
+    for name in ("normal_links", "normal_impact", "cop"):
+        r = res[name]
+        if r.numel() == 0:
+            continue
+        g.add(f"{name}_lo", r + sl[name])
+        g.add(f"{name}_hi", r - sl[name])
+    # Bound-type guidelines on squared quantities: value^2 - slack <= (bound + tol)^2.
+    for name in BOUND_GUIDELINES:
+        g.add(name, res[f"{name}_sq"] - sl[name])
+    if problem.impact_mode.is_ic2:
+        g.add("ic2_limit_lo", terms["dtau"] + sl["ic2_limit"])
+        g.add("ic2_limit_hi", terms["dtau"] - sl["ic2_limit"])
+
+    f_rest = w_base * robot.base.mass ** 2 * res["base_jump_sq"] / impulse ** 2
+    for name in SLACKS:
+        if sl[name].numel():
+            f_rest += w_slack[name] * ca.sum1(sl[name])
+    f_rest += w_centre * (ca.sumsqr(res["normal_links"]) + ca.sumsqr(res["normal_impact"])
+                          + ca.sumsqr(res["cop"]) / robot.links[-1].length ** 2)
+    return SimpleNamespace(x=x, p=p, g=g, q=q, s=s, normal=normal, impulse=impulse, w_omega=w_omega, res=res,
+                           terms=terms, f_rest=f_rest)
+
+
 def build_nlp(problem: PlanProblem, mb: Multibody | None = None, *, compile: bool | None = None,
               formulation: str = "exact", stacked: bool = True) -> PoseNLP:
     """The stage-1 NLP for ``problem``'s robot and joint modes (in-memory and on-disk cached).
@@ -243,63 +312,11 @@ def build_nlp(problem: PlanProblem, mb: Multibody | None = None, *, compile: boo
     # "robot", so every robot of this structure shares the NLP and its compiled code.
     pmb = parametric(problem.robot)
     robot = pmb.model
-    n = robot.n
-    x, p, g = Blocks("x"), Blocks("p"), Blocks("g")
-    base_xy = x.add("base_xy", 2)
-    theta_b = x.add("theta_b", 1)
-    qj = x.add("qj", n)
-    s = x.add("s", 1)
-    sl = {}
-    sizes = dict(reach=2, outside=n, normal_links=max(n - 1, 0), normal_impact=1, cop=1, omega_bound=n,
-                 base_jump=1, base_rate_jump=1, ic2_limit=len(robot.actuated) if problem.impact_mode.is_ic2 else 0)
-    for name in SLACKS:
-        sl[name] = x.add(f"slack_{name}", sizes[name])
-
-    target = p.add("target", 2)
-    normal = p.add("normal", 2)
-    impulse = p.add("impulse", 1)
-    w_omega = p.add("w_omega", n)
-    w_base = p.add("w_base", 1)
-    w_slack = {name: p.add(f"w_{name}", 1) for name in SLACKS}
-    w_centre = p.add("w_centre", 1)
-    p_cm = p.add("cm_target", 2)
-    p.add("robot", pmb.theta)
-
-    q = ca.vertcat(base_xy, theta_b, qj)
-    naive = naive_impact_terms(problem, q, s, impulse * normal, robot) if formulation == "naive" else None
-    res, terms = G.residual_expressions(pmb, problem, q, s, normal, impulse, terms=naive)
-    contact = body_point(robot, q, n, ca.vertcat(s, 0))
-
-    # Geometric constraints (hard unless relaxed): contact at the target, robot outside the target.
-    g.add("reach_lo", contact - target + sl["reach"])
-    g.add("reach_hi", contact - target - sl["reach"])
-    origins = body_origins(robot, q)  # base CM, joints 1..n
-    side = [ca.dot(origins[k] - target, normal) for k in range(n)]  # base CM and joints 1..n-1
-    g.add("outside", ca.vertcat(*side) + sl["outside"])
-    # System CM placement (active only for base position "cm"; infinite bounds otherwise).
-    g.add("cm", pmb.system_cm(q=q, **pmb.params_in)["c"] - p_cm)
-    # Equality-type guidelines: -tol <= r + slack and r - slack <= tol.
-    for name in ("normal_links", "normal_impact", "cop"):
-        r = res[name]
-        if r.numel() == 0:
-            continue
-        g.add(f"{name}_lo", r + sl[name])
-        g.add(f"{name}_hi", r - sl[name])
-    # Bound-type guidelines on squared quantities: value^2 - slack <= (bound + tol)^2.
-    for name in BOUND_GUIDELINES:
-        g.add(name, res[f"{name}_sq"] - sl[name])
-    if problem.impact_mode.is_ic2:
-        g.add("ic2_limit_lo", terms["dtau"] + sl["ic2_limit"])
-        g.add("ic2_limit_hi", terms["dtau"] - sl["ic2_limit"])
-
-    PP = impulse ** 2
-    f = ca.dot(w_omega, res["omega_bound_sq"])
-    f += w_base * robot.base.mass ** 2 * res["base_jump_sq"] / PP
-    for name in SLACKS:
-        if sl[name].numel():
-            f += w_slack[name] * ca.sum1(sl[name])
-    f += w_centre * (ca.sumsqr(res["normal_links"]) + ca.sumsqr(res["normal_impact"])
-                     + ca.sumsqr(res["cop"]) / robot.links[-1].length ** 2)
+    naive = (lambda q, s, normal, impulse: naive_impact_terms(problem, q, s, impulse * normal, robot)) \
+        if formulation == "naive" else None
+    gr = stage1_graph(problem, pmb, naive=naive)
+    x, p, g = gr.x, gr.p, gr.g
+    f = ca.dot(gr.w_omega, gr.res["omega_bound_sq"]) + gr.f_rest
 
     nlp = {"x": x.stack(), "p": p.stack(), "f": f, "g": g.stack()}
     opts = dict(IPOPT_OPTIONS, **{"ipopt.max_iter": problem.solver.max_iter, "ipopt.tol": problem.solver.tol})
@@ -308,7 +325,7 @@ def build_nlp(problem: PlanProblem, mb: Multibody | None = None, *, compile: boo
     batch, objective = None, None
     if compile:
         lib_key = source_digest("pose", formulation, structure_key(problem))
-        kern, info = load_kernels(POSE_UNITS, _pose_kernel_builder(nlp), "pose", lib_key)
+        kern, info = load_kernels(POSE_UNITS, nlp_kernel_builder(nlp, "pose"), "pose", lib_key)
         solver = stacked_kernel_nlp(kern, nlp, 1, opts, "pose", "pose")
         if n_starts:
             batch = stacked_kernel_nlp(kern, nlp, n_starts, batch_opts, "pose_batch", "pose")
@@ -355,32 +372,8 @@ def _split_batch(vec, k: int) -> list[np.ndarray]:
     return list(np.asarray(vec, dtype=float).reshape(k, -1))
 
 
-#: Stage-1 kernels by translation unit, with their compiler flags: the Hessian of the Lagrangian of
-#: one copy (two thirds of the code) alone, the rest together; the two compile in parallel
-#: (:data:`planner.kernels.FLAGS`; benchmarks/builds.py).
-POSE_UNITS = ((("pose_hess",), FLAGS), (("pose_fg", "pose_grad_f", "pose_jac_g"), FLAGS))
-
-
-def _pose_kernel_builder(nlp: dict):
-    """``build(name)`` of the stage-1 kernels of the single-copy SX NLP ``nlp`` (see :data:`POSE_UNITS`)."""
-    x, p, f, g = nlp["x"], nlp["p"], nlp["f"], nlp["g"]
-
-    def build(name: str) -> ca.Function:
-        opts = {"cse": True}
-        if name == "pose_fg":
-            return ca.Function(name, [x, p], [f, g], ["x", "p"], ["f", "g"], opts)
-        if name == "pose_grad_f":
-            return ca.Function(name, [x, p], [f, ca.gradient(f, x)], ["x", "p"], ["f", "grad_f_x"], opts)
-        if name == "pose_jac_g":
-            return ca.Function(name, [x, p], [g, ca.jacobian(g, x)], ["x", "p"], ["g", "jac_g_x"], opts)
-        if name == "pose_hess":
-            lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", g.numel())
-            H = ca.triu(ca.hessian(lam_f * f + ca.dot(lam_g, g), x)[0])
-            return ca.Function(name, [x, p, lam_f, lam_g], [H], ["x", "p", "lam_f", "lam_g"],
-                               ["triu_hess_gamma_x_x"], opts)
-        raise KeyError(name)
-
-    return build
+#: Stage-1 kernels by translation unit (planner.kernels.nlp_kernel_units: the Hessian alone, the rest together).
+POSE_UNITS = nlp_kernel_units("pose")
 
 
 

@@ -52,12 +52,10 @@ import numpy as np
 from scipy.optimize import OptimizeResult
 
 from dynamics.errors import PreimpactError
-from dynamics.kinematics import body_origins, body_point
 from dynamics.multibody import Multibody, parametric
 from dynamics.store import STORE
 
-from . import guidelines as G
-from .problem import BOUND_GUIDELINES, PlanProblem
+from .problem import PlanProblem
 from .robust_problem import MAX_SCENARIOS, OBJECTIVES, RobustSpec
 
 
@@ -268,7 +266,7 @@ def _build_nlp(problem: PlanProblem, k: int, objective: str, bound_cvar: bool) -
     :func:`planner.pose._bounds`, apply unchanged) plus ``t`` (worst_case) or ``eta``, ``u``
     (cvar) and the scenario parameters ``scenarios`` (K columns).
     """
-    from .pose import IPOPT_OPTIONS, SLACKS, Blocks
+    from .pose import IPOPT_OPTIONS, stage1_graph
 
     if objective not in OBJECTIVES:
         raise RobustError(f"robust objective must be one of {', '.join(OBJECTIVES)}, got {objective!r}")
@@ -279,12 +277,9 @@ def _build_nlp(problem: PlanProblem, k: int, objective: str, bound_cvar: bool) -
     robot = pmb.model
     n = robot.n
     ns = _scenario_blocks(problem).stack().numel()
-    # ---- stage 1's blocks (names and meaning as in planner.pose.build_nlp)
-    x, p, g = Blocks("x"), Blocks("p"), Blocks("g")
-    base_xy, theta_b, qj, s = x.add("base_xy", 2), x.add("theta_b", 1), x.add("qj", n), x.add("s", 1)
-    sizes = dict(reach=2, outside=n, normal_links=max(n - 1, 0), normal_impact=1, cop=1, omega_bound=n,
-                 base_jump=1, base_rate_jump=1, ic2_limit=len(robot.actuated) if problem.impact_mode.is_ic2 else 0)
-    sl = {name: x.add(f"slack_{name}", sizes[name]) for name in SLACKS}
+    # ---- stage 1's blocks, rows and objective (planner.pose.stage1_graph), then the robust ones
+    gr = stage1_graph(problem, pmb)
+    x, p, g, f_rest = gr.x, gr.p, gr.g, gr.f_rest
     if objective == "worst_case":
         x.add("t", 1)
     elif objective == "cvar":
@@ -293,44 +288,10 @@ def _build_nlp(problem: PlanProblem, k: int, objective: str, bound_cvar: bool) -
     if bound_cvar:
         x.add("eta_bound", 1)
         x.add("u_bound", k)
-    target, normal, impulse = p.add("target", 2), p.add("normal", 2), p.add("impulse", 1)
-    p.add("w_omega", n)
-    w_base = p.add("w_base", 1)
-    w_slack = {name: p.add(f"w_{name}", 1) for name in SLACKS}
-    w_centre = p.add("w_centre", 1)
-    p_cm = p.add("cm_target", 2)
-    p.add("robot", pmb.theta)
     p.add("alpha", 1)
     p.add("scenarios", ns * k)
     p.add("bound_sq", n)
     p.add("bound_alpha", 1)
-
-    q = ca.vertcat(base_xy, theta_b, qj)
-    res, terms = G.residual_expressions(pmb, problem, q, s, normal, impulse)
-    contact = body_point(robot, q, n, ca.vertcat(s, 0))
-    g.add("reach_lo", contact - target + sl["reach"])
-    g.add("reach_hi", contact - target - sl["reach"])
-    origins = body_origins(robot, q)
-    g.add("outside", ca.vertcat(*[ca.dot(origins[j] - target, normal) for j in range(n)]) + sl["outside"])
-    g.add("cm", pmb.system_cm(q=q, **pmb.params_in)["c"] - p_cm)
-    for name in ("normal_links", "normal_impact", "cop"):
-        r = res[name]
-        if r.numel() == 0:
-            continue
-        g.add(f"{name}_lo", r + sl[name])
-        g.add(f"{name}_hi", r - sl[name])
-    for name in BOUND_GUIDELINES:
-        g.add(name, res[f"{name}_sq"] - sl[name])
-    if problem.impact_mode.is_ic2:
-        g.add("ic2_limit_lo", terms["dtau"] + sl["ic2_limit"])
-        g.add("ic2_limit_hi", terms["dtau"] - sl["ic2_limit"])
-    PP = impulse ** 2
-    f_rest = w_base * robot.base.mass ** 2 * res["base_jump_sq"] / PP
-    for name in SLACKS:
-        if sl[name].numel():
-            f_rest += w_slack[name] * ca.sum1(sl[name])
-    f_rest += w_centre * (ca.sumsqr(res["normal_links"]) + ca.sumsqr(res["normal_impact"])
-                          + ca.sumsqr(res["cop"]) / robot.links[-1].length ** 2)
     # The nominal part is one SX Function; the scenarios enter through the mapped kernel (MX).
     xs, ps = x.stack(), p.stack()
     nominal = ca.Function("robust_nominal", [xs, ps], [f_rest, g.stack()], ["x", "p"], ["f", "g"], {"cse": True})

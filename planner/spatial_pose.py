@@ -81,7 +81,7 @@ from dynamics.spatial.algebra import vec3
 from dynamics.spatial.cop import link_cop
 from dynamics.store import STORE
 
-from .kernels import FLAGS, load_kernels, source_digest, stacked_kernel_nlp, stacked_nlp
+from .kernels import load_kernels, nlp_kernel_builder, nlp_kernel_units, source_digest, stacked_kernel_nlp, stacked_nlp
 from .spatial_pose_starts import SpatialSearch, search_starts
 from .spatial_problem import (
     BOUNDS,
@@ -463,7 +463,7 @@ def build_nlp(problem: SpatialPlanProblem, *, compile: bool | None = None, formu
     batch_opts = dict(opts, **BATCH_OPTIONS)
     info, hit, batch = {}, False, None
     if compile:
-        kern, info = load_kernels(UNITS_C, _kernel_builder(nlp), "spose", _digest("spatial_pose", structure_key(problem), formulation))
+        kern, info = load_kernels(UNITS_C, nlp_kernel_builder(nlp, "spose"), "spose", _digest("spatial_pose", structure_key(problem), formulation))
         solver = stacked_kernel_nlp(kern, nlp, 1, opts, "spose", "spose")
         if k_stack:
             batch = stacked_kernel_nlp(kern, nlp, k_stack, batch_opts, "spose_batch", "spose")
@@ -478,28 +478,8 @@ def build_nlp(problem: SpatialPlanProblem, *, compile: bool | None = None, formu
     return STORE.get("spatial_pose_nlp", key, lambda: built)
 
 
-#: Kernel translation units (the Hessian alone, the rest together), compiled in parallel.
-UNITS_C = ((("spose_hess",), FLAGS), (("spose_fg", "spose_grad_f", "spose_jac_g"), FLAGS))
-
-
-def _kernel_builder(nlp: dict):
-    x, p, f, g = nlp["x"], nlp["p"], nlp["f"], nlp["g"]
-
-    def build(name: str) -> ca.Function:
-        o = {"cse": True}
-        if name == "spose_fg":
-            return ca.Function(name, [x, p], [f, g], ["x", "p"], ["f", "g"], o)
-        if name == "spose_grad_f":
-            return ca.Function(name, [x, p], [f, ca.gradient(f, x)], ["x", "p"], ["f", "grad_f_x"], o)
-        if name == "spose_jac_g":
-            return ca.Function(name, [x, p], [g, ca.jacobian(g, x)], ["x", "p"], ["g", "jac_g_x"], o)
-        if name == "spose_hess":
-            lf, lg = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", g.numel())
-            H = ca.triu(ca.hessian(lf * f + ca.dot(lg, g), x)[0])
-            return ca.Function(name, [x, p, lf, lg], [H], ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"], o)
-        raise KeyError(name)
-
-    return build
+#: Kernel translation units (planner.kernels.nlp_kernel_units: the Hessian alone, the rest together).
+UNITS_C = nlp_kernel_units("spose")
 
 
 
