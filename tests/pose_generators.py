@@ -247,12 +247,13 @@ def generated_case(seed: int, n: int, base: str = "cm", mode: str = "free", cop_
     return Case(problem=problem, q=q, s=s, pattern=pattern, objective=pose_objective(problem, q, s, mb), mb=mb)
 
 
-def reactions_numpy(mb: Multibody, robot: Robot, q, s, Pvec, dtau=None, modes=None) -> np.ndarray:
+def reactions_numpy(mb: Multibody, robot: Robot, q, s, Pvec, dtau=None, modes=None, *, with_dv: bool = False):
     """Omega~ per joint from numpy, not from the library's impulse model or backward pass.
 
     Free (and IC2-actuated) joints: dv = M^-1 (J^T P + S^T dtau). Locked joints: the locked
     coordinates' velocity jumps are 0 and the rest solve the reduced system. Then
     N_i = sum_{k >= i} m_k dv_cm,k - P (momentum balance of the links outboard of joint i).
+    Returns Omega~ (n,), and with ``with_dv`` also the velocity jump dv.
     """
     q = np.asarray(q, float)
     M = np.array(mb.M(q))
@@ -272,7 +273,7 @@ def reactions_numpy(mb: Multibody, robot: Robot, q, s, Pvec, dtau=None, modes=No
             _, Jc, _ = mb.point(k)(q, [link.cm, link.cm_offset])
             mom += link.mass * (np.array(Jc) @ dv)
         omegas.append(np.linalg.norm(mom - Pvec) / np.linalg.norm(Pvec))
-    return np.array(omegas)
+    return (np.array(omegas), dv) if with_dv else np.array(omegas)
 
 
 def legacy_search(problem: PlanProblem, mb: Multibody):

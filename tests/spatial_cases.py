@@ -63,6 +63,36 @@ def pin_model(robot: SpatialRobot) -> pin.Model:
     return m
 
 
+class PinContact:
+    """Pinocchio's view of a point contact on body k (link k, 1-based) at ``p`` (its frame), state q.
+
+    Attributes: ``model``, ``data``, ``J`` (3 x nv world-aligned point Jacobian), ``C`` (the point,
+    world), ``M`` (CRBA, symmetrised); :meth:`reactions` runs RNEA with the contact force ``P``.
+    """
+
+    def __init__(self, robot: SpatialRobot, q, k: int, p):
+        self.model, self.k = pin_model(robot), k
+        fid = self.model.addFrame(pin.Frame("C", k + 1, 0, pin.SE3(np.eye(3), np.asarray(p, float)),
+                                            pin.FrameType.OP_FRAME))
+        self.data = self.model.createData()
+        self.q = np.asarray(q, float)
+        pin.computeJointJacobians(self.model, self.data, self.q)
+        pin.updateFramePlacements(self.model, self.data)
+        self.J = pin.getFrameJacobian(self.model, self.data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[:3]
+        self.C = self.data.oMf[fid].translation.copy()
+        M = pin.crba(self.model, self.data, self.q)
+        self.M = np.triu(M) + np.triu(M, 1).T
+
+    def reactions(self, dv, P) -> np.ndarray:
+        """Joint torques of RNEA(q, 0, dv) with the contact force P (world) applied at C; ``data.f``
+        then holds every joint's wrench (local frames)."""
+        model, data = self.model, self.data
+        oMi = data.oMi[self.k + 1]
+        fext = [pin.Force.Zero() for _ in range(model.njoints)]
+        fext[self.k + 1] = pin.Force(oMi.rotation.T @ P, oMi.rotation.T @ np.cross(self.C - oMi.translation, P))
+        return pin.rnea(model, data, self.q, np.zeros(model.nv), np.asarray(dv, float), fext).copy()
+
+
 def random_state(rng, robot: SpatialRobot):
     """q (unit quaternion), v, vdot of moderate size."""
     quat = rng.normal(size=4)

@@ -11,7 +11,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pinocchio as pin
 import pytest
 
 from dynamics import Multibody, load_robot
@@ -19,7 +18,7 @@ from planner.campaign.cases import CaseEvaluator, NominalImpact, Target
 from planner.uncertainty import parse
 
 from conftest import PROBLEMS
-from spatial_cases import pin_model
+from spatial_cases import PinContact
 
 TOL = 1e-9
 
@@ -132,21 +131,10 @@ def test_nominal_case_at_the_cop_has_no_reaction(table1):
 
 def _pin_reference(robot, q, k, p, P):
     """Free joints: dv = M^-1 J^T P (Pinocchio CRBA, frame Jacobian), reactions from RNEA, world axes."""
-    model = pin_model(robot)
-    fid = model.addFrame(pin.Frame("C", k + 1, 0, pin.SE3(np.eye(3), p), pin.FrameType.OP_FRAME))
-    data = model.createData()
-    pin.computeJointJacobians(model, data, q)
-    pin.updateFramePlacements(model, data)
-    J = pin.getFrameJacobian(model, data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[:3]
-    C = data.oMf[fid].translation
-    M = pin.crba(model, data, q)
-    M = np.triu(M) + np.triu(M, 1).T
-    dv = np.linalg.solve(M, J.T @ P)
-    oMi = data.oMi[k + 1]
-    fext = [pin.Force.Zero() for _ in range(model.njoints)]
-    fext[k + 1] = pin.Force(oMi.rotation.T @ P, oMi.rotation.T @ np.cross(C - oMi.translation, P))
-    pin.rnea(model, data, q, np.zeros(robot.nv), dv, fext)
-    N = np.array([data.oMi[j].rotation @ data.f[j].linear for j in range(2, model.njoints)])
+    pc = PinContact(robot, q, k, p)
+    dv = np.linalg.solve(pc.M, pc.J.T @ P)
+    pc.reactions(dv, P)
+    N = np.array([pc.data.oMi[j].rotation @ pc.data.f[j].linear for j in range(2, pc.model.njoints)])
     return dv, N
 
 

@@ -19,6 +19,7 @@ from planner.problem import BasePlacement, ImpactMode, Target, problem_from_file
 from planner.vocabulary import Status
 
 from conftest import PROBLEMS
+from pose_generators import reactions_numpy
 
 DEG = math.pi / 180
 
@@ -48,24 +49,8 @@ def link_angle(q, k):
 
 
 def independent_reactions(mb, robot, q, s, Pvec, dtau=None):
-    """Omega~ per joint from numpy: dv = M^-1 (J^T P + S^T dtau), N_i from outboard momentum."""
-    q = np.asarray(q, float)
-    M = np.array(mb.M(q))
-    _, J, _ = mb.point(robot.n)(q, [s, 0.0])
-    G = np.array(J).T @ Pvec
-    if dtau is not None:
-        for j, dof in enumerate(robot.actuated):
-            G[dof] += dtau[j]
-    dv = np.linalg.solve(M, G)
-    omegas = []
-    for i in range(1, robot.n + 1):
-        mom = np.zeros(2)
-        for k in range(i, robot.n + 1):
-            link = robot.links[k - 1]
-            _, Jc, _ = mb.point(k)(q, [link.cm, link.cm_offset])
-            mom += link.mass * (np.array(Jc) @ dv)
-        omegas.append(np.linalg.norm(mom - Pvec) / np.linalg.norm(Pvec))
-    return np.array(omegas), dv
+    """Omega~ per joint and dv from numpy (free joints): tests/pose_generators.reactions_numpy."""
+    return reactions_numpy(mb, robot, q, s, np.asarray(Pvec, float), dtau, with_dv=True)
 
 
 def test_table1_cop_pose(plan_problem, fresh_mb):

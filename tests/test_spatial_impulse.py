@@ -10,11 +10,10 @@ impulse at locked ones).
 from __future__ import annotations
 
 import numpy as np
-import pinocchio as pin
 import pytest
 
 from dynamics.spatial import SpatialLink, parametric
-from spatial_cases import pin_model, random_robot, random_state
+from spatial_cases import PinContact, random_robot, random_state
 
 TOL = 1e-9
 MODES = ("free", "locked", "actuated")
@@ -28,15 +27,8 @@ def rel(a, b) -> float:
 
 
 def reference(robot, q, v, k, p, P, dtau, modes):
-    model = pin_model(robot)
-    fid = model.addFrame(pin.Frame("C", k + 1, 0, pin.SE3(np.eye(3), p), pin.FrameType.OP_FRAME))
-    data = model.createData()
-    pin.computeJointJacobians(model, data, q)
-    pin.updateFramePlacements(model, data)
-    J = pin.getFrameJacobian(model, data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[:3]
-    C = data.oMf[fid].translation
-    M = pin.crba(model, data, q)
-    M = np.triu(M) + np.triu(M, 1).T
+    pc = PinContact(robot, q, k, p)
+    J, C, M = pc.J, pc.C, pc.M
     applied = np.zeros(robot.nv)
     for r, d in enumerate(robot.actuated):
         if d < 6 or modes[d - 6] == "actuated":
@@ -49,11 +41,8 @@ def reference(robot, q, v, k, p, P, dtau, modes):
     K = np.block([[M, -E.T], [E, np.zeros((len(locked), len(locked)))]])
     sol = np.linalg.solve(K, np.r_[rhs, np.zeros(len(locked))])
     dv = sol[:robot.nv]
-    oMi = data.oMi[k + 1]
-    fext = [pin.Force.Zero() for _ in range(model.njoints)]
-    fext[k + 1] = pin.Force(oMi.rotation.T @ P, oMi.rotation.T @ np.cross(C - oMi.translation, P))
-    tau = pin.rnea(model, data, q, np.zeros(robot.nv), dv, fext).copy()
-    f = np.array([data.f[j].vector for j in range(2, model.njoints)]).T
+    tau = pc.reactions(dv, P)
+    f = np.array([pc.data.f[j].vector for j in range(2, pc.model.njoints)]).T
     return dv, f, tau, C, J, applied, sol[robot.nv:]
 
 
