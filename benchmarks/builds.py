@@ -94,7 +94,7 @@ def place_target(doc: dict, signs) -> tuple[dict, np.ndarray, float]:
     if np.dot(j1 - r, nrm) < 0:  # the outward normal points towards the robot
         nrm = -nrm
     out = json.loads(json.dumps(doc))
-    out["target"] = dict(out.get("target", {}), point=[float(x) for x in r], normal=[float(x) for x in nrm])
+    out["target"] = dict(out.get("target", {}), point_m=[float(x) for x in r], normal=[float(x) for x in nrm])
     return out, q, s
 
 
@@ -103,11 +103,11 @@ def chain_problem(n: int, robot_doc: dict | None = None) -> tuple[dict, np.ndarr
     (:func:`place_target` with :data:`PATTERNS`); returns (doc, q, s) with the generating pose."""
     rd = robot_doc or chain_doc(n)
     length = rd["links"][-1]["length"]
-    doc = {"robot": rd, "state": {"q_deg": [20.0] * n}, "target": {"approach_speed": 0.05},
-           "contact": {"segment": [0.1, length]}, "impact": {"impulse_Ns": 1.0},
+    doc = {"robot": rd, "state": {"q_deg": [20.0] * n}, "target": {"approach_speed_m_s": 0.05},
+           "contact": {"segment_m": [0.1, length]}, "impact": {"impulse_Ns": 1.0},
            "guidelines": {"normal_impact": {"tolerance_deg": 0.01, "hard": True},
-                          "cop": {"tolerance": 1e-3, "hard": False}, "omega_bound": {"bound": 0.05, "hard": True}},
-           "base": {"position": "cm"}, "horizon": {"t_min": 5.0, "t_max": 20.0, "intervals": 30},
+                          "cop": {"tolerance_m": 1e-3, "hard": False}, "omega_bound": {"bound": 0.05, "hard": True}},
+           "base": {"position": "cm"}, "horizon": {"t_min_s": 5.0, "t_max_s": 20.0, "intervals": 30},
            "solver": {"base_starts_deg": [0.0, -45.0, 45.0]}}
     if n > 1:
         doc["guidelines"]["normal_links"] = {"tolerance_deg": 0.01, "hard": True}
@@ -144,11 +144,11 @@ def write_problems(n: int, directory: Path) -> tuple[Path, Path]:
     if n == 2:  # Table 1: the quick-start problem (its target is already where this pose puts it)
         doc = yaml.safe_load((ROOT / "problems" / "table1_plan.yaml").read_text())
         doc["robot"] = yaml.safe_load((ROOT / "problems" / "table1_planar.yaml").read_text())["robot"]
-        doc["contact"] = {"segment": [0.1, 1.0]}
+        doc["contact"] = {"segment_m": [0.1, 1.0]}
     else:
         doc = chain_problem(n)[0]
     twin, _, _ = place_target(dict(doc, robot=perturbed_doc(doc["robot"])), PATTERNS[n])
-    twin["contact"] = {"segment": [0.1, twin["robot"]["links"][-1]["length"]]}
+    twin["contact"] = {"segment_m": [0.1, twin["robot"]["links"][-1]["length"]]}
     path, twin_path = directory / f"links{n}.yaml", directory / f"links{n}_numbers.yaml"
     path.write_text(yaml.safe_dump(doc))
     twin_path.write_text(yaml.safe_dump(twin))

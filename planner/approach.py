@@ -661,7 +661,7 @@ def _pose_of(pose, problem: PlanProblem) -> tuple[np.ndarray, float]:
 
 
 def _effort_weights(problem: PlanProblem) -> np.ndarray:
-    """Weight of every actuator's squared torque in the effort integral (objective.effort, 1/(N m)^2 s)."""
+    """Weight of every actuator's squared torque in the effort integral (objective.effort_weight, 1/(N m)^2 s)."""
     return np.full(len(problem.robot.actuated), problem.objective.effort)
 
 

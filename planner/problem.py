@@ -8,27 +8,28 @@ Sections (units in the key name where they are not SI)::
 
     state:        base_position_m [x, y], base_angle_deg, q_deg [n], base_velocity_m_s [vx, vy],
                   base_rate_deg_s, dq_deg_s [n] (the shared block, planner.blocks.read_state)
-    target:       point [m, m], normal [-] (outward surface normal, normalised here),
-                  velocity [m/s, m/s] (constant, optional), approach_speed (m/s, > 0)
-    contact:      segment: [s_min, s_max] m from the last joint along the last link, or "tip"
+    target:       point_m [x, y], normal [-] (outward surface normal, normalised here),
+                  velocity_m_s [vx, vy] (constant, optional), approach_speed_m_s (> 0)
+    contact:      segment_m: [s_min, s_max] from the last joint along the last link, or "tip"
     impact:       impulse_Ns and optional duration_s, or force_N (the mean) and duration_s;
                   shape: half_sine (default) | rect, the pulse's time profile (planner.blocks.read_impact)
     guidelines:   normal_links / normal_impact {tolerance_deg, hard, weight}
-                  cop / joint_at_cop {tolerance (m), hard, weight}
+                  cop / joint_at_cop {tolerance_m, hard, weight}
                   omega_bound {bound (scalar or n values), tolerance, hard, weight}
-                  base_jump {bound (m/s), tolerance (m/s), hard, weight}
-                  base_rate_jump {bound (rad/s), tolerance (rad/s), hard, weight}
+                  base_jump {bound_m_s, tolerance_m_s, hard, weight}
+                  base_rate_jump {bound_deg_s, tolerance_deg_s, hard, weight}
     impact_mode:  mode: free | locked | ic2 (or a list of free/locked per joint),
-                  torque_limit (N m, IC2: peak |torque| of the pulse <= torque_limit, i.e.
-                  |torque impulse| <= torque_limit * duration / peak_factor)
-    limits:       joint_limits_deg [[lo, hi] x n], rate_limits_deg [n], torque_limits [n] (N m),
-                  wheel_torque_limit (N m); each defaults to the robot file's value and is
+                  torque_limit_Nm (IC2: peak |torque| of the pulse <= torque_limit_Nm, i.e.
+                  |torque impulse| <= torque_limit_Nm * duration / peak_factor)
+    limits:       joint_limits_deg [[lo, hi] x n], rate_limits_deg [n], torque_limits_Nm [n],
+                  wheel_torque_limit_Nm; each defaults to the robot file's value and is
                   applied to the problem's robot (``problem.robot.actuators[i].limit`` is
                   the one torque limit every stage reads)
     base:         actuation: free | reaction_wheel (default: the robot's),
                   position: fixed | cm | free | {box: [[x_lo, x_hi], [y_lo, y_hi]]} (impact pose)
-    horizon:      time (s, fixed) or t_min, t_max (s, free final time); intervals
-    objective:    omega_weights [n], base_jump_weight, effort, time, smooth, pose
+    horizon:      final_time_s (fixed) or t_min_s, t_max_s (free final time); intervals
+    objective:    omega_weights [n], base_jump_weight, effort_weight, time_weight, smooth_weight,
+                  pose_weight
     solver:       max_iter, tol, base_starts_deg, compile, stage2_max_iter
     robust:       uncertain, scenarios, seed, objective, alpha, evaluation_cases, evaluation_seed,
                   omega_bound_alpha (planner.robust_problem)
@@ -49,7 +50,7 @@ from dynamics.robot import Robot
 from dynamics.schema import Node
 
 from .blocks import PULSE_SHAPES as BLOCK_SHAPES
-from .blocks import State, read_impact, read_state
+from .blocks import State, read_impact, read_state, renamed
 from .config import ProblemFile
 from .robust_problem import RobustSpec, read_robust
 
@@ -240,7 +241,7 @@ class PlanProblem:
 
         IC2's torques follow the contact force in time (eq. 53: tau = (r_CoP - r_P) x F), so a
         torque impulse dtau peaks at ``peak_factor * dtau / duration``; the peak, not the mean,
-        must stay within ``impact_mode.torque_limit``.
+        must stay within ``impact_mode.torque_limit_Nm``.
         """
         if not math.isfinite(self.impact_mode.torque_limit):
             return math.inf
@@ -262,18 +263,35 @@ def _missing_section(source: str, key: str, expected: str) -> ConfigError:
     return ConfigError(source, key, expected, raw=f"expected {expected}, got nothing (missing required section)")
 
 
+#: Keys of earlier versions of the plan sections (units now in the key, as in the spatial plan).
+RENAMED = {
+    "target": {"point": "point_m", "velocity": "velocity_m_s", "approach_speed": "approach_speed_m_s"},
+    "contact": {"segment": "segment_m"},
+    "horizon": {"time": "final_time_s", "t_min": "t_min_s", "t_max": "t_max_s"},
+    "objective": {"effort": "effort_weight", "time": "time_weight", "smooth": "smooth_weight", "pose": "pose_weight"},
+    "impact_mode": {"torque_limit": "torque_limit_Nm"},
+    "limits": {"torque_limits": "torque_limits_Nm", "wheel_torque_limit": "wheel_torque_limit_Nm"},
+}
+RENAMED_GUIDELINE = {
+    "cop": {"tolerance": "tolerance_m"}, "joint_at_cop": {"tolerance": "tolerance_m"},
+    "base_jump": {"tolerance": "tolerance_m_s", "bound": "bound_m_s"},
+    "base_rate_jump": {"tolerance": "tolerance_deg_s", "bound": "bound_deg_s"},
+}
+
+
 def _target(node: Node | None, source: str) -> Target:
     if node is None:
-        raise _missing_section(source, "target", "a target section (point, normal, approach_speed)")
+        raise _missing_section(source, "target", "a target section (point_m, normal, approach_speed_m_s)")
     node.mapping()
-    point = node.child("point").vector(2, "position")
+    renamed(node, RENAMED["target"])
+    point = node.child("point_m").vector(2, "position")
     nrm_node = node.child("normal")
     nrm = nrm_node.vector(2, unit="(a direction)", lo=-1e6, hi=1e6)
     norm = math.hypot(*nrm)
     if norm < 1e-12:
         raise nrm_node.error("a non-zero direction vector")
-    vel = node.child("velocity", [0.0, 0.0]).vector(2, "velocity")
-    speed = node.child("approach_speed").number("velocity", positive=True)
+    vel = node.child("velocity_m_s", [0.0, 0.0]).vector(2, "velocity")
+    speed = node.child("approach_speed_m_s").number("velocity", positive=True)
     node.done()
     return Target(point=point, normal=(nrm[0] / norm, nrm[1] / norm), velocity=vel, approach_speed=speed)
 
@@ -283,7 +301,8 @@ def _contact(node: Node | None, robot: Robot) -> Contact:
     if node is None:
         return Contact(0.0, last.length)
     node.mapping()
-    seg = node.child("segment")
+    renamed(node, RENAMED["contact"])
+    seg = node.child("segment_m")
     node.done()
     if seg.value == "tip":
         return Contact(last.length, last.length)
@@ -310,12 +329,15 @@ _GUIDELINE_DEFAULTS = {
     # name: (tolerance key, kind of quantity (schema.RANGES), default tolerance, default hard)
     "normal_links": ("tolerance_deg", "angle", 0.01, True),
     "normal_impact": ("tolerance_deg", "angle", 0.01, True),
-    "cop": ("tolerance", "body_offset", 1e-4, False),
-    "joint_at_cop": ("tolerance", "body_offset", 1e-3, False),
+    "cop": ("tolerance_m", "body_offset", 1e-4, False),
+    "joint_at_cop": ("tolerance_m", "body_offset", 1e-3, False),
     "omega_bound": ("tolerance", "ratio", 0.0, True),
-    "base_jump": ("tolerance", "velocity", 0.0, True),
-    "base_rate_jump": ("tolerance", "rate_rad", 0.0, True),
+    "base_jump": ("tolerance_m_s", "velocity", 0.0, True),
+    "base_rate_jump": ("tolerance_deg_s", "rate", 0.0, True),
 }
+#: Bound key, kind and scale to SI of the bound-type guidelines.
+_GUIDELINE_BOUNDS = {"omega_bound": ("bound", "ratio", 1.0), "base_jump": ("bound_m_s", "velocity", 1.0),
+                     "base_rate_jump": ("bound_deg_s", "rate", math.pi / 180)}
 
 
 def _guidelines(node: Node | None, robot: Robot) -> dict[str, Guideline]:
@@ -330,7 +352,10 @@ def _guidelines(node: Node | None, robot: Robot) -> dict[str, Guideline]:
         if g.value is True:  # "normal_links: true" takes every default
             g = Node({}, g.source, g.key, g.base_dir)
         g.mapping()
+        renamed(g, RENAMED_GUIDELINE.get(name, {}))
         tol = _opt_number(g, tkey, tdef, kind=unit, nonneg=True)
+        if tkey == "tolerance_deg_s":
+            tol = math.radians(tol)
         if tkey == "tolerance_deg":
             if tol >= 90.0:
                 raise g.child(tkey).error("a tolerance below 90 deg")
@@ -340,12 +365,13 @@ def _guidelines(node: Node | None, robot: Robot) -> dict[str, Guideline]:
         weight = _opt_number(g, "weight", 1.0e3, kind="weight", positive=True)
         bound: tuple[float, ...] = ()
         if name in BOUND_GUIDELINES:
-            b = g.child("bound")
-            kind = {"omega_bound": "ratio", "base_jump": "velocity", "base_rate_jump": "rate_rad"}[name]
+            bkey, kind, scale = _GUIDELINE_BOUNDS[name]
+            b = g.child(bkey)
             if name == "omega_bound" and isinstance(b.value, list):
                 bound = b.number_list(kind, length=robot.n, nonneg=True)
             else:
                 bound = (b.number(kind, nonneg=True),) * (robot.n if name == "omega_bound" else 1)
+            bound = tuple(scale * x for x in bound)
         g.done()
         out[name] = Guideline(name=name, tolerance=tol, hard=hard, weight=weight, bound=bound)
     node.done()
@@ -356,8 +382,9 @@ def _impact_mode(node: Node | None, robot: Robot, impact: Impact) -> ImpactMode:
     if node is None:
         return ImpactMode()
     node.mapping()
+    renamed(node, RENAMED["impact_mode"])
     m = node.child("mode", "free")
-    tl = node.optional("torque_limit")
+    tl = node.optional("torque_limit_Nm")
     node.done()
     if isinstance(m.value, list):
         modes = tuple(x.string(("free", "locked")) for x in m.items())
@@ -368,7 +395,7 @@ def _impact_mode(node: Node | None, robot: Robot, impact: Impact) -> ImpactMode:
         mode = m.string(IMPACT_MODES)
     limit = tl.number("torque", positive=True) if tl is not None else math.inf
     if tl is not None and mode != "ic2":
-        raise tl.error("no torque_limit unless mode is ic2 (it limits the IC2 torque impulses)")
+        raise tl.error("no torque_limit_Nm unless mode is ic2 (it limits the IC2 torque impulses)")
     if math.isfinite(limit) and not math.isfinite(impact.duration):
         raise ConfigError(node.source, "impact.duration_s", "the impact duration (s): the IC2 torque limit needs it",
                           raw="expected the impact duration_s in s (the IC2 torque limit needs it), "
@@ -409,6 +436,7 @@ def _limits(node: Node | None, robot: Robot) -> Robot:
         return robot
     kw: dict = {}
     node.mapping()
+    renamed(node, RENAMED["limits"])
     jl = node.optional("joint_limits_deg")
     if jl is not None:
         rows = list(jl.items())
@@ -425,13 +453,13 @@ def _limits(node: Node | None, robot: Robot) -> Robot:
     rl = node.optional("rate_limits_deg")
     if rl is not None:
         kw["rate"] = [math.radians(x) for x in rl.number_list("rate", length=robot.n, positive=True)]
-    tq = node.optional("torque_limits")
+    tq = node.optional("torque_limits_Nm")
     if tq is not None:
         kw["torque"] = list(tq.number_list("torque", length=robot.n, positive=True))
     if robot.base.actuation != "reaction_wheel":
-        node.reject("wheel_torque_limit", f"unless the base has a reaction wheel (its actuation is "
+        node.reject("wheel_torque_limit_Nm", f"unless the base has a reaction wheel (its actuation is "
                                           f"{robot.base.actuation})")
-    wt = node.optional("wheel_torque_limit")
+    wt = node.optional("wheel_torque_limit_Nm")
     if wt is not None:
         kw["wheel_torque"] = wt.number("torque", positive=True)
     node.done()
@@ -473,22 +501,23 @@ def _horizon(node: Node | None) -> Horizon:
     if node is None:
         return Horizon(10.0, 10.0, 40)
     node.mapping()
-    t = node.optional("time")
-    t_lo = node.optional("t_min")
-    t_hi = node.optional("t_max")
+    renamed(node, RENAMED["horizon"])
+    t = node.optional("final_time_s")
+    t_lo = node.optional("t_min_s")
+    t_hi = node.optional("t_max_s")
     intervals = node.child("intervals", 40).integer(lo=2, hi=MAX_INTERVALS)
     node.done()
     if t is not None:
         if t_lo is not None or t_hi is not None:
-            raise t.error("either time (fixed) or t_min and t_max (free final time), not both")
+            raise t.error("either final_time_s (fixed) or t_min_s and t_max_s (free final time), not both")
         T = t.number("time", positive=True)
         return Horizon(T, T, intervals)
     if t_lo is None or t_hi is None:
-        raise node.error("time (s), or both t_min and t_max (s)", key=f"{node.key}.time")
+        raise node.error("final_time_s, or both t_min_s and t_max_s", key=f"{node.key}.final_time_s")
     lo = t_lo.number("time", positive=True)
     hi = t_hi.number("time", positive=True)
     if not lo <= hi:
-        raise t_hi.error(f"t_max >= t_min = {lo:g} s")
+        raise t_hi.error(f"t_max_s >= t_min_s = {lo:g} s")
     return Horizon(lo, hi, intervals)
 
 
@@ -496,9 +525,10 @@ def _objective(node: Node | None, robot: Robot) -> Objective:
     if node is None:
         return Objective(omega_weights=(1.0,) * robot.n)
     node.mapping()
+    renamed(node, RENAMED["objective"])
     w = node.child("omega_weights", [1.0] * robot.n)
     weights = w.number_list("weight", length=robot.n)
-    kw = {k: _opt_number(node, k, getattr(Objective, k), kind="weight")
+    kw = {k: _opt_number(node, f"{k}_weight" if k != "base_jump_weight" else k, getattr(Objective, k), kind="weight")
           for k in ("base_jump_weight", "effort", "time", "smooth", "pose")}
     node.done()
     return Objective(omega_weights=weights, **kw)

@@ -821,7 +821,7 @@ def check_robot(problem) -> Robot:
 
     The problem's robot's limits (``limits:`` applied to it: joint torques and the wheel, each
     defaulting to the robot file's), and in ``ic2`` mode every torque actuator (unit N m) capped at
-    ``impact_mode.torque_limit``, the peak IC2 torque that stage 1 bounds (the min of the two).
+    ``impact_mode.torque_limit_Nm``, the peak IC2 torque that stage 1 bounds (the min of the two).
     Thruster forces keep the robot file's ``thrust_limit``.
     """
     # the one limit source: the problem's robot carries its limits: section (robot.actuators)

@@ -7,11 +7,11 @@ state:
   base_angle_deg: 0.0
   q_deg: [30.0, 60.0]
 target:
-  point: [1.097432, 1.795836]   # m: tip of link 2 at theta_b = 0, q = [20, 90] deg, system CM as at t = 0
+  point_m: [1.097432, 1.795836]   # m: tip of link 2 at theta_b = 0, q = [20, 90] deg, system CM as at t = 0
   normal: [-0.939693, -0.342020]
-  approach_speed: 0.05          # m/s
+  approach_speed_m_s: 0.05          # m/s
 contact:
-  segment: tip
+  segment_m: tip
 impact:
   impulse_Ns: 1.0                  # N s
 guidelines:
@@ -23,4 +23,4 @@ impact_mode:
 base:
   position: cm
 horizon:
-  time: 10.0
+  final_time_s: 10.0

@@ -14,36 +14,36 @@ state:
   base_rate_deg_s: 0.0            # deg/s
   dq_deg_s: [0.0, 0.0]         # deg/s
 target:
-  point: [1.194338, 1.529590]  # m, inertial
+  point_m: [1.194338, 1.529590]  # m, inertial
   normal: [-0.939693, -0.342020]  # outward surface normal of the target
-  velocity: [0.0, 0.0]          # m/s
-  approach_speed: 0.05          # m/s along -normal at contact
+  velocity_m_s: [0.0, 0.0]          # m/s
+  approach_speed_m_s: 0.05          # m/s along -normal at contact
 contact:
-  segment: [0.1, 1.0]           # m from joint 2 along link 2
+  segment_m: [0.1, 1.0]           # m from joint 2 along link 2
 impact:
   impulse_Ns: 1.0                  # N s
   duration_s: 0.01                # s
 guidelines:
   normal_links: {tolerance_deg: 0.01, hard: true}
   normal_impact: {tolerance_deg: 0.01, hard: true}
-  cop: {tolerance: 1.0e-3, hard: false}
-  joint_at_cop: {tolerance: 1.0e-3, hard: false}   # design only: joint 2 sits at 1.0 m, link 1's CoP at 0.67 m
+  cop: {tolerance_m: 1.0e-3, hard: false}
+  joint_at_cop: {tolerance_m: 1.0e-3, hard: false}   # design only: joint 2 sits at 1.0 m, link 1's CoP at 0.67 m
   omega_bound: {bound: 0.05, hard: true}
-  base_jump: {bound: 0.01, hard: false}            # m/s
+  base_jump: {bound_m_s: 0.01, hard: false}            # m/s
 impact_mode:
   mode: free
 base:
   actuation: reaction_wheel
   position: cm                  # system CM where momentum conservation puts it
 horizon:
-  t_min: 5.0                    # s
-  t_max: 20.0                   # s
+  t_min_s: 5.0                    # s
+  t_max_s: 20.0                   # s
   intervals: 30
 objective:
   omega_weights: [1.0, 1.0]
   base_jump_weight: 1.0
-  effort: 1.0e-3
-  time: 0.01
+  effort_weight: 1.0e-3
+  time_weight: 0.01
 solver:
   max_iter: 200
   base_starts_deg: [0.0, -45.0, 45.0]

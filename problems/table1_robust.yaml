@@ -17,33 +17,33 @@ state:
   base_angle_deg: 0.0
   q_deg: [30.0, 60.0]
 target:
-  point: [1.194338, 1.529590]   # m, inertial
+  point_m: [1.194338, 1.529590]   # m, inertial
   normal: [-0.939693, -0.342020]
-  approach_speed: 0.05          # m/s
+  approach_speed_m_s: 0.05          # m/s
 contact:
-  segment: [0.1, 1.0]           # m from joint 2 along link 2
+  segment_m: [0.1, 1.0]           # m from joint 2 along link 2
 impact:
   impulse_Ns: 1.0                  # N s
   duration_s: 0.01                # s
 guidelines:
   normal_links: {tolerance_deg: 0.01, hard: true}
   normal_impact: {tolerance_deg: 0.01, hard: true}
-  cop: {tolerance: 1.0e-3, hard: false}
+  cop: {tolerance_m: 1.0e-3, hard: false}
   omega_bound: {bound: 0.05, hard: true}          # on the nominal impact
-  base_jump: {bound: 0.01, hard: false}           # m/s
+  base_jump: {bound_m_s: 0.01, hard: false}           # m/s
 impact_mode:
   mode: free
 base:
   actuation: thrusters
   position: free
 horizon:
-  t_min: 5.0                    # s
-  t_max: 20.0                   # s
+  t_min_s: 5.0                    # s
+  t_max_s: 20.0                   # s
   intervals: 30
 objective:
   omega_weights: [1.0, 1.0]
-  effort: 1.0e-3
-  time: 0.01
+  effort_weight: 1.0e-3
+  time_weight: 0.01
 robust:
   uncertain:
     contact_along_m: {dist: uniform, low: -0.02, high: 0.02}    # m along link 2

@@ -8,23 +8,23 @@ state:
   base_angle_deg: 0.0
   q_deg: [30.0, 60.0]
 target:
-  point: [1.097432, 1.795836]   # m: tip of link 2 at theta_b = 0, q = [20, 90] deg, system CM as at t = 0
+  point_m: [1.097432, 1.795836]   # m: tip of link 2 at theta_b = 0, q = [20, 90] deg, system CM as at t = 0
   normal: [-0.939693, -0.342020]
-  approach_speed: 0.05          # m/s
+  approach_speed_m_s: 0.05          # m/s
 contact:
-  segment: tip
+  segment_m: tip
 impact:
   impulse_Ns: 1.0                  # N s
   duration_s: 0.01                # s
 guidelines:
   normal_links: {tolerance_deg: 0.01, hard: true}
   normal_impact: {tolerance_deg: 0.01, hard: true}
-  cop: {tolerance: 1.0e-3, hard: false}
+  cop: {tolerance_m: 1.0e-3, hard: false}
 impact_mode:
   mode: free
 base:
   position: cm
 horizon:
-  t_min: 5.0
-  t_max: 20.0
+  t_min_s: 5.0
+  t_max_s: 20.0
   intervals: 30

@@ -51,36 +51,36 @@ state:
   base_rate_deg_s: 0.0            # deg/s
   dq_deg_s: [0.0, 0.0, 0.0]    # deg/s
 target:
-  point: [1.310103330, 1.108680735]  # m, inertial
+  point_m: [1.310103330, 1.108680735]  # m, inertial
   normal: [0.5, -0.866025404]        # outward surface normal of the target
-  velocity: [0.0, 0.0]          # m/s
-  approach_speed: 0.05          # m/s along -normal at contact
+  velocity_m_s: [0.0, 0.0]          # m/s
+  approach_speed_m_s: 0.05          # m/s along -normal at contact
 contact:
-  segment: [0.05, 0.5]          # m from joint 3 along link 3
+  segment_m: [0.05, 0.5]          # m from joint 3 along link 3
 impact:
   impulse_Ns: 1.0                  # N s
   duration_s: 0.01                # s
 guidelines:
   normal_links: {tolerance_deg: 0.01, hard: true}
   normal_impact: {tolerance_deg: 0.01, hard: true}
-  cop: {tolerance: 1.0e-3, hard: false}
-  joint_at_cop: {tolerance: 1.0e-3, hard: false}   # design only: joints 2, 3 are not at links 1, 2's CoPs
+  cop: {tolerance_m: 1.0e-3, hard: false}
+  joint_at_cop: {tolerance_m: 1.0e-3, hard: false}   # design only: joints 2, 3 are not at links 1, 2's CoPs
   omega_bound: {bound: 0.05, hard: true}
-  base_jump: {bound: 0.01, hard: false}            # m/s
+  base_jump: {bound_m_s: 0.01, hard: false}            # m/s
 impact_mode:
   mode: free
 base:
   actuation: reaction_wheel
   position: cm                  # system CM where momentum conservation puts it
 horizon:
-  t_min: 5.0                    # s
-  t_max: 20.0                   # s
+  t_min_s: 5.0                    # s
+  t_max_s: 20.0                   # s
   intervals: 30
 objective:
   omega_weights: [1.0, 1.0, 1.0]
   base_jump_weight: 1.0
-  effort: 1.0e-3
-  time: 0.01
+  effort_weight: 1.0e-3
+  time_weight: 0.01
 solver:
   max_iter: 200
   base_starts_deg: [0.0, -45.0, 45.0]

@@ -258,11 +258,11 @@ def _robot_problem(tmp_path, name):
     doc = {"robot": {"name": name, "base": {"mass": 300, "inertia": 50, "mount": [0.5, 0.0], **base},
                      "links": links},
            "state": {"q_deg": q0},
-           "target": {"point": [0.0, 0.0], "normal": [1.0, 0.0], "approach_speed": 0.05},
+           "target": {"point_m": [0.0, 0.0], "normal": [1.0, 0.0], "approach_speed_m_s": 0.05},
            "impact": {"impulse_Ns": 1.0},
            "guidelines": {"normal_impact": {"tolerance_deg": 0.01, "hard": True},
-                          "cop": {"tolerance": 1e-3, "hard": False}},
-           "horizon": {"time": 8.0, "intervals": 40}}
+                          "cop": {"tolerance_m": 1e-3, "hard": False}},
+           "horizon": {"final_time_s": 8.0, "intervals": 40}}
     if n > 1:
         doc["guidelines"]["normal_links"] = {"tolerance_deg": 0.01, "hard": True}
     path = tmp_path / f"{name}.yaml"

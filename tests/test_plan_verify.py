@@ -63,7 +63,7 @@ def test_bad_pulse_shape_is_rejected(tmp_path, value, match):
 def test_ic2_bound_is_the_peak_of_the_pulse(tmp_path, shape, factor):
     """torque_limit bounds the pulse's peak: impulse bound = limit x duration / (peak / mean)."""
     def edit(d):
-        d["impact_mode"] = {"mode": "ic2", "torque_limit": 30.0}
+        d["impact_mode"] = {"mode": "ic2", "torque_limit_Nm": 30.0}
         if shape is not None:
             d["impact"]["shape"] = shape
     pb = problem_from_file(_write(tmp_path, edit))
@@ -326,12 +326,12 @@ def _four_links(tmp_path, T, N):
     doc = {"robot": {"name": "four_links", "base": {"mass": 300, "inertia": 50, "mount": [0.5, 0.0],
                                                       "actuation": "reaction_wheel"}, "links": _LINKS},
            "state": {"q_deg": [30.0, 40.0, 30.0, 20.0]},
-           "target": {"point": [0.0, 0.0], "normal": [1.0, 0.0], "approach_speed": 0.05},
+           "target": {"point_m": [0.0, 0.0], "normal": [1.0, 0.0], "approach_speed_m_s": 0.05},
            "impact": {"impulse_Ns": 1.0},
            "guidelines": {"normal_impact": {"tolerance_deg": 0.01, "hard": True},
                           "normal_links": {"tolerance_deg": 0.01, "hard": True},
-                          "cop": {"tolerance": 1e-3, "hard": False}},
-           "horizon": {"time": T, "intervals": N}, "solver": {"compile": False}}
+                          "cop": {"tolerance_m": 1e-3, "hard": False}},
+           "horizon": {"final_time_s": T, "intervals": N}, "solver": {"compile": False}}
     path = tmp_path / "four.yaml"
     path.write_text(yaml.safe_dump(doc))
     problem = problem_from_file(path)

@@ -20,20 +20,20 @@ def base_problem() -> dict:
         "robot": ROBOT,
         "state": {"base_position_m": [0.0, 0.0], "base_angle_deg": 10.0, "q_deg": [30.0, 60.0],
                   "base_velocity_m_s": [0.01, 0.0], "base_rate_deg_s": 1.0, "dq_deg_s": [2.0, -3.0]},
-        "target": {"point": [1.2, 1.5], "normal": [-3.0, -4.0], "approach_speed": 0.05},
-        "contact": {"segment": [0.1, 1.0]},
+        "target": {"point_m": [1.2, 1.5], "normal": [-3.0, -4.0], "approach_speed_m_s": 0.05},
+        "contact": {"segment_m": [0.1, 1.0]},
         "impact": {"force_N": 100.0, "duration_s": 0.01},
         "guidelines": {"normal_links": {"tolerance_deg": 0.5, "hard": True},
                        "normal_impact": {"tolerance_deg": 1.0, "hard": False, "weight": 10.0},
-                       "cop": {"tolerance": 1e-3},
+                       "cop": {"tolerance_m": 1e-3},
                        "omega_bound": {"bound": [0.1, 0.2]},
-                       "base_jump": {"bound": 0.01}},
-        "impact_mode": {"mode": "ic2", "torque_limit": 40.0},
+                       "base_jump": {"bound_m_s": 0.01}},
+        "impact_mode": {"mode": "ic2", "torque_limit_Nm": 40.0},
         "limits": {"joint_limits_deg": [[-170, 170], [-150, 150]], "rate_limits_deg": [20, 25],
-                   "torque_limits": [30, 35], "wheel_torque_limit": 45},
+                   "torque_limits_Nm": [30, 35], "wheel_torque_limit_Nm": 45},
         "base": {"actuation": "reaction_wheel", "position": {"box": [[-0.1, 0.1], [-0.2, 0.2]]}},
-        "horizon": {"t_min": 4.0, "t_max": 12.0, "intervals": 25},
-        "objective": {"omega_weights": [1.0, 2.0], "base_jump_weight": 0.5, "effort": 1e-2},
+        "horizon": {"t_min_s": 4.0, "t_max_s": 12.0, "intervals": 25},
+        "objective": {"omega_weights": [1.0, 2.0], "base_jump_weight": 0.5, "effort_weight": 1e-2},
         "solver": {"max_iter": 100, "base_starts_deg": [0, 30]},
     }
 
@@ -73,9 +73,9 @@ def test_defaults_and_overrides(tmp_path):
     d = base_problem()
     for k in ("limits", "base", "objective", "solver", "impact_mode"):
         del d[k]
-    d["contact"] = {"segment": "tip"}
+    d["contact"] = {"segment_m": "tip"}
     d["impact"] = {"impulse_Ns": 2.0}
-    d["horizon"] = {"time": 8.0}
+    d["horizon"] = {"final_time_s": 8.0}
     pb = problem_from_file(write(tmp_path, d))
     assert (pb.contact.s_min, pb.contact.s_max, pb.contact.tip_only) == (1.0, 1.0, True)
     assert math.isnan(pb.impact.duration) and pb.impact.impulse == 2.0
@@ -108,45 +108,45 @@ ERRORS = [
     ("state.q_deg", [30.0, 175.0], r"state.q_deg\[1\]: expected an angle within joint joint2's limits"),
     ("state.spin", 1.0, r"state.spin: expected one of the known keys"),
     ("target.normal", [0.0, 0.0], r"target.normal: expected a non-zero direction vector"),
-    ("target.point", [1.0], r"target.point: expected a list of 2 finite numbers in m"),
-    ("target.approach_speed", -0.1, r"target.approach_speed: expected a number in \[1e-09, 100\] m/s, got -0.1"),
-    ("target.approach_speed", DELETE, r"target.approach_speed: expected this required key"),
-    ("contact.segment", [0.5, 2.0], r"contact.segment: expected \[s_min, s_max\] in m with 0 <= s_min <= s_max"),
-    ("contact.segment", [0.8, 0.2], r"contact.segment: expected \[s_min, s_max\]"),
-    ("contact.segment", "middle", r'contact.segment: expected "tip" or \[s_min, s_max\] in m'),
+    ("target.point_m", [1.0], r"target.point_m: expected a list of 2 finite numbers in m"),
+    ("target.approach_speed_m_s", -0.1, r"target.approach_speed_m_s: expected a number in \[1e-09, 100\] m/s, got -0.1"),
+    ("target.approach_speed_m_s", DELETE, r"target.approach_speed_m_s: expected this required key"),
+    ("contact.segment_m", [0.5, 2.0], r"contact.segment_m: expected \[s_min, s_max\] in m with 0 <= s_min <= s_max"),
+    ("contact.segment_m", [0.8, 0.2], r"contact.segment_m: expected \[s_min, s_max\]"),
+    ("contact.segment_m", "middle", r'contact.segment_m: expected "tip" or \[s_min, s_max\] in m'),
     ("impact.impulse_Ns", 1.0, r"impact.force_N: expected either impulse_Ns or force_N"),
     ("impact.duration_s", DELETE, r"impact.duration_s: expected duration_s \(s\) together with force_N"),
     ("impact.force_N", "lots", r"impact.force_N: expected a number in \[1e-09, 1e\+07\] N, got 'lots'"),
     ("impact.force_N", 0.0, r"impact.force_N: expected a number in \[1e-09, 1e\+07\] N, got 0.0"),
     ("guidelines.normal_links.tolerance_deg", 95.0, r"normal_links.tolerance_deg: expected a tolerance below 90"),
     ("guidelines.normal_links.hard", "yes", r"normal_links.hard: expected true or false"),
-    ("guidelines.cop.tolerance", -1.0, r"guidelines.cop.tolerance: expected a number in \[0, 100\] m, got -1.0"),
+    ("guidelines.cop.tolerance_m", -1.0, r"guidelines.cop.tolerance_m: expected a number in \[0, 100\] m, got -1.0"),
     ("guidelines.omega_bound.bound", DELETE, r"omega_bound.bound: expected this required key"),
     ("guidelines.omega_bound.bound", [0.1, -0.1], r"guidelines.omega_bound.bound\[1\]: expected a number in \[0, 1e\+06\], got -0.1"),
     ("guidelines.omega_bound.bound", [0.1], r"omega_bound.bound: expected a list of 2 finite numbers"),
-    ("guidelines.base_jump.bound", -1.0, r"guidelines.base_jump.bound: expected a number in \[0, 100\] m/s"),
+    ("guidelines.base_jump.bound_m_s", -1.0, r"guidelines.base_jump.bound_m_s: expected a number in \[0, 100\] m/s"),
     ("guidelines.straight_links", {"hard": True}, r"guidelines.straight_links: expected one of the known keys"),
     ("guidelines.cop.weight", 0.0, r"guidelines.cop.weight: expected a number in \[1e-09, 1e\+12\], got 0.0"),
     ("impact_mode.mode", "brake", r"impact_mode.mode: expected one of free, locked, ic2"),
     ("impact_mode.mode", ["free"], r"impact_mode.mode: expected a list of 2 joint modes"),
-    ("impact_mode.mode", "free", r"impact_mode.torque_limit: expected no torque_limit unless mode is ic2"),
-    ("impact_mode.torque_limit", -5.0, r"impact_mode.torque_limit: expected a number in \[1e-09, 1e\+06\] N m"),
+    ("impact_mode.mode", "free", r"impact_mode.torque_limit_Nm: expected no torque_limit_Nm unless mode is ic2"),
+    ("impact_mode.torque_limit_Nm", -5.0, r"impact_mode.torque_limit_Nm: expected a number in \[1e-09, 1e\+06\] N m"),
     ("limits.joint_limits_deg", [[-10, 10]], r"limits.joint_limits_deg: expected a list of 2 \[min, max\] pairs"),
     ("limits.joint_limits_deg", [[-10, 10], [20, 10]],
      r"joint_limits_deg\[1\]: expected \[min, max\] in deg with min < max"),
     ("limits.rate_limits_deg", [10, 0], r"limits.rate_limits_deg\[1\]: expected a number in \[1e-09, 3600\] deg/s, got 0"),
-    ("limits.torque_limits", [10], r"limits.torque_limits: expected a list of 2 finite numbers in N m"),
+    ("limits.torque_limits_Nm", [10], r"limits.torque_limits_Nm: expected a list of 2 finite numbers in N m"),
     ("base.actuation", "jets", r"base.actuation: expected one of free, reaction_wheel, thrusters"),
     ("base.position", "anywhere", r"base.position: expected one of fixed, cm, free"),
     ("base.position", {"box": [[0, 1]]}, r"base.position.box: expected \[\[x_lo, x_hi\], \[y_lo, y_hi\]\] in m"),
     ("base.position", {"box": [[0, 1], [1, 0]]}, r"box\[1\]: expected \[lo, hi\] in m with lo <= hi"),
-    ("horizon.time", 5.0, r"horizon.time: expected either time \(fixed\) or t_min and t_max"),
-    ("horizon.t_max", 2.0, r"horizon.t_max: expected t_max >= t_min = 4 s"),
-    ("horizon.t_min", DELETE, r"horizon.time: expected time \(s\), or both t_min and t_max"),
+    ("horizon.final_time_s", 5.0, r"horizon.final_time_s: expected either final_time_s \(fixed\) or t_min_s and t_max_s"),
+    ("horizon.t_max_s", 2.0, r"horizon.t_max_s: expected t_max_s >= t_min_s = 4 s"),
+    ("horizon.t_min_s", DELETE, r"horizon.final_time_s: expected final_time_s, or both t_min_s and t_max_s"),
     ("horizon.intervals", 1, r"horizon.intervals: expected an integer >= 2"),
     ("objective.omega_weights", [1.0], r"objective.omega_weights: expected a list of 2 finite numbers"),
     ("objective.omega_weights", [1.0, -1.0], r"objective.omega_weights\[1\]: expected a number in \[0, 1e\+12\], got -1.0"),
-    ("objective.effort", -1.0, r"objective.effort: expected a number in \[0, 1e\+12\], got -1.0"),
+    ("objective.effort_weight", -1.0, r"objective.effort_weight: expected a number in \[0, 1e\+12\], got -1.0"),
     ("solver.max_iter", 0, r"solver.max_iter: expected an integer >= 1"),
     ("solver.base_starts_deg", [], r"solver.base_starts_deg: expected a non-empty list"),
     ("solver.linear_solver", "ma57", r"solver.linear_solver: expected one of the known keys"),
@@ -155,21 +155,21 @@ ERRORS = [
     ("solver.compile", "yes", r"solver.compile: expected true or false, got 'yes'"),
     ("state", [1, 2], r"state: expected a mapping"),
     ("state.dq_deg_s", [1.0], r"state.dq_deg_s: expected a list of 2 finite numbers in deg/s"),
-    ("target.velocity", [0.1], r"target.velocity: expected a list of 2 finite numbers in m/s"),
+    ("target.velocity_m_s", [0.1], r"target.velocity_m_s: expected a list of 2 finite numbers in m/s"),
     ("target.normal", [1.0, 0.0, 0.0], r"target.normal: expected a list of 2 finite numbers"),
-    ("contact.segment", [-0.1, 0.5], r"contact.segment: expected \[s_min, s_max\] in m with 0 <= s_min"),
+    ("contact.segment_m", [-0.1, 0.5], r"contact.segment_m: expected \[s_min, s_max\] in m with 0 <= s_min"),
     ("impact.duration_s", -0.01, r"impact.duration_s: expected a number in \[1e-06, 10000\] s, got -0.01"),
     ("impact.force_N", DELETE, r"impact.impulse_Ns: expected impulse_Ns \(N s\), or force_N \(N\) with duration_s"),
     ("impact.shape", "square", r"impact.shape: expected one of rect, half_sine, got 'square'"),
     ("impact.point", "cop", r"impact.point: expected no point key in this command's impact section"),
     ("guidelines.normal_impact.tolerance_deg", -1.0, r"guidelines.normal_impact.tolerance_deg: expected a number in \[0, 360\] deg"),
-    ("guidelines.joint_at_cop", {"tolerance": -1e-3}, r"guidelines.joint_at_cop.tolerance: expected a number in \[0, 100\] m"),
+    ("guidelines.joint_at_cop", {"tolerance_m": -1e-3}, r"guidelines.joint_at_cop.tolerance_m: expected a number in \[0, 100\] m"),
     ("guidelines.omega_bound.bound", -0.1, r"guidelines.omega_bound.bound: expected a number in \[0, 1e\+06\], got -0.1"),
-    ("guidelines.base_jump.bound", DELETE, r"base_jump.bound: expected this required key"),
-    ("guidelines.base_rate_jump", {"bound": -1.0}, r"guidelines.base_rate_jump.bound: expected a number in \[0, 100\] rad/s"),
+    ("guidelines.base_jump.bound_m_s", DELETE, r"base_jump.bound_m_s: expected this required key"),
+    ("guidelines.base_rate_jump", {"bound_deg_s": -1.0}, r"guidelines.base_rate_jump.bound_deg_s: expected a number in \[0, 3600\] deg/s"),
     ("impact_mode.mode", ["free", "brake"], r"impact_mode.mode\[1\]: expected one of free, locked, got 'brake'"),
-    ("limits.torque_limits", [10, 0], r"limits.torque_limits\[1\]: expected a number in \[1e-09, 1e\+06\] N m, got 0"),
-    ("limits.wheel_torque_limit", 0, r"limits.wheel_torque_limit: expected a number in \[1e-09, 1e\+06\] N m, got 0"),
+    ("limits.torque_limits_Nm", [10, 0], r"limits.torque_limits_Nm\[1\]: expected a number in \[1e-09, 1e\+06\] N m, got 0"),
+    ("limits.wheel_torque_limit_Nm", 0, r"limits.wheel_torque_limit_Nm: expected a number in \[1e-09, 1e\+06\] N m, got 0"),
     ("base.position", {"box": [[0, 1], [0, 1]], "grid": 1}, r"base.position.grid: expected one of the known keys"),
     ("horizon.intervals", 201, r"horizon.intervals: expected an integer <= 200"),
     ("solver.max_iter", 5001, r"solver.max_iter: expected an integer <= 5000, got 5001"),
@@ -177,11 +177,11 @@ ERRORS = [
     ("solver.base_starts_deg", list(range(25)), r"solver.base_starts_deg: expected at most 24 base attitude "
                                                 r"offsets in deg .*, got '25 offsets'"),
     ("solver.base_starts_deg", [0, 400], r"solver.base_starts_deg\[1\]: expected .*-360, 360.*, got 400"),
-    ("horizon.t_min", -1.0, r"horizon.t_min: expected a number in \[1e-09, 1e\+06\] s, got -1.0"),
-    ("objective.time", -1.0, r"objective.time: expected a number in \[0, 1e\+12\], got -1.0"),
+    ("horizon.t_min_s", -1.0, r"horizon.t_min_s: expected a number in \[1e-09, 1e\+06\] s, got -1.0"),
+    ("objective.time_weight", -1.0, r"objective.time_weight: expected a number in \[0, 1e\+12\], got -1.0"),
     # physically sane ranges (dynamics.schema.RANGES), with the full key path and the range in the message
-    ("target.point", [1.0e308, 0.0], r"target.point\[0\]: expected a number in \[-10000, 10000\] m, got 1e\+308"),
-    ("target.approach_speed", 1e300, r"target.approach_speed: expected a number in \[1e-09, 100\] m/s, got 1e\+300"),
+    ("target.point_m", [1.0e308, 0.0], r"target.point_m\[0\]: expected a number in \[-10000, 10000\] m, got 1e\+308"),
+    ("target.approach_speed_m_s", 1e300, r"target.approach_speed_m_s: expected a number in \[1e-09, 100\] m/s, got 1e\+300"),
     ("state.base_angle_deg", 1e308, r"state.base_angle_deg: expected a number in \[-360, 360\] deg"),
     ("state.dq_deg_s", [1.0, 1e9], r"state.dq_deg_s\[1\]: expected a number in \[-3600, 3600\] deg/s"),
     ("state.base_velocity_m_s", [0.0, 1e5], r"state.base_velocity_m_s\[1\]: expected a number in \[-100, 100\] m/s"),
@@ -189,18 +189,18 @@ ERRORS = [
     ("impact.duration_s", 1e-300, r"impact.duration_s: expected a number in \[1e-06, 10000\] s, got 1e-300"),
     ("limits.joint_limits_deg", [[-1000, 1000], [-150, 150]],
      r"limits.joint_limits_deg\[0\]\[0\]: expected a number in \[-360, 360\] deg, got -1000"),
-    ("limits.torque_limits", [10, 1e300], r"limits.torque_limits\[1\]: expected a number in \[1e-09, 1e\+06\] N m"),
-    ("horizon.t_max", 1e300, r"horizon.t_max: expected a number in \[1e-09, 1e\+06\] s, got 1e\+300"),
+    ("limits.torque_limits_Nm", [10, 1e300], r"limits.torque_limits_Nm\[1\]: expected a number in \[1e-09, 1e\+06\] N m"),
+    ("horizon.t_max_s", 1e300, r"horizon.t_max_s: expected a number in \[1e-09, 1e\+06\] s, got 1e\+300"),
     ("horizon.intervals", -5, r"horizon.intervals: expected an integer >= 2, got -5"),
     ("horizon.intervals", 25.0, r"horizon.intervals: expected an integer .*\(written without a decimal point\)"),
     ("solver.tol", 5.0, r"solver.tol: expected a number in \[1e-16, 1\], got 5.0"),
-    ("objective.effort", 1e300, r"objective.effort: expected a number in \[0, 1e\+12\], got 1e\+300"),
+    ("objective.effort_weight", 1e300, r"objective.effort_weight: expected a number in \[0, 1e\+12\], got 1e\+300"),
     ("base.position", {"box": [[-1e300, 0.1], [-0.2, 0.2]]}, r"base.position.box\[0\]\[0\]: expected a number in "
                                                            r"\[-10000, 10000\] m"),
-    ("guidelines.cop.tolerance", "1:30", r"guidelines.cop.tolerance: expected a number in \[0, 100\] m, got '1:30' "
+    ("guidelines.cop.tolerance_m", "1:30", r"guidelines.cop.tolerance_m: expected a number in \[0, 100\] m, got '1:30' "
                                          r"\(a string: YAML 1.2 has no base-60 numbers\)"),
     # keys that do not apply to the chosen option
-    ("base.actuation", "free", r"limits.wheel_torque_limit: expected no wheel_torque_limit key unless the base has a "
+    ("base.actuation", "free", r"limits.wheel_torque_limit_Nm: expected no wheel_torque_limit_Nm key unless the base has a "
                                r"reaction wheel \(its actuation is free\), got 45"),
 ]
 
@@ -225,6 +225,26 @@ RENAMED = [
     ("impact.force", "force_N", r"impact.force: this key was renamed: use impact.force_N"),
     ("impact.duration", "duration_s", r"impact.duration: this key was renamed: use impact.duration_s"),
     ("impact.impulse", None, r"impact.impulse: this key was renamed: use impact.impulse_Ns"),
+    # the plan sections took the spatial plan's keys (units in the key)
+    ("target.point", "point_m", r"target.point: this key was renamed: use target.point_m"),
+    ("target.velocity", "velocity_m_s", r"target.velocity: this key was renamed: use target.velocity_m_s"),
+    ("target.approach_speed", "approach_speed_m_s",
+     r"target.approach_speed: this key was renamed: use target.approach_speed_m_s"),
+    ("contact.segment", "segment_m", r"contact.segment: this key was renamed: use contact.segment_m"),
+    ("horizon.t_min", "t_min_s", r"horizon.t_min: this key was renamed: use horizon.t_min_s"),
+    ("horizon.time", "final_time_s", r"horizon.time: this key was renamed: use horizon.final_time_s"),
+    ("objective.effort", "effort_weight", r"objective.effort: this key was renamed: use objective.effort_weight"),
+    ("impact_mode.torque_limit", "torque_limit_Nm",
+     r"impact_mode.torque_limit: this key was renamed: use impact_mode.torque_limit_Nm"),
+    ("limits.torque_limits", "torque_limits_Nm", r"limits.torque_limits: this key was renamed: use limits.torque_limits_Nm"),
+    ("limits.wheel_torque_limit", "wheel_torque_limit_Nm",
+     r"limits.wheel_torque_limit: this key was renamed: use limits.wheel_torque_limit_Nm"),
+    ("guidelines.cop.tolerance", "tolerance_m",
+     r"guidelines.cop.tolerance: this key was renamed: use guidelines.cop.tolerance_m"),
+    ("guidelines.base_jump.bound", "bound_m_s",
+     r"guidelines.base_jump.bound: this key was renamed: use guidelines.base_jump.bound_m_s"),
+    ("guidelines.base_rate_jump.bound", "bound_deg_s",
+     r"guidelines.base_rate_jump.bound: this key was renamed: use guidelines.base_rate_jump.bound_deg_s"),
 ]
 
 
@@ -236,8 +256,11 @@ def test_old_keys_name_their_replacement(tmp_path, old, new, match):
     elif new is None:
         d["impact"] = {"impulse": 1.0, "duration_s": 0.01}
     else:
-        sec, key = old.split(".")
-        d[sec][key] = d[sec].pop(new) if new in d[sec] else 1.0
+        *path, key = old.split(".")
+        sec = d
+        for k in path:
+            sec = sec.setdefault(k, {})
+        sec[key] = sec.pop(new) if new in sec else 1.0
     with pytest.raises(ConfigError, match=match):
         problem_from_file(write(tmp_path, d))
 

@@ -459,7 +459,7 @@ class CaseEvaluator:
         needs_speed = [c for c in ("approach_velocity_rel", "target_velocity_m_s") if c in samples.columns]
         if needs_speed and not (nom.approach_speed_m_s and nom.approach_speed_m_s > 0):
             raise ConfigError(nom.source, f"uncertain.{needs_speed[0]}", "a base problem with an approach speed "
-                              "(target.approach_speed of a plan problem, or campaign.approach_speed_m_s)",
+                              "(target.approach_speed_m_s of a plan problem, or campaign.approach_speed_m_s)",
                               nom.approach_speed_m_s)
         needs_target = [c for c in ("target_mass_rel", "target_inertia_rel") if c in samples.columns]
         if needs_target and nom.target is None:
