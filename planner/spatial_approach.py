@@ -80,6 +80,10 @@ SOLVERS = ("ipopt", "fatrop")
 #: build several times longer (README "Spatial approach": 207 s against 65 s on the loaded
 #: 2-core machine), and Ipopt's own linear algebra dominates the solve: -O0, as planner.kernels.FLAGS.
 STAGE_FLAGS = "-O0"
+#: How each kernel's Hessian is generated (:func:`derivative_kernels`): the stage and terminal kernels'
+#: direct SX Hessians are short enough to compile in seconds; the collision distances' (27 pairs, the
+#: base box's 41 candidate points each) would be about 500 000 instructions: Hessian-vector products.
+HESSIAN = {"spatial_approach_stage": "direct", "spatial_approach_terminal": "direct", "spatial_collision": "hvp"}
 
 
 class SpatialApproachError(PreimpactError):
@@ -803,7 +807,7 @@ class SpatialApproachSolver:
                     base_name = name[len(pre):]
                     break
             if base_name not in funcs:
-                funcs[base_name] = derivative_kernels(builds[base_name]())
+                funcs[base_name] = derivative_kernels(builds[base_name](), hessian=HESSIAN[base_name])
             pre = name[:len(name) - len(base_name)]
             return funcs[base_name][pre]
 
@@ -950,7 +954,7 @@ class SpatialApproachSolver:
         return out
 
 
-def derivative_kernels(f: ca.Function, chunk: int = 4) -> dict[str, ca.Function]:
+def derivative_kernels(f: ca.Function, chunk: int = 4, hessian: str = "direct") -> dict[str, ca.Function]:
     """``f(z, p)`` with the derivative Functions CasADi's AD looks up in a compiled library by name
     (``jac_<f>``, ``adj1_<f>``, ``jac_adj1_<f>``): first and second derivatives in z only.
 
@@ -959,6 +963,13 @@ def derivative_kernels(f: ca.Function, chunk: int = 4) -> dict[str, ca.Function]
     CasADi's own ``f.reverse(1).jacobian()`` would differentiate through the 149 robot parameters
     as well (a code several times larger, compiled for nothing). Parametric sensitivities of the
     NLP are therefore not available (nothing asks for them).
+
+    ``hessian``: ``direct``, the SX Hessian of lam' f in z (one straight-line kernel sharing the
+    forward and reverse sweeps over all directions, with the exact sparsity: the stage kernel's
+    Hessian has 335 non-zeros in its upper triangle where the column-wise product keeps 24 dense
+    columns); ``hvp``, Hessian-vector products in ``chunk`` directions mapped over the non-zero
+    columns (a code of a size independent of the number of columns: for kernels whose direct
+    Hessian is too long to compile, e.g. the collision distances).
     """
     name = f.name()
     z, par = ca.SX.sym(f.name_in(0), f.sparsity_in(0)), ca.SX.sym(f.name_in(1), f.sparsity_in(1))
@@ -975,20 +986,31 @@ def derivative_kernels(f: ca.Function, chunk: int = 4) -> dict[str, ca.Function]
     # reverse-mode outputs must have the inputs' (dense) sparsity; the zeros are explicit there
     adj1 = ca.Function("adj1_" + name, [z, par, out, adj], [ca.densify(g), ca.densify(Z(npar, 1))], rev.name_in(),
                        rev.name_out(), {"cse": True})
-    hvp, cols = hvp_kernel(f, chunk)
-    # jac_adj1 as an MX Function over the mapped Hessian-vector kernel and the Jacobian kernel (one
-    # short C function each, whatever the number of directions)
     zm, pm, om, am = ca.MX.sym("z", nz), ca.MX.sym("p", npar), ca.MX.sym("out", ny), ca.MX.sym("adj", ny)
+    out_k = {"": f, "jac_": jac, "adj1_": adj1}
+    if hessian == "direct":
+        lam = ca.SX.sym("lam", ny)
+        Hs = ca.hessian(ca.dot(lam, y), z)[0]
+        hess = ca.Function("hess_" + name, [z, par, lam], [Hs], [f.name_in(0), f.name_in(1), "lam"], ["hess"],
+                           {"cse": True})
+        Hm = hess(zm, pm, am)
+    elif hessian == "hvp":
+        hvp, cols = hvp_kernel(f, chunk)
+        out_k["hvp_"] = hvp
+        Hm = hessian_from_hvp(hvp, cols, zm, pm, am)
+        hess = ca.Function("hess_" + name, [zm, pm, am], [Hm], [f.name_in(0), f.name_in(1), "lam"], ["hess"])
+    else:
+        raise SpatialApproachError(f"derivative_kernels: hessian must be direct or hvp, got {hessian!r}")
+    # jac_adj1 as an MX Function over the Hessian kernel and the Jacobian kernel (short C functions)
     o1, o2 = ca.MX.sym("out_adj_z", nz), ca.MX.sym("out_adj_p", npar)
-    Hm = hessian_from_hvp(hvp, cols, zm, pm, am)
     Jm = jac(zm, pm, om)[0]
     M0 = lambda r, c: ca.MX(r, c)  # noqa: E731
     jrev = rev.jacobian()
     jac_adj1 = ca.Function("jac_adj1_" + name, [zm, pm, om, am, o1, o2],
                            [Hm, M0(nz, npar), M0(nz, ny), Jm.T, M0(npar, nz), M0(npar, npar), M0(npar, ny),
                             M0(npar, ny)], jrev.name_in(), jrev.name_out())
-    hess = ca.Function("hess_" + name, [zm, pm, am], [Hm], [f.name_in(0), f.name_in(1), "lam"], ["hess"])
-    return {"": f, "jac_": jac, "adj1_": adj1, "jac_adj1_": jac_adj1, "hvp_": hvp, "hess_": hess}
+    out_k.update(jac_adj1_=jac_adj1, hess_=hess)
+    return out_k
 
 
 def hvp_kernel(f: ca.Function, chunk: int = 4) -> tuple[ca.Function, list[int]]:
