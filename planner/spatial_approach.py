@@ -83,7 +83,14 @@ STAGE_FLAGS = "-O0"
 #: How each kernel's Hessian is generated (:func:`derivative_kernels`): the stage and terminal kernels'
 #: direct SX Hessians are short enough to compile in seconds; the collision distances' (27 pairs, the
 #: base box's 41 candidate points each) would be about 500 000 instructions: Hessian-vector products.
-HESSIAN = {"spatial_approach_stage": "direct", "spatial_approach_terminal": "direct", "spatial_collision": "hvp"}
+HESSIAN = {"spatial_approach_stage": "direct", "spatial_approach_terminal": "direct", "spatial_collision": "none"}
+#: Whether the clearance rows' curvature enters Ipopt's Lagrangian Hessian. Without it the collision
+#: kernel needs first derivatives only: the capsule-box distances (41 candidate points per pair) make
+#: its Hessian 5-6 times the cost of its Jacobian and about 4 times the cold build (README "Spatial
+#: approach"). The NLP, its constraint Jacobian and so its KKT points are unchanged; only the Newton
+#: matrix omits the terms lam_c * d2(distance)/dq2, which vanish wherever the clearance is inactive
+#: (lam_c = 0) and are small where a link slides along an obstacle.
+COLLISION_CURVATURE = False
 
 
 class SpatialApproachError(PreimpactError):
@@ -301,6 +308,7 @@ class Formulation:
         if lv:
             self.p_parts["lv_scale"] = len(self.groups)
         self.np_ = sum(self.p_parts.values())
+        self.collision_curvature = COLLISION_CURVATURE
 
     # ---------------------------------------------------------------- groups (least violation)
     def _groups(self) -> list[str]:
@@ -422,6 +430,11 @@ class Formulation:
             t_nodes = h * ca.DM(np.arange(1, N + 1)[None, :])
             D = cf.map(N, [False, True], [False], {})(ca.vertcat(q[:, 1:], t_nodes),
                                                      ca.vertcat(p["theta"], p["geometry"]))   # ncol x N
+            if not self.collision_curvature:
+                # the rows see the distances through the symbol Dc (replaced at the end): their
+                # curvature stays out of hessian_function; jacobian_function chains dD/dX
+                Dc, D_expr = ca.MX.sym("dcol", D.shape[0], D.shape[1]), D
+                D = Dc
         # objective: effort (squared torques), smoothness of the joint motion
         f = h * ca.sum2(ca.sum1(ca.diag(p["w_tau"]) @ tau**2))
         f += p["w_smooth"] * h * ca.sum2(ca.sum1(acc[6:, :]**2) @ sp(np.kron(eye, A[-1, :][:, None])))
@@ -458,8 +471,12 @@ class Formulation:
         gflat = ca.vertcat(*g)
         y = Fm(Zs, p["theta"])
         self._graph = {"X": X, "P": P, "Z": Zs, "Y": Y, "y": y, "f": f, "g": gflat, "theta": p["theta"],
-                       "stage_fn": stage_fn}
-        f_x, g_x = ca.substitute([f, gflat], [Y], [y])
+                       "stage_fn": stage_fn, "Dc": None}
+        syms, vals = [Y], [y]
+        if self.col is not None and not self.collision_curvature:
+            self._graph.update(Dc=Dc, D=D_expr)
+            syms, vals = [Y, Dc], [y, D_expr]
+        f_x, g_x = ca.substitute([f, gflat], syms, vals)
         return {"x": X, "p": P, "f": f_x, "g": g_x}
 
     def hessian_function(self, stage_hess: ca.Function) -> ca.Function:
@@ -479,6 +496,8 @@ class Formulation:
         Jz = ca.jacobian(ca.vec(Z), X)
         H = ca.mtimes([Jz.T, D, Jz]) + ca.hessian(rest, X)[0]
         H = ca.substitute(ca.triu(H), Y, gr["y"])
+        if gr["Dc"] is not None and ca.depends_on(H, ca.vec(gr["Dc"])):
+            raise SpatialApproachError("the clearance rows must enter the NLP linearly in the distances")
         return ca.Function("nlp_hess_l", [X, P, lam_f, lam_g], [H], ["x", "p", "lam_f", "lam_g"],
                            ["triu_hess_gamma_x_x"])
 
@@ -491,7 +510,12 @@ class Formulation:
         Jm = stage_jac.map(self.N * self.d, [False, True, True], [False, True], {})(Z, gr["theta"], ca.DM.zeros(ny, 1))[0]
         Jy = ca.diagcat(*ca.horzsplit(Jm, nz)) @ ca.jacobian(ca.vec(Z), X)
         J = ca.jacobian(gr["g"], X) + ca.jacobian(gr["g"], ca.vec(Y)) @ Jy
-        g, J = ca.substitute([gr["g"], J], [Y], [gr["y"]])
+        syms, vals = [Y], [gr["y"]]
+        if gr["Dc"] is not None:   # the distances' Jacobian (the collision kernel's, per node)
+            Dc = ca.vec(gr["Dc"])
+            J = J + ca.jacobian(gr["g"], Dc) @ ca.jacobian(ca.vec(gr["D"]), X)
+            syms, vals = [Y, gr["Dc"]], [gr["y"], gr["D"]]
+        g, J = ca.substitute([gr["g"], J], syms, vals)
         return ca.Function("nlp_jac_g", [X, P], [g, J], ["x", "p"], ["g", "jac_g_x"])
 
     def _soften(self, rows, f, X, e, p, q, v, tau):
@@ -969,7 +993,9 @@ def derivative_kernels(f: ca.Function, chunk: int = 4, hessian: str = "direct") 
     Hessian has 335 non-zeros in its upper triangle where the column-wise product keeps 24 dense
     columns); ``hvp``, Hessian-vector products in ``chunk`` directions mapped over the non-zero
     columns (a code of a size independent of the number of columns: for kernels whose direct
-    Hessian is too long to compile, e.g. the collision distances).
+    Hessian is too long to compile); ``none``, a structurally zero second derivative, for a kernel
+    whose curvature the NLP leaves out of its Hessian (the collision distances: COLLISION_CURVATURE;
+    a solver that differentiates the NLP itself, Fatrop, then omits it as well).
     """
     name = f.name()
     z, par = ca.SX.sym(f.name_in(0), f.sparsity_in(0)), ca.SX.sym(f.name_in(1), f.sparsity_in(1))
@@ -981,7 +1007,7 @@ def derivative_kernels(f: ca.Function, chunk: int = 4, hessian: str = "direct") 
     Z = lambda r, c: ca.SX(r, c)  # noqa: E731 - a structurally zero block
     jac = ca.Function("jac_" + name, [z, par, out], [J, Z(ny, npar)], f.jacobian().name_in(), f.jacobian().name_out(),
                       {"cse": True})
-    g = ca.mtimes(J.T, adj)
+    g = ca.jtimes(y, z, adj, True)   # one reverse sweep (J' adj through the full Jacobian: 3 times longer)
     rev = f.reverse(1)
     # reverse-mode outputs must have the inputs' (dense) sparsity; the zeros are explicit there
     adj1 = ca.Function("adj1_" + name, [z, par, out, adj], [ca.densify(g), ca.densify(Z(npar, 1))], rev.name_in(),
@@ -994,13 +1020,16 @@ def derivative_kernels(f: ca.Function, chunk: int = 4, hessian: str = "direct") 
         hess = ca.Function("hess_" + name, [z, par, lam], [Hs], [f.name_in(0), f.name_in(1), "lam"], ["hess"],
                            {"cse": True})
         Hm = hess(zm, pm, am)
-    elif hessian == "hvp":
-        hvp, cols = hvp_kernel(f, chunk)
-        out_k["hvp_"] = hvp
-        Hm = hessian_from_hvp(hvp, cols, zm, pm, am)
+    elif hessian in ("hvp", "none"):
+        if hessian == "hvp":
+            hvp, cols = hvp_kernel(f, chunk)
+            out_k["hvp_"] = hvp
+            Hm = hessian_from_hvp(hvp, cols, zm, pm, am)
+        else:
+            Hm = ca.MX(nz, nz)
         hess = ca.Function("hess_" + name, [zm, pm, am], [Hm], [f.name_in(0), f.name_in(1), "lam"], ["hess"])
     else:
-        raise SpatialApproachError(f"derivative_kernels: hessian must be direct or hvp, got {hessian!r}")
+        raise SpatialApproachError(f"derivative_kernels: hessian must be direct, hvp or none, got {hessian!r}")
     # jac_adj1 as an MX Function over the Hessian kernel and the Jacobian kernel (short C functions)
     o1, o2 = ca.MX.sym("out_adj_z", nz), ca.MX.sym("out_adj_p", npar)
     Jm = jac(zm, pm, om)[0]

@@ -171,6 +171,34 @@ def test_collision_constraint_removes_a_collision(iiwa_plan):
 
 
 @pytest.mark.slow
+def test_collision_curvature_leaves_the_optimum(iiwa_plan, monkeypatch):
+    """The clearance rows' curvature is left out of Ipopt's Hessian (COLLISION_CURVATURE): the
+    Newton matrix changes, the KKT points do not. With an active clearance (the pair that dips in
+    the middle of the free approach, held at its midway distance) both Hessians reach the same
+    optimum."""
+    pb, free = iiwa_plan
+    robot = pb.robot
+    probe = col.model_for(robot, 0.0, radii=(0.0,) * robot.n)
+    D = probe.distances(robot, free.t, free.q, pb)
+    mid, ends = D[:, 1:-1].min(axis=1), np.minimum(D[:, 0], D[:, -1])
+    r = int(np.argmax(ends - mid))
+    model = dataclasses.replace(probe, clearance=0.5 * (mid[r] + ends[r]), pairs=(probe.pairs[r],))
+    pc = dataclasses.replace(pb, collision=model)
+    out = {}
+    for curvature in (True, False):
+        monkeypatch.setattr(sa, "COLLISION_CURVATURE", curvature)
+        S = sa.SpatialApproachSolver(pc, compile=False)
+        assert S.form.collision_curvature is curvature
+        out[curvature] = S.solve(pc, least_violation=False)
+        assert out[curvature].status == Status.SUCCESS, out[curvature].message
+    exact, gn = out[True], out[False]
+    # the clearance is active at the optimum (else the test would not exercise the curvature)
+    assert exact.clearance["min_clearance_m"] == pytest.approx(model.clearance, abs=1e-7)
+    assert gn.objective == pytest.approx(exact.objective, rel=1e-9)
+    assert np.max(np.abs(gn.q - exact.q)) < 1e-6
+
+
+@pytest.mark.slow
 def test_changed_mass_reuses_compiled_libraries(monkeypatch, fresh_store):
     from dynamics import codegen
 
