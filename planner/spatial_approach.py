@@ -76,9 +76,9 @@ IPOPT_OPTIONS = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False,
                  "ipopt.mu_strategy": "adaptive", "ipopt.bound_relax_factor": 1e-12}
 FATROP_OPTIONS = {"fatrop.print_level": 0, "print_time": False}
 SOLVERS = ("ipopt", "fatrop")
-#: C flags of the stage kernel's library. -O1 makes its Hessian-vector products faster but the cold
-#: build several times longer (README "Spatial approach": 207 s against 65 s on the loaded
-#: 2-core machine), and Ipopt's own linear algebra dominates the solve: -O0, as planner.kernels.FLAGS.
+#: C flags of the stage kernel's library. -O1 runs its direct Hessian about 1.8 times faster but
+#: compiles it about 12 times slower (5.6 s against 67 s for its 1.8 MB of C on the loaded 2-core
+#: machine), and Ipopt's own linear algebra dominates the solve: -O0, as planner.kernels.FLAGS.
 STAGE_FLAGS = "-O0"
 #: How each kernel's Hessian is generated (:func:`derivative_kernels`): the stage and terminal kernels'
 #: direct SX Hessians are short enough to compile in seconds; the collision distances' (27 pairs, the
