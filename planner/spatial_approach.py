@@ -852,7 +852,8 @@ class SpatialApproachSolver:
             kern.update(ck)
             info = dict(info, compiled=info["compiled"] + cinfo["compiled"], cached=info["cached"] and cinfo["cached"],
                         compile=info["compile"] + cinfo["compile"], generate=info["generate"] + cinfo["generate"],
-                        libraries=info["libraries"] + cinfo["libraries"])
+                        libraries=info["libraries"] + cinfo["libraries"],
+                        bytes={**info["bytes"], **{f"collision_{i}": b for i, b in cinfo["bytes"].items()}})
         out = {"stage": kern["spatial_approach_stage"], "stage_jac": kern["jac_spatial_approach_stage"],
                "stage_hess": kern["hess_spatial_approach_stage"], "terminal": kern["spatial_approach_terminal"],
                "info": info}
