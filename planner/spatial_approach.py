@@ -81,13 +81,14 @@ SOLVERS = ("ipopt", "fatrop")
 #: machine), and Ipopt's own linear algebra dominates the solve: -O0, as planner.kernels.FLAGS.
 STAGE_FLAGS = "-O0"
 #: How each kernel's Hessian is generated (:func:`derivative_kernels`): the stage and terminal kernels'
-#: direct SX Hessians are short enough to compile in seconds; the collision distances' (27 pairs, the
-#: base box's 41 candidate points each) would be about 500 000 instructions: Hessian-vector products.
+#: direct SX Hessians are short enough to compile in seconds (the stage's: 76 000 instructions); the
+#: collision distances' (27 pairs, the base box's candidate points) would be about 500 000, and the
+#: NLP leaves their curvature out (COLLISION_CURVATURE): none.
 HESSIAN = {"spatial_approach_stage": "direct", "spatial_approach_terminal": "direct", "spatial_collision": "none"}
 #: Whether the clearance rows' curvature enters Ipopt's Lagrangian Hessian. Without it the collision
-#: kernel needs first derivatives only: the capsule-box distances (41 candidate points per pair) make
-#: its Hessian 5-6 times the cost of its Jacobian and about 4 times the cold build (README "Spatial
-#: approach"). The NLP, its constraint Jacobian and so its KKT points are unchanged; only the Newton
+#: kernel needs first derivatives only: the capsule-box distances make its Hessian (as Hessian-vector
+#: products) about 6 times the cost of its Jacobian per call, and compiling it 2.6 times the cold
+#: build (290 s against 112 s on the loaded machine, README "Spatial approach"). The NLP, its constraint Jacobian and so its KKT points are unchanged; only the Newton
 #: matrix omits the terms lam_c * d2(distance)/dq2, which vanish wherever the clearance is inactive
 #: (lam_c = 0) and are small where a link slides along an obstacle.
 COLLISION_CURVATURE = False
@@ -996,7 +997,8 @@ def derivative_kernels(f: ca.Function, chunk: int = 4, hessian: str = "direct") 
     columns (a code of a size independent of the number of columns: for kernels whose direct
     Hessian is too long to compile); ``none``, a structurally zero second derivative, for a kernel
     whose curvature the NLP leaves out of its Hessian (the collision distances: COLLISION_CURVATURE;
-    a solver that differentiates the NLP itself, Fatrop, then omits it as well).
+    Fatrop, which differentiates the NLP itself through the compiled libraries, then omits it as
+    well; interpreted, compile=False, it differentiates the distances exactly).
     """
     name = f.name()
     z, par = ca.SX.sym(f.name_in(0), f.sparsity_in(0)), ca.SX.sym(f.name_in(1), f.sparsity_in(1))
@@ -1008,7 +1010,7 @@ def derivative_kernels(f: ca.Function, chunk: int = 4, hessian: str = "direct") 
     Z = lambda r, c: ca.SX(r, c)  # noqa: E731 - a structurally zero block
     jac = ca.Function("jac_" + name, [z, par, out], [J, Z(ny, npar)], f.jacobian().name_in(), f.jacobian().name_out(),
                       {"cse": True})
-    g = ca.jtimes(y, z, adj, True)   # one reverse sweep (J' adj through the full Jacobian: 3 times longer)
+    g = ca.jtimes(y, z, adj, True)   # one reverse sweep: 56 000 instructions for the collision kernel, 195 000 as J' adj
     rev = f.reverse(1)
     # reverse-mode outputs must have the inputs' (dense) sparsity; the zeros are explicit there
     adj1 = ca.Function("adj1_" + name, [z, par, out, adj], [ca.densify(g), ca.densify(Z(npar, 1))], rev.name_in(),
