@@ -1,19 +1,23 @@
 """Spatial simulation speed: the shipped 13-DOF impact run (problems/spatial_iiwa_simulate.yaml:
 the iiwa-like arm on a 500 kg satellite, a 5 ms half-sine strike on the flange, 1.5 s).
 
-Variants, in this process:
+Rows: every controller kind (free, locked, pd, ctc, ic2 = the couple rule, ic2-ls), in this process:
 
 * shipped: the compiled C closed loop under CVODES (planner/spatial_simulation.py, default),
-* the same closed loop in CasADi's SX virtual machine (``compiled=False``),
+* with ``--vm`` the same closed loop in CasADi's SX virtual machine (``compiled=False``),
 * naive baseline: scipy's ``solve_ivp`` (DOP853) on a Python right-hand side calling Pinocchio's
   ``aba`` (free joints only), the joint wrenches from Pinocchio's ``rnea`` at the output samples.
 
-Times are integration plus outputs (the one-time build and compile costs are printed apart);
-"x real time" is simulated seconds per wall second (median of the repeats, and of the best
-repeat: on a shared machine the best is the least disturbed). The agreement column compares the peak
-joint force during the impact with the baseline's (free joints).
+The couple rule needs a last link with its CM off its axis; the shipped flange has none, so the ic2
+row runs the same robot with link 7's CM moved 3 cm off the axis (same structure, same compiled loop).
 
-    python -m benchmarks.spatial_simulate [--repeat 3] [--controllers free,ctc,ic2-ls] [--skip-naive]
+Times are whole warm ``simulate()`` calls (integration, outputs, metrics; the one-time build and
+compile costs are printed apart); "x real" is simulated seconds per wall second (median of the
+repeats; "x best" the least disturbed repeat), "x CPU" per second of this process's CPU time (what
+a quiet machine would give when the machine is shared). The load average is printed at start and
+end. The peak column is the peak joint force during the impact (free: compare the baseline's).
+
+    python -m benchmarks.spatial_simulate [--repeat 5] [--controllers free,ctc,ic2-ls] [--skip-naive] [--vm]
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
+import os
 import statistics
 import sys
 import time
@@ -35,6 +40,8 @@ from planner.spatial_simulate_cmd import scenario_from_problem  # noqa: E402
 from planner.spatial_simulation import simulate  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
+#: The rows: every controller kind (ic2 is the couple rule, ic2-ls the least-squares map).
+ROWS = ("free", "locked", "pd", "ctc", "ic2", "ic2-ls")
 
 
 def pin_model(robot):
@@ -109,46 +116,83 @@ def naive(robot, sc):
     return time.perf_counter() - tic, peak
 
 
+def cop_variant(robot):
+    """The robot with its last link's CM moved 3 cm off the joint axis (along link y), so that the
+    link has a CoP and the couple rule applies (the shipped iiwa flange has its CM on its axis);
+    same structure, so the same compiled loops."""
+    lk = robot.links[-1]
+    return dataclasses.replace(robot, links=robot.links[:-1] + (dataclasses.replace(lk, cm=(lk.cm[0], 0.03, lk.cm[2])),))
+
+
+def timed(robot, sc, name, repeat):
+    """Warm runs of one controller: (result, wall times, CPU times) of whole simulate() calls."""
+    walls, cpus = [], []
+    for _ in range(repeat):
+        w0, c0 = time.perf_counter(), time.process_time()
+        r = simulate(robot, sc, name)
+        walls.append(time.perf_counter() - w0)
+        cpus.append(time.process_time() - c0)
+    return r, walls, cpus
+
+
+def load_average() -> str:
+    try:
+        return " ".join(Path("/proc/loadavg").read_text().split()[:3])
+    except OSError:
+        return "n/a"
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeat", type=int, default=3)
-    ap.add_argument("--controllers", default="free,ctc,ic2-ls")
+    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--controllers", default=",".join(ROWS))
     ap.add_argument("--problem", default=str(ROOT / "problems" / "spatial_iiwa_simulate.yaml"))
     ap.add_argument("--skip-naive", action="store_true")
+    ap.add_argument("--vm", action="store_true", help="also time the SX virtual machine (no C compiler)")
     args = ap.parse_args(argv)
     pf = load_problem(args.problem)
     robot = pf.robot
     sc = scenario_from_problem(pf)
     T = sc.t_end - 0.0
     print(f"{robot.name}: nq = {robot.nq}, nv = {robot.nv}; {T:g} s run, output step {sc.output_step:g} s, "
-          f"rtol {sc.rtol:g}")
+          f"rtol {sc.rtol:g}; load average at start {load_average()} ({os.cpu_count()} cores)")
     base_time, base_peak = (None, None)
     if not args.skip_naive:
-        times = []
+        times, cpus = [], []
         for _ in range(max(1, min(args.repeat, 2))):
+            c0 = time.process_time()
             w, base_peak = naive(robot, sc)
             times.append(w)
+            cpus.append(time.process_time() - c0)
         base_time = statistics.median(times)
-        print(f"naive baseline (solve_ivp DOP853 + Pinocchio aba/rnea, free joints): {base_time:.3f} s, "
-              f"{T / base_time:.2f}x real time, peak |F| during impact {base_peak:.6g} N")
-    print(f"{'controller':<10} {'variant':<22} {'build s':>8} {'median s':>9} {'x real time':>12} {'vs naive':>9}"
-          f" {'best s':>8} {'x (best)':>9} {'nfev':>6} {'peak |F| N':>11}")
+        print(f"naive baseline (solve_ivp DOP853 + Pinocchio aba/rnea, free joints): {base_time:.3f} s wall, "
+              f"{T / base_time:.2f}x real time ({T / statistics.median(cpus):.2f}x on CPU time), peak |F| during "
+              f"impact {base_peak:.6g} N")
+    print(f"{'controller':<10} {'variant':<10} {'build s':>8} {'wall s':>8} {'x real':>7} {'vs naive':>9}"
+          f" {'best s':>7} {'x best':>7} {'CPU s':>7} {'x CPU':>7} {'integ s':>8} {'out s':>7} {'nfev':>6}"
+          f" {'njev':>5} {'peak |F| N':>11}")
+    worst = math.inf
     for name in args.controllers.split(","):
-        for label, compiled in (("compiled C + CVODES", True), ("SX VM + CVODES", False)):
+        rb = cop_variant(robot) if name == "ic2" else robot
+        for label, compiled in (("C", True), ("SX VM", False)) if args.vm else (("C", True),):
             s2 = dataclasses.replace(sc, compiled=compiled)
             tic = time.perf_counter()
-            r = simulate(robot, s2, name)
+            r = simulate(rb, s2, name)
             build = time.perf_counter() - tic
-            walls = []
-            for _ in range(args.repeat):
-                r = simulate(robot, s2, name)
-                walls.append(r.timings["integrate"] + r.timings["outputs"] + r.timings["integrator_setup"])
-            w = statistics.median(walls)
+            r, walls, cpus = timed(rb, s2, name, args.repeat)
+            w, b, c = statistics.median(walls), min(walls), statistics.median(cpus)
+            if compiled:
+                worst = min(worst, T / b)
             peak = float(np.nanmax(r.metrics["peak_reaction_impact_N"]))
             vs = f"{base_time / w:.1f}x" if base_time else "-"
-            b = min(walls)
-            print(f"{name:<10} {label:<22} {build:>8.2f} {w:>9.4f} {T / w:>12.1f} {vs:>9} {b:>8.4f} {T / b:>9.1f}"
-                  f" {r.nfev:>6} {peak:>11.6g}")
+            print(f"{name:<10} {label:<10} {build:>8.2f} {w:>8.4f} {T / w:>7.1f} {vs:>9} {b:>7.4f} {T / b:>7.1f}"
+                  f" {c:>7.4f} {T / c:>7.1f} {r.timings['integrate']:>8.4f} {r.timings['outputs']:>7.4f}"
+                  f" {r.nfev:>6} {r.njev:>5} {peak:>11.6g}")
+    print(f"load average at end {load_average()}; 'wall s' / 'CPU s': median of {args.repeat} whole warm simulate() "
+          f"calls (integration, outputs, metrics), 'best s' their minimum; slowest compiled row {worst:.1f}x real "
+          "time (best)")
+    print("ic2: the couple rule on the same robot with link 7's CM moved 3 cm off its axis (the shipped flange "
+          "has no CoP); nfev: CVODES right-hand sides, njev: forward-difference Jacobians (BDF segments)")
     if base_peak is not None:
         print("(free joints: the shipped peak agrees with the baseline's to the output sampling)")
     return 0

@@ -644,7 +644,8 @@ class SimulationRuns(OptimizeResult):
 
 
 def simulate(problem, controllers=None, plan=None, *, progress=None) -> SimulationRuns:
-    """Simulate a problem file's impact under its controllers.
+    """Simulate a problem file's impact under its controllers (a spatial robot's file goes to
+    :func:`planner.spatial_simulation.simulate_problem`, which returns a ``SpatialSimulationRuns``).
 
     Parameters
     ----------
@@ -675,12 +676,12 @@ def simulate(problem, controllers=None, plan=None, *, progress=None) -> Simulati
     from .controllers import controllers_from_node  # noqa: PLC0415
 
     tic = time.perf_counter()
-    pf = problem if isinstance(problem, ProblemFile) else ProblemFile(problem)
+    pf = problem if isinstance(problem, ProblemFile) else ProblemFile(problem, spatial_ok=True)
     robot = pf.robot
     if getattr(robot, "kind", "planar") == "spatial":
-        raise ConfigError(robot.source, "robot.kind", "a planar robot for preimpact simulate",
-                          raw="expected a planar robot for preimpact simulate (spatial robots: check and analyze "
-                              "only so far), got kind spatial")
+        from .spatial_simulation import simulate_problem  # noqa: PLC0415
+
+        return simulate_problem(pf, controllers, plan)
     sc = scenario_from_problem(pf)
     given = list(controllers) if controllers is not None else None
     if given is not None and all(isinstance(c, Controller) for c in given):

@@ -42,6 +42,7 @@ parameter of each piece: what IC2's force sensor reports.
 
 from __future__ import annotations
 
+import ctypes
 import math
 import time
 from dataclasses import dataclass
@@ -57,8 +58,14 @@ from dynamics.spatial.multibody import parametric
 from dynamics.store import STORE
 
 from .series import TimeSeries
-from .spatial_controllers import (GAINS, SpatialController, SpatialLoopContext, as_controller, controller_torque,
-                                  estimate_theta)
+from .spatial_controllers import (
+    GAINS,
+    SpatialController,
+    SpatialLoopContext,
+    as_controller,
+    controller_torque,
+    estimate_theta,
+)
 from .vocabulary import Phase, Status
 
 SHAPES = ("rect", "half_sine")
@@ -72,6 +79,8 @@ QUAT_GAIN = 1.0
 CONTACT_STEP = 1e-4
 #: Output samples per mapped call of the output Function.
 OUT_BLOCK = 128
+#: Phases of a run: 0 before the impact, 1 during it, 2 after it (a parameter of each segment).
+PHASES = (0, 1, 2)
 
 
 class SimulationError(SolverError):
@@ -397,7 +406,7 @@ class _Struct:
         out = np.zeros(self.size)
         for name, (a, b) in self.parts.items():
             if name in values:
-                out[a:b] = np.broadcast_to(np.asarray(values[name], float).ravel(), (b - a,))
+                out[a:b] = np.asarray(values[name], float).ravel()     # a scalar broadcasts
         return out
 
     def get(self, vec, name: str) -> np.ndarray:
@@ -539,12 +548,8 @@ class SpatialClosedLoop:
         parts = [qdot, vdot]
         if tgt is not None:
             parts.append(tgt_dot)
-        # one graph: the dynamics, the reactions, the kinematics of the contact and the controller
-        # share their subexpressions (ca.cse: 30-40 % fewer operations on the 13-DOF loops)
-        xdot, quad = ca.cse([ca.vertcat(*parts), ca.vertcat(ca.vec(N), ca.vec(T), F)])
         x, p = X.sym(), P.sym()
         self.X, self.P, self.Q = X, P, Q
-        self.rhs = ca.Function("ssim_rhs", [t, x, p], [xdot, quad], ["t", "x", "p"], ["xdot", "quad"])
         plin, L = mb.momentum(q, v, theta)
         outs = {"vdot": vdot, "tau": tau, "tau_cmd": tau_cmd, "F": F, "point": c_point, "N": N, "N_local": N_local,
                 "T": T, "T_local": T_local, "p_lin": plin, "L": L, "E": mb.energy(q, v, theta),
@@ -555,22 +560,59 @@ class SpatialClosedLoop:
                                       ["t", "x", "p"], ["g"])
         self.out_names = list(outs)
         self.out_shapes = [tuple(e.shape) for e in outs.values()]
-        self.out_flat = ca.Function("ssim_out", [t, x, p], ca.cse([ca.vertcat(*[ca.vec(e) for e in outs.values()])]),
-                                    ["t", "x", "p"], ["y"])
-        self._dae = {"t": t, "x": x, "p": p, "ode": xdot, "quad": quad}
+        ode_all, quad_all = ca.vertcat(*parts), ca.vertcat(ca.vec(N), ca.vec(T), F)
+        y_all = ca.vertcat(*[ca.vec(e) for e in outs.values()])
+        # One graph per phase (the phase is constant over a segment): SX if_else evaluates both of
+        # its branches, so a single graph would run the impact law (the ic2-ls map: 3/4 of the
+        # ic2-ls loop's operations) and the post-impact law at every step of every phase. With the
+        # phase substituted the dead branches vanish, and outside the impact the pulse force and
+        # the reaction quadratures too. ca.cse then merges the subexpressions that the dynamics,
+        # the reactions, the contact kinematics and the controller share (30-40 % fewer operations).
+        self.rhs, self.out_flat, self._dae = {}, {}, {}
+        # only IC2 acts differently before and after the impact: the others share phase 0's graph
+        self.after = 2 if controller.kind == "ic2" else 0
+        for k in sorted(set(PHASES) - ({2} if self.after == 0 else set())):
+            ode_k, quad_k, y_k = ca.substitute([ode_all, quad_all, y_all], [phase], [ca.SX(k)])
+            if k == 1:
+                ode_k, quad_k = ca.cse([ode_k, quad_k])
+                self.rhs[k] = ca.Function(f"ssim_rhs{k}", [t, x, p], [ode_k, quad_k], ["t", "x", "p"], ["xdot", "quad"])
+            else:
+                ode_k, quad_k = ca.cse(ode_k), None
+                self.rhs[k] = ca.Function(f"ssim_rhs{k}", [t, x, p], [ode_k], ["t", "x", "p"], ["xdot"])
+            self.out_flat[k] = ca.Function(f"ssim_out{k}", [t, x, p], [ca.densify(ca.cse(y_k))], ["t", "x", "p"], ["y"])
+            self._dae[k] = {"t": t, "x": x, "p": p, "ode": ode_k, "quad": quad_k}
+        if self.after == 0:
+            self.rhs[2], self.out_flat[2], self._dae[2] = self.rhs[0], self.out_flat[0], self._dae[0]
         self._integrators: dict = {}
         self._maps: dict = {}
         self._compiled = None
+        self._lib = None
+        self._cmaps: dict = {}
+
+    def _own_phases(self) -> tuple:
+        """The phases with a graph of their own (phase 2 reuses phase 0's unless IC2)."""
+        return (0, 1, 2) if self.after == 2 else (0, 1)
+
+    def _phase_fn(self, k: int) -> int:
+        """The phase whose Functions phase ``k`` uses."""
+        return self.after if k == 2 else k
+
+    def _out_map(self, k: int):
+        """The phase-``k`` output Function mapped over :data:`OUT_BLOCK` samples (the parameters shared)."""
+        return self.out_flat[k].map(f"ssim_outmap{k}", "serial", OUT_BLOCK, [2], [])
 
     def compiled(self):
-        """(rhs, out_flat, events) compiled to C (one library per structure, cached on disk by
-        :mod:`dynamics.codegen`), or None when no compiler is there. Also ``ssim_rhs_fd``: the rhs
-        with derivatives by forward differences (CVODES' Newton iteration needs its Jacobian;
-        generating that as C code would take minutes on the 13-DOF robot)."""
+        """The per-phase rhs, outputs (and their maps) and the events compiled to C (one library per
+        structure, cached on disk by :mod:`dynamics.codegen`), or None when no compiler is there.
+        Also ``ssim_rhs<k>_fd``: the rhs with derivatives by forward differences (CVODES' Newton
+        iteration needs its Jacobian; generating that as C code would take minutes on the 13-DOF
+        robot)."""
         if self._compiled is None:
             from dynamics.codegen import CompileError  # noqa: PLC0415
 
-            fs = [self.rhs, self.out_flat, self.out_flat.map(OUT_BLOCK)] + ([] if self.pulse else [self.events])
+            own = self._own_phases()
+            fs = [self.rhs[k] for k in own] + [self.out_flat[k] for k in own] + \
+                [self._out_map(k) for k in own] + ([] if self.pulse else [self.events])
             r = self.robot
             tag = "ssim_{}_{}_{}_{}".format(r.n, r.base.actuation, "_".join(self.controller.structure),
                                               "pulse" if self.pulse else "contact").replace("-", "_")
@@ -579,42 +621,51 @@ class SpatialClosedLoop:
             except CompileError:
                 self._compiled = {}
             else:
+                self._lib = lib
                 self._compiled = {f.name(): ca.external(f.name(), str(lib)) for f in fs}
-                self._compiled["ssim_rhs_fd"] = ca.external("ssim_rhs", str(lib),
-                                                            {"enable_fd": True, "fd_method": "forward"})
+                for k in own:
+                    self._compiled[f"ssim_rhs{k}_fd"] = ca.external(f"ssim_rhs{k}", str(lib),
+                                                                   {"enable_fd": True, "fd_method": "forward"})
         return self._compiled or None
 
     def functions(self, compiled: bool) -> dict:
-        """The rhs, output and event Functions: compiled when asked and a compiler is there."""
+        """The rhs, output and event Functions (``ssim_rhs<k>``, ``ssim_out<k>`` per phase k,
+        ``ssim_events``): compiled when asked and a compiler is there."""
         lib = self.compiled() if compiled else None
         if lib:
             return lib
-        out = {"ssim_rhs": self.rhs, "ssim_out": self.out_flat}
+        out = {f"ssim_rhs{k}": self.rhs[k] for k in self._own_phases()}
+        out.update({f"ssim_out{k}": self.out_flat[k] for k in self._own_phases()})
         if not self.pulse:
             out["ssim_events"] = self.events
         return out
 
-    def cvodes(self, n_out: int, rtol: float, atol: float, *, method: str, quad: bool, compiled: bool):
-        """A CVODES integrator over the normalised segment time s in [0, 1] with n_out + 1 outputs
-        (the segment's ends ta, tb are the last two parameters). ``method`` ``adams`` (functional
-        iteration: no Jacobian) or ``bdf`` (Newton iteration); ``quad``: integrate the reaction
-        and force quadratures too; ``compiled``: the right-hand side is the compiled C function
-        (its Jacobian, for ``bdf``, by forward differences)."""
-        key = (n_out, rtol, atol, method, quad, compiled)
+    def cvodes(self, n_out: int, rtol: float, atol: float, *, method: str, phase: int, compiled: bool):
+        """A CVODES integrator of phase ``phase`` over the normalised segment time s in [0, 1] with
+        n_out + 1 outputs (the segment's ends ta, tb are the last two parameters). ``method``
+        ``adams`` (functional iteration: no Jacobian) or ``bdf`` (Newton iteration); the reaction
+        and force quadratures are integrated in the impact phase (1) only; ``compiled``: the
+        right-hand side is the compiled C function (its Jacobian, for ``bdf``, by forward
+        differences)."""
+        key = (n_out, rtol, atol, method, phase, compiled)
         if key not in self._integrators:
             lib = self.compiled() if compiled else None
+            quad = phase == 1
             if lib:
                 # an MX call of the compiled rhs; the Jacobian (bdf) by forward differences along x
                 s, x = ca.MX.sym("s"), ca.MX.sym("x", self.X.size)
                 p, ta, tb = ca.MX.sym("p", self.P.size), ca.MX.sym("ta"), ca.MX.sym("tb")
-                xdot, qd = lib["ssim_rhs_fd"](ta + (tb - ta) * s, x, p)
-                ode, qf = xdot * (tb - ta), qd * (tb - ta)
+                res = lib[f"ssim_rhs{self._phase_fn(phase)}_fd"](ta + (tb - ta) * s, x, p)
+                xdot, qd = res if quad else (res, None)
+                ode, qf = xdot * (tb - ta), (qd * (tb - ta) if quad else None)
             else:
                 # SX expressions: the Jacobian is taken w.r.t. x only (an MX call would differentiate
                 # w.r.t. the hundreds of parameters too)
                 s, ta, tb = ca.SX.sym("s"), ca.SX.sym("ta"), ca.SX.sym("tb")
-                x, p, t = self._dae["x"], self._dae["p"], self._dae["t"]
-                ode, qf = (ca.substitute(self._dae[k], t, ta + (tb - ta) * s) * (tb - ta) for k in ("ode", "quad"))
+                d = self._dae[phase]
+                x, p, t = d["x"], d["p"], d["t"]
+                ode = ca.substitute(d["ode"], t, ta + (tb - ta) * s) * (tb - ta)
+                qf = ca.substitute(d["quad"], t, ta + (tb - ta) * s) * (tb - ta) if quad else None
             dae = {"t": s, "x": x, "p": ca.vertcat(p, ta, tb), "ode": ode}
             if quad:
                 dae["quad"] = qf
@@ -626,25 +677,90 @@ class SpatialClosedLoop:
             self._integrators[key] = ca.integrator("ssim_cvodes", "cvodes", dae, 0.0, grid, opts)
         return self._integrators[key]
 
-    def outputs(self, t: np.ndarray, x: np.ndarray, p: np.ndarray, compiled: bool) -> np.ndarray:
-        """The flat outputs at the samples (columns of x): blocks of :data:`OUT_BLOCK` samples through
-        one mapped call (compiled: a loop in C; the last block padded with its last sample)."""
+    def outputs(self, t: np.ndarray, x: np.ndarray, p: np.ndarray, compiled: bool, phase: int) -> np.ndarray:
+        """The flat outputs of phase ``phase`` at the samples (columns of x): blocks of
+        :data:`OUT_BLOCK` samples through one mapped call (compiled: a loop in C called through
+        ctypes on numpy's buffers, no conversion of casadi matrices; the last block padded with its
+        last sample)."""
         lib = self.compiled() if compiled else None
+        phase = self._phase_fn(phase)
+        fast = None
         if lib:
-            f = lib[f"map{OUT_BLOCK}_ssim_out"]
+            fast = self._cmaps.get(phase)
+            if fast is None:
+                fast = self._cmaps[phase] = _CFunction.load(self._lib, f"ssim_outmap{phase}", self._out_map(phase)) or False
+            f = fast or lib[f"ssim_outmap{phase}"]
         else:
-            if "sx" not in self._maps:
-                self._maps["sx"] = self.out_flat.map(OUT_BLOCK)
-            f = self._maps["sx"]
-        cols = []
-        for a in range(0, t.size, OUT_BLOCK):
-            tb, xb = t[a:a + OUT_BLOCK], x[:, a:a + OUT_BLOCK]
-            m = tb.size
-            if m < OUT_BLOCK:
-                tb = np.r_[tb, np.full(OUT_BLOCK - m, tb[-1])]
-                xb = np.hstack([xb, np.repeat(xb[:, -1:], OUT_BLOCK - m, axis=1)])
-            cols.append(np.asarray(f(tb.reshape(1, -1), xb, p))[:, :m])
-        return np.hstack(cols)
+            if phase not in self._maps:
+                self._maps[phase] = self._out_map(phase)
+            f = self._maps[phase]
+        n_y = self.out_flat[phase].size1_out(0)
+        n_pad = -(-t.size // OUT_BLOCK) * OUT_BLOCK
+        tt = np.empty(n_pad)
+        tt[:t.size], tt[t.size:] = t, t[-1]
+        xx = np.empty((n_pad, x.shape[0]))              # sample-major: column blocks of x, contiguous
+        xx[:t.size], xx[t.size:] = x.T, x[:, -1]
+        pp = np.ascontiguousarray(p, float)
+        y = np.empty((n_pad, n_y))
+        for a in range(0, n_pad, OUT_BLOCK):
+            if fast:
+                fast(tt[a:a + OUT_BLOCK], xx[a:a + OUT_BLOCK], pp, out=y[a:a + OUT_BLOCK])
+            else:
+                y[a:a + OUT_BLOCK] = np.asarray(f(tt[a:a + OUT_BLOCK].reshape(1, -1), xx[a:a + OUT_BLOCK].T, pp)).T
+        return y[:t.size].T
+
+
+class _CFunction:
+    """A compiled CasADi Function with dense inputs and outputs, called through ctypes on numpy
+    buffers (column-major nonzeros: a C-ordered (samples, rows) array is the (rows, samples)
+    matrix). casadi's own call converts every matrix element by element (about 0.1 us each), as
+    long as evaluating the 13-DOF outputs themselves."""
+
+    def __init__(self, fn, name, n_in, n_out, sizes):
+        self.fn, self.name = fn, name
+        sz_arg, sz_res, sz_iw, sz_w = sizes
+        self.arg = (ctypes.c_void_p * max(sz_arg, n_in))()
+        self.res = (ctypes.c_void_p * max(sz_res, n_out))()
+        self.iw = np.zeros(max(1, sz_iw), np.int64)
+        self.w = np.zeros(max(1, sz_w))
+        self.iw_p, self.w_p = self.iw.ctypes.data, self.w.ctypes.data
+        self.n_in = n_in
+
+    @classmethod
+    def load(cls, lib, name: str, f: ca.Function):
+        """The symbol ``name`` of library ``lib`` (f: the Function it was generated from), or None
+        when it cannot be called this way (then casadi's external is used)."""
+        if not all(f.sparsity_in(i).is_dense() for i in range(f.n_in())) or \
+                not all(f.sparsity_out(i).is_dense() for i in range(f.n_out())):
+            return None
+        try:
+            dll = ctypes.CDLL(str(lib))
+            fn, work = getattr(dll, name), getattr(dll, f"{name}_work")
+        except (OSError, AttributeError):
+            return None
+        sizes = [ctypes.c_longlong() for _ in range(4)]
+        work.argtypes = [ctypes.POINTER(ctypes.c_longlong)] * 4
+        if work(*sizes):
+            return None
+        fn.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int]
+        fn.restype = ctypes.c_int
+        self = cls(fn, name, f.n_in(), f.n_out(), [s.value for s in sizes])
+        self.sizes_in = [f.nnz_in(i) for i in range(f.n_in())]
+        self.sizes_out = [f.nnz_out(i) for i in range(f.n_out())]
+        return self
+
+    def __call__(self, *args, out):
+        keep = [np.ascontiguousarray(a, float) for a in args]
+        for i, a in enumerate(keep):
+            if a.size != self.sizes_in[i]:
+                raise ValueError(f"{self.name}: input {i} has {a.size} values, expected {self.sizes_in[i]}")
+            self.arg[i] = a.ctypes.data
+        if not (out.flags.c_contiguous and out.size == self.sizes_out[0] and out.dtype == np.float64):
+            raise ValueError(f"{self.name}: output buffer of {out.size} values, expected {self.sizes_out[0]}")
+        self.res[0] = out.ctypes.data
+        if self.fn(ctypes.addressof(self.arg), ctypes.addressof(self.res), self.iw_p, self.w_p, 0):
+            raise SimulationError(f"{self.name} failed")
+        return out
 
 
 def _library(functions, tag: str):
@@ -739,6 +855,7 @@ def simulate(robot, sc: SpatialScenario, controller: str | SpatialController = "
     timings["outputs"] = time.perf_counter() - tic
     res["timings"] = timings
     res["nfev"] = runner.nfev
+    res["njev"] = runner.njev
     return res
 
 
@@ -749,6 +866,80 @@ def simulate_many(robot, sc: SpatialScenario, controllers) -> dict:
         ctrl = as_controller(c, sc.source)
         out[ctrl.name] = simulate(robot, sc, ctrl)
     return out
+
+
+class SpatialSimulationRuns(OptimizeResult):
+    """The runs of one spatial problem file (what ``planner.simulate`` returns for a spatial robot).
+
+    Attributes
+    ----------
+    file : str
+        The problem file.
+    robot : SpatialRobot
+    scenario : SpatialScenario
+    runs : dict
+        Controller name -> :class:`SpatialSimulationResult`, in the order run.
+    status : Status
+        ``success`` when every run met the impact, else ``skipped`` (a contact never closed).
+    message : str
+    timings : dict
+        ``scenario_s`` (reading the file), ``runs_s`` (all runs), s.
+    """
+
+    def to_dict(self) -> dict:
+        """JSON form (README "Spatial simulation"): the header, file, robot, status, scenario and
+        ``controllers: {<controller>: ...}``."""
+        from .spatial_scenario import describe  # noqa: PLC0415 - the reader imports this module
+        from .vocabulary import header  # noqa: PLC0415
+
+        out = header("simulation")
+        out.update({"file": self.file, "robot": self.robot.name, "status": self.status.value,
+                    "scenario": describe(self.robot, self.scenario),
+                    "controllers": {name: r.to_dict(self.robot) for name, r in self.runs.items()}})
+        return out
+
+
+def simulate_problem(pf, controllers=None, plan=None) -> SpatialSimulationRuns:
+    """Simulate a spatial problem file under its controllers (``planner.simulate`` dispatches here).
+
+    Parameters
+    ----------
+    pf : ProblemFile
+        A spatial problem file with ``state:``, ``impact:``, ``simulation:`` (and optionally
+        ``controllers:``).
+    controllers : sequence of str or SpatialController, optional
+        Default: the file's ``controllers.run``.
+    plan : None
+        Spatial plans cannot be read back by the simulator yet: a ConfigError when given.
+    """
+    from .spatial_controllers import controllers_from_node  # noqa: PLC0415
+    from .spatial_scenario import scenario_from_problem  # noqa: PLC0415 - the reader imports this module
+
+    tic = time.perf_counter()
+    robot = pf.robot
+    if plan is not None:
+        raise ConfigError("<command line>", "--plan", "no --plan for a spatial robot (spatial plans are not yet "
+                          "readable by simulate)", str(plan))
+    sc = scenario_from_problem(pf)
+    given = list(controllers) if controllers is not None else None
+    if given is not None and all(isinstance(c, SpatialController) for c in given):
+        controllers_from_node(pf.section("controllers"))      # the section is still checked
+        ctrls = given
+    else:
+        ctrls = controllers_from_node(pf.section("controllers"), given)
+    for c in ctrls:
+        check_controller(robot, c, sc)
+    check_work(robot, sc, runs=len(ctrls))
+    t_scenario = time.perf_counter() - tic
+    tic = time.perf_counter()
+    runs = {c.name: simulate(robot, sc, c) for c in ctrls}
+    ok = all(r.status.ok for r in runs.values())
+    skipped = [n for n, r in runs.items() if not r.status.ok]
+    return SpatialSimulationRuns(
+        success=ok, status=Status.SUCCESS if ok else Status.SKIPPED,
+        message="ok" if ok else f"no contact during the run under {', '.join(skipped)}", file=str(pf.path),
+        robot=robot, scenario=sc, runs=runs,
+        timings={"scenario_s": t_scenario, "runs_s": time.perf_counter() - tic})
 
 
 def check_controller(robot, ctrl: SpatialController, sc: SpatialScenario) -> None:
@@ -778,10 +969,16 @@ class _Run:
     def __init__(self, robot, sc: SpatialScenario, ctrl: SpatialController, loop: SpatialClosedLoop):
         self.robot, self.sc, self.ctrl, self.loop = robot, sc, ctrl, loop
         self.nfev = 0
+        self.njev = 0
         self.setup = 0.0
         stiff = ctrl.kind == "pd" or (ctrl.kind == "locked" and ctrl.lock == "pd")
         # a compliant contact couples the stiff contact law to the controller through the sensed force
         self.method = sc.method if sc.method != "auto" else ("bdf" if stiff or not sc.is_pulse else "adams")
+        # IC2's post-impact damping (-c qd_i) is stiff on a light wrist: c / I reaches thousands
+        # per second on the iiwa's (its decay, not the motion, would set the Adams step: 7080
+        # steps of 0.17 ms over the 1.5 s run against 699 for BDF, same answer to 1e-8)
+        self.method_after = "bdf" if (sc.method == "auto" and ctrl.kind == "ic2" and ctrl.post == "damp") \
+            else self.method
         self.compiled = bool(sc.compiled)
         self.fns = loop.functions(self.compiled)
         q0, v0 = _unit(sc.q0), np.asarray(sc.v0, float)
@@ -829,16 +1026,20 @@ class _Run:
         the metrics need them over the impact window, and elsewhere they would cost a second
         Newton-Euler pass per step."""
         sc = self.sc
-        quad = abs(float(pvec[0]) - 1) < 0.5
+        phase = int(round(float(pvec[0])))
+        quad = phase == 1
         tic = time.perf_counter()
-        F = self.loop.cvodes(n_out, sc.rtol, sc.atol, method=self.method, quad=quad, compiled=self.compiled)
+        F = self.loop.cvodes(n_out, sc.rtol, sc.atol, method=self.method_after if phase == 2 else self.method,
+                             phase=phase, compiled=self.compiled)
         self.setup += time.perf_counter() - tic
         try:
             sol = F(x0=x0, p=np.concatenate([pvec, [ta, tb]]))
         except RuntimeError as exc:
             last = str(exc).strip().splitlines()[-1] if str(exc).strip() else "cvodes error"
             raise SimulationError(f"cvodes failed between t = {ta:.6g} s and {tb:.6g} s: {last}") from None
-        self.nfev += int(F.stats().get("nfevals", 0))
+        st = F.stats()
+        self.nfev += int(st.get("nfevals", 0))
+        self.njev += int(st.get("n_call_jacF", 0))
         qf = np.asarray(sol["qf"]) if quad else np.zeros((len(q0), n_out + 1))
         return np.linspace(ta, tb, n_out + 1), np.asarray(sol["xf"]), qf + np.reshape(q0, (-1, 1))
 
@@ -993,7 +1194,7 @@ def _assemble(robot, sc, ctrl, loop: SpatialClosedLoop, segs) -> SpatialSimulati
     X = loop.X
     ts, xs, qss, phases, outs = [], [], [], [], {k: [] for k in loop.out_names}
     for phase, pv, t_seg, x_seg, q_seg in segs:
-        y = loop.outputs(t_seg, x_seg, pv, bool(sc.compiled))
+        y = loop.outputs(t_seg, x_seg, pv, bool(sc.compiled), phase)
         row = 0
         for k, (r, c) in zip(loop.out_names, loop.out_shapes):
             blk = y[row:row + r * c]

@@ -425,9 +425,11 @@ def test_series_round_trips_through_csv(tmp_path):
     assert back.phase == s.phase
 
 
-def test_library_simulate_refuses_a_spatial_robot():
+def test_library_simulate_reads_a_spatial_file_as_spatial():
+    """A spatial file goes to the spatial simulator (tests/test_spatial_simulation.py runs one);
+    this analysis file has no simulation section, which that reader names."""
     import planner
     from dynamics import ConfigError
 
-    with pytest.raises(ConfigError, match=r"robot.kind: expected a planar robot for preimpact simulate"):
+    with pytest.raises(ConfigError, match=r"simulation: expected a simulation section"):
         planner.simulate(planner.load_problem(ROOT / "problems" / "spatial_puma_analyze.yaml"))

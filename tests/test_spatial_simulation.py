@@ -326,3 +326,64 @@ def test_cli_simulate_spatial_errors(tmp_path, capsys, edit, match):
     code, out, err = _cli(["simulate", _spatial_file(tmp_path, edit)], capsys)
     assert code == 2
     assert match in err and len(err.strip().splitlines()) == 1
+
+
+# ---------------------------------------------------------------------- integration scheme and outputs
+@pytest.mark.slow
+def test_ic2_damp_after_the_impact_integrates_stiffly_with_the_same_answer(iiwa):
+    """IC2's post-impact damping (-c qd_i) is stiff on the iiwa's light wrist: ``auto`` integrates
+    that segment with BDF. The answer is Adams' (functional iteration) to the integrator tolerance
+    (1e-6 relative on the peaks, the reaction impulses and the momentum history) at a fraction of
+    its right-hand sides, and each phase's graph holds only that phase's law."""
+    from planner.spatial_controllers import as_controller
+    from planner.spatial_simulation import closed_loop
+
+    sc = pulse_scenario(iiwa, Q_IIWA, duration=0.005, impulse=2.0, start=0.01, t_end=0.6,
+                        point=(0.05, 0.0, 0.045), shape="half_sine", saturate=False)
+    auto = simulate(iiwa, sc, "ic2-ls")
+    adams = simulate(iiwa, dataclasses.replace(sc, method="adams"), "ic2-ls")
+    assert np.array_equal(auto.t, adams.t)
+    for key in ("peak_reaction_impact_N", "peak_reaction_post_impact_N", "reaction_impulse_Ns", "omega_tilde"):
+        assert rel(auto.metrics[key], adams.metrics[key]) < 1e-6, key
+    assert rel(auto.p, adams.p) < 1e-6 and rel(auto.L, adams.L) < 1e-6 and rel(auto.N, adams.N) < 1e-6
+    # every right-hand side counted: a forward-difference Jacobian costs nx of them
+    assert auto.nfev + auto.njev * auto.x.shape[0] < 0.7 * adams.nfev and adams.njev == 0
+    loop = closed_loop(iiwa, as_controller("ic2-ls"), sc)
+    ops = {k: loop.rhs[k].n_instructions() for k in (0, 1, 2)}
+    assert ops[2] < 0.5 * ops[1] and ops[0] < 0.75 * ops[1]     # the ls map only inside the impact
+
+
+def test_compiled_outputs_match_the_symbolic_outputs(iiwa):
+    """The compiled output map called on numpy's buffers (ctypes) gives the SX graph's values, also
+    for a sample count that is not a multiple of the block."""
+    from planner.spatial_controllers import as_controller
+    from planner.spatial_simulation import OUT_BLOCK, _Run, closed_loop
+
+    sc = pulse_scenario(iiwa, Q_IIWA, start=0.005, t_end=0.04)
+    res = simulate(iiwa, sc, "free")
+    ctrl = as_controller("free")
+    loop = closed_loop(iiwa, ctrl, sc)
+    pv = _Run(iiwa, sc, ctrl, loop).params(2)
+    n = OUT_BLOCK + 5
+    fast = loop.outputs(res.t[:n], res.x[:, :n], pv, True, 2)
+    slow = loop.outputs(res.t[:n], res.x[:, :n], pv, False, 2)
+    assert fast.shape == slow.shape == (loop.out_flat[2].size1_out(0), n)
+    assert rel(fast, slow) < 1e-12
+
+
+def test_library_simulate_dispatches_a_spatial_file(tmp_path, iiwa):
+    """``planner.simulate`` on a spatial problem file returns the spatial runs, as simulate() gives them."""
+    import planner
+    from planner.spatial_scenario import scenario_from_problem
+    from planner.spatial_simulation import SpatialSimulationRuns
+
+    path = _spatial_file(tmp_path)
+    out = planner.simulate(path, ["free"])
+    assert isinstance(out, SpatialSimulationRuns) and out.status.value == "success" and list(out.runs) == ["free"]
+    direct = simulate(out.robot, scenario_from_problem(load_problem(path)), "free")
+    assert np.array_equal(out.runs["free"].N, direct.N)
+    doc = out.to_dict()
+    assert list(doc)[:3] == ["schema_version", "kind", "preimpact_version"] and doc["kind"] == "simulation"
+    assert set(doc["controllers"]) == {"free"} and set(out.timings) == {"scenario_s", "runs_s"}
+    with pytest.raises(ConfigError, match="--plan"):
+        planner.simulate(path, ["free"], plan=tmp_path / "plan.json")
