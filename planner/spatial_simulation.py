@@ -569,33 +569,31 @@ class SpatialClosedLoop:
         # the reaction quadratures too. ca.cse then merges the subexpressions that the dynamics,
         # the reactions, the contact kinematics and the controller share (30-40 % fewer operations).
         self.rhs, self.out_flat, self._dae = {}, {}, {}
-        # only IC2 acts differently before and after the impact: the others share phase 0's graph
-        self.after = 2 if controller.kind == "ic2" else 0
-        for k in sorted(set(PHASES) - ({2} if self.after == 0 else set())):
-            ode_k, quad_k, y_k = ca.substitute([ode_all, quad_all, y_all], [phase], [ca.SX(k)])
+        # Which graph serves each phase. Only IC2 acts differently before, during and after the
+        # impact; for the others the phases differ by the pulse force and the quadratures alone,
+        # so they share the rhs before and after, and one output graph (the phase a parameter
+        # there: the outputs are evaluated once per sample, not per step) keeps their compile
+        # time near the single graph's.
+        ic2 = controller.kind == "ic2"
+        self.rhs_of = {0: 0, 1: 1, 2: 2 if ic2 else 0}
+        self.out_of = {0: 0, 1: 1, 2: 2} if ic2 else {0: 0, 1: 0, 2: 0}
+        for k in sorted(set(self.rhs_of.values())):
+            ode_k, quad_k = ca.substitute([ode_all, quad_all], [phase], [ca.SX(k)])
             if k == 1:
                 ode_k, quad_k = ca.cse([ode_k, quad_k])
                 self.rhs[k] = ca.Function(f"ssim_rhs{k}", [t, x, p], [ode_k, quad_k], ["t", "x", "p"], ["xdot", "quad"])
             else:
                 ode_k, quad_k = ca.cse(ode_k), None
                 self.rhs[k] = ca.Function(f"ssim_rhs{k}", [t, x, p], [ode_k], ["t", "x", "p"], ["xdot"])
-            self.out_flat[k] = ca.Function(f"ssim_out{k}", [t, x, p], [ca.densify(ca.cse(y_k))], ["t", "x", "p"], ["y"])
             self._dae[k] = {"t": t, "x": x, "p": p, "ode": ode_k, "quad": quad_k}
-        if self.after == 0:
-            self.rhs[2], self.out_flat[2], self._dae[2] = self.rhs[0], self.out_flat[0], self._dae[0]
+        for k in sorted(set(self.out_of.values())):
+            y_k = ca.substitute(y_all, phase, ca.SX(k)) if ic2 else y_all
+            self.out_flat[k] = ca.Function(f"ssim_out{k}", [t, x, p], [ca.densify(ca.cse(y_k))], ["t", "x", "p"], ["y"])
         self._integrators: dict = {}
         self._maps: dict = {}
         self._compiled = None
         self._lib = None
         self._cmaps: dict = {}
-
-    def _own_phases(self) -> tuple:
-        """The phases with a graph of their own (phase 2 reuses phase 0's unless IC2)."""
-        return (0, 1, 2) if self.after == 2 else (0, 1)
-
-    def _phase_fn(self, k: int) -> int:
-        """The phase whose Functions phase ``k`` uses."""
-        return self.after if k == 2 else k
 
     def _out_map(self, k: int):
         """The phase-``k`` output Function mapped over :data:`OUT_BLOCK` samples (the parameters shared)."""
@@ -610,9 +608,8 @@ class SpatialClosedLoop:
         if self._compiled is None:
             from dynamics.codegen import CompileError  # noqa: PLC0415
 
-            own = self._own_phases()
-            fs = [self.rhs[k] for k in own] + [self.out_flat[k] for k in own] + \
-                [self._out_map(k) for k in own] + ([] if self.pulse else [self.events])
+            fs = list(self.rhs.values()) + list(self.out_flat.values()) + \
+                [self._out_map(k) for k in self.out_flat] + ([] if self.pulse else [self.events])
             r = self.robot
             tag = "ssim_{}_{}_{}_{}".format(r.n, r.base.actuation, "_".join(self.controller.structure),
                                               "pulse" if self.pulse else "contact").replace("-", "_")
@@ -623,7 +620,7 @@ class SpatialClosedLoop:
             else:
                 self._lib = lib
                 self._compiled = {f.name(): ca.external(f.name(), str(lib)) for f in fs}
-                for k in own:
+                for k in self.rhs:
                     self._compiled[f"ssim_rhs{k}_fd"] = ca.external(f"ssim_rhs{k}", str(lib),
                                                                    {"enable_fd": True, "fd_method": "forward"})
         return self._compiled or None
@@ -634,8 +631,8 @@ class SpatialClosedLoop:
         lib = self.compiled() if compiled else None
         if lib:
             return lib
-        out = {f"ssim_rhs{k}": self.rhs[k] for k in self._own_phases()}
-        out.update({f"ssim_out{k}": self.out_flat[k] for k in self._own_phases()})
+        out = {f"ssim_rhs{k}": f for k, f in self.rhs.items()}
+        out.update({f"ssim_out{k}": f for k, f in self.out_flat.items()})
         if not self.pulse:
             out["ssim_events"] = self.events
         return out
@@ -655,14 +652,14 @@ class SpatialClosedLoop:
                 # an MX call of the compiled rhs; the Jacobian (bdf) by forward differences along x
                 s, x = ca.MX.sym("s"), ca.MX.sym("x", self.X.size)
                 p, ta, tb = ca.MX.sym("p", self.P.size), ca.MX.sym("ta"), ca.MX.sym("tb")
-                res = lib[f"ssim_rhs{self._phase_fn(phase)}_fd"](ta + (tb - ta) * s, x, p)
+                res = lib[f"ssim_rhs{self.rhs_of[phase]}_fd"](ta + (tb - ta) * s, x, p)
                 xdot, qd = res if quad else (res, None)
                 ode, qf = xdot * (tb - ta), (qd * (tb - ta) if quad else None)
             else:
                 # SX expressions: the Jacobian is taken w.r.t. x only (an MX call would differentiate
                 # w.r.t. the hundreds of parameters too)
                 s, ta, tb = ca.SX.sym("s"), ca.SX.sym("ta"), ca.SX.sym("tb")
-                d = self._dae[phase]
+                d = self._dae[self.rhs_of[phase]]
                 x, p, t = d["x"], d["p"], d["t"]
                 ode = ca.substitute(d["ode"], t, ta + (tb - ta) * s) * (tb - ta)
                 qf = ca.substitute(d["quad"], t, ta + (tb - ta) * s) * (tb - ta) if quad else None
@@ -683,7 +680,7 @@ class SpatialClosedLoop:
         ctypes on numpy's buffers, no conversion of casadi matrices; the last block padded with its
         last sample)."""
         lib = self.compiled() if compiled else None
-        phase = self._phase_fn(phase)
+        phase = self.out_of[phase]
         fast = None
         if lib:
             fast = self._cmaps.get(phase)

@@ -367,7 +367,7 @@ def test_compiled_outputs_match_the_symbolic_outputs(iiwa):
     n = OUT_BLOCK + 5
     fast = loop.outputs(res.t[:n], res.x[:, :n], pv, True, 2)
     slow = loop.outputs(res.t[:n], res.x[:, :n], pv, False, 2)
-    assert fast.shape == slow.shape == (loop.out_flat[2].size1_out(0), n)
+    assert fast.shape == slow.shape == (loop.out_flat[loop.out_of[2]].size1_out(0), n)
     assert rel(fast, slow) < 1e-12
 
 
