@@ -3,9 +3,10 @@
 The 3-D twin of :mod:`planner.simulation`. The closed loop (the parametric spatial dynamics of
 :mod:`dynamics.spatial.multibody`, saturation, a controller of :mod:`planner.spatial_controllers`,
 the impact and the Newton-Euler joint reactions) is built once per robot structure as CasADi SX
-expressions and wrapped in named Functions:
+expressions and wrapped in named Functions, one per phase of the run (0 before, 1 during,
+2 after the impact; :class:`SpatialClosedLoop` says which phases share one):
 
-    rhs(t, x, p) -> xdot        out(t, x, p) -> vdot, tau, F, point, N, T, ...
+    ssim_rhs<k>(t, x, p) -> xdot (, quad in the impact)     ssim_out<k>(t, x, p) -> y (vdot, tau, F, N, T, ...)
 
 The robot's numbers (``theta``, and the controller's estimate ``theta_est``), the gains, the
 references, the pulse and the target are all in ``p``: another robot of the same structure, a
