@@ -27,6 +27,8 @@ SECTIONS = {
     "impact_mode": "preimpact plan",
     "limits": "preimpact plan",
     "horizon": "preimpact plan",
+    "approach": "preimpact plan (spatial)",
+    "collision": "preimpact plan",
     "objective": "preimpact plan",
     "solver": "preimpact plan",
     "base": "preimpact plan",

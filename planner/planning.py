@@ -21,6 +21,10 @@ from .vocabulary import Status
 def plan(problem: PlanProblem | str | Path, *, verify: bool = True, stage1_only: bool = False) -> PlanResult:
     """Plan ``problem`` (a :class:`PlanProblem` or the path of a problem file).
 
+    A spatial problem (a :class:`planner.spatial_problem.SpatialPlanProblem` or the path of a file
+    whose robot is spatial) is planned by :func:`planner.spatial_plan.plan_spatial` and returns a
+    :class:`planner.spatial_plan.SpatialPlanResult`.
+
     Stage 1, then (unless ``stage1_only`` or stage 1 failed) stage 2. A solved approach is a
     success only when its independent re-simulation (solve_ivp on the explicit dynamics under the
     planned torques) meets every hard guideline, the contact and the limits at the re-simulated
@@ -39,7 +43,11 @@ def plan(problem: PlanProblem | str | Path, *, verify: bool = True, stage1_only:
     from .approach import plan_approach  # noqa: PLC0415 - CasADi graphs: imported when planning
     from .pose import numeric_multibody, solve_pose  # noqa: PLC0415
     from .simulation import verify_plan  # noqa: PLC0415
+    from .spatial_plan import spatial_plan_for  # noqa: PLC0415
 
+    spatial = spatial_plan_for(problem, verify=verify, stage1_only=stage1_only)
+    if spatial is not None:   # a spatial robot: planner.spatial_plan.SpatialPlanResult
+        return spatial
     if not isinstance(problem, PlanProblem):
         problem = problem_from_file(problem)
     t0 = time.perf_counter()

@@ -508,8 +508,12 @@ def bounds(problem: SpatialPlanProblem, nlp: SpatialPoseNLP, start, relax=frozen
     L = float(np.linalg.norm(np.subtract(*problem.robot.links[-1].contact_segment)))
     s_lo, s_hi = {"side": (problem.contact.s_min, problem.contact.s_max), "near_cap": (0.0, 0.0),
                   "far_cap": (L, L)}[start.mode]
-    lbx = dict(base_pos=plo, quat=-1.05, qj=start.q_lo, s=s_lo, d=-1.0 if cone else nrm, dv=-inf)
-    ubx = dict(base_pos=phi, quat=1.05, qj=start.q_hi, s=s_hi, d=1.0 if cone else nrm, dv=inf)
+    qlo, qhi = -1.05, 1.05
+    if bp.attitude_tolerance is not None:   # base.attitude_tolerance_deg: a box about the state's quaternion
+        q0 = np.asarray(problem.q0[3:7], float)
+        qlo, qhi = q0 - math.sin(bp.attitude_tolerance / 2), q0 + math.sin(bp.attitude_tolerance / 2)
+    lbx = dict(base_pos=plo, quat=qlo, qj=start.q_lo, s=s_lo, d=-1.0 if cone else nrm, dv=-inf)
+    ubx = dict(base_pos=phi, quat=qhi, qj=start.q_hi, s=s_hi, d=1.0 if cone else nrm, dv=inf)
     weights = {}
     for k in SLACKS:
         present = k in gl or k in ("reach", "outside", "tangency")

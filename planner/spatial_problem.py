@@ -7,9 +7,12 @@ stops the tool with one line naming the file, the key, what was expected and wha
     state:       base_position_m [x, y, z], base_rpy_deg [r, p, y] (or base_quaternion_xyzw),
                  q_deg [n], base_velocity_m_s [3] (world axes), base_angular_velocity_deg_s [3]
                  (world axes), dq_deg_s [n]; missing rates are 0, a missing q_deg is an error
-    target:      point_m [x, y, z], normal [3] (outward surface normal, normalised here),
+    target:      point_m [x, y, z] (at t = 0), normal [3] (outward surface normal, normalised here),
                  cone_half_angle_deg (admissible impulse directions about the normal; 0: along it),
-                 velocity_m_s [3] (constant; the point is taken at base.time_s)
+                 velocity_m_s [3] (constant; stage 1 strikes point_m + velocity_m_s x the contact time),
+                 approach_speed_m_s (stage 2: speed of the contact point relative to the target at
+                 contact, along -normal; required for stage 2, no default), shape: none | sphere
+                 (radius_m) | box (size_m) | halfspace (the target's body for the collision model)
     contact:     segment_m: [s_min, s_max] along the last link's contact segment from its start,
                  or "tip" (its end point); the capsule radius is the robot's contact_radius
     impact:      impulse_Ns, or force_N with duration_s; duration_s; joints: free | locked | a list
@@ -21,15 +24,29 @@ stops the tool with one line naming the file, the key, what was expected and wha
                  base_rate_jump {bound_deg_s, tolerance_deg_s, hard, weight}
                  joint_at_cop: accepted, reported not applicable (planar design guideline)
     base:        position: fixed | cm | free | {box_m: [[x_lo, x_hi], [y_lo, y_hi], [z_lo, z_hi]]},
-                 time_s (contact time: where momentum carries the system CM for ``cm``)
+                 attitude_tolerance_deg (the base attitude within it of the state's, per quaternion
+                 component; default: free),
+                 time_s (contact time of a stage-1-only file: where momentum carries the system CM
+                 for ``cm``; with a horizon section the contact time is horizon.final_time_s)
     objective:   omega_weights [n], base_jump_weight
-    solver:      max_iter, tol, compile
+    solver:      max_iter, tol (stage 1's Ipopt), compile, ocp: ipopt | fatrop (stage 2)
+    horizon:     final_time_s (the approach duration = the contact time; required for stage 2),
+                 intervals (default 50, <= 400), stages (Radau stages, default 3, <= 5)
+    approach:    pose_tolerance_deg (default 0.01), effort_weight (default 1), smooth_weight (1e-4)
+    collision:   clearance_m, radius_m (one value or per link name), base_box {size, xyz}, base
+                 (true: keep the links off the base box), exempt_s (planner.collision)
+    controllers: the simulation check's IC2 controller, as in a spatial simulate file: run: [one of
+                 ic2, ic2-couple, ic2-ls, ic2-hold, ...] and its settings (ic2: {mu, post, ...});
+                 default: ic2 when the last link has a CoP, ic2-ls otherwise, default settings
+
+The horizon, approach and collision keys and target.approach_speed_m_s / shape are those of the
+spatial approach file (:func:`planner.spatial_approach.load_spatial_approach`), one key per quantity.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -48,7 +65,10 @@ BOUNDS = ("omega_bound", "moment_bound", "base_jump", "base_rate_jump")
 NOT_APPLICABLE_ALWAYS = ("joint_at_cop",)
 GUIDELINES = EQUALITY + BOUNDS + NOT_APPLICABLE_ALWAYS
 #: Sections a spatial plan problem reads.
-SECTIONS = ("state", "target", "contact", "impact", "guidelines", "base", "objective", "solver")
+SECTIONS = ("state", "target", "contact", "impact", "guidelines", "base", "objective", "solver", "horizon",
+            "approach", "collision", "controllers")
+#: Impact pulse shapes of the simulation check (planner.spatial_simulation.SpatialPulse.shape).
+SHAPES = ("rect", "half_sine")
 #: Largest Ipopt iteration count (bounds the work of one solve).
 MAX_ITERATIONS = 5000
 JOINT_MODES = ("free", "locked")
@@ -97,6 +117,10 @@ class SpatialBasePlacement:
     """[[x_lo, x_hi], [y_lo, y_hi], [z_lo, z_hi]], m (position ``box``)."""
     time: float = 0.0
     """Time from the state to contact, s (the ``cm`` placement and a moving target)."""
+    attitude_tolerance: float | None = None
+    """Largest base rotation from the state's attitude at the impact pose, rad, imposed per quaternion
+    component (abs(q_i - q0_i) <= sin(tolerance / 2)); None: the attitude is free. A satellite's
+    wheels can turn the base only so far during the approach: stage 2 needs a reachable attitude."""
 
 
 @dataclass(frozen=True)
@@ -127,6 +151,14 @@ class SpatialPlanProblem:
     cm_target: tuple[float, float, float] | None = None
     """System CM at contact (base position ``cm``): c0 + p0 / m_total * time, m; None otherwise."""
     notes: tuple[str, ...] = field(default_factory=tuple)
+    # ---- stage 2 (the approach) and the simulation check; see SpatialStage2
+    stage2: "SpatialStage2 | None" = None
+    """The approach settings; None in a stage-1-only problem (no horizon section)."""
+    impact_shape: str = "rect"
+    """Pulse shape of the simulation check: ``rect`` or ``half_sine``."""
+    check_controller: object = None
+    """The simulation check's :class:`planner.spatial_controllers.SpatialController` (an IC2 kind);
+    None: ``ic2`` when the last link has a CoP, ``ic2-ls`` otherwise."""
 
     @property
     def q_min(self) -> np.ndarray:
@@ -135,6 +167,37 @@ class SpatialPlanProblem:
     @property
     def q_max(self) -> np.ndarray:
         return np.array([l.q_max for l in self.robot.links])
+
+
+@dataclass(frozen=True)
+class SpatialStage2:
+    """The approach (stage 2) settings of a spatial plan problem (README "Spatial planning")."""
+
+    final_time: float
+    """Approach duration T = the contact time, s (``horizon.final_time_s``)."""
+    approach_speed: float
+    """Speed of the contact point relative to the target at contact, along -normal, m/s (required
+    with a horizon section: no default)."""
+    target_velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Target velocity, inertial, m/s."""
+    target_shape: str = "none"
+    """Target body for the collision model: none, sphere, box or halfspace."""
+    target_size: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """Sphere radius (first entry) or box edge lengths, m."""
+    intervals: int = 50
+    """Collocation intervals N."""
+    stages: int = 3
+    """Radau stages per interval."""
+    pose_tolerance: float = math.radians(0.01)
+    """Largest joint and attitude deviation from the impact pose at T, rad."""
+    effort_weight: float = 1.0
+    """Weight of the effort integral."""
+    smooth_weight: float = 1.0e-4
+    """Weight of the squared joint accelerations' integral."""
+    collision: object = None
+    """A :class:`planner.collision.CollisionModel` or None."""
+    solver: str = "ipopt"
+    """OCP solver: ipopt or fatrop (``solver.ocp``)."""
 
 
 # ---------------------------------------------------------------------- reading
@@ -197,11 +260,14 @@ def _state(node: Node | None, robot: SpatialRobot, source: str) -> tuple[tuple, 
     return tuple(float(x) for x in st.q), tuple(float(x) for x in st.v)
 
 
-def _target(node: Node | None, source: str, time: float) -> SpatialTarget:
+def _target(node: Node | None, source: str, time: float, stage2: bool) -> tuple[SpatialTarget, dict]:
+    """The stage-1 target (its point at the contact time) and the stage-2 keys of the section."""
     if node is None:
         raise _missing(source, "target", "a target section (point_m, normal)")
     node.mapping()
     node.reject("point", "(renamed point_m)")
+    node.reject("approach_speed", "(renamed approach_speed_m_s)")
+    node.reject("velocity", "(renamed velocity_m_s)")
     point = np.asarray(node.child("point_m").vector(3, "position"))
     nn = node.child("normal")
     nrm = np.asarray(nn.vector(3, unit="(a direction)", lo=-1e6, hi=1e6))
@@ -209,10 +275,87 @@ def _target(node: Node | None, source: str, time: float) -> SpatialTarget:
         raise nn.error("a non-zero direction vector")
     cone = math.radians(_opt(node, "cone_half_angle_deg", 0.0, kind="angle", nonneg=True, hi=89.0))
     vel = np.asarray(node.child("velocity_m_s", [0.0] * 3).vector(3, "velocity"))
-    node.reject("approach_speed", "in a stage-1 spatial plan (the spatial approach, stage 2, is not built yet)")
+    extra: dict = {"target_velocity": tuple(float(x) for x in vel)}
+    sp = node.optional("approach_speed_m_s")
+    if sp is not None:
+        extra["approach_speed"] = sp.number("velocity", positive=True)
+    elif stage2:
+        exp = ("the approach speed in m/s (the contact point's speed relative to the target at contact, along "
+               "-normal) for stage 2 (the horizon section)")
+        raise ConfigError(source, f"{node.key}.approach_speed_m_s", exp, raw=f"expected {exp}, got nothing (missing "
+                          "required key; no default)")
+    from . import collision as _col  # noqa: PLC0415
+
+    sh = node.optional("shape")
+    shape = sh.string(_col.TARGET_SHAPES) if sh is not None else "none"
+    size = (0.0, 0.0, 0.0)
+    if shape == "sphere":
+        size = (node.child("radius_m").number("length", positive=True), 0.0, 0.0)
+    elif shape == "box":
+        size = tuple(node.child("size_m").vector(3, "length", positive=True))
+    extra.update(target_shape=shape, target_size=tuple(float(x) for x in size))
     node.done()
     at = point + vel * time
-    return SpatialTarget(tuple(float(x) for x in at), tuple(float(x) for x in nrm / np.linalg.norm(nrm)), cone)
+    return SpatialTarget(tuple(float(x) for x in at), tuple(float(x) for x in nrm / np.linalg.norm(nrm)), cone), extra
+
+
+def _horizon(node: Node | None) -> dict | None:
+    if node is None:
+        return None
+    from .spatial_approach import MAX_INTERVALS, MAX_STAGES  # noqa: PLC0415
+
+    node.mapping()
+    node.reject("T", "(renamed final_time_s)")
+    node.reject("N", "(renamed intervals)")
+    out = dict(final_time=node.child("final_time_s").number("time", positive=True),
+               intervals=node.child("intervals", 50).integer(lo=1, hi=MAX_INTERVALS),
+               stages=node.child("stages", 3).integer(lo=1, hi=MAX_STAGES))
+    node.done()
+    return out
+
+
+def _approach(node: Node | None) -> dict:
+    if node is None:
+        return {}
+    node.mapping()
+    out = dict(pose_tolerance=math.radians(node.child("pose_tolerance_deg", 0.01).number("angle", positive=True)),
+               effort_weight=node.child("effort_weight", 1.0).number("weight"),
+               smooth_weight=node.child("smooth_weight", 1e-4).number("weight"))
+    node.done()
+    return out
+
+
+def _collision(node: Node | None, robot: SpatialRobot, shape: str, size) -> object:
+    """The collision model of the ``collision:`` section (the keys of the spatial approach file)."""
+    if node is None:
+        return None
+    from . import collision as _col  # noqa: PLC0415
+
+    node.mapping()
+    clr = node.child("clearance_m", 0.0).number("length", nonneg=True)
+    r_n = node.optional("radius_m")
+    radii = None
+    if r_n is not None:
+        if isinstance(r_n.value, dict):
+            r_n.mapping()
+            radii = tuple(r_n.child(name).number("body_offset", nonneg=True) if r_n.has(name) else l.collision_radius
+                          for name, l in zip(robot.link_names, robot.links))
+            r_n.done()
+        else:
+            radii = (r_n.number("body_offset", nonneg=True),) * robot.n
+    ex_n = node.optional("exempt_s")
+    box, box_xyz = robot.base.collision_box, robot.base.collision_box_xyz
+    bb_n = node.optional("base_box")
+    if bb_n is not None:   # the problem's base box replaces the robot file's
+        from dynamics.spatial.loader import collision_box  # noqa: PLC0415
+
+        cb = collision_box(bb_n)
+        box, box_xyz = cb["collision_box"], cb["collision_box_xyz"]
+    base_on = node.child("base", True).boolean()
+    exempt = ex_n.number("time", nonneg=True) if ex_n is not None else None
+    node.done()
+    return _col.model_for(robot, clr, radii=radii, base_box=box if base_on else None, base_box_xyz=box_xyz,
+                          target_shape=shape, target_size=size, exempt_time=exempt)
 
 
 def segment_length(robot: SpatialRobot) -> float:
@@ -241,7 +384,7 @@ def _contact(node: Node | None, robot: SpatialRobot) -> SpatialContact:
     return SpatialContact(lo, min(hi, L))
 
 
-def _impact(node: Node | None, robot: SpatialRobot, source: str) -> tuple[float, float, tuple[str, ...]]:
+def _impact(node: Node | None, robot: SpatialRobot, source: str) -> tuple[float, float, tuple[str, ...], str]:
     if node is None:
         raise _missing(source, "impact", "an impact section (impulse_Ns, or force_N and duration_s)")
     node.mapping()
@@ -249,6 +392,8 @@ def _impact(node: Node | None, robot: SpatialRobot, source: str) -> tuple[float,
         node.reject(old, f"(renamed {new})")
     imp, force, dur = node.optional("impulse_Ns"), node.optional("force_N"), node.optional("duration_s")
     jn = node.child("joints", "free")
+    sh = node.optional("shape")
+    shape = sh.string(SHAPES) if sh is not None else "rect"
     node.done()
     duration = dur.number("duration") if dur is not None else math.nan
     if imp is not None and force is not None:
@@ -269,7 +414,7 @@ def _impact(node: Node | None, robot: SpatialRobot, source: str) -> tuple[float,
         if jn.value in ("ic2", "ls", "actuated"):
             raise jn.error("free or locked (the spatial IC2 pose planning is not built yet)")
         modes = (jn.string(JOINT_MODES),) * robot.n
-    return P, duration, modes
+    return P, duration, modes, shape
 
 
 #: name: (tolerance key, tolerance kind, scale of the YAML value to SI, default tolerance, default hard,
@@ -324,13 +469,19 @@ def _guidelines(node: Node | None, robot: SpatialRobot) -> dict[str, SpatialGuid
     return out
 
 
-def _base(node: Node | None, source: str) -> SpatialBasePlacement:
+def _base(node: Node | None, source: str, contact_time: float | None = None) -> SpatialBasePlacement:
+    """``contact_time``: horizon.final_time_s when the file has a horizon (base.time_s is then refused:
+    one key per quantity)."""
     if node is None:
-        return SpatialBasePlacement()
+        return SpatialBasePlacement(time=0.0 if contact_time is None else contact_time)
     node.mapping()
     node.reject("actuation", "in a spatial plan problem (the robot's base section sets it)")
+    if contact_time is not None:
+        node.reject("time_s", "with a horizon section (the contact time is horizon.final_time_s)")
     pos = node.child("position", "fixed")
-    time = _opt(node, "time_s", 0.0, kind="time")
+    time = _opt(node, "time_s", 0.0, kind="time") if contact_time is None else contact_time
+    at_n = node.optional("attitude_tolerance_deg")
+    att = math.radians(at_n.number("angle", positive=True, hi=180.0)) if at_n is not None else None
     node.done()
     if isinstance(pos.value, dict):
         bn = pos.child("box_m")
@@ -342,8 +493,23 @@ def _base(node: Node | None, source: str) -> SpatialBasePlacement:
         for r, (lo, hi) in zip(rows, box):
             if not lo <= hi:
                 raise r.error("[lo, hi] in m with lo <= hi")
-        return SpatialBasePlacement("box", box, time)
-    return SpatialBasePlacement(pos.string(("fixed", "cm", "free")), None, time)
+        return SpatialBasePlacement("box", box, time, att)
+    return SpatialBasePlacement(pos.string(("fixed", "cm", "free")), None, time, att)
+
+
+def _check_controller(node: Node | None):
+    """The one IC2 controller of a ``controllers:`` section (the simulation check), or None."""
+    if node is None:
+        return None
+    from .spatial_controllers import controllers_from_node  # noqa: PLC0415
+
+    ctrls = controllers_from_node(node, default=("ic2",))
+    if len(ctrls) != 1 or ctrls[0].kind != "ic2":
+        got = ", ".join(c.name for c in ctrls)
+        raise ConfigError(node.source, f"{node.key}.run", "one IC2 controller (ic2, ic2-couple, ic2-ls, ic2-hold, ...) "
+                          "for the plan's simulation check", raw="expected one IC2 controller (ic2, ic2-couple, "
+                          f"ic2-ls, ic2-hold, ...) for the plan's simulation check, got [{got}]")
+    return ctrls[0]
 
 
 def system_cm_target(robot: SpatialRobot, q0, v0, time: float) -> np.ndarray:
@@ -368,11 +534,22 @@ def spatial_problem_from_pf(pf: ProblemFile) -> SpatialPlanProblem:
                               raw=f"expected a section of a spatial plan problem ({', '.join(SECTIONS)}), "
                                   f"got {key!r}" + (" (renamed state)" if key == "initial" else ""))
     sec = pf.section
-    base = _base(sec("base"), src)
+    hz = _horizon(sec("horizon"))
+    base = _base(sec("base"), src, None if hz is None else hz["final_time"])
     q0, v0 = _state(sec("state"), robot, src)
-    target = _target(sec("target"), src, base.time)
+    target, t_extra = _target(sec("target"), src, base.time, hz is not None)
     contact = _contact(sec("contact"), robot)
-    P, duration, modes = _impact(sec("impact"), robot, src)
+    P, duration, modes, shape = _impact(sec("impact"), robot, src)
+    stage2 = None
+    if hz is None:
+        for name in ("approach", "collision"):
+            if sec(name) is not None:
+                raise ConfigError(src, name, "a horizon section (final_time_s) with it (the approach, stage 2)",
+                                  raw=f"expected a horizon section (final_time_s) with {name} (the approach, "
+                                      "stage 2), got no horizon")
+    else:
+        col = _collision(sec("collision"), robot, t_extra["target_shape"], t_extra["target_size"])
+        stage2 = SpatialStage2(**hz, **t_extra, **_approach(sec("approach")), collision=col)
     gl = _guidelines(sec("guidelines"), robot)
     ob = sec("objective")
     weights, wb = (1.0,) * robot.n, 1.0
@@ -388,14 +565,24 @@ def spatial_problem_from_pf(pf: ProblemFile) -> SpatialPlanProblem:
         max_iter = so.child("max_iter", 200).integer(lo=1, hi=MAX_ITERATIONS)
         tol = _opt(so, "tol", 1e-10, kind="tolerance", positive=True)
         comp = _opt_bool(so, "compile", True)
+        ocp = so.optional("ocp")
+        if ocp is not None:
+            from .spatial_approach import SOLVERS  # noqa: PLC0415
+
+            name = ocp.string(SOLVERS)
+            if stage2 is None:
+                raise ocp.error("no solver.ocp without a horizon section (the approach, stage 2)")
+            stage2 = replace(stage2, solver=name)
         so.done()
     cm = None
     if base.position == "cm":
         cm = tuple(float(x) for x in system_cm_target(robot, q0, v0, base.time))
+    ctrl = _check_controller(sec("controllers"))
     return SpatialPlanProblem(robot=robot, source=src, q0=q0, v0=v0, target=target, contact=contact, impulse=P,
                               duration=duration, joint_modes=modes, guidelines=gl, base=base,
                               omega_weights=tuple(weights), base_jump_weight=wb, max_iter=max_iter, tol=tol,
-                              compile=comp, cm_target=cm)
+                              compile=comp, cm_target=cm, stage2=stage2, impact_shape=shape,
+                              check_controller=ctrl)
 
 
 def spatial_problem_from_file(path: str | Path) -> SpatialPlanProblem:

@@ -241,9 +241,10 @@ def test_iiwa_cli_json(tmp_path):
     assert list(st["q"])[:7] == ["base_x_m", "base_y_m", "base_z_m", "base_qx", "base_qy", "base_qz", "base_qw"]
     assert set(st["omega_tilde"]) == {f"joint{i}" for i in range(1, 8)}
     assert st["guidelines"]["cop"]["applicable"] is False
-    cp = subprocess.run([sys.executable, "-m", "planner", "plan", str(PROBLEMS / "spatial_iiwa_plan.yaml")],
+    # a stage-1-only file (no horizon section) is refused in one line without --stage1-only
+    cp = subprocess.run([sys.executable, "-m", "planner", "plan", str(PROBLEMS / "spatial_puma_plan.yaml")],
                         capture_output=True, text=True, cwd=ROOT)
-    assert cp.returncode == 2 and "stage 2" in cp.stderr and "not built yet" in cp.stderr
+    assert cp.returncode == 2 and "horizon" in cp.stderr and "stage 2" in cp.stderr
     assert len(cp.stderr.strip().splitlines()) == 1
 
 
@@ -339,11 +340,12 @@ def test_a_changed_mass_reuses_the_compiled_nlp():
 
 
 def _documented_keys(robot) -> list:
-    """The key patterns of README.md's "Spatial planning" JSON table (placeholders expanded)."""
+    """The key patterns of README.md's spatial plan JSON table (placeholders expanded)."""
     import re
 
-    text = (ROOT / "README.md").read_text().split("### Spatial planning", 1)[1].split("\n## ", 1)[0]
-    text = text.split("`--json` (and `--out DIR`", 1)[1]
+    # the spatial rows of README "Outputs / plan" (planner/spatial_plan.py writes them)
+    text = (ROOT / "README.md").read_text().split("\n## Outputs", 1)[1].split("### `plan`", 1)[1]
+    text = text.split("\n### ", 1)[0].split("Spatial robots", 1)[1]
     subs = {"<joint>": robot.joint_names, "<q_key>": robot.q_keys,
             "<guideline>": ("normal_links", "normal_impact", "cop", "joint_at_cop", "omega_bound", "moment_bound",
                             "base_jump", "base_rate_jump"), "<unit>": ("", "_m", "_m_s", "_rad_s")}

@@ -251,12 +251,12 @@ def test_simulate_takes_spatial_robots_and_asks_for_the_run(capsys):
     assert "simulation: expected a simulation section" in err and err.count("\n") == 1
 
 
-def test_plan_of_a_spatial_robot_says_stage_2_is_not_built(capsys):
-    # stage 1 is built (tests/test_spatial_pose.py); the spatial approach is not, and says so in one line
+def test_plan_of_a_spatial_robot_file_asks_for_the_state(capsys):
+    # a robot file is no plan problem: no state: section (tests/test_spatial_plan.py plans one)
     assert main(["plan", str(IIWA)]) == 2
     err = capsys.readouterr().err
-    assert "spatial approach (stage 2) is not built yet" in err and err.count("\n") == 1
-    assert main(["plan", str(IIWA), "--stage1-only"]) == 2  # a robot file has no state: section
+    assert "state" in err and err.count("\n") == 1
+    assert main(["plan", str(IIWA), "--stage1-only"]) == 2
     err = capsys.readouterr().err
     assert "state" in err and err.count("\n") == 1
 
