@@ -118,8 +118,7 @@ class SpatialImpactCheck(OptimizeResult):
                 "metrics": metrics_dict(robot, self.run.metrics) if self.get("run") is not None else None,
                 "predicted_peak_reaction_N": dict(zip(jn, map(_num, self.predicted_peak_N))),
                 "guidelines": {k: dict(g) for k, g in self.guidelines.items()},
-                "torque": {"peak_impact": dict(zip(keys, map(_num, tq["peak"]))),
-                           "peak_commanded": dict(zip(keys, map(_num, tq["peak_commanded"]))),
+                "torque": {"peak_commanded": dict(zip(keys, map(_num, tq["peak_commanded"]))),
                            "limit": dict(zip(keys, map(_num, tq["limit"]))), "ratio": _num(tq["ratio"]),
                            "saturated_fraction": float(tq["saturated_fraction"]), "met": bool(tq["met"])},
                 "misses": list(self.misses), "timings": {k: float(v) for k, v in self.timings.items()}}

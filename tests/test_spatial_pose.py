@@ -442,7 +442,7 @@ BAD = [
     ("unknown guideline key", ("omega_bound: {bound: 0.99}", "omega_bound: {bound: 0.99, weigth: 3}"),
      r"guidelines\.omega_bound\.weigth"),
     ("approach speed", ("normal: [-1.0, 0.0, 0.0]", "normal: [-1.0, 0.0, 0.0]\n  approach_speed: 0.05"),
-     r"target\.approach_speed.*stage 2"),
+     r"target\.approach_speed: .*renamed approach_speed_m_s"),
 ]
 
 
