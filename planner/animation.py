@@ -235,10 +235,12 @@ def animate_run(robot, res, sc, directory, name: str) -> Path:
                           title=f"{robot.name} {name}")[0]
 
 
-def animate_plan(robot, approach, directory, *, impact=None, name: str = "approach") -> list[Path]:
+def animate_plan(robot, approach, directory, *, impact=None, name: str = "approach", target=None,
+                 max_frames: int = 200) -> list[Path]:
     """Animate a plan's approach (:class:`planner.series.TimeSeries`) and, when given, the impact
     at its end: ``impact`` = {``point``: world point (m), ``impulse``: impulse vector (N s)}, drawn
-    as the impact line on the last frames."""
+    as the impact line on the last frames; ``target`` = {``position``: (N x dim) target point per
+    sample of ``approach``} (optional), ``max_frames`` as :func:`animate_series`."""
     imp = None
     if impact is not None:
         n = len(approach.t)
@@ -246,4 +248,5 @@ def animate_plan(robot, approach, directory, *, impact=None, name: str = "approa
         force = np.zeros_like(pt)
         force[-max(1, n // 10):] = np.asarray(impact["impulse"], float)
         imp = {"point": pt, "force": force}
-    return animate_series(robot, approach, Path(directory) / f"{name}.gif", impact=imp, title=f"{robot.name} {name}")
+    return animate_series(robot, approach, Path(directory) / f"{name}.gif", impact=imp, target=target,
+                          max_frames=max_frames, title=f"{robot.name} {name}")

@@ -846,7 +846,8 @@ class ApproachResult(Result):
     ----------
     status : planner.vocabulary.Status
         SUCCESS (solved; verified too after :meth:`ApproachSolver.solve_verified`), INFEASIBLE
-        (the least-violation solve, or the re-simulation, names what cannot be met), FAILED.
+        (the least-violation solve names what cannot be met), NOT_VERIFIED (solved, but the
+        re-simulation contradicts it: ``verification.misses`` with the amounts), FAILED.
     success : bool
     message : str
     ipopt_status : str
@@ -1072,8 +1073,8 @@ class ApproachSolver:
         the drift, the margin from its change between solves (:func:`_drift_compensation`);
         (3) the mesh refined to k N intervals (:func:`_refinement`, :func:`refined_guess`), unless
         the drift did not shrink at the last refinement. A plan whose re-simulation still misses
-        something comes back with status Status.INFEASIBLE (success False) and a message naming what it misses
-        and by how much.
+        something comes back with status Status.NOT_VERIFIED (success False: the plan is contradicted by its
+        independent check, exit 3) and a message naming what it misses and by how much.
 
         ``resimulate`` replaces :func:`planner.resim.resimulate` (same signature; tests inject
         faults with it). The result gets ``resim`` (the last ResimResult) and ``verification``:
@@ -1162,7 +1163,7 @@ class ApproachSolver:
                 parts.append(f"after {n_re} re-solve(s) with tightened margins ({tight})")
             if note:
                 parts.append(note)
-            res.update(success=False, status=Status.INFEASIBLE,
+            res.update(success=False, status=Status.NOT_VERIFIED,
                        message=f"approach solved ({res.ipopt_status}), but its independent re-simulation fails: "
                                + "; ".join(parts))
         elif n_re:

@@ -4,7 +4,7 @@ The work is :func:`planner.planning.plan`; this module parses the arguments, pri
 report (or the JSON) and maps ``result.status`` to the exit code (``Status.exit_code``):
 0 a plan that meets every hard guideline, verified by an independent re-simulation of the
 approach, 2 bad input, 3 infeasible (the guidelines that cannot be met are named with the least
-violation found, or what the re-simulation of the approach misses and by how much), 1 a solver
+violation found) or not verified (what the re-simulation of the approach misses and by how much), 1 a solver
 failure that is not a proven infeasibility.
 """
 
@@ -26,6 +26,8 @@ def add_arguments(p) -> None:
     p.add_argument("--json", action="store_true", help="print the result as JSON instead of the text report")
     p.add_argument("--out", metavar="DIR", help="write result.json and trajectory.csv into DIR")
     p.add_argument("--plot", metavar="DIR", help="write the impact-pose and trajectory figures (PNG) into DIR")
+    p.add_argument("--animate", metavar="DIR",
+                   help="write an animation of the approach and the impact into DIR (approach.gif; .mp4 too with ffmpeg)")
     p.add_argument("--no-verify", action="store_true",
                    help="skip the simulation check of the impact (the approach's re-simulation still decides success)")
     p.add_argument("--stage1-only", action="store_true", help="plan the impact pose only (no approach trajectory)")
@@ -232,9 +234,19 @@ def run(args) -> int:
 
         for p in plot_plan(result, problem, args.plot):
             print(f"wrote {p}", file=sys.stderr if args.json else sys.stdout)
+    if args.animate:
+        from .plan_plots import animate_plan_result  # noqa: PLC0415 - matplotlib only when animating
+
+        paths = animate_plan_result(result, problem, args.animate)
+        for p in paths:
+            print(f"wrote {p}", file=sys.stderr if args.json else sys.stdout)
+        if not paths:
+            print("note: no approach to animate (stage 2 did not run)", file=sys.stderr if args.json else sys.stdout)
     status = Status(result.status)
     if status is Status.INFEASIBLE:
         print(f"preimpact: infeasible: {result.message}", file=sys.stderr)
+    elif status is Status.NOT_VERIFIED:
+        print(f"preimpact: not verified: {result.message}", file=sys.stderr)
     elif status is not Status.SUCCESS:
         print(f"preimpact: solver failure: {result.message}", file=sys.stderr)
     return status.exit_code

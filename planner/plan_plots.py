@@ -148,3 +148,30 @@ def plot_plan(result, problem: PlanProblem, out_dir) -> list[Path]:
         if ap.get("tau") is not None:
             paths.append(plot_torques(ap, out / "torques.png"))
     return paths
+
+
+#: Frames of the ``plan --animate`` animation (the approach subsampled evenly in time).
+ANIMATION_FRAMES = 200
+
+
+def animate_plan_result(result, problem: PlanProblem, directory, *, max_frames: int | None = None) -> list[Path]:
+    """``preimpact plan --animate DIR``: the approach (its re-simulation on the dense grid when
+    there is one, else the planned nodes) with the moving target point, and the impact line of
+    the planned impulse (``impact.impulse_Ns`` x the target normal, on the robot) at the contact
+    point on the last frames, as ``DIR/approach.gif`` (and ``.mp4`` with ffmpeg)
+    (:func:`planner.animation.animate_plan`). Nothing is written without an approach."""
+    from .animation import animate_plan  # noqa: PLC0415
+
+    ap = result.get("approach")
+    if ap is None or ap.get("t") is None:
+        return []
+    sim = ap.get("resim")
+    series = sim.trajectory if sim is not None and sim.get("trajectory") is not None else ap.trajectory
+    tg = problem.target
+    t = np.asarray(series.t, float)
+    target = {"position": np.asarray(tg.point, float)[None, :] + t[:, None] * np.asarray(tg.velocity, float)[None, :]}
+    point = sim.contact_point if sim is not None and sim.get("contact_point") is not None else ap.contact_point
+    impulse = problem.impact.impulse * np.asarray(tg.normal, float)
+    return animate_plan(problem.robot, series, directory, impact={"point": np.asarray(point, float).ravel(),
+                                                                  "impulse": impulse},
+                        target=target, max_frames=ANIMATION_FRAMES if max_frames is None else max_frames)

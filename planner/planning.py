@@ -30,15 +30,16 @@ def plan(problem: PlanProblem | str | Path, *, verify: bool = True, stage1_only:
     planned torques) meets every hard guideline, the contact and the limits at the re-simulated
     final state; stage 2 re-solves with tightened margins until it does
     (:meth:`planner.approach.ApproachSolver.solve_verified`), else the plan is infeasible with
-    what the re-simulation misses and by how much. ``verify`` runs the simulation check of the
+    what the re-simulation misses and by how much (NOT_VERIFIED). ``verify`` runs the simulation check of the
     impact, which strikes from the re-simulated final state at the approach's contact distance;
     a check whose IC2 pulse saturates an actuator makes the plan infeasible.
 
     Returns
     -------
     PlanResult
-        ``status`` SUCCESS, INFEASIBLE (stage 1 or 2, the re-simulation, or the check) or FAILED
-        (a solver failure that is not a proven infeasibility).
+        ``status`` SUCCESS, INFEASIBLE (stage 1 or 2, or the simulation check's IC2 pulse saturates),
+        NOT_VERIFIED (a solved approach that its independent re-simulation contradicts: the misses
+        with their amounts) or FAILED (a solver failure that is not a proven infeasibility).
     """
     from .approach import plan_approach  # noqa: PLC0415 - CasADi graphs: imported when planning
     from .pose import numeric_multibody, solve_pose  # noqa: PLC0415
@@ -118,7 +119,7 @@ def _verify_unverified(mb, problem: PlanProblem, approach) -> None:
     approach.verification = dict(verified=not misses, misses=misses, resolves=0,
                                  margins=dict(approach.get("margins") or {}), rounds=[])
     if misses:
-        approach.update(success=False, status=Status.INFEASIBLE,
+        approach.update(success=False, status=Status.NOT_VERIFIED,
                         message="approach solved, but its independent re-simulation fails: "
                                 + "; ".join(resim.describe(m) for m in misses))
 

@@ -219,8 +219,9 @@ class PlanResult(Result):
     Attributes
     ----------
     status : planner.vocabulary.Status
-        SUCCESS (a verified plan), INFEASIBLE (stage 1 or 2, a re-simulation that misses, or a
-        simulation check that contradicts the plan) or FAILED (a solver failure); ``status.exit_code``
+        SUCCESS (a verified plan), INFEASIBLE (stage 1 or 2, or a simulation check that contradicts
+        the plan), NOT_VERIFIED (an approach that its re-simulation contradicts) or FAILED (a solver
+        failure); ``status.exit_code``
         is the CLI's exit code.
     success : bool
     message : str

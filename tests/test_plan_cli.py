@@ -57,10 +57,17 @@ def test_text_report(capsys):
     assert "joint1 20.000" in out or "joint1 19.999" in out  # the pose is reported in degrees, by joint name
 
 
-def test_full_plan_writes_files_and_plots(capsys, tmp_path):
-    out_dir, plot_dir = tmp_path / "out", tmp_path / "plots"
-    rc, out, err = run(capsys, PLAN, "--out", str(out_dir), "--plot", str(plot_dir))
+def test_full_plan_writes_files_and_plots(capsys, tmp_path, monkeypatch):
+    import planner.plan_plots as plan_plots  # noqa: PLC0415
+    monkeypatch.setattr(plan_plots, "ANIMATION_FRAMES", 8)     # 200 frames take ~10 s to draw
+    out_dir, plot_dir, anim_dir = tmp_path / "out", tmp_path / "plots", tmp_path / "anim"
+    rc, out, err = run(capsys, PLAN, "--out", str(out_dir), "--plot", str(plot_dir), "--animate", str(anim_dir))
     assert rc == 0, out + err
+    # --animate: the approach (re-simulated, 30 x 20 + 1 samples, subsampled to 8 frames), the impact line
+    from PIL import Image  # noqa: PLC0415
+    with Image.open(anim_dir / "approach.gif") as im:
+        assert im.n_frames == 8
+    assert f"wrote {anim_dir / 'approach.gif'}" in out
     d = json.loads((out_dir / "result.json").read_text())
     assert d["status"] == "success" and d["stage2"] is not None and d["stage2"]["status"] == "success"
     s2 = d["stage2"]

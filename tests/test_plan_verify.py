@@ -273,9 +273,9 @@ def test_resimulation_fault_tightens_or_exits_3(capsys, monkeypatch, tmp_path, d
         assert all(g["met"] for g in r["guidelines"].values() if g["hard"] and g["kind"] != "design")
         assert re.search(match, cap.out), cap.out
     else:
-        assert not d["success"] and d["status"] == "infeasible"
+        assert not d["success"] and d["status"] == "not_verified"
         err = cap.err.strip().splitlines()
-        assert len(err) == 1 and err[0].startswith("preimpact: infeasible: stage 2 (approach)")
+        assert len(err) == 1 and err[0].startswith("preimpact: not verified: stage 2 (approach)")
         assert "independent re-simulation fails" in err[0]
         assert re.search(r"no re-solve: the drift of normal_\w+ between plan and re-simulation \(\S+ -\) "
                          r"needs a margin of \d\.\d+ of its tolerance band \(at most 0.9\)", err[0]), err[0]
@@ -298,10 +298,10 @@ def test_erratic_resimulation_fault_exits_3(capsys, monkeypatch, tmp_path):
     assert rc == 3, cap.out + cap.err
     d = json.loads((out_dir / "result.json").read_text())
     r = d["resimulation"]
-    assert not d["success"] and d["status"] == "infeasible" and not r["verified"] and r["resolves"] >= 2
+    assert not d["success"] and d["status"] == "not_verified" and not r["verified"] and r["resolves"] >= 2
     assert any(rd["intervals"] > r["rounds"][0]["intervals"] for rd in r["rounds"])     # a refinement was tried
     err = cap.err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith("preimpact: infeasible: stage 2 (approach)")
+    assert len(err) == 1 and err[0].startswith("preimpact: not verified: stage 2 (approach)")
     assert "independent re-simulation fails" in err[0]
     assert re.search(r"hard guideline normal_links misses its tolerance 0.0001745 by 0.000\d+", err[0]), err[0]
     assert re.search(r"no re-solve: .*the drift did not shrink when the mesh was refined from \d+ to \d+ intervals",
@@ -533,7 +533,7 @@ def test_plan_approach_without_verification_is_resimulated(monkeypatch):
     assert ok.success and ok.approach.verification["verified"] and ok.approach.verification["rounds"] == []
     monkeypatch.setattr(resim_module, "resimulate", _biased_resim(-3e-4))
     bad = plan(problem, verify=False)
-    assert bad.status is Status.INFEASIBLE and not bad.success and "independent re-simulation fails" in bad.message
+    assert bad.status is Status.NOT_VERIFIED and not bad.success and "independent re-simulation fails" in bad.message
 
 
 def test_rate_overshoot_between_check_points_tightens_the_rate_margin():
