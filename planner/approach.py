@@ -105,6 +105,9 @@ DRIFT_SAFETY = 2.0
 MAX_MARGIN = 0.9
 #: A joint held more than this inside its angle limits (rad) is not tried: refine the mesh instead.
 MAX_ANGLE_MARGIN = 1e-2
+#: A clearance margin (m, added to the required clearance) beyond this multiple of the clearance
+#: (at least 1 mm) is not tried: refine the mesh instead.
+MAX_CLEARANCE_MARGIN = 0.5
 #: When neither margins nor planning against the drift absorb the misses, the re-solve refines the
 #: mesh: N -> k N intervals (k = 2 .. MAX_REFINE, from the drift and the stage order d + 1 of the
 #: collocation, a conservative exponent: Radau IIA is of order 2d - 1 at the nodes), at most
@@ -224,14 +227,16 @@ class Structure:
     least_violation: str = ""    # "" exact | "limits": limits and hard guidelines softened | "all": also contact
     dynamics: str = "implicit"   # "implicit" (id_residual) | "explicit_inv" (naive baseline: ca.inv(M))
     graph: str = "map"           # "map" (MX over a mapped SX interval) | "sx" (one flat SX graph)
+    collision: tuple = ()        # the collision model's structure_key (pairs, base, target shape); () none
 
 
 def structure_of(problem: PlanProblem, *, d: int = 3, least_violation: str = "", **kw) -> Structure:
     """The NLP structure that ``problem`` needs."""
     gl = [g for g in problem.guidelines.values() if g.name not in DESIGN_GUIDELINES]
+    col = problem.collision.structure_key() if problem.collision is not None else ()
     return Structure(N=problem.horizon.intervals, d=d, free_time=not problem.horizon.fixed,
                      hard=tuple(g.name for g in gl if g.hard), soft=tuple(g.name for g in gl if not g.hard),
-                     least_violation=least_violation, **kw)
+                     least_violation=least_violation, collision=col, **kw)
 
 
 def _guideline_sizes(robot) -> dict[str, int]:
@@ -245,11 +250,12 @@ def _guideline_expr(res: dict, name: str):
     return res[f"{name}_sq"] if name in BOUND_GUIDELINES else res[name]
 
 
-def _limit_groups(robot, contact: bool) -> list[str]:
-    """Constraint groups that the least-violation NLP softens, one slack each."""
+def _limit_groups(robot, contact: bool, collision=None) -> list[str]:
+    """Constraint groups that the least-violation NLP softens, one slack each (one per collision pair)."""
     joints, acts = robot.joint_names, robot.actuator_names
     return ([f"torque:{a}" for a in acts] + [f"joint_angle:{j}" for j in joints] + [f"joint_rate:{j}" for j in joints]
-            + (["contact_position", "contact_velocity"] if contact else []))
+            + (["contact_position", "contact_velocity"] if contact else [])
+            + ([f"clearance:{p}" for p in collision.pair_names(robot)] if collision is not None else []))
 
 
 
@@ -289,7 +295,11 @@ class Formulation:
         #: IC2 mode: the torque impulses that IC2 applies at impact are bounded at the terminal pose
         #: (problem.ic2_impulse_limit, the pulse's peak within the torque limit), as in stage 1.
         self.ic2 = problem.impact_mode.is_ic2
-        self.lv_groups = (_limit_groups(robot, soft_contact) + [f"guideline:{g}" for g in st.hard]
+        #: Collision model (planner.collision): the clearance at every collocation stage (the stages'
+        #: last one is the next node), problem.clearance_window() of the horizon at its end exempt
+        #: for the contact link and its neighbour against the target.
+        self.col = problem.collision if st.collision else None
+        self.lv_groups = (_limit_groups(robot, soft_contact, self.col) + [f"guideline:{g}" for g in st.hard]
                           + (["ic2_limit"] if self.ic2 else []) if st.least_violation else [])
         for g in self.lv_groups:
             xs[f"lv:{g}"] = (1, 1)
@@ -303,6 +313,8 @@ class Formulation:
             ps[f"w:{g}"] = (1, 1)
         if st.least_violation:
             ps["lv_scale"] = (len(self.lv_groups), 1)
+        if self.col is not None:
+            ps["geometry"] = (self.col.parameter_count, 1)
         self.p = Blocks(ps)
         gs = {"dynamics": (nv, d * N), "continuity_q": (nv, N), "continuity_v": (nv, N)}
         if st.least_violation:
@@ -330,6 +342,8 @@ class Formulation:
             gs[f"soft:{g}_hi"] = (sizes[g], 1)
             if g not in BOUND_GUIDELINES:
                 gs[f"soft:{g}_lo"] = (sizes[g], 1)
+        if self.col is not None:
+            gs["clearance"] = (self.col.size, d * N)
         self.g = Blocks(gs)
 
     # ------------------------------------------------------------------ graph
@@ -455,6 +469,17 @@ class Formulation:
         f += p["w_time"] * T
         f += p["w_smooth"] * h * ca.sum2(ca.sum1(x["a"][3:, :] ** 2) @ _sparse(np.kron(eye, A[-1, :][:, None])))
         f += p["w_pose"] * ca.sumsqr(qT[3:] - p["q_pose"])
+        if self.col is not None:
+            # signed distances of every pair at the N d stages, at the stage times (a moving target)
+            cf = self.collision_kernel().map(N * d, [False, True], [False], {})
+            t_st = T * _sparse(((np.arange(N)[:, None] + c[None, :]) / N).reshape(1, -1))
+            Zc, pc = ca.vertcat(Qs, t_st), ca.vertcat(p["robot"], p["geometry"])
+            D = cf(Zc, pc)
+            lin = None
+            if st.least_violation:   # one slack per pair: D_p + e_p >= clearance
+                e_col = ca.vertcat(*[x[f"lv:clearance:{nm}"] for nm in self.col.pair_names(robot)])
+                lin = ca.repmat(e_col, 1, N * d)
+            g["clearance"] = D if lin is None else D + lin
         for name in st.soft:
             e = x[f"slack:{name}"]
             gexpr = _guideline_expr(gres, name)
@@ -495,18 +520,44 @@ class Formulation:
         # as expressions of the decision variables, and the rows before Y is replaced
         self._graph = {"X": X, "P": P, "Z": Z, "theta": p["robot"], "zt": zt, "pt": pt, "Y": Y, "y": y,
                        "f": f, "g": g}
+        if self.col is not None:
+            self._graph.update(Zc=Zc, pc=pc, col_lin=lin)
         gflat = self.g.flatten(g)
         f_x, g_x = ca.substitute([f, gflat], [Y], [y])
         return {"x": X, "p": P, "f": f_x, "g": g_x}
 
     def _rest_lagrangian(self, lam_f, lg: dict):
-        """lam_f f + the multipliers times every row but the dynamics, as a function of X and Y."""
+        """lam_f f + the multipliers times every row but the dynamics and the clearance (their own
+        kernels' derivatives), as a function of X and Y."""
         gr = self._graph
         rest = lam_f * gr["f"]
         for k, e in gr["g"].items():
-            if k != "dynamics":
+            if k not in ("dynamics", "clearance"):
                 rest += ca.dot(ca.vec(lg[k]), ca.vec(e))
         return rest
+
+    def collision_kernel(self, kind: str = "") -> ca.Function:
+        """The collision distances of :mod:`planner.collision` at one stage, (z = [q; t], p = [theta;
+        geometry]) -> d (one per pair), and with ``kind`` ``jac`` / ``hess`` its derivatives (as
+        :func:`_derivative_kernel`); SX, built once per formulation."""
+        name = f"collision_{kind}" if kind else "collision"
+        if name not in self._sx_kernels:
+            self._sx_kernels[name] = (self.col.function(self.robot) if not kind
+                                      else _derivative_kernel(self.collision_kernel(), kind))
+        return self._sx_kernels[name]
+
+    def _collision_hessian(self, lg: dict):
+        """Jzc' blockdiag(H_j) Jzc + d2/dx2 [nu' zc(x)] of the clearance rows (the dynamics' scheme)."""
+        gr, st = self._graph, self.st
+        X, P, Zc = gr["X"], gr["P"], gr["Zc"]
+        nzc = Zc.shape[0]
+        Hmap = self.collision_kernel("hess").map(st.N * st.d, [False, True, False], [False, False], {})
+        Hm, Gm = Hmap(Zc, gr["pc"], lg["clearance"])
+        zflat = ca.vec(Zc)
+        Jz = ca.jacobian(zflat, X)
+        nu = ca.MX.sym("nu", zflat.shape[0])
+        H2 = ca.Function("h2c", [X, P, nu], [ca.hessian(ca.dot(nu, zflat), X)[0]])(X, P, ca.vec(Gm))
+        return ca.mtimes([Jz.T, ca.diagcat(*ca.horzsplit(Hm, nzc)), Jz]) + H2
 
     def hessian_function(self) -> ca.Function:
         """Hessian of the Lagrangian assembled from the kernels' own SX Hessians.
@@ -543,6 +594,8 @@ class Formulation:
         Jt = ca.jacobian(gr["zt"], X)
         Ht, _ = self._k("approach_terminal_hess")(gr["zt"], gr["pt"], mu)
         H = ca.mtimes([Jz.T, D, Jz]) + H2 + ca.mtimes([Jt.T, Ht, Jt]) + ca.hessian(rest, X)[0]
+        if self.col is not None:
+            H = H + self._collision_hessian(lg)
         H = ca.substitute(ca.triu(H), Y, gr["y"])
         return ca.Function("nlp_hess_l", [X, P, lam_f, lam_g], [H], ["x", "p", "lam_f", "lam_g"],
                            ["triu_hess_gamma_x_x"])
@@ -560,11 +613,22 @@ class Formulation:
         Jmap = self._k("approach_stage_jac").map(st.N * st.d, [False, True], [False, False], {})
         Rm, Jm = Jmap(Z, gr["theta"])
         J_dyn = ca.diagcat(*ca.horzsplit(Jm, nz)) @ ca.jacobian(ca.vec(Z), X)
-        rest = ca.vertcat(*[ca.vec(gr["g"][k]) for k in self.g.shapes if k != "dynamics"])
+        rest = ca.vertcat(*[ca.vec(gr["g"][k]) for k in self.g.shapes if k not in ("dynamics", "clearance")])
         y, Jy = self._k("approach_terminal_jac")(gr["zt"], gr["pt"])
         J_rest = ca.jacobian(rest, X) + ca.jacobian(rest, Y) @ (Jy @ ca.jacobian(gr["zt"], X))
-        g = ca.vertcat(ca.vec(Rm), rest)
-        g, J = ca.substitute([g, ca.vertcat(J_dyn, J_rest)], [Y], [y])
+        g, J = ca.vertcat(ca.vec(Rm), rest), ca.vertcat(J_dyn, J_rest)
+        if self.col is not None:
+            # the clearance rows (the last block): blockdiag(dd/dzc_j) Jzc, plus the slacks' linear part
+            if list(self.g.shapes)[-1] != "clearance":
+                raise ApproachError("the clearance rows must come last in the constraint layout")
+            Zc = gr["Zc"]
+            Cm, JCm = self.collision_kernel("jac").map(st.N * st.d, [False, True], [False, False], {})(Zc, gr["pc"])
+            J_col = ca.diagcat(*ca.horzsplit(JCm, Zc.shape[0])) @ ca.jacobian(ca.vec(Zc), X)
+            if gr["col_lin"] is not None:
+                Cm = Cm + gr["col_lin"]
+                J_col = J_col + ca.jacobian(ca.vec(gr["col_lin"]), X)
+            g, J = ca.vertcat(g, ca.vec(Cm)), ca.vertcat(J, J_col)
+        g, J = ca.substitute([g, J], [Y], [y])
         return ca.Function("nlp_jac_g", [X, P], [g, J], ["x", "p"], ["g", "jac_g_x"])
 
 
@@ -675,6 +739,8 @@ def _parameters(form: Formulation, problem: PlanProblem, q_pose: np.ndarray, T: 
         vals[f"w:{name}"] = problem.guidelines[name].weight
     if form.st.least_violation:
         vals["lv_scale"] = _lv_scales(form, problem)
+    if form.col is not None:
+        vals["geometry"] = form.col.parameter_values(problem.robot, problem)
     return form.p.pack(vals)
 
 
@@ -699,6 +765,8 @@ def _lv_scales(form: Formulation, problem: PlanProblem) -> np.ndarray:
         elif kind == "ic2_limit":
             lim = problem.ic2_impulse_limit
             out.append(lim if math.isfinite(lim) and lim > 0 else 1.0)
+        elif kind == "clearance":
+            out.append(max(problem.collision.clearance, 1e-2))
         else:  # guideline
             gl = problem.guidelines[name]
             out.append(max(gl.tolerance, 1e-3) * (max(gl.bound) if gl.bound else 1.0))
@@ -789,7 +857,24 @@ def _bounds(form: Formulation, problem: PlanProblem, margins: dict | None = None
         lg[f"soft:{name}_hi"], ug[f"soft:{name}_hi"] = -inf, hi
         if name not in BOUND_GUIDELINES:
             lg[f"soft:{name}_lo"], ug[f"soft:{name}_lo"] = lo, inf
+    if form.col is not None:
+        lg["clearance"], ug["clearance"] = _clearance_bounds(form, problem, margins.get("clearance", 0.0)), inf
     return form.x.pack(lx), form.x.pack(ux), form.g.pack(lg), form.g.pack(ug)
+
+
+def _clearance_bounds(form: Formulation, problem: PlanProblem, margin: float) -> np.ndarray:
+    """Lower bounds of the clearance rows (npairs x N d): the clearance plus ``margin`` (m; widened
+    when the re-simulation dips below it between the stages), -inf for the target pairs of
+    problem.clearance_links() at the stages in the last problem.clearance_window() of the horizon."""
+    col, N, d = form.col, form.st.N, form.st.d
+    frac = ((np.arange(N)[:, None] + np.asarray(form.c)[None, :]) / N).ravel()
+    lo = np.full((col.size, N * d), col.clearance + margin)
+    cut = 1.0 - problem.clearance_window()
+    links = problem.clearance_links()
+    for r, (kind, i, _j) in enumerate(col.pairs):
+        if kind == "target" and i in links:
+            lo[r, frac > cut - 1e-12] = -np.inf
+    return lo
 
 
 def initial_guess(mb: Multibody, problem: PlanProblem, form: Formulation, q_pose: np.ndarray, s_pose: float,
@@ -907,6 +992,8 @@ class ApproachResult(Result):
                      momentum=dict(self.momentum),
                      guidelines={k: g.to_dict() for k, g in (self.get("guidelines") or {}).items()},
                      trajectory=self.trajectory.to_dict())
+            if self.get("clearance"):
+                d["clearance"] = dict(self.clearance)
         d["violations"] = [dict(v, constraint=_public_group(v["constraint"], robot)) for v in self.get("violations") or []]
         return d
 
@@ -925,7 +1012,7 @@ _IPOPT_SOLVED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 def _report_violations(form: Formulation, problem: PlanProblem, xs: dict) -> list[dict]:
     out = []
     units = {"torque": "N m", "joint_angle": "rad", "joint_rate": "rad/s", "contact_position": "m",
-             "contact_velocity": "m/s", "ic2_limit": "N m s"}
+             "contact_velocity": "m/s", "ic2_limit": "N m s", "clearance": "m"}
     scales = _lv_scales(form, problem)
     for g, sc in zip(form.lv_groups, scales):
         e = float(xs[f"lv:{g}"][0, 0])
@@ -956,6 +1043,9 @@ def _describe(v: dict, problem: PlanProblem) -> str:
     if kind == "ic2_limit":
         return (f"the IC2 torque impulse at contact exceeds its limit {problem.ic2_impulse_limit:.4g} N m s "
                 f"by {amt:.4g} N m s")
+    if kind == "clearance":
+        return (f"the clearance of {name} misses {problem.collision.clearance:.4g} m by {amt:.4g} m "
+                f"(least violation)")
     return f"guideline {name} misses its tolerance by {amt:.4g} {v['unit']}"
 
 
@@ -1048,7 +1138,7 @@ class ApproachSolver:
         res.retried_with_adaptive_barrier = retried
         res.x = x
         res.margins = {g: (margins or {}).get(g, GUIDELINE_MARGIN) for g in self.st.hard}
-        res.margins.update({k: v for k, v in (margins or {}).items() if k.startswith(("joint_", "ic2_"))})
+        res.margins.update({k: v for k, v in (margins or {}).items() if k.startswith(("joint_", "ic2_", "clearance"))})
         res.offsets = {k: np.asarray(v, dtype=float).ravel().copy() for k, v in (offsets or {}).items()}
         ok = ipopt_status in _IPOPT_SOLVED
         if ok:
@@ -1151,7 +1241,7 @@ class ApproachSolver:
                                 rounds=rounds, intervals=int(res.structure.N),
                                 offsets={k: v.tolist() for k, v in res.offsets.items()})
         tight = ", ".join(_margin_phrase(k, v) for k, v in res.margins.items()
-                          if k.startswith(("joint_rate:", "joint_angle:")) or v != GUIDELINE_MARGIN)
+                          if k.startswith(("joint_rate:", "joint_angle:", "clearance")) or v != GUIDELINE_MARGIN)
         if res.offsets:
             tight = (f"planned against the re-simulation drift of {', '.join(res.offsets)}"
                      + (f", {tight}" if tight else ""))
@@ -1237,7 +1327,13 @@ class ApproachSolver:
         if robot.base.actuation == "reaction_wheel":  # the wheel takes -int tau_w dt of angular momentum
             wheel = -float(np.sum(tau[robot.actuated.index(2)]) * T / N)
         gl = _gl.evaluate(problem, q[:, -1], s, mb).reports
+        clearance = None
+        if problem.collision is not None:   # at the planned nodes (the re-simulation: on its dense grid)
+            clearance = problem.collision.report_after(robot, t, q, problem.target,
+                                                       (1.0 - problem.clearance_window()) * T,
+                                                       exempt_links=problem.clearance_links())
         return ApproachResult(
+            clearance=clearance,
             ipopt_status=stats["return_status"], iterations=int(stats["iter_count"]), t=t, T=T, q=q, v=v, tau=tau,
             a=xs["a"], t_stage=(t[:-1, None] + form.c[None, :] * T / N).ravel(), s=s, robot=robot,
             contact_point=r_c, target_point_T=tgt_T,
@@ -1261,11 +1357,18 @@ def _tightened_margins(problem: PlanProblem, res, sim, misses: list[dict]) -> tu
     """
     new = dict(res.margins)
     for m in misses:
-        if not ((m["kind"] == "guideline" and m["name"] in new)
+        if not ((m["kind"] == "guideline" and m["name"] in new) or m["kind"] == "clearance"
                 or (m["kind"] == "limit" and m["name"].startswith(("joint_rate:", "joint_angle:", "ic2_impulse")))):
             return None, f"{m['name']} is not a guideline or limit that a tighter margin can absorb"
     for m in misses:
         name = m["name"]
+        if m["kind"] == "clearance":
+            # the distance dips between the collocation stages: hold them 2 (margin + dip) farther apart
+            margin = 2.0 * (new.get("clearance", 0.0) + m["amount"])
+            if not margin <= MAX_CLEARANCE_MARGIN * max(problem.collision.clearance, 1e-3):
+                return None, f"the clearance of {name} dips {m['amount']:.3g} m below the required one"
+            new["clearance"] = margin
+            continue
         if m["kind"] == "limit" and name.startswith("joint_angle:"):
             margin = 2.0 * (new.get(name, 0.0) + sim.limit_excess[name])
             if not margin <= MAX_ANGLE_MARGIN:
@@ -1305,6 +1408,8 @@ def _tightened_margins(problem: PlanProblem, res, sim, misses: list[dict]) -> tu
 
 
 def _margin_phrase(name: str, value: float) -> str:
+    if name == "clearance":
+        return f"clearance {value:.3g} m above the required one"
     if name.startswith("joint_rate:"):
         return f"{name} {value:.3g} of its limit"
     if name.startswith("joint_angle:"):
@@ -1345,14 +1450,14 @@ def _drift_compensation(problem: PlanProblem, res, sim, misses: list[dict],
     kind or a limit :func:`_tightened_margins` handles.
     """
     new, off = dict(res.margins), {k: v.copy() for k, v in res.offsets.items()}
-    limits = [m for m in misses if m["kind"] == "limit"]
+    limits = [m for m in misses if m["kind"] in ("limit", "clearance")]
     if limits:
         lim_margins, why = _tightened_margins(problem, res, sim, limits)
         if lim_margins is None:
             return None, off, why
         new.update({k: v for k, v in lim_margins.items() if k not in problem.guidelines})
     for m in misses:
-        if m["kind"] == "limit":
+        if m["kind"] in ("limit", "clearance"):
             continue
         name = m["name"]
         if m["kind"] != "guideline" or name in BOUND_GUIDELINES or name not in res.guidelines:

@@ -39,6 +39,13 @@ least one interval), because it must touch the target at T; the other links are 
 
 The planners impose ``distance >= clearance`` (problem key ``collision.clearance_m``) at the mesh
 nodes; the re-simulation measures it on a dense grid.
+
+**Planar robots** (:meth:`CollisionModel.function` of a planar robot) use the same distances in
+the plane z = 0: a link is the capsule of the segment from its joint along its axis to
+max(``length``, ``joint_distance``) (the link's physical extent and its next joint), the base is
+a rectangle (``base_box`` of two side lengths, centre in the base frame; a box of depth
+:data:`PLANAR_DEPTH` across the plane), the target a half-plane (``halfspace``), a circle
+(``sphere``) or a rectangle (``box``: side along the surface, depth along the normal).
 """
 
 from __future__ import annotations
@@ -51,6 +58,9 @@ import numpy as np
 
 #: Width of the C1 blend of the smooth clamp / smooth max(., 0) (segment parameter, or m for the box).
 SMOOTH_WIDTH = 1e-4
+#: Half extent across the plane (z) of a planar robot's base and target boxes, m: every planar
+#: point has z = 0, so the box's z faces never bind.
+PLANAR_DEPTH = 1e3
 #: Added under the square roots of distances so that their derivatives stay finite at zero (m^2).
 SQRT_EPS = 1e-14
 
@@ -206,12 +216,17 @@ class CollisionModel:
         """[radii, base box half extents, base box centre, target size, target point, target velocity,
         target normal] (theta is passed separately)."""
         tg = problem.target if problem is not None else None
-        box = np.asarray(self.base_box if self.base_box is not None else (0.0, 0.0, 0.0), float) / 2
-        pt = np.asarray(tg.point if tg else (0, 0, 0), float)
-        vel = np.asarray(tg.velocity if tg else (0, 0, 0), float)
-        nrm = np.asarray(tg.normal if tg else (0, 0, 1), float)
-        return np.concatenate([np.asarray(self.link_radii, float), box, np.asarray(self.base_box_xyz, float),
-                               np.asarray(self.target_size, float), pt, vel, nrm])
+
+        def v3(x):  # planar problems give 2-D vectors: z = 0
+            x = np.asarray(x, float).ravel()
+            return np.concatenate([x, np.zeros(3 - x.size)])
+
+        box = v3(self.base_box if self.base_box is not None else (0.0, 0.0, 0.0)) / 2
+        pt = v3(tg.point if tg else (0, 0, 0))
+        vel = v3(tg.velocity if tg else (0, 0, 0))
+        nrm = v3(tg.normal if tg else (0, 0, 1))
+        return np.concatenate([np.asarray(self.link_radii, float), box, v3(self.base_box_xyz),
+                               v3(self.target_size), pt, vel, nrm])
 
     def pair_names(self, robot) -> list[str]:
         names = robot.link_names
@@ -222,6 +237,8 @@ class CollisionModel:
 
     def function(self, robot) -> ca.Function:
         """SX Function (qt = [q; t], [theta; geometry]) -> signed distance of every pair (m)."""
+        if getattr(robot, "kind", "planar") != "spatial":
+            return self._planar_function(robot)
         from dynamics.spatial import dynamics as _sdy  # noqa: PLC0415
         from dynamics.spatial.algebra import quat_matrix  # noqa: PLC0415
 
@@ -258,6 +275,71 @@ class CollisionModel:
                 Rt = frame_from_normal(tnrm)
                 out.append(capsule_box(a, b, rad[i - 1], p_t - 0.5 * tsize[2] * tnrm, Rt, 0.5 * tsize))
         return ca.Function("spatial_collision", [qt, ca.vertcat(th, geo)], [ca.vertcat(*out)], ["z", "p"], ["d"])
+
+    def _planar_function(self, robot) -> ca.Function:
+        """The planar robot's distances: the 3-D ones of this module with every point at z = 0."""
+        from dynamics.kinematics import body_angles, body_origins, rot  # noqa: PLC0415
+
+        nq, n = robot.nq, robot.n
+        qt = ca.SX.sym("qt", nq + 1)
+        th = ca.SX.sym("theta", robot.parameter_count)
+        geo = ca.SX.sym("geometry", self.parameter_count)
+        model = robot.with_parameters(th)
+        q, t = qt[:nq], qt[nq]
+        rad = geo[0:n]
+        half, bxyz, tsize = geo[n:n + 3], geo[n + 3:n + 6], geo[n + 6:n + 9]
+        tpt, tvel, tnrm = geo[n + 9:n + 12], geo[n + 12:n + 15], geo[n + 15:n + 18]
+
+        def p3(v):
+            return ca.vertcat(v[0], v[1], 0)
+
+        angles, origins = body_angles(model, q), body_origins(model, q)
+        ends = []
+        for k, link in enumerate(model.links, start=1):
+            reach = ca.fmax(link.length, link.joint_distance)
+            ends.append((p3(origins[k]), p3(origins[k] + rot(angles[k]) @ ca.vertcat(reach, 0))))
+        c0, s0 = ca.cos(q[2]), ca.sin(q[2])
+        R0 = ca.vertcat(ca.horzcat(c0, -s0, 0), ca.horzcat(s0, c0, 0), ca.horzcat(0, 0, 1))
+        centre_b = p3(q[0:2] + rot(q[2]) @ bxyz[0:2])
+        half_b = ca.vertcat(half[0], half[1], PLANAR_DEPTH)
+        p_t = tpt + t * tvel
+        # target rectangle axes: along the surface, across the plane, along the normal (det +1)
+        Rt = ca.horzcat(ca.vertcat(-tnrm[1], tnrm[0], 0), ca.vertcat(0, 0, 1), tnrm)
+        half_t = ca.vertcat(0.5 * tsize[0], PLANAR_DEPTH, 0.5 * tsize[2])
+        out = []
+        for kind, i, j in self.pairs:
+            a, b = ends[i - 1]
+            if kind == "link":
+                c, d = ends[j - 1]
+                out.append(capsule_capsule(a, b, rad[i - 1], c, d, rad[j - 1]))
+            elif kind == "base":
+                out.append(capsule_box(a, b, rad[i - 1], centre_b, R0, half_b))
+            elif self.target_shape == "sphere":
+                out.append(capsule_sphere(a, b, rad[i - 1], p_t - tsize[0] * tnrm, tsize[0]))
+            elif self.target_shape == "halfspace":
+                out.append(capsule_halfspace(a, b, rad[i - 1], p_t, tnrm))
+            else:  # box: one face on the target point, centred behind it
+                out.append(capsule_box(a, b, rad[i - 1], p_t - 0.5 * tsize[2] * tnrm, Rt, half_t))
+        return ca.Function("planar_collision", [qt, ca.vertcat(th, geo)], [ca.vertcat(*out)], ["z", "p"], ["d"])
+
+    def report_after(self, robot, t, q, target, exempt_after: float, exempt_links=None) -> dict:
+        """:meth:`report` with the contact exemption given as a time: the target pairs of
+        ``exempt_links`` (1-based; default the last link) are not counted after ``exempt_after``
+        (s); ``target`` is the problem's target (planar or spatial)."""
+        from types import SimpleNamespace  # noqa: PLC0415
+
+        t = np.asarray(t, float)
+        if not self.size:
+            return {"min_clearance_m": math.inf, "pair": "", "t_s": 0.0, "required_m": self.clearance,
+                    "exempt_window_s": 0.0}
+        D = self.distances(robot, t, q, SimpleNamespace(target=target))
+        links = (robot.n,) if exempt_links is None else tuple(exempt_links)
+        for r, (kind, i, _j) in enumerate(self.pairs):
+            if kind == "target" and i in links:
+                D[r, t > exempt_after - 1e-12] = np.inf
+        r, c = np.unravel_index(int(np.argmin(D)), D.shape)
+        return {"min_clearance_m": float(D[r, c]), "pair": self.pair_names(robot)[r], "t_s": float(t[c]),
+                "required_m": float(self.clearance), "exempt_window_s": float(t[-1] - exempt_after)}
 
     def exempt_window(self, problem) -> float:
         """Seconds before T in which the contact link-target pair is not constrained."""
@@ -302,7 +384,8 @@ class CollisionModel:
 def collision_pairs(robot, clearance: float, radii, *, base: bool, target: bool) -> tuple:
     """The pairs of the module docstring's rule, as (kind, i, j) with 1-based link indices."""
     n = robot.n
-    lengths = [float(np.linalg.norm(l.next_xyz)) for l in robot.links]
+    lengths = [float(np.linalg.norm(l.next_xyz)) if hasattr(l, "next_xyz") else float(l.joint_distance)
+               for l in robot.links]
     out = []
     for i in range(1, n + 1):
         for j in range(i + 2, n + 1):

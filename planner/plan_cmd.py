@@ -127,6 +127,8 @@ def report(result: PlanResult, problem: PlanProblem) -> str:
             lines.append(f"  contact point at the final time {_fmt(ap.contact_point, '{:.6f}')} m, target "
                          f"{_fmt(ap.get('target_point_T', []), '{:.6f}')} m, relative velocity "
                          f"{_fmt(ap.get('contact_velocity_rel', []), '{:.4g}')} m/s")
+        if ap.get("clearance"):
+            lines.append("  " + clearance_text(ap.clearance, "planned clearance (nodes)", problem))
         for name, g in (ap.get("guidelines") or {}).items():
             lines.append(f"  terminal {name:<16}{_fmt(g.residual, '{:.3e}'):>26}  "
                          f"{'hard' if g.hard else 'soft':<5} {'yes' if g.met else 'NO'}")
@@ -208,9 +210,21 @@ def resim_lines(ap) -> list[str]:
         if g.hard and g.kind != "design":
             out.append(f"    re-simulated {name:<16}{_fmt(g.residual, '{:.4e}'):>26}  tolerance {g.tolerance:.4g}"
                        + (f" bound {_fmt(g.bound)}" if g.bound else "") + f"  {'yes' if g.met else 'NO'}")
+    if sim.get("clearance"):
+        out.append("    " + clearance_text(sim.clearance, "re-simulated clearance (dense grid)"))
     for m in ver["misses"]:
         out.append(f"    misses: {describe(m)}")
     return out
+
+
+def clearance_text(c: dict, what: str, problem: PlanProblem | None = None) -> str:
+    """One line of a collision report (planner.collision): the least clearance, its pair and time."""
+    exempt = ""
+    if problem is not None and problem.collision is not None:
+        names = [problem.robot.link_names[i - 1] for i in problem.clearance_links()]
+        exempt = f"; {' and '.join(names)} may touch the target in the last {c['exempt_window_s']:.3g} s"
+    return (f"{what}: least {c['min_clearance_m']:.4g} m between {c['pair']} at t = {c['t_s']:.4g} s "
+            f"(required {c['required_m']:.4g} m{exempt})")
 
 
 def run(args) -> int:

@@ -72,8 +72,11 @@ def plan(problem: PlanProblem | str | Path, *, verify: bool = True, stage1_only:
         if approach.status is not Status.SUCCESS:
             status, message = Status(approach.status), f"stage 2 (approach): {approach.message}"
         else:
+            clr = approach.resim.get("clearance")
             message = (f"{pose.message}; approach planned ({approach.message}) and verified by its "
-                       f"re-simulation (every hard guideline met, contact error {approach.resim.contact_error:.2g} m)")
+                       f"re-simulation (every hard guideline met, contact error {approach.resim.contact_error:.2g} m"
+                       + (f", least clearance {clr['min_clearance_m']:.3g} m ({clr['pair']}, required "
+                          f"{clr['required_m']:.3g} m)" if clr else "") + ")")
             if robust is not None and robust.success:  # the robust pose as stage 2 flies it
                 robust.evaluate_approach(problem, approach)
     verification = None

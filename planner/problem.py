@@ -33,6 +33,10 @@ Sections (units in the key name where they are not SI)::
     solver:       max_iter, tol, base_starts_deg, compile, stage2_max_iter
     robust:       uncertain, scenarios, seed, objective, alpha, evaluation_cases, evaluation_seed,
                   omega_bound_alpha (planner.robust_problem)
+    collision:    clearance_m (m), radius_m (m: one number or per link name), base_box {size [lx, ly]
+                  (or size_m), xyz [x, y] (or xyz_m)} (m, base frame), base (bool), exempt_s (s);
+                  with target.shape (halfspace | sphere | box), target.radius_m, target.size_m
+                  [along the surface, along the normal] (planner.collision, README "Collision")
 
 Defaults are written out in :func:`problem_from_file`; every one is documented in
 README.md ("Planning sections").
@@ -228,6 +232,33 @@ class PlanProblem:
     solver: SolverOptions = field(default_factory=SolverOptions)
     #: The ``robust:`` section (planner.robust_problem), None when the file has none.
     robust: RobustSpec | None = None
+    #: The ``collision:`` section as a :class:`planner.collision.CollisionModel` (planar shapes),
+    #: None when the file has none: stage 2 then keeps no clearance.
+    collision: object = None
+
+    def clearance_window(self) -> float:
+        """Fraction of the horizon at its end in which the contact link and its neighbour are not
+        kept away from the target: ``collision.exempt_s``, else (2 clearance + the contact link's
+        radius) / approach_speed, at least one interval, over the shortest final time t_min (stage
+        2 and the re-simulation both apply this fraction of the actual final time, so that the
+        window is at least that long for every final time in [t_min, t_max])."""
+        col = self.collision
+        if col is None:
+            return 0.0
+        T = self.horizon.t_min
+        if col.exempt_time is not None:
+            win = float(col.exempt_time)
+        else:
+            win = max((2.0 * col.clearance + col.link_radii[-1]) / self.target.approach_speed,
+                      T / self.horizon.intervals)
+        return min(1.0, win / T)
+
+    def clearance_links(self) -> tuple[int, ...]:
+        """Links (1-based) exempt from the target clearance near contact: the contact link, and the
+        link before it, which ends at the contact link's joint (on the target surface at contact
+        when the surface is a half-plane or a long enough box face: the contact link lies along it)."""
+        n = self.robot.n
+        return (n - 1, n) if n > 1 else (n,)
 
     @property
     def impulse_vector(self) -> tuple[float, float]:
@@ -277,6 +308,84 @@ RENAMED_GUIDELINE = {
     "base_jump": {"tolerance": "tolerance_m_s", "bound": "bound_m_s"},
     "base_rate_jump": {"tolerance": "tolerance_deg_s", "bound": "bound_deg_s"},
 }
+
+
+def _target_shape(node: Node | None) -> tuple[Node | None, str, tuple[float, float, float]]:
+    """``target.shape`` (the target's collision shape, planner.collision) with its size keys:
+    (the shape's node or None, shape, (radius or side along the surface, 0, depth along the normal))."""
+    from .collision import TARGET_SHAPES  # noqa: PLC0415
+
+    if node is None:
+        return None, "none", (0.0, 0.0, 0.0)
+    shape_n = node.optional("shape")
+    shape = shape_n.string(TARGET_SHAPES) if shape_n is not None else "none"
+    size = (0.0, 0.0, 0.0)
+    for key, want in (("radius_m", "sphere"), ("size_m", "box")):
+        if node.has(key) and shape != want:
+            raise node.child(key).error(f"no {key} unless target.shape is {want}")
+    if shape == "sphere":
+        size = (node.child("radius_m").number("length"), 0.0, 0.0)
+    elif shape == "box":
+        a, b = node.child("size_m").vector(2, "length")
+        size = (a, 0.0, b)
+    return shape_n, shape, size
+
+
+def _collision(node: Node | None, robot: Robot, shape_node, shape: str, size, horizon: Horizon, source: str):
+    """The ``collision:`` section: a :class:`planner.collision.CollisionModel` of the planar robot."""
+    from . import collision as _col  # noqa: PLC0415
+
+    if node is None:
+        if shape_node is not None:
+            raise shape_node.error("a collision: section to use the target shape (without one no clearance is kept)")
+        return None
+    node.mapping()
+    clr = node.child("clearance_m", 0.0).number("body_offset", nonneg=True)
+    r_n = node.optional("radius_m")
+    radii = (0.0,) * robot.n
+    if r_n is not None:
+        if isinstance(r_n.value, dict):
+            r_n.mapping()
+            radii = tuple(r_n.child(name).number("body_offset", nonneg=True) if r_n.has(name) else 0.0
+                          for name in robot.link_names)
+            r_n.done()
+        else:
+            radii = (r_n.number("body_offset", nonneg=True),) * robot.n
+    box, box_xyz = None, (0.0, 0.0)
+    bb = node.optional("base_box")
+    if bb is not None:
+        bb.mapping()
+        keys = [k for k in ("size", "size_m") if bb.has(k)]
+        if len(keys) != 1:
+            raise bb.error("size (or size_m): [lx, ly], the base rectangle's side lengths in m, once",
+                           key=f"{bb.key}.size")
+        box = bb.child(keys[0]).vector(2, "length")
+        xk = [k for k in ("xyz", "xyz_m") if bb.has(k)]
+        if len(xk) > 1:
+            raise bb.child(xk[1]).error("one of xyz, xyz_m (the rectangle's centre in the base frame, m)")
+        box_xyz = bb.child(xk[0]).vector(2, "body_offset") if xk else (0.0, 0.0)
+        bb.done()
+    base_on = node.child("base", True).boolean()
+    ex_n = node.optional("exempt_s")
+    exempt = ex_n.number("time", positive=True) if ex_n is not None else None
+    node.done()
+    if base_on and box is None:
+        base_on = False       # a planar robot file has no base rectangle: only the problem's base_box
+    model = _col.model_for(robot, clr, radii=radii, base_box=box if base_on else None, base_box_xyz=box_xyz,
+                           target_shape=shape, target_size=size, exempt_time=exempt)
+    if not model.size:
+        raise node.error("at least one pair to keep apart: two links that are not adjacent, a base_box, or a "
+                         "target.shape", got="no pair")
+    rows = model.size * 3 * horizon.intervals
+    if rows > MAX_CLEARANCE_ROWS:
+        raise node.error(f"at most {MAX_CLEARANCE_ROWS} clearance constraints (pairs x 3 stages x "
+                         f"horizon.intervals)", got=f"{model.size} pairs x 3 x {horizon.intervals} = {rows}")
+    return model
+
+
+#: Most clearance constraints of a stage-2 NLP (collision pairs x collocation points): each is a
+#: row of the NLP, whose solve time grows with their count.
+MAX_CLEARANCE_ROWS = 100_000
 
 
 def _target(node: Node | None, source: str) -> Target:
@@ -575,7 +684,9 @@ def problem_from_file(path: str | Path) -> PlanProblem:
     sec = pf.section
     robot, placement = _base(sec("base"), pf.robot)
     robot = _limits(sec("limits"), robot)
-    target = _target(sec("target"), src)
+    target_node = sec("target")
+    shape_node, shape, size = _target_shape(target_node)
+    target = _target(target_node, src)
     impact = _impact(sec("impact"), robot, src)
     guidelines = _guidelines(sec("guidelines"), robot)
     state_node = sec("state")
@@ -583,12 +694,14 @@ def problem_from_file(path: str | Path) -> PlanProblem:
         raise _missing_section(src, "state", "a state section (at least q_deg)")
     state = read_state(state_node, robot)
     state_node.done()
+    horizon = _horizon(sec("horizon"))
     problem = PlanProblem(
         robot=robot, source=src, state=state, target=target,
         contact=_contact(sec("contact"), robot), impact=impact, guidelines=guidelines,
         impact_mode=_impact_mode(sec("impact_mode"), robot, impact),
-        base=placement, horizon=_horizon(sec("horizon")), objective=_objective(sec("objective"), robot),
-        solver=_solver(sec("solver")), robust=read_robust(sec("robust"), robot, guidelines))
+        base=placement, horizon=horizon, objective=_objective(sec("objective"), robot),
+        solver=_solver(sec("solver")), robust=read_robust(sec("robust"), robot, guidelines),
+        collision=_collision(sec("collision"), robot, shape_node, shape, size, horizon, src))
     return problem
 
 

@@ -18,7 +18,10 @@ What the result reports, each computed from the simulated trajectory alone:
   body momentum on the trajectory (the initial momentum may be zero);
 * the largest excess over each limit (joint angle, rate, torque) on a dense
   time grid (the torques are checked on the plan itself, they are its input);
-* the guidelines (planner/guidelines.evaluate) at the simulated contact state.
+* the guidelines (planner/guidelines.evaluate) at the simulated contact state;
+* with a ``collision:`` section, the least clearance on the dense grid (the pair and the time),
+  the contact link and its neighbour against the target not counted in the last
+  ``problem.clearance_window()`` of the horizon (as stage 2 exempts them).
 """
 
 from __future__ import annotations
@@ -53,7 +56,9 @@ class ResimResult(Result):
     ``joint_rate:<joint>`` (rad/s), ``torque:<actuator>`` (N m or N): largest excess, <= 0 when
     respected; in IC2 mode ``ic2_impulse``: the largest |IC2 torque impulse| at the re-simulated
     contact minus problem.ic2_impulse_limit, N m s},
-    guidelines (name -> GuidelineReport at the simulated contact), nfev, timings, settings
+    guidelines (name -> GuidelineReport at the simulated contact), clearance (None, or
+    planner.collision's report on the dense grid: ``min_clearance_m``, ``pair``, ``t_s``,
+    ``required_m``, ``exempt_window_s``), nfev, timings, settings
     (solve_ivp method, rtol, atol). :func:`check` turns it into the list of what the plan misses.
     """
 
@@ -70,7 +75,7 @@ class ResimResult(Result):
             guidelines={k: g.to_dict() for k, g in self.guidelines.items()},
             q_final=dict(zip(robot.q_keys, np.asarray(self.qT, float).tolist())),
             v_final=dict(zip(robot.v_keys, np.asarray(self.vT, float).tolist())), nfev=int(self.nfev),
-            timings=dict(self.timings))
+            timings=dict(self.timings), **({"clearance": dict(self.clearance)} if self.get("clearance") else {}))
 
 
 #: JSON key of each kind of limit in ``limit_excess`` (README "Outputs").
@@ -106,6 +111,8 @@ def margins_dict(margins: dict) -> dict:
             out.setdefault("joint_angle_rad", {})[who] = value
         elif name == "ic2_impulse":
             out["ic2_impulse"] = value
+        elif name == "clearance":
+            out["clearance_m"] = value
         else:
             out.setdefault("guidelines", {})[name] = value
     return out
@@ -134,7 +141,8 @@ def limit_excess_from_dict(d: dict, robot) -> dict:
 
 def margins_from_dict(d: dict) -> dict:
     """Inverse of :func:`margins_dict`."""
-    return _unnest(d, {"guidelines": "", "joint_rate": "joint_rate", "joint_angle_rad": "joint_angle"})
+    return _unnest(d, {"guidelines": "", "joint_rate": "joint_rate", "joint_angle_rad": "joint_angle",
+                       "clearance_m": "clearance"})
 
 
 def verification_from_dict(d: dict) -> dict:
@@ -164,7 +172,7 @@ def resim_from_dict(d: dict, robot) -> ResimResult:
         guidelines={k: GuidelineReport.from_dict(k, g) for k, g in (d.get("guidelines") or {}).items()},
         qT=np.array([num(d["q_final"][k]) for k in robot.q_keys]),
         vT=np.array([num(d["v_final"][k]) for k in robot.v_keys]), nfev=int(d["nfev"]),
-        timings=dict(d.get("timings") or {}))
+        timings=dict(d.get("timings") or {}), clearance=dict(d["clearance"]) if d.get("clearance") else None)
 
 
 def verification_dict(verification: dict) -> dict:
@@ -287,7 +295,13 @@ def resimulate(mb: Multibody, problem: PlanProblem, plan, *, rtol: float = 1e-10
         lim_ic2 = problem.ic2_impulse_limit
         excess["ic2_impulse"] = float(np.max(np.abs(np.asarray(terms["dtau"], float)))) - lim_ic2
     tau_rows = tau[:, idx].T
+    clearance = None
+    if problem.collision is not None:
+        clearance = problem.collision.report_after(robot, t, q, problem.target,
+                                                   (1.0 - problem.clearance_window()) * T,
+                                                   exempt_links=problem.clearance_links())
     return ResimResult(
+        clearance=clearance,
         status=Status.SUCCESS if ok else Status.FAILED, trajectory=TimeSeries.of(robot, t, q.T, v.T, tau=tau_rows),
         success=ok, message=msg, t=t, q=q, v=v, qT=qT, vT=vT, contact_point=r_c, target_point_T=target_T,
         contact_error=float(np.linalg.norm(r_c - target_T)),
@@ -311,6 +325,8 @@ CONTACT_TOLERANCE = 1e-3
 CONTACT_VELOCITY_TOLERANCE = 1e-2
 POSE_TOLERANCE_DEG = 0.1
 LIMIT_TOLERANCE = 1e-6
+#: The re-simulated clearance may fall this far below the required one (m).
+CLEARANCE_TOLERANCE = 1e-6
 
 
 def check(problem: PlanProblem, sim: ResimResult) -> list[dict]:
@@ -320,12 +336,14 @@ def check(problem: PlanProblem, sim: ResimResult) -> list[dict]:
     tolerance, the contact point within :data:`CONTACT_TOLERANCE` of the target, the contact
     velocity within :data:`CONTACT_VELOCITY_TOLERANCE` x approach_speed of its prescribed value,
     the pose within :data:`POSE_TOLERANCE_DEG` of the planned one, every limit within
-    :data:`LIMIT_TOLERANCE`.
+    :data:`LIMIT_TOLERANCE`, the clearance (with a ``collision:`` section) on the dense grid
+    within :data:`CLEARANCE_TOLERANCE` of the required one.
 
     Returns
     -------
     list of dict
-        One per miss: ``kind`` (guideline, contact, pose, limit, integration), ``name``, ``amount``
+        One per miss: ``kind`` (guideline, contact, pose, limit, clearance (``name`` the pair, ``t_s``
+        where it is least), integration), ``name``, ``amount``
         (by how much the tolerance is missed, in ``unit``), ``unit``, ``tolerance`` and, for
         guidelines, ``residual`` (re-simulated values) and ``bound``.
     """
@@ -354,6 +372,10 @@ def check(problem: PlanProblem, sim: ResimResult) -> list[dict]:
             unit = {"joint_angle": "rad", "joint_rate": "rad/s", "ic2_impulse": "N m s"}.get(kind, units.get(name, "N m"))
             out.append(dict(kind="limit", name=name, amount=e - LIMIT_TOLERANCE, unit=unit, tolerance=LIMIT_TOLERANCE,
                             residual=[e]))
+    c = sim.get("clearance")
+    if c and not c["min_clearance_m"] >= c["required_m"] - CLEARANCE_TOLERANCE:
+        out.append(dict(kind="clearance", name=c["pair"], amount=c["required_m"] - c["min_clearance_m"], unit="m",
+                        tolerance=CLEARANCE_TOLERANCE, residual=[c["min_clearance_m"]], t_s=c["t_s"]))
     return out
 
 
@@ -374,6 +396,9 @@ def describe(miss: dict) -> str:
     if k == "pose":
         return (f"the re-simulated pose is {miss['residual'][0]:.3g} deg from the planned one "
                 f"(> {POSE_TOLERANCE_DEG:g} deg)")
+    if k == "clearance":
+        return (f"the clearance of {name} is {miss['residual'][0]:.4g} m at t = {miss['t_s']:.4g} s in the "
+                f"re-simulation: {amt:.3g} m below the required {miss['residual'][0] + amt:.4g} m")
     if name == "ic2_impulse":
         return (f"the IC2 torque impulse at the re-simulated contact exceeds its limit by "
                 f"{miss['residual'][0]:.3g} {unit} (its pulse would saturate the joint torques)")
