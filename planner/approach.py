@@ -1200,6 +1200,11 @@ class ApproachSolver:
             for name in solver.st.hard:
                 if name not in BOUND_GUIDELINES:
                     drifts[name] = _drift(res, sim, name)
+            if margins is None and any(m["kind"] == "clearance" for m in misses):
+                # a dip between the stages wider than a clearance margin absorbs is no discretisation
+                # error of the collocation (its stages keep the clearance): a finer mesh cannot help
+                note = f"no re-solve: {why}"
+                break
             worst = _drift_ratio(problem, res, sim, misses)
             k = 1 if margins is not None else _refinement(res, worst)
             if k > 1 and refined_from is not None and not worst <= 0.5 * refined_from[1]:
