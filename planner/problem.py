@@ -309,12 +309,14 @@ RENAMED_GUIDELINE = {
     "base_rate_jump": {"tolerance": "tolerance_deg_s", "bound": "bound_deg_s"},
 }
 
+#: Collision shapes of the target (planner.collision.TARGET_SHAPES; repeated here so that reading a
+#: problem file does not import CasADi: tests/test_collision_planar.py checks they agree).
+TARGET_SHAPES = ("none", "sphere", "box", "halfspace")
+
 
 def _target_shape(node: Node | None) -> tuple[Node | None, str, tuple[float, float, float]]:
     """``target.shape`` (the target's collision shape, planner.collision) with its size keys:
     (the shape's node or None, shape, (radius or side along the surface, 0, depth along the normal))."""
-    from .collision import TARGET_SHAPES  # noqa: PLC0415
-
     if node is None:
         return None, "none", (0.0, 0.0, 0.0)
     shape_n = node.optional("shape")
@@ -333,12 +335,11 @@ def _target_shape(node: Node | None) -> tuple[Node | None, str, tuple[float, flo
 
 def _collision(node: Node | None, robot: Robot, shape_node, shape: str, size, horizon: Horizon, source: str):
     """The ``collision:`` section: a :class:`planner.collision.CollisionModel` of the planar robot."""
-    from . import collision as _col  # noqa: PLC0415
-
     if node is None:
         if shape_node is not None:
             raise shape_node.error("a collision: section to use the target shape (without one no clearance is kept)")
         return None
+    from . import collision as _col  # noqa: PLC0415 - CasADi: only for a collision: section
     node.mapping()
     clr = node.child("clearance_m", 0.0).number("body_offset", nonneg=True)
     r_n = node.optional("radius_m")

@@ -292,6 +292,9 @@ def test_clearance_rows_are_bounded(tmp_path, monkeypatch):
 
 
 def test_section_read_into_the_model():
+    import planner.problem as problem_module  # noqa: PLC0415
+
+    assert problem_module.TARGET_SHAPES == col.TARGET_SHAPES
     pb = problem_from_file(FILE)
     m = pb.collision
     assert m.clearance == 0.02 and m.link_radii == (0.03, 0.03, 0.03) and m.base_box == (0.8, 0.8)
