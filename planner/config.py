@@ -33,7 +33,6 @@ SECTIONS = {
     "solver": "preimpact plan",
     "base": "preimpact plan",
     "robust": "preimpact plan",
-    "collision": "preimpact plan",
     "simulation": "preimpact simulate",
     "controllers": "preimpact simulate",
     "figure": "preimpact reproduce",

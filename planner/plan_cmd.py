@@ -31,7 +31,6 @@ def add_arguments(p) -> None:
     p.add_argument("--no-verify", action="store_true",
                    help="skip the simulation check of the impact (the approach's re-simulation still decides success)")
     p.add_argument("--stage1-only", action="store_true", help="plan the impact pose only (no approach trajectory)")
-    p.add_argument("--animate", metavar="DIR", help="write an animation (GIF) of the approach and the impact into DIR")
 
 
 # ---------------------------------------------------------------------- report
