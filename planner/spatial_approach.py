@@ -75,6 +75,11 @@ MAX_MARGIN_RESOLVES = 3
 IPOPT_OPTIONS = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False, "ipopt.linear_solver": "mumps",
                  "ipopt.mu_strategy": "adaptive", "ipopt.bound_relax_factor": 1e-12}
 FATROP_OPTIONS = {"fatrop.print_level": 0, "print_time": False}
+#: Ipopt started from a solution of the same NLP with slightly other bounds (a re-solve with wider
+#: margins): the multipliers are kept and the barrier starts small, so it takes a few iterations.
+IPOPT_WARM_OPTIONS = {"ipopt.warm_start_init_point": "yes", "ipopt.warm_start_bound_push": 1e-9,
+                      "ipopt.warm_start_slack_bound_push": 1e-9, "ipopt.warm_start_mult_bound_push": 1e-9,
+                      "ipopt.mu_init": 1e-6}
 SOLVERS = ("ipopt", "fatrop")
 #: C flags of the stage kernel's library. -O1 runs its direct Hessian about 1.8 times faster but
 #: compiles it about 12 times slower (5.6 s against 67 s for its 1.8 MB of C on the loaded 2-core
@@ -608,7 +613,8 @@ class Formulation:
 
     def bounds(self, problem: SpatialApproachProblem, margins: dict | None = None):
         """lbx, ubx, lbg, ubg. ``margins``: ``joint_angle:<joint>`` (rad held inside the angle limits)
-        and ``joint_rate:<joint>`` (fraction of the rate limit held free, instead of RATE_MARGIN)."""
+        and ``joint_rate:<joint>`` (fraction of the rate limit held free, instead of RATE_MARGIN),
+        ``clearance`` (m kept at the nodes beyond the problem's clearance)."""
         r, N, d, nq, nv = problem.robot, self.N, self.d, self.nq, self.nv
         margins = margins or {}
         inf = np.inf
@@ -638,7 +644,7 @@ class Formulation:
         ubx = self.layout.pack(xs_u, us_u, {"lv": inf})
         tol = problem.pose_tolerance
         att = math.sin(0.5 * tol)
-        clr = self.col.clearance if self.col is not None else 0.0
+        clr = self.col.clearance + margins.get("clearance", 0.0) if self.col is not None else 0.0
         lbg, ubg = np.zeros(self.ng), np.zeros(self.ng)
         for name, k, sl in self.rows:
             base, _, side = name.rpartition("_") if name.endswith(("_hi", "_lo")) else (name, "", "")
@@ -867,11 +873,14 @@ class SpatialApproachSolver:
         d = derivative_kernels(form.stage_function())
         return {"stage": d[""], "stage_jac": d["jac_"], "stage_hess": d["hess_"], "info": None}
 
-    def solver(self, name: str, lbg, ubg) -> ca.Function:
-        if name not in self._solvers:
+    def solver(self, name: str, lbg, ubg, *, warm: bool = False) -> ca.Function:
+        """The NLP solver ``name`` (built once per name); ``warm``: Ipopt started from a previous
+        primal-dual solution (:data:`IPOPT_WARM_OPTIONS`)."""
+        key = f"{name}-warm" if warm and name == "ipopt" else name
+        if key not in self._solvers:
             t0 = time.perf_counter()
             if name == "ipopt":
-                o = dict(IPOPT_OPTIONS)
+                o = dict(IPOPT_OPTIONS, **(IPOPT_WARM_OPTIONS if key != name else {}))
                 o.update({"ipopt.tol": self.problem0.tol, "ipopt.max_iter": self.problem0.max_iter})
                 o.update(self.ipopt_derivatives)
                 o["calc_lam_p"] = False
@@ -881,12 +890,15 @@ class SpatialApproachSolver:
                 o["fatrop.tol"] = self.problem0.tol
                 o["fatrop.max_iter"] = self.problem0.max_iter
                 s = ca.nlpsol("spatial_approach", "fatrop", self.nlp, o)
-            self._solvers[name] = s
-            self.build_info[f"{name}_build_s"] = time.perf_counter() - t0
-        return self._solvers[name]
+            self._solvers[key] = s
+            self.build_info[f"{key}_build_s"] = time.perf_counter() - t0
+        return self._solvers[key]
 
     def solve(self, problem: SpatialApproachProblem, *, solver: str | None = None, x0=None,
-              least_violation: bool = True, margins: dict | None = None) -> SpatialApproachResult:
+              least_violation: bool = True, margins: dict | None = None,
+              warm: SpatialApproachResult | None = None) -> SpatialApproachResult:
+        """Solve ``problem`` (same structure as the built one) from the initial guess, or ``x0``, or
+        (Ipopt) from the primal-dual solution of the result ``warm`` of the same structure."""
         t0 = time.perf_counter()
         if structure_key(problem) != structure_key(self.problem0):
             raise SpatialApproachError("this solver was built for another structure (robot structure, N, d, collision pairs)")
@@ -894,11 +906,15 @@ class SpatialApproachSolver:
         form = self.form
         pv = form.parameters(problem)
         lbx, ubx, lbg, ubg = form.bounds(problem, margins)
-        S = self.solver(name, lbg, ubg)
+        use_warm = warm is not None and name == "ipopt" and warm.get("lam_g") is not None
+        S = self.solver(name, lbg, ubg, warm=use_warm)
+        if use_warm:
+            x0 = warm.x
         guess = initial_guess(problem, form) if x0 is None else np.asarray(x0, float)
         guess = np.clip(guess, lbx, ubx)
+        duals = {"lam_x0": warm.lam_x, "lam_g0": warm.lam_g} if use_warm else {}
         tg = time.perf_counter()
-        sol = S(x0=guess, p=pv, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        sol = S(x0=guess, p=pv, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **duals)
         t_solve = time.perf_counter() - tg
         st = S.stats()
         x = np.array(sol["x"]).ravel()
@@ -906,6 +922,7 @@ class SpatialApproachSolver:
         res = self._result(problem, x, pv)
         res.update(solver=name, solver_status=str(st.get("return_status", st.get("success"))),
                    iterations=int(st.get("iter_count", -1)), objective=float(sol["f"]), x=x,
+                   lam_x=np.array(sol["lam_x"]).ravel(), lam_g=np.array(sol["lam_g"]).ravel(), warm_start=use_warm,
                    timings={"solve_s": t_solve, "guess_s": tg - t0})
         gvals = np.array(sol["g"]).ravel()
         viol = float(np.max(np.concatenate([lbg - gvals, gvals - ubg, [0.0]])))
@@ -1155,11 +1172,11 @@ def plan_spatial_approach(problem: SpatialApproachProblem, pose=None, *, verify:
     from . import spatial_resim  # noqa: PLC0415
 
     t_start = time.perf_counter()
-    refinements, margins, resolves = [], {}, 0
+    refinements, margins, resolves, x_prev = [], {}, 0, None
     while True:
         t0 = time.perf_counter()
         S = solver_for(problem, compile=compile)
-        res = S.solve(problem, solver=solver, margins=margins)
+        res = S.solve(problem, solver=solver, margins=margins, warm=x_prev)
         res.margins = dict(margins)
         res.timings["build_s"] = time.perf_counter() - t0 - res.timings["total_s"]
         if not (verify and res.status == Status.SUCCESS):
@@ -1176,11 +1193,16 @@ def plan_spatial_approach(problem: SpatialApproachProblem, pose=None, *, verify:
         # polynomial's bulge: hold it that much (twice) inside and re-solve on the same mesh, at most
         # MAX_MARGIN_RESOLVES times; any other miss is the collocation's discretisation error:
         # refine the mesh (the kernels do not depend on N: no compilation), at most MAX_REFINEMENTS times.
-        if all(m["kind"] == "limit" and m["name"].startswith(("joint_angle:", "joint_rate:")) for m in misses) \
-                and resolves < MAX_MARGIN_RESOLVES:
+        # The same for a clearance that dips between the nodes (the rows hold it at the nodes only):
+        # the nodes keep that much more (twice) clearance.
+        if all((m["kind"] == "limit" and m["name"].startswith(("joint_angle:", "joint_rate:")))
+               or m["kind"] == "clearance" for m in misses) and resolves < MAX_MARGIN_RESOLVES:
             resolves += 1
+            x_prev = res  # the same mesh: start from the plan (and its multipliers) that was nearly right
             for m in misses:
-                if m["name"].startswith("joint_angle:"):
+                if m["kind"] == "clearance":
+                    margins["clearance"] = 2.0 * (margins.get("clearance", 0.0) + m["amount"])
+                elif m["name"].startswith("joint_angle:"):
                     margins[m["name"]] = 2.0 * (margins.get(m["name"], 0.0) + m["value"])
                 else:
                     j = problem.robot.joint_index(m["name"].partition(":")[2])
@@ -1195,7 +1217,9 @@ def plan_spatial_approach(problem: SpatialApproachProblem, pose=None, *, verify:
             break
         refinements.append(problem.intervals)
         problem = replace(problem, intervals=2 * problem.intervals)
+        x_prev = None
     res.refinements = refinements
+    res.margin_resolves = resolves
     res.timings["plan_s"] = time.perf_counter() - t_start
     return res
 
