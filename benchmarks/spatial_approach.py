@@ -52,6 +52,7 @@ def main(argv=None) -> int:
     ap.add_argument("--n", type=int, default=50, help="collocation intervals N (default 50)")
     ap.add_argument("--repeat", type=int, default=3, help="warm solves per solver, median kept (default 3)")
     ap.add_argument("--collision", action="store_true", help="keep the problem's collision constraints")
+    ap.add_argument("--stages", type=int, default=None, help="Radau stages d per interval (default: the problem's)")
     ap.add_argument("--no-naive", action="store_true", help="skip the naive baseline")
     ap.add_argument("--naive-n", type=int, default=10,
                     help="N of the naive baseline (default 10: at N = 50 its expanded SX graph takes longer than "
@@ -59,7 +60,8 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     load0 = os.getloadavg()
     pb = sa.load_spatial_approach(ROOT / "problems" / "spatial_iiwa_approach.yaml")
-    pb = dataclasses.replace(pb, intervals=args.n, collision=pb.collision if args.collision else None)
+    pb = dataclasses.replace(pb, intervals=args.n, collision=pb.collision if args.collision else None,
+                             stages=args.stages or pb.stages)
     print(f"# spatial approach benchmark: {pb.robot.name}, nq = {pb.robot.nq}, nv = {pb.robot.nv}, N = {pb.intervals}, "
           f"d = {pb.stages}, collision {'on' if pb.collision else 'off'}; casadi {ca.__version__}, {os.cpu_count()} CPUs; "
           f"load average {load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f}")

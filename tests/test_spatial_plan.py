@@ -58,7 +58,7 @@ ERRORS = [
     ("zero intervals", lambda t: _edit(t, "intervals: 50", "intervals: 0"), r"horizon\.intervals"),
     ("too many intervals", lambda t: _edit(t, "intervals: 50", "intervals: 401"), r"horizon\.intervals"),
     ("fractional intervals", lambda t: _edit(t, "intervals: 50", "intervals: 2.5"), r"horizon\.intervals"),
-    ("too many stages", lambda t: _edit(t, "intervals: 50", "intervals: 50\n  stages: 9"), r"horizon\.stages"),
+    ("too many stages", lambda t: _edit(t, "stages: 2 ", "stages: 9 "), r"horizon\.stages"),
     ("negative final time", lambda t: _edit(t, "final_time_s: 4.0", "final_time_s: -1"), r"horizon\.final_time_s"),
     ("missing final time", lambda t: _edit(t, "  final_time_s: 4.0\n", ""), r"horizon\.final_time_s"),
     ("unknown ocp solver", lambda t: _edit(t, "ocp: ipopt", "ocp: snopt"), r"solver\.ocp.*ipopt.*fatrop"),
