@@ -240,7 +240,6 @@ class CollisionModel:
         if getattr(robot, "kind", "planar") != "spatial":
             return self._planar_function(robot)
         from dynamics.spatial import dynamics as _sdy  # noqa: PLC0415
-        from dynamics.spatial.algebra import quat_matrix  # noqa: PLC0415
 
         nq, n = robot.nq, robot.n
         qt = ca.SX.sym("qt", nq + 1)
@@ -259,6 +258,15 @@ class CollisionModel:
         R0, o0 = kin.world[0]
         centre_b = o0 + R0 @ bxyz
         p_t = tpt + t * tvel
+        out = self._pair_distances(ends, rad, (centre_b, R0, half), p_t, tnrm, tsize,
+                                   lambda: (frame_from_normal(tnrm), 0.5 * tsize))
+        return ca.Function("spatial_collision", [qt, ca.vertcat(th, geo)], [ca.vertcat(*out)], ["z", "p"], ["d"])
+
+    def _pair_distances(self, ends, rad, base, p_t, tnrm, tsize, target_box) -> list:
+        """The signed distance of every pair (:attr:`pairs`): ``ends[i - 1]`` the segment of link i's
+        capsule of radius ``rad[i - 1]``, ``base`` the base box (centre, rotation, half sizes), the
+        target at ``p_t`` with normal ``tnrm`` and size ``tsize``; ``target_box()`` the rotation and
+        half sizes of a box target (its face on the point, centred behind it)."""
         out = []
         for kind, i, j in self.pairs:
             a, b = ends[i - 1]
@@ -266,15 +274,15 @@ class CollisionModel:
                 c, d = ends[j - 1]
                 out.append(capsule_capsule(a, b, rad[i - 1], c, d, rad[j - 1]))
             elif kind == "base":
-                out.append(capsule_box(a, b, rad[i - 1], centre_b, R0, half))
+                out.append(capsule_box(a, b, rad[i - 1], *base))
             elif self.target_shape == "sphere":
                 out.append(capsule_sphere(a, b, rad[i - 1], p_t - tsize[0] * tnrm, tsize[0]))
             elif self.target_shape == "halfspace":
                 out.append(capsule_halfspace(a, b, rad[i - 1], p_t, tnrm))
-            else:  # box: one face on the target point, centred behind it
-                Rt = frame_from_normal(tnrm)
-                out.append(capsule_box(a, b, rad[i - 1], p_t - 0.5 * tsize[2] * tnrm, Rt, 0.5 * tsize))
-        return ca.Function("spatial_collision", [qt, ca.vertcat(th, geo)], [ca.vertcat(*out)], ["z", "p"], ["d"])
+            else:
+                Rt, half_t = target_box()
+                out.append(capsule_box(a, b, rad[i - 1], p_t - 0.5 * tsize[2] * tnrm, Rt, half_t))
+        return out
 
     def _planar_function(self, robot) -> ca.Function:
         """The planar robot's distances: the 3-D ones of this module with every point at z = 0."""
@@ -306,20 +314,7 @@ class CollisionModel:
         # target rectangle axes: along the surface, across the plane, along the normal (det +1)
         Rt = ca.horzcat(ca.vertcat(-tnrm[1], tnrm[0], 0), ca.vertcat(0, 0, 1), tnrm)
         half_t = ca.vertcat(0.5 * tsize[0], PLANAR_DEPTH, 0.5 * tsize[2])
-        out = []
-        for kind, i, j in self.pairs:
-            a, b = ends[i - 1]
-            if kind == "link":
-                c, d = ends[j - 1]
-                out.append(capsule_capsule(a, b, rad[i - 1], c, d, rad[j - 1]))
-            elif kind == "base":
-                out.append(capsule_box(a, b, rad[i - 1], centre_b, R0, half_b))
-            elif self.target_shape == "sphere":
-                out.append(capsule_sphere(a, b, rad[i - 1], p_t - tsize[0] * tnrm, tsize[0]))
-            elif self.target_shape == "halfspace":
-                out.append(capsule_halfspace(a, b, rad[i - 1], p_t, tnrm))
-            else:  # box: one face on the target point, centred behind it
-                out.append(capsule_box(a, b, rad[i - 1], p_t - 0.5 * tsize[2] * tnrm, Rt, half_t))
+        out = self._pair_distances(ends, rad, (centre_b, R0, half_b), p_t, tnrm, tsize, lambda: (Rt, half_t))
         return ca.Function("planar_collision", [qt, ca.vertcat(th, geo)], [ca.vertcat(*out)], ["z", "p"], ["d"])
 
     def report_after(self, robot, t, q, target, exempt_after: float, exempt_links=None) -> dict:

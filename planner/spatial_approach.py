@@ -45,7 +45,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import casadi as ca
 import numpy as np
@@ -1333,33 +1333,10 @@ def load_spatial_approach(path) -> SpatialApproachProblem:
     else:  # the target point where the pose puts the contact point at T (moving back to t = 0)
         point = contact_point_at(prob, pose, s_c) - np.asarray(vel) * T
     prob = replace(prob, target=replace(target0, point=tuple(point)))
-    cn = root.optional("collision")
-    if cn is not None:
-        cn.mapping()
-        clr = cn.child("clearance_m").number("length", nonneg=True) if cn.has("clearance_m") else 0.0
-        r_n = cn.optional("radius_m")
-        radii = None
-        if r_n is not None:
-            if isinstance(r_n.value, dict):
-                r_n.mapping()
-                radii = tuple(r_n.child(name, getattr(l, "collision_radius", 0.0)).number("body_offset", nonneg=True)
-                              if r_n.has(name) else l.collision_radius for name, l in zip(robot.link_names, robot.links))
-                r_n.done()
-            else:
-                radii = (r_n.number("body_offset", nonneg=True),) * robot.n
-        ex_n = cn.optional("exempt_s")
-        box, box_xyz = robot.base.collision_box, robot.base.collision_box_xyz
-        bb_n = cn.optional("base_box")
-        if bb_n is not None:   # the problem's base box replaces the robot file's
-            from dynamics.spatial.loader import collision_box  # noqa: PLC0415
+    from .spatial_problem import read_collision  # noqa: PLC0415
 
-            cb = collision_box(bb_n)
-            box, box_xyz = cb["collision_box"], cb["collision_box_xyz"]
-        base_on = cn.child("base", True).boolean()
-        cn.done()
-        model = _col.model_for(robot, clr, radii=radii, base_box=box if base_on else None,
-                               base_box_xyz=box_xyz, target_shape=shape, target_size=size,
-                               exempt_time=ex_n.number("time") if ex_n is not None else None)
+    model = read_collision(root.optional("collision"), robot, shape, size)
+    if model is not None:
         prob = replace(prob, collision=model)
     del Node, Path
     return prob

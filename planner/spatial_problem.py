@@ -325,7 +325,7 @@ def _approach(node: Node | None) -> dict:
     return out
 
 
-def _collision(node: Node | None, robot: SpatialRobot, shape: str, size) -> object:
+def read_collision(node: Node | None, robot: SpatialRobot, shape: str, size) -> object:
     """The collision model of the ``collision:`` section (the keys of the spatial approach file)."""
     if node is None:
         return None
@@ -548,7 +548,7 @@ def spatial_problem_from_pf(pf: ProblemFile) -> SpatialPlanProblem:
                                   raw=f"expected a horizon section (final_time_s) with {name} (the approach, "
                                       "stage 2), got no horizon")
     else:
-        col = _collision(sec("collision"), robot, t_extra["target_shape"], t_extra["target_size"])
+        col = read_collision(sec("collision"), robot, t_extra["target_shape"], t_extra["target_size"])
         stage2 = SpatialStage2(**hz, **t_extra, **_approach(sec("approach")), collision=col)
     gl = _guidelines(sec("guidelines"), robot)
     ob = sec("objective")
