@@ -235,8 +235,9 @@ class CollisionModel:
             out.append(f"{names[i - 1]}-{names[j - 1]}" if kind == "link" else f"{names[i - 1]}-{kind}")
         return out
 
-    def function(self, robot) -> ca.Function:
-        """SX Function (qt = [q; t], [theta; geometry]) -> signed distance of every pair (m)."""
+    def function(self, robot, part: slice | None = None, name: str = "spatial_collision") -> ca.Function:
+        """SX Function (qt = [q; t], [theta; geometry]) -> signed distance of every pair (m), or of
+        the pairs ``pairs[part]`` only (a kernel compiled in pieces: :func:`split_point`)."""
         if getattr(robot, "kind", "planar") != "spatial":
             return self._planar_function(robot)
         from dynamics.spatial import dynamics as _sdy  # noqa: PLC0415
@@ -259,16 +260,29 @@ class CollisionModel:
         centre_b = o0 + R0 @ bxyz
         p_t = tpt + t * tvel
         out = self._pair_distances(ends, rad, (centre_b, R0, half), p_t, tnrm, tsize,
-                                   lambda: (frame_from_normal(tnrm), 0.5 * tsize))
-        return ca.Function("spatial_collision", [qt, ca.vertcat(th, geo)], [ca.vertcat(*out)], ["z", "p"], ["d"])
+                                   lambda: (frame_from_normal(tnrm), 0.5 * tsize), part)
+        return ca.Function(name, [qt, ca.vertcat(th, geo)], [ca.vertcat(*out)], ["z", "p"], ["d"])
 
-    def _pair_distances(self, ends, rad, base, p_t, tnrm, tsize, target_box) -> list:
+    def split_point(self) -> int:
+        """Where to cut :attr:`pairs` into two kernels of about equal code (a box distance, with its
+        candidate points, costs about ten capsule-capsule or half-space ones): the two compile in
+        parallel."""
+        cost = [10 if kind == "base" or (kind == "target" and self.target_shape == "box") else 1
+                for kind, _i, _j in self.pairs]
+        total, acc = sum(cost), 0
+        for k, c in enumerate(cost):
+            acc += c
+            if 2 * acc >= total:
+                return k + 1
+        return len(cost)
+
+    def _pair_distances(self, ends, rad, base, p_t, tnrm, tsize, target_box, part: slice | None = None) -> list:
         """The signed distance of every pair (:attr:`pairs`): ``ends[i - 1]`` the segment of link i's
         capsule of radius ``rad[i - 1]``, ``base`` the base box (centre, rotation, half sizes), the
         target at ``p_t`` with normal ``tnrm`` and size ``tsize``; ``target_box()`` the rotation and
-        half sizes of a box target (its face on the point, centred behind it)."""
+        half sizes of a box target (its face on the point, centred behind it); ``part``: those pairs only."""
         out = []
-        for kind, i, j in self.pairs:
+        for kind, i, j in self.pairs[part or slice(None)]:
             a, b = ends[i - 1]
             if kind == "link":
                 c, d = ends[j - 1]

@@ -89,7 +89,8 @@ STAGE_FLAGS = "-O0"
 #: direct SX Hessians are short enough to compile in seconds (the stage's: 76 000 instructions); the
 #: collision distances' (27 pairs, the base box's candidate points) would be about 500 000, and the
 #: NLP leaves their curvature out (COLLISION_CURVATURE): none.
-HESSIAN = {"spatial_approach_stage": "direct", "spatial_approach_terminal": "direct", "spatial_collision": "none"}
+HESSIAN = {"spatial_approach_stage": "direct", "spatial_approach_terminal": "direct", "spatial_collision": "none",
+           "spatial_collision_a": "none", "spatial_collision_b": "none"}
 #: Whether the clearance rows' curvature enters Ipopt's Lagrangian Hessian. Without it the collision
 #: kernel needs first derivatives only: the capsule-box distances make its Hessian (as Hessian-vector
 #: products) about 6 times the cost of its Jacobian per call, and compiling it 2.6 times the cold
@@ -828,7 +829,13 @@ class SpatialApproachSolver:
 
         builds = {"spatial_approach_stage": form.stage_function, "spatial_approach_terminal": form.terminal_function}
         if form.col is not None:
-            builds["spatial_collision"] = lambda: form.col.function(form.robot)
+            # the distances in two kernels (pairs before and after split_point), compiled in parallel:
+            # the single one took the longest to compile, on one core
+            cut = form.col.split_point()
+            col_names = ["spatial_collision_a", "spatial_collision_b"] if 0 < cut < form.col.size else ["spatial_collision"]
+            parts = dict(zip(col_names, (slice(0, cut), slice(cut, None)))) if len(col_names) == 2 else {}
+            for nm in col_names:
+                builds[nm] = (lambda nm=nm: form.col.function(form.robot, parts.get(nm), nm))
         funcs: dict = {}
 
         def build(name):
@@ -853,7 +860,7 @@ class SpatialApproachSolver:
         kern, info = load_kernels([unit("spatial_approach_stage"), unit("spatial_approach_terminal")], build,
                                   "sappr", key)
         if form.col is not None:
-            ck, cinfo = load_kernels([unit("spatial_collision")], build, "sappr_col",
+            ck, cinfo = load_kernels([unit(nm) for nm in col_names], build, "sappr_col",
                                      source_digest("spatial_collision", form.robot.structure_key(),
                                                    form.col.structure_key(), digest))
             kern.update(ck)
@@ -865,7 +872,10 @@ class SpatialApproachSolver:
                "stage_hess": kern["hess_spatial_approach_stage"], "terminal": kern["spatial_approach_terminal"],
                "info": info}
         if form.col is not None:
-            out["collision"] = kern["spatial_collision"]
+            ks = [kern[nm] for nm in col_names]
+            z, p = ca.MX.sym("z", ks[0].sparsity_in(0)), ca.MX.sym("p", ks[0].sparsity_in(1))
+            out["collision"] = ks[0] if len(ks) == 1 else ca.Function(
+                "spatial_collision", [z, p], [ca.vertcat(*[k(z, p) for k in ks])], ["z", "p"], ["d"])
         return out
 
     @staticmethod
