@@ -61,15 +61,9 @@ def _num(x):
 
 def _guideline_dict(reports: dict) -> dict:
     """The stage-1 JSON form of evaluate()'s guideline reports (units in the keys)."""
-    gl = {}
-    for k, r in reports.items():
-        if not r["applicable"]:
-            gl[k] = dict(applicable=False, reason=r["reason"], hard=r["hard"])
-            continue
-        u = f"_{r['unit']}" if r["unit"] else ""
-        gl[k] = {"applicable": True, f"residual{u}": r["residual"], f"tolerance{u}": r["tolerance"],
-                 f"bound{u}": r["bound"], "hard": r["hard"], "met": r["met"], f"violation{u}": r["violation"]}
-    return gl
+    from .spatial_pose import guideline_dict  # noqa: PLC0415
+
+    return guideline_dict(reports)
 
 
 # ---------------------------------------------------------------------- the simulation check
@@ -162,10 +156,6 @@ def impact_check(problem: SpatialPlanProblem, pose, q, v, s: float) -> SpatialIm
 
     robot = problem.robot
     t0 = time.perf_counter()
-    last = robot.links[-1]
-    a, b = (np.asarray(x, float) for x in last.contact_segment)
-    L = float(np.linalg.norm(b - a))
-    e = (b - a) / L if L > 1e-12 else np.zeros(3)
     from .spatial_pose import evaluate  # noqa: PLC0415
 
     ev = evaluate(problem, q, s, pose.direction)
@@ -608,7 +598,7 @@ def approach_lines(robot, ap, res) -> list[str]:
         peak = np.abs(tau).max(axis=1)
         lim = np.array(robot.torque_limits, float)
         k = int(np.argmax(peak / lim))
-        out.append(f"  peak torques " + ", ".join(f"{a.name} {p:.3g}" for a, p in zip(robot.actuators, peak))
+        out.append("  peak torques " + ", ".join(f"{a.name} {p:.3g}" for a, p in zip(robot.actuators, peak))
                    + f"; nearest its limit: {robot.actuators[k].name} {peak[k]:.4g} of {lim[k]:.4g} "
                      f"({'N m' if robot.actuators[k].unit == 'Nm' else robot.actuators[k].unit})")
     for v in ap.get("violations") or []:

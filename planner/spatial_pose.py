@@ -681,6 +681,19 @@ def _floor_terms(problem, ev) -> float:
 
 
 # ---------------------------------------------------------------------- result
+def guideline_dict(reports: dict) -> dict:
+    """The JSON form of :func:`evaluate`'s guideline reports (units in the keys)."""
+    gl = {}
+    for k, r in reports.items():
+        if not r["applicable"]:
+            gl[k] = dict(applicable=False, reason=r["reason"], hard=r["hard"])
+            continue
+        u = f"_{r['unit']}" if r["unit"] else ""
+        gl[k] = {"applicable": True, f"residual{u}": r["residual"], f"tolerance{u}": r["tolerance"],
+                 f"bound{u}": r["bound"], "hard": r["hard"], "met": r["met"], f"violation{u}": r["violation"]}
+    return gl
+
+
 class SpatialPoseResult(OptimizeResult):
     """Spatial stage-1 impact pose.
 
@@ -705,14 +718,7 @@ class SpatialPoseResult(OptimizeResult):
         ev = self.check
         keys = robot.q_keys
         jn = robot.joint_names
-        gl = {}
-        for k, r in ev["guidelines"].items():
-            if not r["applicable"]:
-                gl[k] = dict(applicable=False, reason=r["reason"], hard=r["hard"])
-                continue
-            u = f"_{r['unit']}" if r["unit"] else ""
-            gl[k] = {"applicable": True, f"residual{u}": r["residual"], f"tolerance{u}": r["tolerance"],
-                     f"bound{u}": r["bound"], "hard": r["hard"], "met": r["met"], f"violation{u}": r["violation"]}
+        gl = guideline_dict(ev["guidelines"])
         out = {"status": self.status.value, "success": bool(self.success), "message": self.message,
                "q": dict(zip(keys, [float(x) for x in self.q])),
                "contact_s_m": float(self.s), "contact_point_m": [float(x) for x in ev["contact_point"]],
