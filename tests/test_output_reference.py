@@ -158,15 +158,5 @@ def test_simulate_keys_are_documented(name, extra, capsys):
     check_keys("simulate", flatten(doc), _robot(problem))
 
 
-@pytest.mark.slow
-def test_spatial_plan_keys_and_trajectory_columns_are_documented(tmp_path, capsys):
-    """The spatial plan (stage 1, approach, re-simulation, IC2 check) emits only keys of README
-    "Outputs / plan"; result.json is the --json document; trajectory.csv's columns are listed too."""
-    problem = PROBLEMS / "spatial_iiwa_plan.yaml"
-    doc = run_json(["plan", str(problem), "--json", "--out", str(tmp_path)], capsys)
-    _header(doc, "plan")
-    assert doc["spatial"] is True and doc["stage2"] is not None and doc["verification"] is not None
-    robot = _robot(problem)
-    check_keys("plan", flatten(doc), robot)
-    assert json.loads((tmp_path / "result.json").read_text()).keys() == doc.keys()
-    check_keys("plan", (tmp_path / "trajectory.csv").read_text().splitlines()[0].split(","), robot)
+# The spatial plan's keys are checked in tests/test_spatial_plan.py on its one shared plan of the
+# example (test_plan_keys_and_trajectory_columns_are_documented), with check_keys below.

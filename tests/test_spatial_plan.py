@@ -134,6 +134,23 @@ def planned():
 
 
 @pytest.mark.slow
+def test_plan_keys_and_trajectory_columns_are_documented(planned, tmp_path):
+    """The spatial plan (stage 1, approach, re-simulation, IC2 check) emits only keys of README
+    "Outputs / plan" (what `preimpact plan --json` prints: the result's to_json); result.json is that
+    document; trajectory.csv's columns are listed too."""
+    from test_output_reference import _header, _robot, check_keys, flatten
+
+    doc = json.loads(planned.to_json())
+    _header(doc, "plan")
+    assert doc["spatial"] is True and doc["stage2"] is not None and doc["verification"] is not None
+    robot = _robot(EXAMPLE)
+    check_keys("plan", flatten(doc), robot)
+    planned.save(tmp_path)
+    assert json.loads((tmp_path / "result.json").read_text()).keys() == doc.keys()
+    check_keys("plan", (tmp_path / "trajectory.csv").read_text().splitlines()[0].split(","), robot)
+
+
+@pytest.mark.slow
 def test_example_plans_and_is_verified(planned):
     from planner.spatial_plan import SpatialPlanResult
 
