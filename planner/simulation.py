@@ -96,6 +96,10 @@ class _Struct:
         a, b = self.parts[name]
         return np.asarray(vec)[a:b]
 
+    def set(self, vec: np.ndarray, name: str, value) -> None:
+        a, b = self.parts[name]
+        vec[a:b] = value
+
     def has(self, name: str) -> bool:
         return name in self.parts
 

@@ -59,6 +59,7 @@ from dynamics.spatial.multibody import parametric
 from dynamics.store import STORE
 
 from .series import TimeSeries
+from .simulation import _Struct  # named slices of one symbolic vector, as in the planar simulator
 from .spatial_controllers import (
     GAINS,
     SpatialController,
@@ -381,45 +382,6 @@ def check_work(robot, sc: SpatialScenario, runs: int = 1, key: str = "simulation
                           raw=f"expected a run within {MAX_MEMORY / 1024**3:.3g} GiB and {MAX_TIME:g} s (estimated), "
                               f"got {what}; shorten t_end_s or raise output_step_s")
     return est
-
-
-# ---------------------------------------------------------------------- named vectors
-class _Struct:
-    """Named slices of one symbolic vector (states or parameters)."""
-
-    def __init__(self, prefix: str):
-        self.prefix = prefix
-        self.parts: dict[str, tuple[int, int]] = {}
-        self.syms: list = []
-        self.size = 0
-
-    def add(self, name: str, n: int):
-        s = ca.SX.sym(f"{self.prefix}_{name}", n)
-        self.parts[name] = (self.size, self.size + n)
-        self.syms.append(s)
-        self.size += n
-        return s
-
-    def sym(self):
-        return ca.vertcat(*self.syms) if self.syms else ca.SX(0, 1)
-
-    def pack(self, values: dict) -> np.ndarray:
-        out = np.zeros(self.size)
-        for name, (a, b) in self.parts.items():
-            if name in values:
-                out[a:b] = np.asarray(values[name], float).ravel()     # a scalar broadcasts
-        return out
-
-    def get(self, vec, name: str) -> np.ndarray:
-        a, b = self.parts[name]
-        return np.asarray(vec)[a:b]
-
-    def set(self, vec: np.ndarray, name: str, value) -> None:
-        a, b = self.parts[name]
-        vec[a:b] = value
-
-    def has(self, name: str) -> bool:
-        return name in self.parts
 
 
 def _quat_rate(quat, w_body):
