@@ -201,6 +201,26 @@ def _body_momentum_scales(mb: Multibody):
     return ca.Function("momentum_scales", [q, v], [lin, ang], ["q", "v"], ["linear", "angular"])
 
 
+def integrate_piecewise(rhs, tk, tau, y, *, method: str, rtol: float, atol: float, dense: int):
+    """solve_ivp over the intervals [tk[k], tk[k+1]] with the input ``tau[:, k]`` held on each
+    (``rhs(t, y, u)``), restarted at every knot: returns t and Y (the knots' first time and ``dense``
+    samples per interval), the final state, the evaluation count, and success with its message (a
+    failure stops at the interval that failed)."""
+    ts, ys, nfev, ok, msg = [tk[:1]], [y[:, None]], 0, True, "ok"
+    for k in range(len(tk) - 1):
+        sol = solve_ivp(rhs, (tk[k], tk[k + 1]), y, method=method, rtol=rtol, atol=atol, dense_output=True,
+                        args=(tau[:, k],))
+        nfev += sol.nfev
+        if not sol.success:
+            ok, msg = False, f"solve_ivp failed on interval {k}: {sol.message}"
+            break
+        tt = np.linspace(tk[k], tk[k + 1], dense + 1)[1:]
+        ts.append(tt)
+        ys.append(sol.sol(tt))
+        y = sol.y[:, -1]
+    return np.concatenate(ts), np.hstack(ys), y, nfev, ok, msg
+
+
 def resimulate(mb: Multibody, problem: PlanProblem, plan, *, rtol: float = 1e-10, atol: float = 1e-12,
                method: str = "DOP853", dense: int = 20) -> ResimResult:
     """Integrate the plan's piecewise-constant torques on the explicit forward dynamics.
@@ -229,20 +249,7 @@ def resimulate(mb: Multibody, problem: PlanProblem, plan, *, rtol: float = 1e-10
         q, v = y[:nv], y[nv:]
         return np.concatenate([v, np.asarray(fd(q, v, u, w0)).ravel()])
 
-    ts, ys, nfev, ok, msg = [tk[:1]], [y[:, None]], 0, True, "ok"
-    for k in range(len(tk) - 1):
-        sol = solve_ivp(rhs, (tk[k], tk[k + 1]), y, method=method, rtol=rtol, atol=atol, dense_output=True,
-                        args=(tau[:, k],))
-        nfev += sol.nfev
-        if not sol.success:
-            ok, msg = False, f"solve_ivp failed on interval {k}: {sol.message}"
-            break
-        tt = np.linspace(tk[k], tk[k + 1], dense + 1)[1:]
-        ts.append(tt)
-        ys.append(sol.sol(tt))
-        y = sol.y[:, -1]
-    t = np.concatenate(ts)
-    Y = np.hstack(ys)
+    t, Y, y, nfev, ok, msg = integrate_piecewise(rhs, tk, tau, y, method=method, rtol=rtol, atol=atol, dense=dense)
     q, v = Y[:nv], Y[nv:]
     qT, vT = y[:nv], y[nv:]
     s = float(plan.s)

@@ -29,12 +29,13 @@ import time
 
 import casadi as ca
 import numpy as np
-from scipy.integrate import solve_ivp
 from scipy.optimize import OptimizeResult
 
 from dynamics.spatial import dynamics as _sdy
 from dynamics.spatial.multibody import parametric
 from dynamics.store import STORE
+
+from .resim import integrate_piecewise
 
 CONTACT_TOLERANCE = 1e-3
 CONTACT_VELOCITY_TOLERANCE = 1e-2
@@ -108,24 +109,11 @@ def resimulate(problem, plan, *, rtol: float = 1e-10, atol: float = 1e-12, metho
         return dy
 
     y = np.concatenate([problem.q0, problem.v0, np.zeros(9)])
-    ts, ys, nfev, ok, msg = [tk[:1]], [y[:, None]], 0, True, "ok"
-    for k in range(len(tk) - 1):
-        sol = solve_ivp(rhs, (tk[k], tk[k + 1]), y, method=method, rtol=rtol, atol=atol, dense_output=True,
-                        args=(tau[:, k],))
-        nfev += sol.nfev
-        if not sol.success:
-            ok, msg = False, f"solve_ivp failed on interval {k}: {sol.message}"
-            break
-        tt = np.linspace(tk[k], tk[k + 1], dense + 1)[1:]
-        ts.append(tt)
-        ys.append(sol.sol(tt))
-        y = sol.y[:, -1]
-    t = np.concatenate(ts)
-    Y = np.hstack(ys)
+    t, Y, y, nfev, ok, msg = integrate_piecewise(rhs, tk, tau, y, method=method, rtol=rtol, atol=atol, dense=dense)
     q, v, ext = Y[:nq], Y[nq:nq + nv], Y[nq + nv:]
     qT, vT = y[:nq], y[nq:nq + nv]
     # contact at T (the plan's s)
-    from .spatial_approach import Formulation, _contact_fn  # noqa: PLC0415
+    from .spatial_approach import Formulation  # noqa: PLC0415
 
     seg = robot.links[-1].contact_segment
     cp = STORE.get("spatial_contact_point", robot.structure_key(),
